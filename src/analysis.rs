@@ -1,0 +1,591 @@
+//! Result tables and their summaries.
+//!
+//! A training binary writes a tidy table, one row per evaluation point, to
+//! `analysis/data/<binary>.csv` (columns [`COLUMNS`]); every write goes to a
+//! temporary file that is renamed into place, so a table is whole or absent.
+//! [`table4`] reads every table in the folder and computes, per experiment and
+//! unit, the mean and standard deviation of the evaluation return over the final
+//! 10% of training iterations, pooled over seeds (paper Table 4).
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use polars::prelude::*;
+use serde::Serialize;
+
+use crate::dial::EvalPoint;
+use crate::discretize::UnitKind;
+use crate::error::{DiscoError, Result};
+
+/// The columns of every result table, in order.
+pub const COLUMNS: [&str; 11] = [
+    "experiment",
+    "unit",
+    "seed",
+    "iteration",
+    "eval_return",
+    "comm_amplitude",
+    "comm_amplitude_ewma",
+    "eval_amplitude",
+    "train_loss",
+    "train_return",
+    "epsilon",
+];
+
+/// One run's evaluation points, labelled.
+#[derive(Debug, Clone)]
+pub struct RunTable<'a> {
+    /// Experiment name (`complex_matrix`).
+    pub experiment: &'a str,
+    /// Unit name (`st-dru`), or a baseline's name.
+    pub unit: &'a str,
+    /// Seed index (0-based).
+    pub seed: usize,
+    /// The points.
+    pub points: &'a [EvalPoint],
+}
+
+/// Builds the tidy frame of several runs.
+pub fn frame(runs: &[RunTable<'_>]) -> Result<DataFrame> {
+    let mut experiment = Vec::new();
+    let mut unit = Vec::new();
+    let mut seed = Vec::new();
+    let mut iteration = Vec::new();
+    let mut cols: [Vec<f64>; 7] = Default::default();
+    for r in runs {
+        for p in r.points {
+            experiment.push(r.experiment.to_string());
+            unit.push(r.unit.to_string());
+            seed.push(r.seed as u32);
+            iteration.push(p.iteration as u64);
+            for (c, v) in cols.iter_mut().zip([
+                p.eval_return,
+                p.comm_amplitude,
+                p.comm_amplitude_ewma,
+                p.eval_amplitude,
+                p.train_loss,
+                p.train_return,
+                p.epsilon,
+            ]) {
+                c.push(v);
+            }
+        }
+    }
+    let [c0, c1, c2, c3, c4, c5, c6] = cols;
+    let df = DataFrame::new_infer_height(vec![
+        Column::new("experiment".into(), experiment),
+        Column::new("unit".into(), unit),
+        Column::new("seed".into(), seed),
+        Column::new("iteration".into(), iteration),
+        Column::new("eval_return".into(), c0),
+        Column::new("comm_amplitude".into(), c1),
+        Column::new("comm_amplitude_ewma".into(), c2),
+        Column::new("eval_amplitude".into(), c3),
+        Column::new("train_loss".into(), c4),
+        Column::new("train_return".into(), c5),
+        Column::new("epsilon".into(), c6),
+    ])?;
+    Ok(df)
+}
+
+/// `path` with `.tmp-<pid>` appended: where atomic writes go first.
+fn temp_path(path: &Path) -> PathBuf {
+    let mut s = path.as_os_str().to_owned();
+    s.push(format!(".tmp-{}", std::process::id()));
+    PathBuf::from(s)
+}
+
+/// Writes `bytes` to `path` atomically (temporary file in the same folder, then rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        fs::create_dir_all(dir).map_err(|e| DiscoError::io("create folder", dir, e))?;
+    }
+    let tmp = temp_path(path);
+    fs::write(&tmp, bytes).map_err(|e| DiscoError::io("write", &tmp, e))?;
+    fs::rename(&tmp, path).map_err(|e| {
+        let _ = fs::remove_file(&tmp);
+        DiscoError::io("move into place", path, e)
+    })
+}
+
+/// Writes a frame as CSV, atomically.
+pub fn write_csv(path: &Path, df: &mut DataFrame) -> Result<()> {
+    let mut buf = Vec::new();
+    CsvWriter::new(&mut buf).include_header(true).finish(df)?;
+    write_atomic(path, &buf)
+}
+
+/// Writes a value as pretty JSON, atomically (resolved configs).
+pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+    let json = serde_json::to_string_pretty(value).map_err(|e| DiscoError::Table(e.to_string()))?;
+    write_atomic(path, json.as_bytes())
+}
+
+/// Reads one result table, checking that it has the columns [`table4`] needs.
+pub fn read_table(path: &Path) -> Result<DataFrame> {
+    let malformed = |why: String| DiscoError::Malformed {
+        path: path.to_path_buf(),
+        why,
+    };
+    fs::metadata(path).map_err(|e| DiscoError::io("read", path, e))?;
+    let df = CsvReadOptions::default()
+        .with_has_header(true)
+        .with_infer_schema_length(None)
+        .try_into_reader_with_file_path(Some(path.to_path_buf()))
+        .and_then(|r| r.finish())
+        .map_err(|e| malformed(e.to_string()))?;
+    for (name, numeric) in [
+        ("experiment", false),
+        ("unit", false),
+        ("seed", true),
+        ("iteration", true),
+        ("eval_return", true),
+    ] {
+        let c = df
+            .column(name)
+            .map_err(|_| malformed(format!("no `{name}` column (expected columns {COLUMNS:?})")))?;
+        if numeric && !c.dtype().is_primitive_numeric() {
+            return Err(malformed(format!(
+                "column `{name}` is not numeric ({})",
+                c.dtype()
+            )));
+        }
+        if c.null_count() > 0 {
+            return Err(malformed(format!("column `{name}` has empty cells")));
+        }
+    }
+    if df.height() == 0 {
+        return Err(malformed("no rows".into()));
+    }
+    Ok(df)
+}
+
+/// Every `*.csv` result table directly in `dir`, sorted by name.
+pub fn table_paths(dir: &Path) -> Result<Vec<PathBuf>> {
+    let rd = fs::read_dir(dir).map_err(|e| DiscoError::io("read folder", dir, e))?;
+    let mut v: Vec<PathBuf> = rd
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "csv") && p.is_file())
+        .collect();
+    v.sort();
+    Ok(v)
+}
+
+/// The paper's Table 4: (experiment, unit) -> (mean, std).
+pub fn paper_table4(experiment: &str, unit: &str) -> Option<(f64, f64)> {
+    let row: [(f64, f64); 5] = match experiment {
+        "simple_matrix" => [
+            (2.924, 0.152),
+            (2.999, 0.005),
+            (2.685, 0.275),
+            (2.944, 0.112),
+            (2.906, 0.123),
+        ],
+        "complex_matrix" => [
+            (4.600, 0.118),
+            (4.972, 0.018),
+            (4.588, 0.048),
+            (4.672, 0.134),
+            (4.764, 0.047),
+        ],
+        "speaker_listener" => [
+            (-22.330, 4.514),
+            (-32.224, 6.833),
+            (-21.533, 4.758),
+            (-29.966, 9.430),
+            (-24.211, 5.177),
+        ],
+        "error_correction" => [
+            (9.904, 0.051),
+            (5.140, 0.413),
+            (9.892, 0.051),
+            (9.906, 0.048),
+            (9.842, 0.059),
+        ],
+        _ => return None,
+    };
+    let i = UnitKind::ALL.iter().position(|u| u.name() == unit)?;
+    Some(row[i])
+}
+
+/// One row of our Table 4.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Table4Row {
+    /// Experiment name.
+    pub experiment: String,
+    /// Unit name.
+    pub unit: String,
+    /// Mean evaluation return over the final 10% of iterations, pooled over seeds.
+    pub mean: f64,
+    /// Its standard deviation (ddof 1).
+    pub std: f64,
+    /// Number of seeds.
+    pub seeds: usize,
+    /// Training iterations of the runs (their largest evaluated iteration).
+    pub iterations: u64,
+    /// Evaluation points pooled.
+    pub points: usize,
+}
+
+/// Table 4 from result frames (concatenated): the final 10% of each run's
+/// evaluated iterations (iteration > 0.9 x the run's last), pooled over seeds.
+pub fn table4_frame(df: DataFrame) -> Result<DataFrame> {
+    let keys = [col("experiment"), col("unit"), col("seed")];
+    let last = df
+        .clone()
+        .lazy()
+        .group_by(keys.clone())
+        .agg([col("iteration").max().alias("last_iteration")]);
+    let out = df
+        .lazy()
+        .select([
+            col("experiment").cast(DataType::String),
+            col("unit").cast(DataType::String),
+            col("seed").cast(DataType::Int64),
+            col("iteration").cast(DataType::Float64),
+            col("eval_return").cast(DataType::Float64),
+        ])
+        .join(
+            last.select([
+                col("experiment").cast(DataType::String),
+                col("unit").cast(DataType::String),
+                col("seed").cast(DataType::Int64),
+                col("last_iteration").cast(DataType::Float64),
+            ]),
+            keys.clone(),
+            keys,
+            JoinArgs::new(JoinType::Inner),
+        )
+        .filter(col("iteration").gt(col("last_iteration") * lit(0.9)))
+        .group_by([col("experiment"), col("unit")])
+        .agg([
+            col("eval_return").mean().alias("mean"),
+            col("eval_return").std(1).alias("std"),
+            col("seed").n_unique().alias("seeds"),
+            col("last_iteration").max().alias("iterations"),
+            col("eval_return").count().alias("points"),
+        ])
+        .sort(["experiment", "unit"], SortMultipleOptions::default())
+        .collect()?;
+    Ok(out)
+}
+
+/// Reads every table in `dir` and computes Table 4.
+pub fn table4(dir: &Path) -> Result<Vec<Table4Row>> {
+    let paths = table_paths(dir)?;
+    if paths.is_empty() {
+        return Err(DiscoError::Malformed {
+            path: dir.to_path_buf(),
+            why: "no result tables (*.csv) in this folder: run a figure binary first".into(),
+        });
+    }
+    let mut frames = Vec::new();
+    for p in &paths {
+        let df = read_table(p)?;
+        frames.push(
+            df.lazy()
+                .select([
+                    col("experiment").cast(DataType::String),
+                    col("unit").cast(DataType::String),
+                    col("seed").cast(DataType::Int64),
+                    col("iteration").cast(DataType::Int64),
+                    col("eval_return").cast(DataType::Float64),
+                ])
+                .collect()?,
+        );
+    }
+    let mut all = frames.remove(0);
+    for f in frames {
+        all.vstack_mut(&f)?;
+    }
+    let t = table4_frame(all)?;
+    let s = |name: &str| -> Result<Vec<String>> {
+        let c = t.column(name)?.str()?.clone();
+        Ok((0..c.len())
+            .map(|i| c.get(i).unwrap_or_default().to_string())
+            .collect())
+    };
+    let f = |name: &str| -> Result<Vec<f64>> {
+        let c = t.column(name)?.cast(&DataType::Float64)?;
+        let c = c.f64()?;
+        Ok((0..c.len()).map(|i| c.get(i).unwrap_or(f64::NAN)).collect())
+    };
+    let (e, u, m, sd, n, it, pts) = (
+        s("experiment")?,
+        s("unit")?,
+        f("mean")?,
+        f("std")?,
+        f("seeds")?,
+        f("iterations")?,
+        f("points")?,
+    );
+    let mut rows: Vec<Table4Row> = (0..t.height())
+        .map(|i| Table4Row {
+            experiment: e[i].clone(),
+            unit: u[i].clone(),
+            mean: m[i],
+            std: if sd[i].is_nan() { 0.0 } else { sd[i] },
+            seeds: n[i] as usize,
+            iterations: it[i] as u64,
+            points: pts[i] as usize,
+        })
+        .collect();
+    // Paper order: experiments as in Table 4, units as in its columns, others after.
+    let exp_order = [
+        "simple_matrix",
+        "complex_matrix",
+        "speaker_listener",
+        "error_correction",
+    ];
+    let rank = |r: &Table4Row| {
+        let e = exp_order
+            .iter()
+            .position(|&x| x == r.experiment)
+            .unwrap_or(exp_order.len());
+        let u = UnitKind::ALL
+            .iter()
+            .position(|x| x.name() == r.unit)
+            .unwrap_or(UnitKind::ALL.len());
+        (e, r.experiment.clone(), u, r.unit.clone())
+    };
+    rows.sort_by_key(rank);
+    Ok(rows)
+}
+
+/// Our Table 4 beside the paper's, as Markdown.
+pub fn table4_markdown(rows: &[Table4Row]) -> String {
+    let mut s = String::from(
+        "| experiment | unit | ours: mean ± std | paper: mean ± std | seeds | iterations |\n|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        let paper = paper_table4(&r.experiment, &r.unit)
+            .map(|(m, sd)| format!("{m:.3} ± {sd:.3}"))
+            .unwrap_or_else(|| "–".into());
+        s.push_str(&format!(
+            "| {} | {} | {:.3} ± {:.3} | {} | {} | {} |\n",
+            r.experiment, r.unit, r.mean, r.std, paper, r.seeds, r.iterations
+        ));
+    }
+    s
+}
+
+/// Per-iteration mean and standard deviation over seeds of one column, for one unit.
+pub fn curve_over_seeds(
+    points: &[&[EvalPoint]],
+    value: impl Fn(&EvalPoint) -> f64,
+) -> Vec<(usize, f64, f64)> {
+    let Some(first) = points.first() else {
+        return Vec::new();
+    };
+    (0..first.len())
+        .filter(|&i| points.iter().all(|p| p.len() > i))
+        .map(|i| {
+            let vals: Vec<f64> = points.iter().map(|p| value(&p[i])).collect();
+            let n = vals.len() as f64;
+            let mean = vals.iter().sum::<f64>() / n;
+            let var = if vals.len() > 1 {
+                vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)
+            } else {
+                0.0
+            };
+            (first[i].iteration, mean, var.sqrt())
+        })
+        .collect()
+}
+
+/// Mean of the final 10% of one run's evaluation returns.
+pub fn final_mean(points: &[EvalPoint]) -> f64 {
+    let Some(last) = points.last() else {
+        return f64::NAN;
+    };
+    let cut = last.iteration as f64 * 0.9;
+    let tail: Vec<f64> = points
+        .iter()
+        .filter(|p| p.iteration as f64 > cut)
+        .map(|p| p.eval_return)
+        .collect();
+    tail.iter().sum::<f64>() / tail.len() as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pt(iteration: usize, eval_return: f64) -> EvalPoint {
+        EvalPoint {
+            iteration,
+            eval_return,
+            comm_amplitude: 0.0,
+            comm_amplitude_ewma: 0.0,
+            eval_amplitude: 0.0,
+            train_loss: 0.0,
+            train_return: 0.0,
+            epsilon: 0.0,
+        }
+    }
+
+    #[test]
+    fn table4_pools_the_final_tenth_over_seeds() {
+        let dir = std::env::temp_dir().join(format!("disco-t4-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        // 20 points per run; the final 10% are iterations 190 and 200.
+        let a: Vec<EvalPoint> = (1..=20)
+            .map(|i| pt(i * 10, if i > 18 { 3.0 } else { 0.0 }))
+            .collect();
+        let b: Vec<EvalPoint> = (1..=20)
+            .map(|i| pt(i * 10, if i > 18 { 1.0 } else { 9.0 }))
+            .collect();
+        let mut df = frame(&[
+            RunTable {
+                experiment: "simple_matrix",
+                unit: "ste",
+                seed: 0,
+                points: &a,
+            },
+            RunTable {
+                experiment: "simple_matrix",
+                unit: "ste",
+                seed: 1,
+                points: &b,
+            },
+        ])
+        .unwrap();
+        write_csv(&dir.join("fig6.csv"), &mut df).unwrap();
+        let rows = table4(&dir).unwrap();
+        assert_eq!(rows.len(), 1);
+        let r = &rows[0];
+        assert_eq!((r.seeds, r.iterations, r.points), (2, 200, 4));
+        assert!((r.mean - 2.0).abs() < 1e-12);
+        // Sample std of [3, 3, 1, 1] = sqrt(4/3).
+        assert!((r.std - (4.0f64 / 3.0).sqrt()).abs() < 1e-12);
+        let md = table4_markdown(&rows);
+        assert!(md.contains("2.999 ± 0.005"), "{md}");
+        // A malformed table is a clear error naming the file.
+        write_atomic(&dir.join("bad.csv"), b"experiment,unit\nx,y\n").unwrap();
+        let e = table4(&dir).unwrap_err().to_string();
+        assert!(e.contains("bad.csv") && e.contains("seed"), "{e}");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn empty_or_missing_folder_is_an_error() {
+        let e = table4(Path::new("/no/such/folder"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("/no/such/folder"));
+    }
+
+    #[test]
+    fn curves_and_final_means() {
+        let a = [pt(10, 1.0), pt(20, 2.0)];
+        let b = [pt(10, 3.0), pt(20, 4.0)];
+        let c = curve_over_seeds(&[&a, &b], |p| p.eval_return);
+        assert_eq!(c.len(), 2);
+        assert_eq!(c[0].0, 10);
+        assert!((c[0].1 - 2.0).abs() < 1e-12 && (c[0].2 - 2f64.sqrt()).abs() < 1e-12);
+        let run: Vec<EvalPoint> = (1..=10).map(|i| pt(i * 100, i as f64)).collect();
+        assert_eq!(final_mean(&run), 10.0);
+    }
+}
+
+/// The share of received messages that could have come from more than one input
+/// number (the paper's "overlap", claim 7): the total count of every message
+/// (column) seen for at least two inputs (rows), over the total count.
+pub fn overlap_share(counts: &ndarray::Array2<u64>) -> f64 {
+    let total: u64 = counts.iter().sum();
+    if total == 0 {
+        return 0.0;
+    }
+    let ambiguous: u64 = counts
+        .columns()
+        .into_iter()
+        .filter(|c| c.iter().filter(|&&v| v > 0).count() >= 2)
+        .map(|c| c.sum())
+        .sum();
+    ambiguous as f64 / total as f64
+}
+
+/// The share of sent messages that are not their input's most frequent message
+/// (a protocol's "stray" messages).
+pub fn stray_share(counts: &ndarray::Array2<u64>) -> f64 {
+    let total: u64 = counts.iter().sum();
+    if total == 0 {
+        return 0.0;
+    }
+    let modal: u64 = counts
+        .rows()
+        .into_iter()
+        .map(|r| r.iter().copied().max().unwrap_or(0))
+        .sum();
+    (total - modal) as f64 / total as f64
+}
+
+/// A protocol matrix (input number x message) as a Markdown table; messages as bit strings.
+pub fn protocol_markdown(counts: &ndarray::Array2<u64>, bits: usize) -> String {
+    let mut s = String::from("| input \\ message |");
+    for m in 0..counts.ncols() {
+        s.push_str(&format!(" `{:0width$b}` |", m, width = bits));
+    }
+    s.push_str("\n|---|");
+    s.push_str(&"---|".repeat(counts.ncols()));
+    s.push('\n');
+    for (i, row) in counts.rows().into_iter().enumerate() {
+        s.push_str(&format!("| {i} |"));
+        for v in row {
+            s.push_str(&format!(" {v} |"));
+        }
+        s.push('\n');
+    }
+    s
+}
+
+#[cfg(test)]
+mod protocol_tests {
+    use super::*;
+    use crate::channel::Channel;
+    use crate::rng::rng_from_seed;
+    use ndarray::Array2;
+
+    /// Sends `copies` copies of each input's code word through a bit-flip channel
+    /// (p = 1/2, one bit) and counts input x received message.
+    fn received(code: &[&[f32]], copies: usize) -> Array2<u64> {
+        let bits = code[0].len();
+        let mut counts = Array2::zeros((code.len(), 1 << bits));
+        let ch = Channel::BitFlip { p: 0.5, k: 1 };
+        let mut rng = rng_from_seed(1);
+        for (i, word) in code.iter().enumerate() {
+            let m = Array2::from_shape_fn((copies, bits), |(_, b)| word[b]);
+            let (out, _) = ch.forward(m.view(), bits, &mut rng);
+            for r in out.rows() {
+                counts[[i, crate::dial::message_index(r.as_slice().unwrap())]] += 1;
+            }
+        }
+        counts
+    }
+
+    #[test]
+    fn a_repetition_code_never_overlaps_after_one_flip() {
+        let c = received(&[&[0.0, 0.0, 0.0], &[1.0, 1.0, 1.0]], 2000);
+        assert_eq!(overlap_share(&c), 0.0);
+        // All four received patterns per input occur.
+        assert_eq!(c.iter().filter(|&&v| v > 0).count(), 8);
+    }
+
+    #[test]
+    fn a_one_bit_code_overlaps_fully() {
+        let c = received(&[&[0.0], &[1.0]], 2000);
+        assert_eq!(overlap_share(&c), 1.0);
+    }
+
+    #[test]
+    fn codes_one_flip_apart_overlap_partly_and_strays_count() {
+        // 000 vs 100: received 000 and 100 occur for both inputs.
+        let c = received(&[&[0.0, 0.0, 0.0], &[1.0, 0.0, 0.0]], 4000);
+        let o = overlap_share(&c);
+        // Each input: unflipped (1/2) or first-bit flip (1/6) lands on the shared pair.
+        assert!((o - 2.0 / 3.0).abs() < 0.03, "{o}");
+        let sent = Array2::from_shape_vec((2, 2), vec![99u64, 1, 0, 100]).unwrap();
+        assert!((stray_share(&sent) - 0.005).abs() < 1e-12);
+        assert!(protocol_markdown(&sent, 1).contains("| 0 | 99 | 1 |"));
+    }
+}

@@ -1,0 +1,96 @@
+//! Paper Figure 10: error correction over a noisy channel.
+//!
+//! Claim 6 of the spec: STE fails (about 5 of 10), the other four reach about 9.9
+//! (paper Table 4: DRU 9.904, STE 5.140, GS 9.892, ST-DRU 9.906, ST-GS 9.842).
+//! The trained networks are saved for `fig11_confusion_matrices`.
+//!
+//! The setup (`MatrixPreset::error_correction`): N = 10 agents, M = 2 numbers, 3-bit messages,
+//! each message copy corrupted with probability 1/2 by one flipped bit (in training and evaluation); 5 units x 5 seeds x 50k iterations, in parallel over the cores;
+//! `--quick` runs 5k iterations x 2 seeds in about a minute. The README's "Results" has our numbers.
+//!
+//! `cargo run --release --bin fig10_error_correction`, then `rerun recordings/fig10_error_correction.rrd`;
+//! `cargo run --release --bin table4` summarises every table in `analysis/data/`.
+
+use clap::Parser;
+use disco::channel::Channel;
+use disco::config::{TrainArgs, TrainConfig};
+use disco::experiment::{print_summary, run_matrix_figure, MatrixFigure, SweepArgs};
+use disco::presets::MatrixPreset;
+
+/// The paper's description of Figure 10.
+const PAPER_WORDS: &str = "This figure shows the evolution of the mean return during training. We see that only the Straight Through Estimator method is unable to learn in this environment. The Straight Through Estimator achieves a reward of 5 with peaks of 6.5. The other methods are able to reach a reward close to the maximum reward of 10. They reach their maximum return after 40k training iterations.";
+
+/// error correction over a noisy channel (paper Figure 10): DIAL with each discretization unit on the Matrix game
+/// (N = 10, M = 2, 3-bit messages, half the copies with one bit flipped). Writes a Rerun recording and a result
+/// table (analysis/data/fig10_error_correction.csv) and prints the final-10% returns beside the
+/// paper's Table 4.
+#[derive(Parser, Debug)]
+#[command(version, about, long_about = None)]
+struct Args {
+    #[command(flatten)]
+    sweep: SweepArgs,
+    #[command(flatten)]
+    train: TrainArgs,
+    /// Bits per message [default: 3]
+    #[arg(long)]
+    bits: Option<usize>,
+    /// Probability that a message copy is corrupted [default: 0.5]
+    #[arg(long)]
+    flip_prob: Option<f64>,
+    /// Bits flipped per corruption [default: 1]
+    #[arg(long)]
+    flip_bits: Option<usize>,
+}
+
+fn run(args: Args) -> anyhow::Result<()> {
+    // Config: the experiment, the shared trainer defaults with this figure's
+    // budget, then the user's flags.
+    let preset = MatrixPreset::error_correction();
+    let mut sweep = args.sweep.clone();
+    let mut train = TrainConfig {
+        iterations: preset.iterations,
+        ..TrainConfig::default()
+    };
+    if sweep.quick {
+        train.iterations = preset.quick_iterations;
+        sweep.seeds = sweep.seeds.min(preset.quick_seeds);
+    }
+    args.train.apply(&mut train);
+    let mut setup = preset.setup.clone();
+    if let Some(b) = args.bits {
+        setup.bits = b;
+    }
+    if let Channel::BitFlip { p, k } = &mut setup.channel {
+        *p = args.flip_prob.unwrap_or(*p);
+        *k = args.flip_bits.unwrap_or(*k);
+    }
+    let fig = MatrixFigure {
+        binary: preset.binary,
+        experiment: preset.experiment,
+        title: "Figure 10: error correction over a noisy channel",
+        paper_words: PAPER_WORDS,
+        setup,
+        train,
+        ewma_alpha: 5e-5,
+        protocol_episodes: 2_000,
+    };
+
+    // Training, recording and tables: every (unit, seed) run in parallel.
+    let out = run_matrix_figure(&fig, &sweep)?;
+
+    print_summary(fig.experiment, &out.summary);
+    println!(
+        "{} runs in {:.1} s; table: {}",
+        out.runs.len(),
+        out.seconds,
+        out.table_path.display()
+    );
+    if let Some(p) = out.recording_path {
+        println!("recording: {}", p.display());
+    }
+    Ok(())
+}
+
+fn main() -> anyhow::Result<()> {
+    run(Args::parse())
+}

@@ -1,0 +1,84 @@
+//! Paper Figure 6: DIAL on the Simple Matrix game.
+//!
+//! Claim 1 of the spec: every unit but GS ends near the maximum return of 3; GS is lowest
+//! (paper Table 4: DRU 2.924, STE 2.999, GS 2.685, ST-DRU 2.944, ST-GS 2.906).
+//!
+//! The setup (`MatrixPreset::simple_matrix`): N = 3 agents, M = 4 numbers, 2-bit messages,
+//! a perfect channel; 5 units x 5 seeds x 80k iterations, in parallel over the cores;
+//! `--quick` runs 8k iterations x 2 seeds in about a minute. The README's "Results" has our numbers.
+//!
+//! `cargo run --release --bin fig6_simple_matrix`, then `rerun recordings/fig6_simple_matrix.rrd`;
+//! `cargo run --release --bin table4` summarises every table in `analysis/data/`.
+
+use clap::Parser;
+use disco::config::{TrainArgs, TrainConfig};
+use disco::experiment::{print_summary, run_matrix_figure, MatrixFigure, SweepArgs};
+use disco::presets::MatrixPreset;
+
+/// The paper's description of Figure 6.
+const PAPER_WORDS: &str = "This figure shows the evolution of the mean return during training. We see that only the Straight Through Estimator method is able to achieve the maximum reward of 3 after 70k training iterations. The Discretize Regularize Unit, Straight Through Discretize Regularize Unit and the Straight Through Gumbel Softmax reach a reward of 2.9 after 40k training iterations. The Gumbel Softmax achieves the worst results. It reaches a reward of 2.7 after 20k training iterations.";
+
+/// DIAL on the Simple Matrix game (paper Figure 6): DIAL with each discretization unit on the Matrix game
+/// (N = 3, M = 4, 2-bit messages). Writes a Rerun recording and a result
+/// table (analysis/data/fig6_simple_matrix.csv) and prints the final-10% returns beside the
+/// paper's Table 4.
+#[derive(Parser, Debug)]
+#[command(version, about, long_about = None)]
+struct Args {
+    #[command(flatten)]
+    sweep: SweepArgs,
+    #[command(flatten)]
+    train: TrainArgs,
+    /// Bits per message [default: the paper's]
+    #[arg(long)]
+    bits: Option<usize>,
+}
+
+fn run(args: Args) -> anyhow::Result<()> {
+    // Config: the experiment, the shared trainer defaults with this figure's
+    // budget, then the user's flags.
+    let preset = MatrixPreset::simple_matrix();
+    let mut sweep = args.sweep.clone();
+    let mut train = TrainConfig {
+        iterations: preset.iterations,
+        ..TrainConfig::default()
+    };
+    if sweep.quick {
+        train.iterations = preset.quick_iterations;
+        sweep.seeds = sweep.seeds.min(preset.quick_seeds);
+    }
+    args.train.apply(&mut train);
+    let mut setup = preset.setup.clone();
+    if let Some(b) = args.bits {
+        setup.bits = b;
+    }
+    let fig = MatrixFigure {
+        binary: preset.binary,
+        experiment: preset.experiment,
+        title: "Figure 6: DIAL on the Simple Matrix game",
+        paper_words: PAPER_WORDS,
+        setup,
+        train,
+        ewma_alpha: 5e-5,
+        protocol_episodes: 2_000,
+    };
+
+    // Training, recording and tables: every (unit, seed) run in parallel.
+    let out = run_matrix_figure(&fig, &sweep)?;
+
+    print_summary(fig.experiment, &out.summary);
+    println!(
+        "{} runs in {:.1} s; table: {}",
+        out.runs.len(),
+        out.seconds,
+        out.table_path.display()
+    );
+    if let Some(p) = out.recording_path {
+        println!("recording: {}", p.display());
+    }
+    Ok(())
+}
+
+fn main() -> anyhow::Result<()> {
+    run(Args::parse())
+}

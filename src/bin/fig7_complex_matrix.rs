@@ -1,0 +1,86 @@
+//! Paper Figure 7: DIAL on the Complex Matrix game.
+//!
+//! Claims 2-4 of the spec: STE alone is near the maximum of 5, after about 5k iterations,
+//! while the noisy units sit near 2.5 until about 15k; ST-DRU beats DRU and ST-GS beats GS
+//! (paper Table 4: DRU 4.600, STE 4.972, GS 4.588, ST-DRU 4.672, ST-GS 4.764).
+//! Fig. 8 (`fig8_comm_amplitude`) reads the amplitude columns of this figure's table.
+//!
+//! The setup (`MatrixPreset::complex_matrix`): N = 5 agents, M = 256 numbers, 8-bit messages,
+//! a perfect channel; 5 units x 5 seeds x 100k iterations, in parallel over the cores;
+//! `--quick` runs 10k iterations x 1 seed in about a minute. The README's "Results" has our numbers.
+//!
+//! `cargo run --release --bin fig7_complex_matrix`, then `rerun recordings/fig7_complex_matrix.rrd`;
+//! `cargo run --release --bin table4` summarises every table in `analysis/data/`.
+
+use clap::Parser;
+use disco::config::{TrainArgs, TrainConfig};
+use disco::experiment::{print_summary, run_matrix_figure, MatrixFigure, SweepArgs};
+use disco::presets::MatrixPreset;
+
+/// The paper's description of Figure 7.
+const PAPER_WORDS: &str = "This figure shows the evolution of the mean return during training. We see that only the Straight Through Estimator method is able to achieve the maximum reward of 5 after 5k training iterations. The Discretize Regularize Unit, the Gumbel Softmax, the Straight Through Discretize Regularize Unit and the Straight Through Gumbel Softmax achieve a reward around 2.5 until they start improving after 15k training iterations. They reach a reward of 4.6 after 80k training iterations.";
+
+/// DIAL on the Complex Matrix game (paper Figure 7): DIAL with each discretization unit on the Matrix game
+/// (N = 5, M = 256, 8-bit messages). Writes a Rerun recording and a result
+/// table (analysis/data/fig7_complex_matrix.csv) and prints the final-10% returns beside the
+/// paper's Table 4.
+#[derive(Parser, Debug)]
+#[command(version, about, long_about = None)]
+struct Args {
+    #[command(flatten)]
+    sweep: SweepArgs,
+    #[command(flatten)]
+    train: TrainArgs,
+    /// Bits per message [default: the paper's]
+    #[arg(long)]
+    bits: Option<usize>,
+}
+
+fn run(args: Args) -> anyhow::Result<()> {
+    // Config: the experiment, the shared trainer defaults with this figure's
+    // budget, then the user's flags.
+    let preset = MatrixPreset::complex_matrix();
+    let mut sweep = args.sweep.clone();
+    let mut train = TrainConfig {
+        iterations: preset.iterations,
+        ..TrainConfig::default()
+    };
+    if sweep.quick {
+        train.iterations = preset.quick_iterations;
+        sweep.seeds = sweep.seeds.min(preset.quick_seeds);
+    }
+    args.train.apply(&mut train);
+    let mut setup = preset.setup.clone();
+    if let Some(b) = args.bits {
+        setup.bits = b;
+    }
+    let fig = MatrixFigure {
+        binary: preset.binary,
+        experiment: preset.experiment,
+        title: "Figure 7: DIAL on the Complex Matrix game",
+        paper_words: PAPER_WORDS,
+        setup,
+        train,
+        ewma_alpha: 5e-5,
+        protocol_episodes: 2_000,
+    };
+
+    // Training, recording and tables: every (unit, seed) run in parallel.
+    let out = run_matrix_figure(&fig, &sweep)?;
+
+    print_summary(fig.experiment, &out.summary);
+    println!(
+        "{} runs in {:.1} s; table: {}",
+        out.runs.len(),
+        out.seconds,
+        out.table_path.display()
+    );
+    if let Some(p) = out.recording_path {
+        println!("recording: {}", p.display());
+    }
+    Ok(())
+}
+
+fn main() -> anyhow::Result<()> {
+    run(Args::parse())
+}

@@ -1,0 +1,43 @@
+//! Response histograms for any unit, including the STE, which the paper describes
+//! but does not plot (its training output is H(x), like the DRU in evaluation).
+//!
+//! `cargo run --release --bin response_histograms -- --unit ste`, then
+//! `rerun recordings/response_ste.rrd`.
+
+use clap::Parser;
+use disco::discretize::UnitKind;
+use disco::response::{run_figure, ResponseArgs, ResponseFigure};
+
+/// Response histograms of one discretization unit: 10,000 outputs at x = +-0.1 and
+/// +-2.0, in training and evaluation mode (as the paper's Figs. 2-5).
+#[derive(Parser, Debug)]
+#[command(version, about, long_about = None)]
+struct Args {
+    /// The unit
+    #[arg(long, value_enum, default_value_t = UnitKind::Ste)]
+    unit: UnitKind,
+    #[command(flatten)]
+    response: ResponseArgs,
+}
+
+fn run(args: Args) -> anyhow::Result<()> {
+    let binary: &'static str = match args.unit {
+        UnitKind::Dru => "response_dru",
+        UnitKind::Ste => "response_ste",
+        UnitKind::Gs => "response_gs",
+        UnitKind::StDru => "response_st-dru",
+        UnitKind::StGs => "response_st-gs",
+    };
+    let fig = ResponseFigure {
+        binary,
+        unit: args.unit,
+        title: "Response histograms",
+        paper_words: "",
+    };
+    run_figure(&fig, &args.response)?;
+    Ok(())
+}
+
+fn main() -> anyhow::Result<()> {
+    run(Args::parse())
+}

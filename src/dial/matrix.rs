@@ -1,0 +1,719 @@
+//! DIAL on the Matrix game: one-step episodes, all agents identical with shared
+//! parameters, no bootstrapping (the Q-target is the team reward itself).
+
+use ndarray::{Array2, ArrayView2};
+use rand::Rng as _;
+use serde::{Deserialize, Serialize};
+
+use crate::channel::Channel;
+use crate::config::TrainConfig;
+use crate::discretize::{DiscretizationUnit, UnitKind};
+use crate::env::MatrixGame;
+use crate::error::{DiscoError, Result};
+use crate::nn::{clip_grad_norm, InputSpec, Net, NetSpec, Obs, Optimizer};
+use crate::rng::{derive_seed, rng_from_seed, Rng};
+
+/// The environment and message side of a Matrix experiment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MatrixSetup {
+    /// N, the number of agents.
+    pub agents: usize,
+    /// M, the numbers an agent can get.
+    pub numbers: usize,
+    /// Bits per message.
+    pub bits: usize,
+    /// The channel between senders and receivers (also used in evaluation).
+    pub channel: Channel,
+}
+
+/// Largest message size we accept (2^16 distinct messages).
+pub const MAX_BITS: usize = 16;
+
+impl MatrixSetup {
+    /// Validates the setup: N >= 2, M >= 2, 1 <= bits <= 16, 2^bits >= M, a valid channel.
+    pub fn check(&self) -> Result<()> {
+        MatrixGame::check(self.agents, self.numbers)?;
+        if self.bits == 0 || self.bits > MAX_BITS {
+            return Err(DiscoError::invalid(
+                "bits",
+                self.bits,
+                format!("must be in 1..={MAX_BITS}"),
+            ));
+        }
+        if (1usize << self.bits) < self.numbers {
+            return Err(DiscoError::invalid(
+                "bits",
+                self.bits,
+                format!(
+                    "{} bits give {} messages, fewer than the {} numbers to tell apart",
+                    self.bits,
+                    1usize << self.bits,
+                    self.numbers
+                ),
+            ));
+        }
+        self.channel.check(self.bits)
+    }
+
+    /// Width of a receiver's message input: the other N - 1 agents' bits.
+    pub fn received_width(&self) -> usize {
+        (self.agents - 1) * self.bits
+    }
+}
+
+/// The index of a message read as a binary number, bit 0 most significant.
+pub fn message_index(bits: &[f32]) -> usize {
+    bits.iter()
+        .fold(0, |acc, &b| (acc << 1) | usize::from(b > 0.5))
+}
+
+/// One evaluation's outcome.
+#[derive(Debug, Clone)]
+pub struct EvalOutcome {
+    /// Mean episode return (number of right answers).
+    pub mean_return: f64,
+    /// Mean |x| over all bits of all messages sent.
+    pub amplitude: f64,
+    /// The messages sent, one row per (episode, agent), bits as 0/1, at most
+    /// `keep_messages` episodes.
+    pub messages: Array2<u8>,
+    /// The numbers behind `messages`, same rows.
+    pub message_numbers: Vec<usize>,
+    /// counts[number][message] of messages as sent, when asked for.
+    pub sent_codes: Option<Array2<u64>>,
+    /// counts[sender's number][message] of message copies as received (after the channel).
+    pub received_codes: Option<Array2<u64>>,
+}
+
+/// One row of a run's result table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EvalPoint {
+    /// Training iterations done.
+    pub iteration: usize,
+    /// Mean evaluation return.
+    pub eval_return: f64,
+    /// Mean |x| in training over the iterations since the last evaluation.
+    pub comm_amplitude: f64,
+    /// The training amplitude smoothed per iteration by an EWMA (alpha as configured).
+    pub comm_amplitude_ewma: f64,
+    /// Mean |x| in the evaluation episodes.
+    pub eval_amplitude: f64,
+    /// Mean TD loss since the last evaluation.
+    pub train_loss: f64,
+    /// Mean training return (with exploration) since the last evaluation.
+    pub train_return: f64,
+    /// Exploration epsilon at this iteration.
+    pub epsilon: f64,
+}
+
+/// DIAL for the Matrix game, one run.
+#[derive(Debug)]
+pub struct MatrixTrainer {
+    setup: MatrixSetup,
+    cfg: TrainConfig,
+    unit: DiscretizationUnit,
+    /// The shared C-Net (number -> one logit per bit).
+    pub cnet: Net,
+    /// The shared A-Net (number + received messages -> Q(same), Q(different)).
+    pub anet: Net,
+    c_opt: Optimizer,
+    a_opt: Optimizer,
+    c_grad: Vec<f32>,
+    a_grad: Vec<f32>,
+    rng: Rng,
+    iteration: usize,
+    /// For receiving row r and slot s: the sending row.
+    recv_src: Vec<usize>,
+}
+
+/// What one training iteration measured.
+#[derive(Debug, Clone, Copy)]
+pub struct IterStats {
+    /// Mean TD loss.
+    pub loss: f64,
+    /// Mean |x|.
+    pub amplitude: f64,
+    /// Mean team return of the batch (with exploration).
+    pub mean_return: f64,
+}
+
+/// Builds, for `episodes` episodes of `n` agents, the sending row of each
+/// (receiving row, slot): slot s of agent i is agent s if s < i, else s + 1.
+fn receive_table(episodes: usize, n: usize) -> Vec<usize> {
+    let mut t = Vec::with_capacity(episodes * n * (n - 1));
+    for b in 0..episodes {
+        for i in 0..n {
+            for s in 0..n - 1 {
+                let j = if s < i { s } else { s + 1 };
+                t.push(b * n + j);
+            }
+        }
+    }
+    t
+}
+
+/// Copies each receiver's incoming messages into one row: rows x (N-1)*bits.
+fn gather_received(m: ArrayView2<f32>, table: &[usize], slots: usize) -> Array2<f32> {
+    let bits = m.ncols();
+    let rows = table.len() / slots;
+    let mut r = Array2::zeros((rows, slots * bits));
+    for (row, srcs) in table.chunks_exact(slots).enumerate() {
+        let mut out = r.row_mut(row);
+        let out = out.as_slice_mut().expect("row-major");
+        for (s, &src) in srcs.iter().enumerate() {
+            let m_row = m.row(src);
+            for (o, &v) in out[s * bits..(s + 1) * bits].iter_mut().zip(m_row.iter()) {
+                *o = v;
+            }
+        }
+    }
+    r
+}
+
+/// The adjoint of [`gather_received`]: sums each copy's gradient into its sender's row.
+fn scatter_received(
+    d: ArrayView2<f32>,
+    table: &[usize],
+    slots: usize,
+    senders: usize,
+    bits: usize,
+) -> Array2<f32> {
+    let mut dm = Array2::zeros((senders, bits));
+    for (row, srcs) in table.chunks_exact(slots).enumerate() {
+        let d_row = d.row(row);
+        for (s, &src) in srcs.iter().enumerate() {
+            let mut out = dm.row_mut(src);
+            for b in 0..bits {
+                out[b] += d_row[s * bits + b];
+            }
+        }
+    }
+    dm
+}
+
+fn argmax2(q: ArrayView2<f32>, r: usize) -> usize {
+    usize::from(q[[r, 1]] > q[[r, 0]])
+}
+
+impl MatrixTrainer {
+    /// A fresh trainer: networks initialised from `seed`, and the unit of `kind`.
+    pub fn new(setup: MatrixSetup, cfg: TrainConfig, kind: UnitKind, seed: u64) -> Result<Self> {
+        setup.check()?;
+        cfg.check()?;
+        let unit = kind.build(cfg.unit)?;
+        let mut init_rng = rng_from_seed(derive_seed(seed, &["init"]));
+        let cnet = Net::new(
+            NetSpec {
+                input: InputSpec::OneHot(setup.numbers),
+                msg_in: 0,
+                hidden: vec![cfg.c_hidden],
+                out: setup.bits,
+            },
+            &mut init_rng,
+        )?;
+        let anet = Net::new(
+            NetSpec {
+                input: InputSpec::OneHot(setup.numbers),
+                msg_in: setup.received_width(),
+                hidden: vec![cfg.a_hidden, cfg.a_hidden],
+                out: 2,
+            },
+            &mut init_rng,
+        )?;
+        let c_opt = Optimizer::new(cfg.optimizer, cfg.lr, cnet.n_params());
+        let a_opt = Optimizer::new(cfg.optimizer, cfg.lr, anet.n_params());
+        Ok(Self {
+            recv_src: receive_table(cfg.batch, setup.agents),
+            c_grad: cnet.zero_grad(),
+            a_grad: anet.zero_grad(),
+            rng: rng_from_seed(derive_seed(seed, &["train"])),
+            setup,
+            cfg,
+            unit,
+            cnet,
+            anet,
+            c_opt,
+            a_opt,
+            iteration: 0,
+        })
+    }
+
+    /// The setup.
+    pub fn setup(&self) -> &MatrixSetup {
+        &self.setup
+    }
+
+    /// Iterations done.
+    pub fn iteration(&self) -> usize {
+        self.iteration
+    }
+
+    /// Forward and backward of one batch at given numbers, with the given actions
+    /// (`None`: epsilon-greedy). Returns the loss and leaves the gradients in
+    /// `c_grad` / `a_grad`. Used by [`Self::train_iteration`] and the gradient tests.
+    fn forward_backward(&mut self, numbers: &[usize], eps: f32) -> IterStats {
+        let n = self.setup.agents;
+        let bits = self.setup.bits;
+        let rows = numbers.len();
+        let episodes = rows / n;
+        let slots = n - 1;
+
+        let (x, c_cache) = self.cnet.forward(Obs::Index(numbers.to_vec()), None);
+        let amplitude = f64::from(x.iter().map(|v| v.abs()).sum::<f32>()) / x.len() as f64;
+        let (m, u_cache) = self.unit.forward_train(x.view(), &mut self.rng);
+        let received = gather_received(m.view(), &self.recv_src, slots);
+        let (received, ch_cache) = self
+            .setup
+            .channel
+            .forward(received.view(), bits, &mut self.rng);
+        let (q, a_cache) = self
+            .anet
+            .forward(Obs::Index(numbers.to_vec()), Some(received));
+
+        let mut actions = vec![0usize; rows];
+        for (r, a) in actions.iter_mut().enumerate() {
+            *a = if self.rng.random::<f32>() < eps {
+                self.rng.random_range(0..2)
+            } else {
+                argmax2(q.view(), r)
+            };
+        }
+        let mut rewards = vec![0.0f32; n];
+        let mut dq = Array2::zeros((rows, 2));
+        let mut loss = 0.0f64;
+        let mut total_return = 0.0f64;
+        let scale = 1.0 / rows as f32;
+        for b in 0..episodes {
+            let range = b * n..(b + 1) * n;
+            MatrixGame::rewards_into(
+                &numbers[range.clone()],
+                &actions[range.clone()],
+                &mut rewards,
+            );
+            let team: f32 = rewards.iter().sum();
+            total_return += f64::from(team);
+            for r in range {
+                let err = q[[r, actions[r]]] - team;
+                loss += f64::from(err * err);
+                dq[[r, actions[r]]] = 2.0 * err * scale;
+            }
+        }
+
+        self.a_grad.iter_mut().for_each(|g| *g = 0.0);
+        self.c_grad.iter_mut().for_each(|g| *g = 0.0);
+        let d_received = self
+            .anet
+            .backward(&a_cache, dq.view(), &mut self.a_grad, true)
+            .expect("the A-Net has a message input");
+        let d_received = self.setup.channel.backward(&ch_cache, d_received.view());
+        let dm = scatter_received(d_received.view(), &self.recv_src, slots, rows, bits);
+        let dx = self.unit.backward(&u_cache, dm.view());
+        self.cnet
+            .backward(&c_cache, dx.view(), &mut self.c_grad, false);
+
+        IterStats {
+            loss: loss / rows as f64,
+            amplitude,
+            mean_return: total_return / episodes as f64,
+        }
+    }
+
+    /// One training iteration: a batch of episodes, one gradient step on both nets.
+    pub fn train_iteration(&mut self) -> IterStats {
+        let n = self.setup.agents;
+        let mut numbers = vec![0usize; self.cfg.batch * n];
+        for ep in numbers.chunks_exact_mut(n) {
+            MatrixGame::sample_into(n, self.setup.numbers, &mut self.rng, ep);
+        }
+        let eps = self.cfg.epsilon(self.iteration);
+        let stats = self.forward_backward(&numbers, eps);
+        if self.cfg.grad_clip > 0.0 {
+            clip_grad_norm(&mut self.a_grad, self.cfg.grad_clip);
+            clip_grad_norm(&mut self.c_grad, self.cfg.grad_clip);
+        }
+        self.a_opt.step(&mut self.anet.params, &self.a_grad);
+        self.c_opt.step(&mut self.cnet.params, &self.c_grad);
+        self.iteration += 1;
+        stats
+    }
+
+    /// Greedy evaluation with the units in evaluation mode and the same channel.
+    /// Keeps the messages of the first `keep_messages` episodes; counts codes when
+    /// `count_codes` (needs 2^bits * M counters).
+    pub fn evaluate(
+        &self,
+        episodes: usize,
+        rng: &mut Rng,
+        keep_messages: usize,
+        count_codes: bool,
+    ) -> EvalOutcome {
+        let n = self.setup.agents;
+        let bits = self.setup.bits;
+        let rows = episodes * n;
+        let mut numbers = vec![0usize; rows];
+        for ep in numbers.chunks_exact_mut(n) {
+            MatrixGame::sample_into(n, self.setup.numbers, rng, ep);
+        }
+        let x = self.cnet.predict(Obs::Index(numbers.clone()), None);
+        let amplitude = f64::from(x.iter().map(|v| v.abs()).sum::<f32>()) / x.len() as f64;
+        let m = self.unit.forward_eval(x.view(), rng);
+        let table = receive_table(episodes, n);
+        let sent = gather_received(m.view(), &table, n - 1);
+        let (received, _) = self.setup.channel.forward(sent.view(), bits, rng);
+        let q = self
+            .anet
+            .predict(Obs::Index(numbers.clone()), Some(received.clone()));
+        let mut rewards = vec![0.0f32; n];
+        let mut total = 0.0f64;
+        let actions: Vec<usize> = (0..rows).map(|r| argmax2(q.view(), r)).collect();
+        for b in 0..episodes {
+            let range = b * n..(b + 1) * n;
+            MatrixGame::rewards_into(&numbers[range.clone()], &actions[range], &mut rewards);
+            total += f64::from(rewards.iter().sum::<f32>());
+        }
+        let keep = keep_messages.min(episodes) * n;
+        let messages = Array2::from_shape_fn((keep, bits), |(r, b)| u8::from(m[[r, b]] > 0.5));
+        let (sent_codes, received_codes) = if count_codes {
+            let mut s = Array2::zeros((self.setup.numbers, 1 << bits));
+            for r in 0..rows {
+                let row = m.row(r);
+                s[[
+                    numbers[r],
+                    message_index(row.as_slice().expect("row-major")),
+                ]] += 1;
+            }
+            let mut rc = Array2::zeros((self.setup.numbers, 1 << bits));
+            for (r, srcs) in table.chunks_exact(n - 1).enumerate() {
+                let row = received.row(r);
+                let row = row.as_slice().expect("row-major");
+                for (slot, &src) in srcs.iter().enumerate() {
+                    rc[[
+                        numbers[src],
+                        message_index(&row[slot * bits..(slot + 1) * bits]),
+                    ]] += 1;
+                }
+            }
+            (Some(s), Some(rc))
+        } else {
+            (None, None)
+        };
+        EvalOutcome {
+            mean_return: total / episodes as f64,
+            amplitude,
+            messages,
+            message_numbers: numbers[..keep].to_vec(),
+            sent_codes,
+            received_codes,
+        }
+    }
+
+    /// The C-Net's parameter gradient of the receivers' loss on a fixed batch, with
+    /// exploration off (for the inter-agent gradient tests). Returns (loss, gradient).
+    pub fn c_net_gradient(&mut self, numbers: &[usize]) -> (f64, Vec<f32>) {
+        self.recv_src = receive_table(numbers.len() / self.setup.agents, self.setup.agents);
+        let stats = self.forward_backward(numbers, 0.0);
+        (stats.loss, self.c_grad.clone())
+    }
+
+    /// The receivers' loss on a fixed batch with greedy actions, with the trainer's
+    /// RNG reset to `noise_seed` first (so that the unit's noise repeats).
+    pub fn loss_at(&mut self, numbers: &[usize], noise_seed: u64) -> f64 {
+        self.rng = rng_from_seed(noise_seed);
+        self.c_net_gradient(numbers).0
+    }
+
+    /// Resets the training RNG (tests hold the unit's noise fixed this way).
+    pub fn reseed(&mut self, seed: u64) {
+        self.rng = rng_from_seed(seed);
+    }
+}
+
+/// A trained Matrix run as saved to disk (JSON): enough to evaluate it again.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SavedMatrixRun {
+    /// Format version (1).
+    pub format: u32,
+    /// The environment and channel.
+    pub setup: MatrixSetup,
+    /// The trainer's configuration.
+    pub train: TrainConfig,
+    /// The unit.
+    pub unit: UnitKind,
+    /// The run's seed.
+    pub seed: u64,
+    /// Iterations trained.
+    pub iterations: usize,
+    /// The C-Net.
+    pub cnet: crate::nn::SavedNet,
+    /// The A-Net.
+    pub anet: crate::nn::SavedNet,
+}
+
+impl MatrixTrainer {
+    /// The run's saved form.
+    pub fn to_saved(&self, seed: u64) -> SavedMatrixRun {
+        SavedMatrixRun {
+            format: 1,
+            setup: self.setup.clone(),
+            train: self.cfg.clone(),
+            unit: self.unit.kind(),
+            seed,
+            iterations: self.iteration,
+            cnet: self.cnet.to_saved(),
+            anet: self.anet.to_saved(),
+        }
+    }
+
+    /// Rebuilds a trained run, checking that the networks fit the setup.
+    pub fn from_saved(saved: SavedMatrixRun) -> Result<Self> {
+        if saved.format != 1 {
+            return Err(DiscoError::invalid(
+                "format",
+                saved.format,
+                "this version reads format 1",
+            ));
+        }
+        let mut t = MatrixTrainer::new(saved.setup, saved.train, saved.unit, saved.seed)?;
+        let cnet = Net::from_saved(saved.cnet)?;
+        let anet = Net::from_saved(saved.anet)?;
+        if cnet.spec() != t.cnet.spec() || anet.spec() != t.anet.spec() {
+            return Err(DiscoError::invalid(
+                "networks",
+                "saved shapes",
+                "the saved networks do not fit the saved setup and configuration",
+            ));
+        }
+        t.cnet = cnet;
+        t.anet = anet;
+        t.iteration = saved.iterations;
+        Ok(t)
+    }
+
+    /// Writes the run to `path` as JSON (atomically).
+    pub fn save(&self, seed: u64, path: &std::path::Path) -> Result<()> {
+        crate::analysis::write_json(path, &self.to_saved(seed))
+    }
+
+    /// Loads a run saved by [`Self::save`]; a missing or corrupt file is a clear error.
+    pub fn load(path: &std::path::Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| DiscoError::io("read", path, e))?;
+        let saved: SavedMatrixRun =
+            serde_json::from_str(&text).map_err(|e| DiscoError::Malformed {
+                path: path.to_path_buf(),
+                why: format!("not a saved Matrix run: {e}"),
+            })?;
+        Self::from_saved(saved).map_err(|e| DiscoError::Malformed {
+            path: path.to_path_buf(),
+            why: e.to_string(),
+        })
+    }
+}
+
+/// What a whole run produced.
+#[derive(Debug)]
+pub struct RunOutcome {
+    /// One row per evaluation.
+    pub points: Vec<EvalPoint>,
+    /// The trained trainer (networks), for analysis after the run.
+    pub trainer: MatrixTrainer,
+}
+
+/// Trains one run, evaluating every `cfg.eval_every` iterations and calling
+/// `on_eval` with each point and its evaluation (for progress and recording).
+/// `ewma_alpha` smooths the training amplitude per iteration (paper Fig. 8: 5e-5).
+pub fn run_matrix(
+    setup: &MatrixSetup,
+    cfg: &TrainConfig,
+    kind: UnitKind,
+    seed: u64,
+    ewma_alpha: f64,
+    mut on_eval: impl FnMut(&EvalPoint, &EvalOutcome),
+) -> Result<RunOutcome> {
+    let mut trainer = MatrixTrainer::new(setup.clone(), cfg.clone(), kind, seed)?;
+    let mut eval_rng = rng_from_seed(derive_seed(seed, &["eval"]));
+    let mut points = Vec::with_capacity(cfg.iterations / cfg.eval_every + 1);
+    let (mut loss, mut amp, mut ret, mut count) = (0.0, 0.0, 0.0, 0usize);
+    // Bias-corrected EWMA (pandas' adjust=True): num / den.
+    let (mut ew_num, mut ew_den) = (0.0f64, 0.0f64);
+    for it in 1..=cfg.iterations {
+        let s = trainer.train_iteration();
+        loss += s.loss;
+        amp += s.amplitude;
+        ret += s.mean_return;
+        count += 1;
+        ew_num = (1.0 - ewma_alpha) * ew_num + s.amplitude;
+        ew_den = (1.0 - ewma_alpha) * ew_den + 1.0;
+        if it % cfg.eval_every == 0 || it == cfg.iterations {
+            let ev = trainer.evaluate(cfg.eval_episodes, &mut eval_rng, 4, false);
+            let c = count as f64;
+            let p = EvalPoint {
+                iteration: it,
+                eval_return: ev.mean_return,
+                comm_amplitude: amp / c,
+                comm_amplitude_ewma: ew_num / ew_den,
+                eval_amplitude: ev.amplitude,
+                train_loss: loss / c,
+                train_return: ret / c,
+                epsilon: f64::from(cfg.epsilon(it)),
+            };
+            on_eval(&p, &ev);
+            points.push(p);
+            (loss, amp, ret, count) = (0.0, 0.0, 0.0, 0);
+        }
+    }
+    Ok(RunOutcome { points, trainer })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn simple(bits: usize, channel: Channel) -> MatrixSetup {
+        MatrixSetup {
+            agents: 3,
+            numbers: 4,
+            bits,
+            channel,
+        }
+    }
+
+    fn small_cfg() -> TrainConfig {
+        TrainConfig {
+            c_hidden: 8,
+            a_hidden: 8,
+            batch: 4,
+            ..TrainConfig::default()
+        }
+    }
+
+    #[test]
+    fn gather_and_scatter_are_adjoint() {
+        let n = 4;
+        let bits = 2;
+        let table = receive_table(2, n);
+        let m = Array2::from_shape_fn((2 * n, bits), |(r, b)| (r * 10 + b) as f32);
+        let r = gather_received(m.view(), &table, n - 1);
+        // Agent 1 of episode 0 hears agents 0, 2, 3.
+        assert_eq!(r.row(1).to_vec(), vec![0.0, 1.0, 20.0, 21.0, 30.0, 31.0]);
+        // <gather(m), d> == <m, scatter(d)> for any d.
+        let d = Array2::from_shape_fn(r.raw_dim(), |(i, j)| ((i * 3 + j) % 7) as f32 - 3.0);
+        let lhs: f32 = (&r * &d).sum();
+        let s = scatter_received(d.view(), &table, n - 1, 2 * n, bits);
+        let rhs: f32 = (&m * &s).sum();
+        assert!((lhs - rhs).abs() < 1e-3);
+    }
+
+    /// The C-Net's analytic gradient against central differences of the receivers'
+    /// loss, on a deterministic path (STE's forward is H(x): a finite difference of
+    /// H is 0 almost everywhere, so we compare against DRU with its noise fixed,
+    /// whose forward is smooth in x).
+    #[test]
+    fn inter_agent_gradient_matches_finite_differences() {
+        for channel in [Channel::Identity, Channel::BitFlip { p: 0.5, k: 1 }] {
+            let mut t =
+                MatrixTrainer::new(simple(2, channel), small_cfg(), UnitKind::Dru, 3).unwrap();
+            let numbers = vec![0, 0, 0, 1, 2, 3, 3, 3, 3, 2, 1, 2];
+            t.reseed(99);
+            let (_, g) = t.c_net_gradient(&numbers);
+            let nonzero = g.iter().filter(|v| v.abs() > 1e-6).count();
+            assert!(nonzero > 0, "the C-Net gets gradient from the receivers");
+            let h = 1e-2f32;
+            for i in 0..t.cnet.n_params() {
+                let orig = t.cnet.params[i];
+                t.cnet.params[i] = orig + h;
+                let lp = t.loss_at(&numbers, 99);
+                t.cnet.params[i] = orig - h;
+                let lm = t.loss_at(&numbers, 99);
+                t.cnet.params[i] = orig;
+                let fd = (lp - lm) / (2.0 * f64::from(h));
+                assert!(
+                    (fd - f64::from(g[i])).abs() < 2e-3 + 2e-2 * fd.abs(),
+                    "{channel:?} param {i}: analytic {} vs fd {fd}",
+                    g[i]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn ste_gradient_is_nonzero_and_cut_channel_gives_zero() {
+        let numbers = vec![0, 0, 0, 1, 2, 3, 3, 3, 3, 2, 1, 2];
+        let mut t = MatrixTrainer::new(simple(2, Channel::Identity), small_cfg(), UnitKind::Ste, 1)
+            .unwrap();
+        let (_, g) = t.c_net_gradient(&numbers);
+        assert!(
+            g.iter().any(|v| v.abs() > 1e-6),
+            "STE passes gradient to the sender"
+        );
+        for unit in UnitKind::ALL {
+            let mut t = MatrixTrainer::new(simple(2, Channel::Cut), small_cfg(), unit, 1).unwrap();
+            let (_, g) = t.c_net_gradient(&numbers);
+            assert!(
+                g.iter().all(|&v| v == 0.0),
+                "{unit}: a cut channel sends no gradient back"
+            );
+        }
+    }
+
+    #[test]
+    fn bad_setups_are_clear_errors() {
+        let bad_bits = MatrixSetup {
+            agents: 5,
+            numbers: 256,
+            bits: 7,
+            channel: Channel::Identity,
+        };
+        let e = bad_bits.check().unwrap_err().to_string();
+        assert!(e.contains("bits") && e.contains("256"), "{e}");
+        let mut s = simple(2, Channel::Identity);
+        s.agents = 1;
+        assert!(s.check().unwrap_err().to_string().contains("agents"));
+        let e = MatrixTrainer::new(
+            simple(2, Channel::Identity),
+            TrainConfig {
+                iterations: 0,
+                ..TrainConfig::default()
+            },
+            UnitKind::Ste,
+            0,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("iterations"), "{e}");
+    }
+
+    #[test]
+    fn saved_runs_load_back_to_the_same_evaluation() {
+        let setup = simple(3, Channel::BitFlip { p: 0.5, k: 1 });
+        let cfg = TrainConfig {
+            iterations: 50,
+            ..small_cfg()
+        };
+        let out = run_matrix(&setup, &cfg, UnitKind::StGs, 4, 5e-5, |_, _| {}).unwrap();
+        let dir = std::env::temp_dir().join(format!("disco-save-{}", std::process::id()));
+        let path = dir.join("run.json");
+        out.trainer.save(4, &path).unwrap();
+        let back = MatrixTrainer::load(&path).unwrap();
+        let a = out.trainer.evaluate(50, &mut rng_from_seed(1), 2, true);
+        let b = back.evaluate(50, &mut rng_from_seed(1), 2, true);
+        assert_eq!(a.mean_return, b.mean_return);
+        assert_eq!(a.received_codes, b.received_codes);
+        std::fs::write(&path, "{ not json").unwrap();
+        let e = MatrixTrainer::load(&path).unwrap_err().to_string();
+        assert!(e.contains("run.json"), "{e}");
+        let e = MatrixTrainer::load(&dir.join("missing.json"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("missing.json"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn message_index_reads_bits_most_significant_first() {
+        assert_eq!(message_index(&[1.0, 0.0, 1.0]), 5);
+        assert_eq!(message_index(&[0.0, 0.0]), 0);
+        assert_eq!(message_index(&[1.0; 8]), 255);
+    }
+}

@@ -1,0 +1,14 @@
+//! The DIAL trainer (Foerster et al. 2016, with the paper's split A-Net / C-Net).
+//!
+//! Data flows one way: observation -> C-Net -> logits x -> discretization unit
+//! -> messages m -> channel -> every other agent's A-Net (own observation plus
+//! received messages) -> Q-values. The receivers' TD loss flows back the same
+//! way: A-Net -> dL/dm' -> channel backward -> unit backward (the surrogate) ->
+//! the senders' C-Net. Without that inter-agent gradient the C-Net learns nothing.
+
+mod matrix;
+
+pub use matrix::{
+    message_index, run_matrix, EvalOutcome, EvalPoint, MatrixSetup, MatrixTrainer, RunOutcome,
+    SavedMatrixRun,
+};

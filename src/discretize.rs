@@ -1,0 +1,636 @@
+//! The five discretization units of the paper (Table 2), one value per message bit.
+//!
+//! Each unit has three faces:
+//! - a **training forward** `m = f(x, noise)`, drawn with fresh noise;
+//! - a **surrogate backward** `dm/dx`, evaluated at the *same* noise draw as the
+//!   forward (a straight-through unit's backward is the derivative of its soft
+//!   function at that draw);
+//! - an **evaluation forward** that gives exactly 0 or 1.
+//!
+//! | unit | training forward | backward (surrogate) | evaluation |
+//! |---|---|---|---|
+//! | STE | H(x) | identity | H(x) |
+//! | DRU | sigmoid(x + n) | d/dx sigmoid(x + n) | H(x) |
+//! | GS | softmax((log s + g1)/tau, (log(1-s) + g2)/tau)[0] | same function | one_hot(argmax(g + log pi))[0] |
+//! | ST-DRU | H(x + n) | d/dx sigmoid(x + n) | H(x) |
+//! | ST-GS | one_hot(argmax(g + log pi))[0] | GS softmax, same draws | one_hot(argmax(g + log pi))[0] |
+//!
+//! with n ~ N(0, sigma^2), g_i ~ Gumbel(0, 1), s = sigmoid(x). For two classes the
+//! GS softmax is exactly `sigmoid((x + g1 - g2) / tau)`, since
+//! `log s - log(1 - s) = x`; that is how it is computed (stable for any x).
+//!
+//! A new unit is one [`Discretizer`] implementation plus one [`UnitKind`] variant:
+//! every figure, table and benchmark iterates over [`UnitKind::ALL`].
+
+use ndarray::{Array2, ArrayView2, Zip};
+use rand::Rng as _;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{DiscoError, Result};
+use crate::rng::Rng;
+
+/// The logistic sigmoid.
+#[inline]
+pub fn sigmoid(x: f32) -> f32 {
+    if x >= 0.0 {
+        1.0 / (1.0 + (-x).exp())
+    } else {
+        let e = x.exp();
+        e / (1.0 + e)
+    }
+}
+
+/// The Heaviside step, with H(0) = 0 (a bit is 1 only for a strictly positive input).
+#[inline]
+pub fn heaviside(x: f32) -> f32 {
+    if x > 0.0 {
+        1.0
+    } else {
+        0.0
+    }
+}
+
+/// One standard Gumbel(0, 1) draw: -ln(-ln(u)), u uniform on the open interval (0, 1).
+#[inline]
+pub fn gumbel(rng: &mut Rng) -> f32 {
+    // u in (0, 1): never exactly 0 (ln 0) nor 1 (ln ln 1 = ln 0).
+    let u: f64 = rng.random::<f64>();
+    let u = u.clamp(f64::MIN_POSITIVE, 1.0 - f64::EPSILON);
+    (-(-u.ln()).ln()) as f32
+}
+
+/// The parameters every unit may use. Defaults: sigma = 2 (DIAL's value), tau = 1
+/// (the paper's Figure 3).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct UnitParams {
+    /// Standard deviation of the DRU's and ST-DRU's Gaussian noise.
+    pub sigma: f32,
+    /// Temperature of the Gumbel-Softmax (GS, ST-GS).
+    pub tau: f32,
+}
+
+impl Default for UnitParams {
+    fn default() -> Self {
+        Self {
+            sigma: 2.0,
+            tau: 1.0,
+        }
+    }
+}
+
+impl UnitParams {
+    /// Turns an out-of-range value into a clear error.
+    pub fn check(&self) -> Result<()> {
+        if !(self.sigma.is_finite() && self.sigma > 0.0) {
+            return Err(DiscoError::invalid(
+                "sigma",
+                self.sigma,
+                "the DRU noise's standard deviation must be a finite number > 0",
+            ));
+        }
+        if !(self.tau.is_finite() && self.tau > 0.0) {
+            return Err(DiscoError::invalid(
+                "tau",
+                self.tau,
+                "the Gumbel-Softmax temperature must be a finite number > 0",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// One discretization unit, element by element. The batch operations of
+/// [`DiscretizationUnit`] are built on these.
+pub trait Discretizer: Send + Sync + std::fmt::Debug {
+    /// Draws the noise one element needs in training mode (0 for a unit without noise).
+    /// For the Gumbel units it is `g1 - g2`, the only combination the output depends on.
+    fn draw_noise(&self, rng: &mut Rng) -> f32;
+    /// Training forward at a given noise draw: the output and the surrogate
+    /// derivative dm/dx used by the backward pass, both at that draw.
+    fn train(&self, x: f32, noise: f32) -> (f32, f32);
+    /// The function whose derivative the backward uses, at a given noise draw
+    /// (for finite-difference checks). For DRU and GS it is the forward itself.
+    fn soft(&self, x: f32, noise: f32) -> f32;
+    /// Evaluation forward: exactly 0 or 1. (GS and ST-GS still sample here.)
+    fn eval(&self, x: f32, rng: &mut Rng) -> f32;
+}
+
+/// Straight-through estimator: H(x) forward, identity backward.
+#[derive(Debug, Clone, Copy)]
+pub struct Ste;
+
+impl Discretizer for Ste {
+    fn draw_noise(&self, _rng: &mut Rng) -> f32 {
+        0.0
+    }
+    fn train(&self, x: f32, _noise: f32) -> (f32, f32) {
+        (heaviside(x), 1.0)
+    }
+    fn soft(&self, x: f32, _noise: f32) -> f32 {
+        x
+    }
+    fn eval(&self, x: f32, _rng: &mut Rng) -> f32 {
+        heaviside(x)
+    }
+}
+
+/// DIAL's discretize/regularize unit: sigmoid(x + n) in training, H(x) in evaluation.
+#[derive(Debug, Clone, Copy)]
+pub struct Dru {
+    /// Noise standard deviation.
+    pub sigma: f32,
+}
+
+impl Discretizer for Dru {
+    fn draw_noise(&self, rng: &mut Rng) -> f32 {
+        let n: f32 = StandardNormal.sample(rng);
+        self.sigma * n
+    }
+    fn train(&self, x: f32, noise: f32) -> (f32, f32) {
+        let s = sigmoid(x + noise);
+        (s, s * (1.0 - s))
+    }
+    fn soft(&self, x: f32, noise: f32) -> f32 {
+        sigmoid(x + noise)
+    }
+    fn eval(&self, x: f32, _rng: &mut Rng) -> f32 {
+        heaviside(x)
+    }
+}
+
+/// Straight-through DRU: H(x + n) forward, the DRU's sigmoid derivative backward.
+#[derive(Debug, Clone, Copy)]
+pub struct StDru {
+    /// Noise standard deviation.
+    pub sigma: f32,
+}
+
+impl Discretizer for StDru {
+    fn draw_noise(&self, rng: &mut Rng) -> f32 {
+        Dru { sigma: self.sigma }.draw_noise(rng)
+    }
+    fn train(&self, x: f32, noise: f32) -> (f32, f32) {
+        let s = sigmoid(x + noise);
+        (heaviside(x + noise), s * (1.0 - s))
+    }
+    fn soft(&self, x: f32, noise: f32) -> f32 {
+        sigmoid(x + noise)
+    }
+    fn eval(&self, x: f32, _rng: &mut Rng) -> f32 {
+        heaviside(x)
+    }
+}
+
+/// Draws `g1 - g2` for two independent Gumbel(0, 1) variables.
+fn gumbel_difference(rng: &mut Rng) -> f32 {
+    let g1 = gumbel(rng);
+    let g2 = gumbel(rng);
+    g1 - g2
+}
+
+/// The Gumbel-max sample for one bit: 1 when class 0 (probability sigmoid(x)) wins.
+fn gumbel_max(x: f32, g: f32) -> f32 {
+    heaviside(x + g)
+}
+
+/// Gumbel-Softmax: the relaxed sample in training, a hard Gumbel-max sample in evaluation.
+#[derive(Debug, Clone, Copy)]
+pub struct Gs {
+    /// Softmax temperature.
+    pub tau: f32,
+}
+
+impl Discretizer for Gs {
+    fn draw_noise(&self, rng: &mut Rng) -> f32 {
+        gumbel_difference(rng)
+    }
+    fn train(&self, x: f32, noise: f32) -> (f32, f32) {
+        let y = sigmoid((x + noise) / self.tau);
+        (y, y * (1.0 - y) / self.tau)
+    }
+    fn soft(&self, x: f32, noise: f32) -> f32 {
+        sigmoid((x + noise) / self.tau)
+    }
+    fn eval(&self, x: f32, rng: &mut Rng) -> f32 {
+        gumbel_max(x, gumbel_difference(rng))
+    }
+}
+
+/// Straight-through Gumbel-Softmax: hard sample forward, relaxed derivative backward.
+#[derive(Debug, Clone, Copy)]
+pub struct StGs {
+    /// Softmax temperature (of the backward's relaxation).
+    pub tau: f32,
+}
+
+impl Discretizer for StGs {
+    fn draw_noise(&self, rng: &mut Rng) -> f32 {
+        gumbel_difference(rng)
+    }
+    fn train(&self, x: f32, noise: f32) -> (f32, f32) {
+        let y = sigmoid((x + noise) / self.tau);
+        (gumbel_max(x, noise), y * (1.0 - y) / self.tau)
+    }
+    fn soft(&self, x: f32, noise: f32) -> f32 {
+        sigmoid((x + noise) / self.tau)
+    }
+    fn eval(&self, x: f32, rng: &mut Rng) -> f32 {
+        gumbel_max(x, gumbel_difference(rng))
+    }
+}
+
+/// The units by name, as on every command line (`dru ste gs st-dru st-gs`).
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Hash,
+    PartialOrd,
+    Ord,
+    Serialize,
+    Deserialize,
+    clap::ValueEnum,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum UnitKind {
+    /// Discretize/regularize unit (DIAL).
+    Dru,
+    /// Straight-through estimator.
+    Ste,
+    /// Gumbel-Softmax.
+    Gs,
+    /// Straight-through DRU (new in the paper).
+    StDru,
+    /// Straight-through Gumbel-Softmax.
+    StGs,
+}
+
+impl UnitKind {
+    /// Every unit, in the paper's table order.
+    pub const ALL: [UnitKind; 5] = [
+        UnitKind::Dru,
+        UnitKind::Ste,
+        UnitKind::Gs,
+        UnitKind::StDru,
+        UnitKind::StGs,
+    ];
+
+    /// The command-line name (`st-dru`).
+    pub fn name(self) -> &'static str {
+        match self {
+            UnitKind::Dru => "dru",
+            UnitKind::Ste => "ste",
+            UnitKind::Gs => "gs",
+            UnitKind::StDru => "st-dru",
+            UnitKind::StGs => "st-gs",
+        }
+    }
+
+    /// The paper's label (`ST-DRU`).
+    pub fn label(self) -> &'static str {
+        match self {
+            UnitKind::Dru => "DRU",
+            UnitKind::Ste => "STE",
+            UnitKind::Gs => "GS",
+            UnitKind::StDru => "ST-DRU",
+            UnitKind::StGs => "ST-GS",
+        }
+    }
+
+    /// Parses a command-line name.
+    pub fn from_name(name: &str) -> Result<Self> {
+        Self::ALL
+            .into_iter()
+            .find(|u| u.name() == name)
+            .ok_or_else(|| {
+                DiscoError::invalid("unit", name, "expected one of dru, ste, gs, st-dru, st-gs")
+            })
+    }
+
+    /// A colour per unit, the same in every recording and figure.
+    pub fn color(self) -> [u8; 3] {
+        match self {
+            UnitKind::Dru => [31, 119, 180],
+            UnitKind::Ste => [255, 127, 14],
+            UnitKind::Gs => [44, 160, 44],
+            UnitKind::StDru => [214, 39, 40],
+            UnitKind::StGs => [148, 103, 189],
+        }
+    }
+
+    /// Builds the unit with checked parameters.
+    pub fn build(self, params: UnitParams) -> Result<DiscretizationUnit> {
+        params.check()?;
+        let inner: Box<dyn Discretizer> = match self {
+            UnitKind::Dru => Box::new(Dru {
+                sigma: params.sigma,
+            }),
+            UnitKind::Ste => Box::new(Ste),
+            UnitKind::Gs => Box::new(Gs { tau: params.tau }),
+            UnitKind::StDru => Box::new(StDru {
+                sigma: params.sigma,
+            }),
+            UnitKind::StGs => Box::new(StGs { tau: params.tau }),
+        };
+        Ok(DiscretizationUnit { kind: self, inner })
+    }
+}
+
+impl std::fmt::Display for UnitKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// What a unit's backward needs from its training forward: dm/dx per element, at
+/// the noise that was drawn.
+#[derive(Debug, Clone)]
+pub struct UnitCache {
+    /// The surrogate derivative, same shape as the input (rows x bits).
+    pub dm_dx: Array2<f32>,
+}
+
+/// A unit applied to whole batches (rows x bits).
+#[derive(Debug)]
+pub struct DiscretizationUnit {
+    kind: UnitKind,
+    inner: Box<dyn Discretizer>,
+}
+
+impl DiscretizationUnit {
+    /// Which unit this is.
+    pub fn kind(&self) -> UnitKind {
+        self.kind
+    }
+
+    /// The element-wise unit.
+    pub fn discretizer(&self) -> &dyn Discretizer {
+        self.inner.as_ref()
+    }
+
+    /// Training forward with fresh noise; returns the messages and the cache for backward.
+    pub fn forward_train(&self, x: ArrayView2<f32>, rng: &mut Rng) -> (Array2<f32>, UnitCache) {
+        let mut m = Array2::zeros(x.raw_dim());
+        let mut d = Array2::zeros(x.raw_dim());
+        // Row-major order of draws: the same seed gives the same noise on any machine.
+        Zip::from(&mut m).and(&mut d).and(&x).for_each(|m, d, &x| {
+            let noise = self.inner.draw_noise(rng);
+            let (out, deriv) = self.inner.train(x, noise);
+            *m = out;
+            *d = deriv;
+        });
+        (m, UnitCache { dm_dx: d })
+    }
+
+    /// Training forward at given noise (same shape as `x`), for tests and analysis.
+    pub fn forward_train_with_noise(
+        &self,
+        x: ArrayView2<f32>,
+        noise: ArrayView2<f32>,
+    ) -> (Array2<f32>, UnitCache) {
+        let mut m = Array2::zeros(x.raw_dim());
+        let mut d = Array2::zeros(x.raw_dim());
+        Zip::from(&mut m)
+            .and(&mut d)
+            .and(&x)
+            .and(&noise)
+            .for_each(|m, d, &x, &n| {
+                let (out, deriv) = self.inner.train(x, n);
+                *m = out;
+                *d = deriv;
+            });
+        (m, UnitCache { dm_dx: d })
+    }
+
+    /// Surrogate backward: dL/dx = dL/dm * dm/dx (element-wise).
+    pub fn backward(&self, cache: &UnitCache, dm: ArrayView2<f32>) -> Array2<f32> {
+        &dm * &cache.dm_dx
+    }
+
+    /// Evaluation forward: exactly 0 or 1 everywhere.
+    pub fn forward_eval(&self, x: ArrayView2<f32>, rng: &mut Rng) -> Array2<f32> {
+        let mut m = Array2::zeros(x.raw_dim());
+        Zip::from(&mut m)
+            .and(&x)
+            .for_each(|m, &x| *m = self.inner.eval(x, rng));
+        m
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::rng_from_seed;
+    use ndarray::Array2;
+
+    const DRAWS: usize = 20_000;
+
+    fn params() -> UnitParams {
+        UnitParams::default()
+    }
+
+    /// Standard normal CDF (Abramowitz-Stegun 7.1.26 through erf; |error| < 1.5e-7).
+    fn phi(z: f64) -> f64 {
+        let x = z / std::f64::consts::SQRT_2;
+        let t = 1.0 / (1.0 + 0.327_591_1 * x.abs());
+        let y = 1.0
+            - (((((1.061_405_429 * t - 1.453_152_027) * t) + 1.421_413_741) * t - 0.284_496_736)
+                * t
+                + 0.254_829_592)
+                * t
+                * (-x * x).exp();
+        let erf = if x >= 0.0 { y } else { -y };
+        0.5 * (1.0 + erf)
+    }
+
+    /// Five-sigma binomial tolerance on a proportion from `n` draws at probability p.
+    fn binomial_tol(p: f64, n: usize) -> f64 {
+        5.0 * (p * (1.0 - p) / n as f64).sqrt()
+    }
+
+    fn fraction_of_ones(unit: UnitKind, x: f32, train: bool, seed: u64) -> f64 {
+        let u = unit.build(params()).unwrap();
+        let mut rng = rng_from_seed(seed);
+        let xs = Array2::from_elem((DRAWS, 1), x);
+        let m = if train {
+            u.forward_train(xs.view(), &mut rng).0
+        } else {
+            u.forward_eval(xs.view(), &mut rng)
+        };
+        m.iter().map(|&v| f64::from(v)).sum::<f64>() / DRAWS as f64
+    }
+
+    #[test]
+    fn evaluation_outputs_are_exactly_binary_and_deterministic_units_equal_heaviside() {
+        let xs = Array2::from_shape_fn((50, 4), |(i, j)| (i as f32 - 25.0) * 0.3 + j as f32 * 0.01);
+        for unit in UnitKind::ALL {
+            let u = unit.build(params()).unwrap();
+            let mut rng = rng_from_seed(7);
+            let m = u.forward_eval(xs.view(), &mut rng);
+            assert!(
+                m.iter().all(|&v| v == 0.0 || v == 1.0),
+                "{unit}: non-binary eval output"
+            );
+            if matches!(unit, UnitKind::Ste | UnitKind::Dru | UnitKind::StDru) {
+                for (&mi, &xi) in m.iter().zip(xs.iter()) {
+                    assert_eq!(mi, heaviside(xi), "{unit}: eval output != H(x) at x = {xi}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn straight_through_training_outputs_are_binary() {
+        let xs = Array2::from_shape_fn((40, 3), |(i, _)| i as f32 * 0.1 - 2.0);
+        for unit in [UnitKind::Ste, UnitKind::StDru, UnitKind::StGs] {
+            let u = unit.build(params()).unwrap();
+            let (m, _) = u.forward_train(xs.view(), &mut rng_from_seed(3));
+            assert!(m.iter().all(|&v| v == 0.0 || v == 1.0), "{unit}");
+        }
+    }
+
+    #[test]
+    fn st_dru_training_gives_phi_of_x_over_sigma() {
+        for (i, &x) in [-2.0f32, -0.1, 0.1, 2.0, 3.5].iter().enumerate() {
+            let p = phi(f64::from(x) / 2.0);
+            let got = fraction_of_ones(UnitKind::StDru, x, true, 100 + i as u64);
+            assert!(
+                (got - p).abs() < binomial_tol(p, DRAWS),
+                "x = {x}: {got} vs {p}"
+            );
+        }
+    }
+
+    #[test]
+    fn gumbel_units_give_sigmoid_of_x_in_training_and_evaluation() {
+        for unit in [UnitKind::StGs, UnitKind::Gs] {
+            for (i, &x) in [-2.0f32, -0.1, 0.1, 2.0].iter().enumerate() {
+                let p = f64::from(sigmoid(x));
+                // Training: ST-GS is a Bernoulli(sigmoid(x)) sample; GS's relaxed output
+                // exceeds 1/2 exactly when that sample is 1.
+                let u = unit.build(params()).unwrap();
+                let xs = Array2::from_elem((DRAWS, 1), x);
+                let (m, _) = u.forward_train(xs.view(), &mut rng_from_seed(200 + i as u64));
+                let ones = m.iter().filter(|&&v| v > 0.5).count() as f64 / DRAWS as f64;
+                assert!(
+                    (ones - p).abs() < binomial_tol(p, DRAWS),
+                    "{unit} train x = {x}: {ones} vs {p}"
+                );
+                let ev = fraction_of_ones(unit, x, false, 300 + i as u64);
+                assert!(
+                    (ev - p).abs() < binomial_tol(p, DRAWS),
+                    "{unit} eval x = {x}: {ev} vs {p}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn gs_at_zero_with_unit_temperature_is_uniform() {
+        // sigmoid(g1 - g2) with g1 - g2 ~ Logistic(0, 1) is Uniform(0, 1).
+        let u = UnitKind::Gs.build(params()).unwrap();
+        let xs = Array2::zeros((DRAWS, 1));
+        let (m, _) = u.forward_train(xs.view(), &mut rng_from_seed(11));
+        let mut v: Vec<f64> = m.iter().map(|&x| f64::from(x)).collect();
+        v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        let n = v.len() as f64;
+        let ks = v
+            .iter()
+            .enumerate()
+            .map(|(i, &x)| {
+                ((i as f64 + 1.0) / n - x)
+                    .abs()
+                    .max((x - i as f64 / n).abs())
+            })
+            .fold(0.0, f64::max);
+        // Kolmogorov-Smirnov critical value at alpha = 0.001: 1.95 / sqrt(n).
+        assert!(ks < 1.95 / n.sqrt(), "KS distance {ks}");
+    }
+
+    #[test]
+    fn dru_training_mean_matches_the_logit_normal_mean() {
+        // E[sigmoid(x + n)] at x = 0 is 1/2 by symmetry; at x = 2, sigma = 2, the
+        // output exceeds 1/2 with probability Phi(1).
+        let u = UnitKind::Dru.build(params()).unwrap();
+        let xs = Array2::from_elem((DRAWS, 1), 2.0f32);
+        let (m, _) = u.forward_train(xs.view(), &mut rng_from_seed(5));
+        let above = m.iter().filter(|&&v| v > 0.5).count() as f64 / DRAWS as f64;
+        let p = phi(1.0);
+        assert!((above - p).abs() < binomial_tol(p, DRAWS), "{above} vs {p}");
+        assert!(m.iter().all(|&v| v > 0.0 && v < 1.0));
+    }
+
+    /// Central finite difference of the unit's soft function at fixed noise.
+    fn fd_soft(d: &dyn Discretizer, x: f32, noise: f32) -> f64 {
+        let h = 1e-3f64;
+        let f = |x: f64| f64::from(d.soft(x as f32, noise));
+        (f(f64::from(x) + h) - f(f64::from(x) - h)) / (2.0 * h)
+    }
+
+    #[test]
+    fn backward_matches_finite_differences_at_the_drawn_noise() {
+        let p = UnitParams {
+            sigma: 2.0,
+            tau: 0.7,
+        };
+        for unit in UnitKind::ALL {
+            let u = unit.build(p).unwrap();
+            let mut rng = rng_from_seed(9);
+            let xs =
+                Array2::from_shape_fn((30, 2), |(i, j)| (i as f32 - 15.0) * 0.2 + j as f32 * 0.05);
+            let noise =
+                Array2::from_shape_fn(xs.raw_dim(), |_| u.discretizer().draw_noise(&mut rng));
+            let (m, cache) = u.forward_train_with_noise(xs.view(), noise.view());
+            let dm = Array2::from_shape_fn(xs.raw_dim(), |(i, j)| 1.0 + 0.1 * (i + j) as f32);
+            let dx = u.backward(&cache, dm.view());
+            for ((&x, &n), ((&g, &up), &out)) in xs
+                .iter()
+                .zip(noise.iter())
+                .zip(dx.iter().zip(dm.iter()).zip(m.iter()))
+            {
+                let fd = fd_soft(u.discretizer(), x, n) * f64::from(up);
+                let tol = 1e-3 * (1.0 + fd.abs());
+                assert!(
+                    (f64::from(g) - fd).abs() < tol,
+                    "{unit}: backward {g} vs fd {fd} at x={x} n={n}"
+                );
+                match unit {
+                    // Soft units: the forward is the soft function itself.
+                    UnitKind::Dru | UnitKind::Gs => {
+                        assert_eq!(out, u.discretizer().soft(x, n));
+                    }
+                    // STE: identity backward.
+                    UnitKind::Ste => assert_eq!(g, up),
+                    // Straight-through units: the forward is the hard version at the same draw.
+                    UnitKind::StDru | UnitKind::StGs => assert_eq!(out, heaviside(x + n)),
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn bad_parameters_are_clear_errors() {
+        for (sigma, tau) in [
+            (0.0, 1.0),
+            (-1.0, 1.0),
+            (f32::NAN, 1.0),
+            (2.0, 0.0),
+            (2.0, f32::INFINITY),
+        ] {
+            let e = UnitKind::Dru
+                .build(UnitParams { sigma, tau })
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("sigma") || e.contains("tau"), "{e}");
+        }
+        assert!(UnitKind::from_name("bogus")
+            .unwrap_err()
+            .to_string()
+            .contains("bogus"));
+        assert_eq!(UnitKind::from_name("st-gs").unwrap(), UnitKind::StGs);
+    }
+}

@@ -1,0 +1,588 @@
+//! Running a figure's sweep: jobs (unit x seed) in parallel, seeds derived from one
+//! base seed, progress bars, recording and result tables.
+//!
+//! A run's result depends only on its seed, never on the thread count or the
+//! order in which runs finish: each run owns its RNGs, and results are sorted
+//! back into job order. Each finished run's table is written at once (atomically)
+//! to `<out>/data/runs/<binary>/`, so an interrupted sweep keeps every run that
+//! finished; the figure's whole table is written when the sweep ends.
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use rerun::blueprint::{
+    Blueprint, Horizontal, Tabs, TensorView, TextDocumentView, TimeSeriesView, Vertical,
+};
+use serde::Serialize;
+
+use crate::analysis::{self, RunTable};
+use crate::config::TrainConfig;
+use crate::dial::{run_matrix, EvalPoint, MatrixSetup, MatrixTrainer};
+use crate::discretize::UnitKind;
+use crate::error::{DiscoError, Result};
+use crate::record::{config_markdown, Recorder};
+use crate::rng::{derive_seed, rng_from_seed};
+
+/// The flags every sweep binary shares.
+#[derive(Debug, Clone, clap::Args)]
+pub struct SweepArgs {
+    /// Units to run, comma-separated (dru, ste, gs, st-dru, st-gs)
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = UnitKind::ALL.to_vec())]
+    pub units: Vec<UnitKind>,
+    /// Seeds per unit (the paper: 5)
+    #[arg(long, default_value_t = 5)]
+    pub seeds: usize,
+    /// Base seed; every run's seed derives from it, the experiment, the unit and the seed index
+    #[arg(long, default_value_t = 0)]
+    pub base_seed: u64,
+    /// Worker threads (runs go in parallel; 0 = one per core)
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Where to write the recording [default: recordings/<binary>.rrd]
+    #[arg(long)]
+    pub recording: Option<PathBuf>,
+    /// Folder for result tables (`<out>/data/`) and summaries
+    #[arg(long, default_value = "analysis")]
+    pub out_dir: PathBuf,
+    /// A small budget that finishes in about a minute (fewer iterations and seeds)
+    #[arg(long)]
+    pub quick: bool,
+    /// Do not write a recording
+    #[arg(long)]
+    pub no_recording: bool,
+}
+
+impl SweepArgs {
+    /// Checks the values that clap cannot.
+    pub fn check(&self) -> Result<()> {
+        if self.seeds == 0 {
+            return Err(DiscoError::invalid("seeds", 0, "must be at least 1"));
+        }
+        if self.units.is_empty() {
+            return Err(DiscoError::invalid(
+                "units",
+                "(none)",
+                "name at least one unit",
+            ));
+        }
+        Ok(())
+    }
+
+    /// Threads to use.
+    pub fn thread_count(&self) -> usize {
+        if self.threads > 0 {
+            self.threads
+        } else {
+            std::thread::available_parallelism().map_or(1, |n| n.get())
+        }
+    }
+}
+
+/// One run of a sweep.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Job {
+    /// The unit.
+    pub unit: UnitKind,
+    /// Seed index, 0-based.
+    pub seed_index: usize,
+    /// The run's own seed, derived from the base seed.
+    pub seed: u64,
+}
+
+/// The jobs of a sweep, units outer, seeds inner.
+pub fn jobs(experiment: &str, base_seed: u64, units: &[UnitKind], seeds: usize) -> Vec<Job> {
+    units
+        .iter()
+        .flat_map(|&unit| {
+            (0..seeds).map(move |k| Job {
+                unit,
+                seed_index: k,
+                seed: derive_seed(base_seed, &[experiment, unit.name(), &k.to_string()]),
+            })
+        })
+        .collect()
+}
+
+/// Runs `f` on every job on `threads` workers; results come back in job order.
+pub fn run_parallel<T: Send>(
+    jobs: &[Job],
+    threads: usize,
+    f: impl Fn(&Job) -> Result<T> + Sync + Send,
+) -> Result<Vec<T>> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.max(1))
+        .build()
+        .map_err(|e| DiscoError::invalid("threads", threads, e.to_string()))?;
+    pool.install(|| jobs.par_iter().map(&f).collect())
+}
+
+/// Everything that defines a Matrix figure.
+#[derive(Debug, Clone, Serialize)]
+pub struct MatrixFigure {
+    /// Binary name (`fig7_complex_matrix`): recording and table file names.
+    pub binary: &'static str,
+    /// Experiment name in tables (`complex_matrix`).
+    pub experiment: &'static str,
+    /// Title for the notebook page.
+    pub title: &'static str,
+    /// The paper's words for the figure (its description).
+    pub paper_words: &'static str,
+    /// The environment and channel.
+    pub setup: MatrixSetup,
+    /// The trainer's hyperparameters, resolved.
+    pub train: TrainConfig,
+    /// EWMA weight for the smoothed amplitude (paper Fig. 8: 5e-5 per iteration).
+    pub ewma_alpha: f64,
+    /// Episodes for the final protocol (number x message) counts.
+    pub protocol_episodes: usize,
+}
+
+/// A finished run.
+#[derive(Debug)]
+pub struct FinishedRun {
+    /// The job.
+    pub job: Job,
+    /// Its evaluation points.
+    pub points: Vec<EvalPoint>,
+    /// counts[number][message] as sent, from `protocol_episodes` evaluation episodes.
+    pub sent_codes: ndarray::Array2<u64>,
+    /// counts[number][message] as received, after the channel.
+    pub received_codes: ndarray::Array2<u64>,
+    /// The trained networks.
+    pub trainer: MatrixTrainer,
+    /// Wall time of the run.
+    pub seconds: f64,
+}
+
+/// What a Matrix figure produced.
+#[derive(Debug)]
+pub struct MatrixFigureOutcome {
+    /// Every run, in job order.
+    pub runs: Vec<FinishedRun>,
+    /// The combined table's path.
+    pub table_path: PathBuf,
+    /// The recording's path (if recorded).
+    pub recording_path: Option<PathBuf>,
+    /// Wall time of the sweep.
+    pub seconds: f64,
+    /// Per-unit final-10% mean and std (pooled over seeds), in unit order.
+    pub summary: Vec<(UnitKind, f64, f64)>,
+}
+
+/// The resolved configuration of a figure, as saved next to its results.
+#[derive(Debug, Serialize)]
+pub struct ResolvedConfig<'a> {
+    /// The figure.
+    pub figure: &'a MatrixFigure,
+    /// Units, seeds, base seed, threads.
+    pub units: Vec<&'static str>,
+    /// Seeds per unit.
+    pub seeds: usize,
+    /// Base seed.
+    pub base_seed: u64,
+    /// Every run's seed.
+    pub jobs: &'a [Job],
+}
+
+fn matrix_blueprint(units: &[UnitKind]) -> Blueprint {
+    let tensor_tabs = |what: &str, title: &str| {
+        Tabs::new(
+            units
+                .iter()
+                .map(|u| {
+                    TensorView::new(format!("{title}: {}", u.label()))
+                        .with_origin(format!("/{what}/{}/seed0", u.name()))
+                        .into()
+                })
+                .collect::<Vec<_>>(),
+        )
+    };
+    Blueprint::new(Vertical::new([
+        Horizontal::new([
+            TextDocumentView::new("Notebook")
+                .with_origin("/notebook")
+                .into(),
+            TimeSeriesView::new("Evaluation return, mean ± std over seeds")
+                .with_origin("/summary/eval/return")
+                .into(),
+        ])
+        .with_column_shares([1.0, 1.4])
+        .into(),
+        Horizontal::new([
+            TimeSeriesView::new("Evaluation return per run")
+                .with_origin("/eval/return")
+                .into(),
+            TimeSeriesView::new("Communication amplitude mean |x| (EWMA), mean over seeds")
+                .with_origin("/summary/comm/amplitude_ewma")
+                .into(),
+            TimeSeriesView::new("TD loss per run")
+                .with_origin("/train/loss")
+                .into(),
+        ])
+        .into(),
+        Horizontal::new([
+            tensor_tabs(
+                "messages",
+                "Evaluation messages (rows: agent x episode, cols: bits)",
+            )
+            .into(),
+            tensor_tabs("protocol/sent", "Protocol, number x message").into(),
+        ])
+        .into(),
+    ]))
+    .with_auto_views(false)
+}
+
+/// Renders the figure's notebook page.
+fn notebook(fig: &MatrixFigure, sweep: &SweepArgs, jobs: &[Job], outcome: Option<&str>) -> String {
+    let mut s = format!(
+        "# {}\n\n**Binary** `{}` · **experiment** `{}` · N = {}, M = {}, {} bits, channel {}\n\n",
+        fig.title,
+        fig.binary,
+        fig.experiment,
+        fig.setup.agents,
+        fig.setup.numbers,
+        fig.setup.bits,
+        fig.setup.channel.label()
+    );
+    s.push_str(&format!(
+        "## The paper's words\n\n> {}\n\n",
+        fig.paper_words
+    ));
+    s.push_str("## Outcome\n\n");
+    s.push_str(outcome.unwrap_or("*Running…* (this page is rewritten when the sweep finishes)\n"));
+    s.push_str("\n## How to read this recording\n\n- **Evaluation return**: greedy actions, units in evaluation mode, every ");
+    s.push_str(&format!(
+        "{} iterations over {} episodes. The top-right view is the mean over seeds (thick) with mean ± std (thin).\n",
+        fig.train.eval_every, fig.train.eval_episodes
+    ));
+    s.push_str("- **Communication amplitude**: mean |x| of the C-Net's output (the unit's input) during training.\n");
+    s.push_str("- **Messages**: bits sent in a few evaluation episodes (one row per agent and episode), for seed 0 of each unit; scrub the timeline to watch the code form.\n");
+    s.push_str("- **Protocol**: for each input number (rows), how often each message (columns, bit 0 most significant) was sent at the end of training.\n\n");
+    s.push_str(&format!(
+        "## Configuration (ours: the paper gives none)\n\nUnits: {}; {} seeds each; base seed {}.\n\n",
+        sweep.units.iter().map(|u| u.label()).collect::<Vec<_>>().join(", "),
+        sweep.seeds,
+        sweep.base_seed
+    ));
+    s.push_str(&config_markdown("Trainer", &fig.train));
+    s.push_str(&config_markdown("Environment", &fig.setup));
+    s.push_str(&format!(
+        "\nRun seeds: {}\n",
+        jobs.iter()
+            .map(|j| format!("{}#{}={}", j.unit, j.seed_index, j.seed))
+            .collect::<Vec<_>>()
+            .join(", ")
+    ));
+    s
+}
+
+/// Runs a Matrix figure: every (unit, seed) in parallel, recorded and tabled.
+pub fn run_matrix_figure(fig: &MatrixFigure, sweep: &SweepArgs) -> Result<MatrixFigureOutcome> {
+    sweep.check()?;
+    fig.setup.check()?;
+    fig.train.check()?;
+    let start = Instant::now();
+    let jobs = jobs(fig.experiment, sweep.base_seed, &sweep.units, sweep.seeds);
+    let data_dir = sweep.out_dir.join("data");
+    let runs_dir = data_dir.join("runs").join(fig.binary);
+    let nets_dir = networks_dir(&sweep.out_dir, fig.binary);
+    std::fs::create_dir_all(&runs_dir)
+        .map_err(|e| DiscoError::io("create folder", &runs_dir, e))?;
+
+    let rec = if sweep.no_recording {
+        Recorder::disabled()
+    } else {
+        let path = sweep
+            .recording
+            .clone()
+            .unwrap_or_else(|| crate::record::default_path(fig.binary));
+        Recorder::create(fig.binary, &path, matrix_blueprint(&sweep.units))?
+    };
+    rec.markdown("notebook", &notebook(fig, sweep, &jobs, None))?;
+    for &u in &sweep.units {
+        for k in 0..sweep.seeds {
+            rec.series_style(
+                &format!("eval/return/{u}/seed{k}"),
+                &format!("{} seed {k}", u.label()),
+                u.color(),
+                1.0,
+            )?;
+            rec.series_style(
+                &format!("train/loss/{u}/seed{k}"),
+                &format!("{} seed {k}", u.label()),
+                u.color(),
+                1.0,
+            )?;
+            rec.series_style(
+                &format!("comm/amplitude/{u}/seed{k}"),
+                &format!("{} seed {k}", u.label()),
+                u.color(),
+                1.0,
+            )?;
+        }
+        rec.series_style(
+            &format!("summary/eval/return/{u}/mean"),
+            &format!("{} mean", u.label()),
+            u.color(),
+            3.0,
+        )?;
+        for side in ["plus_std", "minus_std"] {
+            rec.series_style(
+                &format!("summary/eval/return/{u}/{side}"),
+                &format!("{} {side}", u.label()),
+                u.color(),
+                0.7,
+            )?;
+        }
+        rec.series_style(
+            &format!("summary/comm/amplitude_ewma/{u}"),
+            u.label(),
+            u.color(),
+            2.0,
+        )?;
+    }
+
+    let multi = MultiProgress::new();
+    let overall = multi.add(ProgressBar::new((jobs.len() * fig.train.iterations) as u64));
+    overall.set_style(
+        ProgressStyle::with_template(
+            "{prefix:>14} [{bar:40}] {percent:>3}% {elapsed_precise} eta {eta}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    overall.set_prefix(fig.binary);
+    let run_style =
+        ProgressStyle::with_template("{prefix:>14} [{bar:30}] {pos}/{len} it, {per_sec} {msg}")
+            .expect("valid template")
+            .progress_chars("=> ");
+
+    let finished = run_parallel(&jobs, sweep.thread_count(), |job| {
+        let t0 = Instant::now();
+        let bar = multi.add(ProgressBar::new(fig.train.iterations as u64));
+        bar.set_style(run_style.clone());
+        bar.set_prefix(format!("{}#{}", job.unit, job.seed_index));
+        let (u, k) = (job.unit, job.seed_index);
+        let mut last_it = 0;
+        let mut log_err = None;
+        let outcome = run_matrix(
+            &fig.setup,
+            &fig.train,
+            u,
+            job.seed,
+            fig.ewma_alpha,
+            |p, ev| {
+                bar.inc((p.iteration - last_it) as u64);
+                overall.inc((p.iteration - last_it) as u64);
+                last_it = p.iteration;
+                bar.set_message(format!("return {:.3}", p.eval_return));
+                rec.set_iteration(p.iteration);
+                let r = (|| -> Result<()> {
+                    rec.scalar(&format!("eval/return/{u}/seed{k}"), p.eval_return)?;
+                    rec.scalar(&format!("train/loss/{u}/seed{k}"), p.train_loss)?;
+                    rec.scalar(&format!("train/epsilon/{u}/seed{k}"), p.epsilon)?;
+                    rec.scalar(&format!("train/return/{u}/seed{k}"), p.train_return)?;
+                    rec.scalar(&format!("comm/amplitude/{u}/seed{k}"), p.comm_amplitude)?;
+                    rec.scalar(
+                        &format!("comm/amplitude_ewma/{u}/seed{k}"),
+                        p.comm_amplitude_ewma,
+                    )?;
+                    let m = &ev.messages;
+                    rec.matrix(
+                        &format!("messages/{u}/seed{k}"),
+                        m.nrows(),
+                        m.ncols(),
+                        m.iter().map(|&b| f32::from(b)).collect(),
+                        ["agent x episode", "bit"],
+                        false,
+                    )
+                })();
+                if let Err(e) = r {
+                    log_err.get_or_insert(e);
+                }
+            },
+        )?;
+        if let Some(e) = log_err {
+            return Err(e);
+        }
+        let mut prng = rng_from_seed(derive_seed(job.seed, &["protocol"]));
+        let proto = outcome
+            .trainer
+            .evaluate(fig.protocol_episodes, &mut prng, 0, true);
+        let sent = proto.sent_codes.expect("asked for codes");
+        let received = proto.received_codes.expect("asked for codes");
+        rec.set_iteration(fig.train.iterations);
+        for (what, m) in [("sent", &sent), ("received", &received)] {
+            rec.matrix(
+                &format!("protocol/{what}/{u}/seed{k}"),
+                m.nrows(),
+                m.ncols(),
+                m.iter().map(|&c| c as f32).collect(),
+                ["input number", "message"],
+                true,
+            )?;
+        }
+        let mut df = analysis::frame(&[RunTable {
+            experiment: fig.experiment,
+            unit: u.name(),
+            seed: k,
+            points: &outcome.points,
+        }])?;
+        analysis::write_csv(&runs_dir.join(format!("{u}-seed{k}.csv")), &mut df)?;
+        outcome
+            .trainer
+            .save(job.seed, &nets_dir.join(format!("{u}-seed{k}.json")))?;
+        bar.finish_and_clear();
+        Ok(FinishedRun {
+            job: *job,
+            points: outcome.points,
+            sent_codes: sent,
+            received_codes: received,
+            trainer: outcome.trainer,
+            seconds: t0.elapsed().as_secs_f64(),
+        })
+    })?;
+    overall.finish_and_clear();
+
+    // Per-unit curves over seeds, and the final-10% summary.
+    let mut summary = Vec::new();
+    let mut outcome_md =
+        String::from("| unit | final 10%: mean ± std (ours) | paper Table 4 |\n|---|---|---|\n");
+    for &u in &sweep.units {
+        let runs: Vec<&[EvalPoint]> = finished
+            .iter()
+            .filter(|r| r.job.unit == u)
+            .map(|r| r.points.as_slice())
+            .collect();
+        for (it, mean, sd) in analysis::curve_over_seeds(&runs, |p| p.eval_return) {
+            rec.set_iteration(it);
+            rec.scalar(&format!("summary/eval/return/{u}/mean"), mean)?;
+            rec.scalar(&format!("summary/eval/return/{u}/plus_std"), mean + sd)?;
+            rec.scalar(&format!("summary/eval/return/{u}/minus_std"), mean - sd)?;
+        }
+        for (it, mean, _) in analysis::curve_over_seeds(&runs, |p| p.comm_amplitude_ewma) {
+            rec.set_iteration(it);
+            rec.scalar(&format!("summary/comm/amplitude_ewma/{u}"), mean)?;
+        }
+        let tail: Vec<f64> = runs
+            .iter()
+            .flat_map(|r| {
+                let cut = r.last().map_or(0.0, |p| p.iteration as f64 * 0.9);
+                r.iter()
+                    .filter(move |p| p.iteration as f64 > cut)
+                    .map(|p| p.eval_return)
+            })
+            .collect();
+        let (mean, sd) = mean_std(&tail);
+        summary.push((u, mean, sd));
+        let paper = analysis::paper_table4(fig.experiment, u.name())
+            .map(|(m, s)| format!("{m:.3} ± {s:.3}"))
+            .unwrap_or_else(|| "–".into());
+        outcome_md.push_str(&format!(
+            "| {} | {mean:.3} ± {sd:.3} | {paper} |\n",
+            u.label()
+        ));
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    outcome_md.push_str(&format!(
+        "\n{} runs of {} iterations in {:.1} s on {} threads.\n",
+        finished.len(),
+        fig.train.iterations,
+        seconds,
+        sweep.thread_count()
+    ));
+    rec.markdown("notebook", &notebook(fig, sweep, &jobs, Some(&outcome_md)))?;
+
+    let tables: Vec<RunTable<'_>> = finished
+        .iter()
+        .map(|r| RunTable {
+            experiment: fig.experiment,
+            unit: r.job.unit.name(),
+            seed: r.job.seed_index,
+            points: &r.points,
+        })
+        .collect();
+    let mut df = analysis::frame(&tables)?;
+    let table_path = data_dir.join(format!("{}.csv", fig.binary));
+    analysis::write_csv(&table_path, &mut df)?;
+    analysis::write_json(
+        &data_dir.join(format!("{}.config.json", fig.binary)),
+        &ResolvedConfig {
+            figure: fig,
+            units: sweep.units.iter().map(|u| u.name()).collect(),
+            seeds: sweep.seeds,
+            base_seed: sweep.base_seed,
+            jobs: &jobs,
+        },
+    )?;
+    let recording_path = rec.finish()?;
+    Ok(MatrixFigureOutcome {
+        runs: finished,
+        table_path,
+        recording_path,
+        seconds,
+        summary,
+    })
+}
+
+/// Where a figure's trained networks are saved: `<out>/data/networks/<binary>/`,
+/// one `<unit>-seed<k>.json` per run ([`crate::dial::SavedMatrixRun`]).
+pub fn networks_dir(out_dir: &Path, binary: &str) -> PathBuf {
+    out_dir.join("data").join("networks").join(binary)
+}
+
+/// Mean and sample standard deviation (0 for fewer than two values).
+pub fn mean_std(v: &[f64]) -> (f64, f64) {
+    if v.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let sd = if v.len() > 1 {
+        (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+    } else {
+        0.0
+    };
+    (mean, sd)
+}
+
+/// Formats a duration as `1m 23s`.
+pub fn human(d: Duration) -> String {
+    let s = d.as_secs();
+    if s >= 60 {
+        format!("{}m {:02}s", s / 60, s % 60)
+    } else {
+        format!("{:.1}s", d.as_secs_f64())
+    }
+}
+
+/// Prints a per-unit summary table to stdout.
+pub fn print_summary(experiment: &str, summary: &[(UnitKind, f64, f64)]) {
+    println!(
+        "{:<8} {:>22} {:>22}",
+        "unit", "final 10% (ours)", "paper Table 4"
+    );
+    for &(u, m, s) in summary {
+        let paper = analysis::paper_table4(experiment, u.name())
+            .map(|(pm, ps)| format!("{pm:.3} ± {ps:.3}"))
+            .unwrap_or_else(|| "-".into());
+        println!(
+            "{:<8} {:>22} {:>22}",
+            u.label(),
+            format!("{m:.3} ± {s:.3}"),
+            paper
+        );
+    }
+}
+
+/// Checks that `path`'s folder can be written before a long run starts.
+pub fn check_writable_dir(dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| DiscoError::io("create folder", dir, e))?;
+    let probe = dir.join(format!(".write-probe-{}", std::process::id()));
+    std::fs::write(&probe, b"").map_err(|e| DiscoError::io("write into", dir, e))?;
+    let _ = std::fs::remove_file(probe);
+    Ok(())
+}

@@ -1,0 +1,823 @@
+//! Small networks on ndarray with explicit forward caches and hand-written backward.
+//!
+//! Every network keeps its parameters in one flat `Vec<f32>`; layers are views into
+//! it at fixed offsets. Gradients have the same flat layout, so optimizers, gradient
+//! clipping, target updates and saving are operations on plain slices.
+//!
+//! The one network shape the suite needs, [`Net`], has two inputs:
+//! `h0 = relu(enc(obs) + W_m msg + b0)`, then a trunk of linear layers with ReLU
+//! between them. The observation encoder is a row gather for one-hot inputs
+//! (a 256-way one-hot costs a copy of one row, not a 256-wide product) or a dense
+//! linear layer for vector observations. The C-Net is a `Net` without message
+//! input; the A-Net has one.
+
+use ndarray::linalg::general_mat_mul;
+use ndarray::{s, Array2, ArrayView2, ArrayViewMut2, Axis};
+use rand::Rng as _;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{DiscoError, Result};
+use crate::rng::Rng;
+
+/// A linear layer `y = x W (+ b)` stored at offsets in a flat parameter vector.
+/// W is `n_in x n_out`, row-major.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Linear {
+    /// Input width.
+    pub n_in: usize,
+    /// Output width.
+    pub n_out: usize,
+    w: usize,
+    b: Option<usize>,
+}
+
+/// Cache of a [`Linear`] forward: its input.
+#[derive(Debug, Clone)]
+pub struct LinearCache {
+    /// The layer's input.
+    pub x: Array2<f32>,
+}
+
+impl Linear {
+    /// A layer whose parameters start at `*offset`; advances the offset past them.
+    pub fn alloc(offset: &mut usize, n_in: usize, n_out: usize, bias: bool) -> Self {
+        let w = *offset;
+        *offset += n_in * n_out;
+        let b = if bias {
+            let b = *offset;
+            *offset += n_out;
+            Some(b)
+        } else {
+            None
+        };
+        Self { n_in, n_out, w, b }
+    }
+
+    fn w<'a>(&self, p: &'a [f32]) -> ArrayView2<'a, f32> {
+        ArrayView2::from_shape(
+            (self.n_in, self.n_out),
+            &p[self.w..self.w + self.n_in * self.n_out],
+        )
+        .expect("layer shape fits its slice")
+    }
+
+    /// `y = x W + b` (or `y += x W` into an existing output when accumulating).
+    pub fn forward_into(
+        &self,
+        p: &[f32],
+        x: ArrayView2<f32>,
+        y: &mut Array2<f32>,
+        accumulate: bool,
+    ) {
+        let beta = if accumulate { 1.0 } else { 0.0 };
+        general_mat_mul(1.0, &x, &self.w(p), beta, y);
+        if let Some(b) = self.b {
+            let bias = ndarray::ArrayView1::from(&p[b..b + self.n_out]);
+            y.rows_mut().into_iter().for_each(|mut r| r += &bias);
+        }
+    }
+
+    /// Forward with its cache.
+    pub fn forward(&self, p: &[f32], x: Array2<f32>) -> (Array2<f32>, LinearCache) {
+        let mut y = Array2::zeros((x.nrows(), self.n_out));
+        self.forward_into(p, x.view(), &mut y, false);
+        (y, LinearCache { x })
+    }
+
+    /// Backward: adds dL/dW and dL/db to `g`; returns dL/dx when `want_dx`.
+    pub fn backward(
+        &self,
+        p: &[f32],
+        x: ArrayView2<f32>,
+        dy: ArrayView2<f32>,
+        g: &mut [f32],
+        want_dx: bool,
+    ) -> Option<Array2<f32>> {
+        {
+            let mut gw = ArrayViewMut2::from_shape(
+                (self.n_in, self.n_out),
+                &mut g[self.w..self.w + self.n_in * self.n_out],
+            )
+            .expect("layer shape fits its slice");
+            general_mat_mul(1.0, &x.t(), &dy, 1.0, &mut gw);
+        }
+        if let Some(b) = self.b {
+            let gb = &mut g[b..b + self.n_out];
+            for row in dy.rows() {
+                for (gbi, &d) in gb.iter_mut().zip(row.iter()) {
+                    *gbi += d;
+                }
+            }
+        }
+        want_dx.then(|| dy.dot(&self.w(p).t()))
+    }
+
+    /// Initialises W and b uniformly in +-1/sqrt(fan_in) (PyTorch's default).
+    fn init(&self, p: &mut [f32], fan_in: usize, rng: &mut Rng) {
+        let bound = 1.0 / (fan_in as f32).sqrt();
+        for v in &mut p[self.w..self.w + self.n_in * self.n_out] {
+            *v = rng.random_range(-bound..bound);
+        }
+        if let Some(b) = self.b {
+            for v in &mut p[b..b + self.n_out] {
+                *v = rng.random_range(-bound..bound);
+            }
+        }
+    }
+}
+
+/// A one-hot encoder: row `i` of an `n x dim` table (the product of a one-hot
+/// vector with a weight matrix, computed as a gather).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Embedding {
+    /// Number of categories.
+    pub n: usize,
+    /// Output width.
+    pub dim: usize,
+    w: usize,
+}
+
+impl Embedding {
+    /// An embedding whose parameters start at `*offset`.
+    pub fn alloc(offset: &mut usize, n: usize, dim: usize) -> Self {
+        let w = *offset;
+        *offset += n * dim;
+        Self { n, dim, w }
+    }
+
+    /// Adds row `idx[r]` of the table to row r of `y`.
+    pub fn forward_add(&self, p: &[f32], idx: &[usize], y: &mut Array2<f32>) {
+        for (r, &i) in idx.iter().enumerate() {
+            let row = &p[self.w + i * self.dim..self.w + (i + 1) * self.dim];
+            let mut out = y.row_mut(r);
+            for (o, &v) in out.iter_mut().zip(row) {
+                *o += v;
+            }
+        }
+    }
+
+    /// Scatter-adds dL/dy rows into the gradient of the gathered table rows.
+    pub fn backward(&self, idx: &[usize], dy: ArrayView2<f32>, g: &mut [f32]) {
+        for (r, &i) in idx.iter().enumerate() {
+            let gr = &mut g[self.w + i * self.dim..self.w + (i + 1) * self.dim];
+            for (gv, &d) in gr.iter_mut().zip(dy.row(r).iter()) {
+                *gv += d;
+            }
+        }
+    }
+
+    fn init(&self, p: &mut [f32], fan_in: usize, rng: &mut Rng) {
+        let bound = 1.0 / (fan_in as f32).sqrt();
+        for v in &mut p[self.w..self.w + self.n * self.dim] {
+            *v = rng.random_range(-bound..bound);
+        }
+    }
+}
+
+/// What a network observes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum InputSpec {
+    /// A category in `0..n`, fed as a one-hot vector (computed as a row gather).
+    OneHot(usize),
+    /// A dense vector of this width.
+    Dense(usize),
+}
+
+impl InputSpec {
+    /// The input's width as a vector.
+    pub fn width(self) -> usize {
+        match self {
+            InputSpec::OneHot(n) | InputSpec::Dense(n) => n,
+        }
+    }
+}
+
+/// A network's shape: `relu(enc(obs) + W_m msg + b0)` of width `hidden[0]`, then
+/// linear layers through the rest of `hidden` (ReLU between) to `out`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct NetSpec {
+    /// The observation input.
+    pub input: InputSpec,
+    /// Width of the message input (0: none).
+    pub msg_in: usize,
+    /// Hidden widths, at least one.
+    pub hidden: Vec<usize>,
+    /// Output width.
+    pub out: usize,
+}
+
+/// A batch of observations.
+#[derive(Debug, Clone)]
+pub enum Obs {
+    /// One category per row.
+    Index(Vec<usize>),
+    /// One dense vector per row.
+    Dense(Array2<f32>),
+}
+
+impl Obs {
+    /// Number of rows.
+    pub fn rows(&self) -> usize {
+        match self {
+            Obs::Index(v) => v.len(),
+            Obs::Dense(a) => a.nrows(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+enum Encoder {
+    OneHot(Embedding),
+    Dense(Linear),
+}
+
+/// The two-input network (see the module doc), parameters in one flat vector.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Net {
+    spec: NetSpec,
+    encoder: Encoder,
+    msg: Option<Linear>,
+    b0: usize,
+    trunk: Vec<Linear>,
+    /// The parameters, flat.
+    pub params: Vec<f32>,
+}
+
+/// Cache of a [`Net`] forward.
+#[derive(Debug, Clone)]
+pub struct NetCache {
+    obs: Obs,
+    msg: Option<Array2<f32>>,
+    /// Post-ReLU activations feeding each trunk layer.
+    acts: Vec<Array2<f32>>,
+}
+
+impl NetCache {
+    /// The first hidden layer's activations (rows x hidden[0]).
+    pub fn first_hidden(&self) -> &Array2<f32> {
+        &self.acts[0]
+    }
+}
+
+impl Net {
+    /// A network of the given shape, initialised from `rng`.
+    pub fn new(spec: NetSpec, rng: &mut Rng) -> Result<Self> {
+        if spec.hidden.is_empty() || spec.hidden.contains(&0) {
+            return Err(DiscoError::invalid(
+                "hidden",
+                format!("{:?}", spec.hidden),
+                "a network needs at least one hidden layer, each of width >= 1",
+            ));
+        }
+        if spec.out == 0 || spec.input.width() == 0 {
+            return Err(DiscoError::invalid(
+                "network",
+                format!("{spec:?}"),
+                "input and output widths must be >= 1",
+            ));
+        }
+        let h0 = spec.hidden[0];
+        let mut off = 0;
+        let encoder = match spec.input {
+            InputSpec::OneHot(n) => Encoder::OneHot(Embedding::alloc(&mut off, n, h0)),
+            InputSpec::Dense(n) => Encoder::Dense(Linear::alloc(&mut off, n, h0, false)),
+        };
+        let msg = (spec.msg_in > 0).then(|| Linear::alloc(&mut off, spec.msg_in, h0, false));
+        let b0 = off;
+        off += h0;
+        let mut trunk = Vec::new();
+        let mut widths = spec.hidden.clone();
+        widths.push(spec.out);
+        for w in widths.windows(2) {
+            trunk.push(Linear::alloc(&mut off, w[0], w[1], true));
+        }
+        let mut net = Self {
+            spec,
+            encoder,
+            msg,
+            b0,
+            trunk,
+            params: vec![0.0; off],
+        };
+        net.init(rng);
+        Ok(net)
+    }
+
+    fn init(&mut self, rng: &mut Rng) {
+        let fan0 = self.spec.input.width() + self.spec.msg_in;
+        let p = &mut self.params;
+        match &self.encoder {
+            Encoder::OneHot(e) => e.init(p, fan0, rng),
+            Encoder::Dense(l) => l.init(p, fan0, rng),
+        }
+        if let Some(m) = &self.msg {
+            m.init(p, fan0, rng);
+        }
+        let bound = 1.0 / (fan0 as f32).sqrt();
+        for v in &mut p[self.b0..self.b0 + self.spec.hidden[0]] {
+            *v = rng.random_range(-bound..bound);
+        }
+        for l in &self.trunk {
+            l.init(p, l.n_in, rng);
+        }
+    }
+
+    /// The network's shape.
+    pub fn spec(&self) -> &NetSpec {
+        &self.spec
+    }
+
+    /// Number of parameters.
+    pub fn n_params(&self) -> usize {
+        self.params.len()
+    }
+
+    /// A zero gradient of the right length.
+    pub fn zero_grad(&self) -> Vec<f32> {
+        vec![0.0; self.params.len()]
+    }
+
+    /// Forward pass; `msg` is required exactly when the spec has a message input.
+    pub fn forward(&self, obs: Obs, msg: Option<Array2<f32>>) -> (Array2<f32>, NetCache) {
+        let rows = obs.rows();
+        let h0 = self.spec.hidden[0];
+        let p = &self.params;
+        let mut z = Array2::zeros((rows, h0));
+        match (&self.encoder, &obs) {
+            (Encoder::OneHot(e), Obs::Index(idx)) => e.forward_add(p, idx, &mut z),
+            (Encoder::Dense(l), Obs::Dense(x)) => l.forward_into(p, x.view(), &mut z, true),
+            _ => panic!("observation kind does not match the network's input spec"),
+        }
+        match (&self.msg, &msg) {
+            (Some(l), Some(m)) => l.forward_into(p, m.view(), &mut z, true),
+            (None, None) => {}
+            _ => panic!("message input given to a network without one, or missing"),
+        }
+        let b0 = ndarray::ArrayView1::from(&p[self.b0..self.b0 + h0]);
+        for mut r in z.rows_mut() {
+            r += &b0;
+        }
+        z.mapv_inplace(|v| v.max(0.0));
+        let mut acts = vec![z];
+        let last = self.trunk.len() - 1;
+        let mut out = None;
+        for (i, l) in self.trunk.iter().enumerate() {
+            let x = acts.last().expect("at least one activation");
+            let mut y = Array2::zeros((rows, l.n_out));
+            l.forward_into(p, x.view(), &mut y, false);
+            if i < last {
+                y.mapv_inplace(|v| v.max(0.0));
+                acts.push(y);
+            } else {
+                out = Some(y);
+            }
+        }
+        (
+            out.expect("trunk has a last layer"),
+            NetCache { obs, msg, acts },
+        )
+    }
+
+    /// Forward without keeping a cache (evaluation).
+    pub fn predict(&self, obs: Obs, msg: Option<Array2<f32>>) -> Array2<f32> {
+        self.forward(obs, msg).0
+    }
+
+    /// Backward from dL/dout: adds parameter gradients into `g`; returns dL/dmsg
+    /// when the network has a message input and `want_dmsg`.
+    pub fn backward(
+        &self,
+        cache: &NetCache,
+        dout: ArrayView2<f32>,
+        g: &mut [f32],
+        want_dmsg: bool,
+    ) -> Option<Array2<f32>> {
+        let p = &self.params;
+        let mut d = dout.to_owned();
+        for (i, l) in self.trunk.iter().enumerate().rev() {
+            let x = &cache.acts[i];
+            let dx = l
+                .backward(p, x.view(), d.view(), g, true)
+                .expect("asked for dx");
+            // Through the ReLU that produced x.
+            d = dx;
+            ndarray::Zip::from(&mut d).and(x).for_each(|dv, &xv| {
+                if xv <= 0.0 {
+                    *dv = 0.0;
+                }
+            });
+        }
+        // d is now dL/dz0 (pre-activation of the first hidden layer).
+        let h0 = self.spec.hidden[0];
+        {
+            let gb = &mut g[self.b0..self.b0 + h0];
+            for row in d.rows() {
+                for (gbi, &v) in gb.iter_mut().zip(row.iter()) {
+                    *gbi += v;
+                }
+            }
+        }
+        match (&self.encoder, &cache.obs) {
+            (Encoder::OneHot(e), Obs::Index(idx)) => e.backward(idx, d.view(), g),
+            (Encoder::Dense(l), Obs::Dense(x)) => {
+                l.backward(p, x.view(), d.view(), g, false);
+            }
+            _ => unreachable!("checked in forward"),
+        }
+        match (&self.msg, &cache.msg) {
+            (Some(l), Some(m)) => l.backward(p, m.view(), d.view(), g, want_dmsg),
+            _ => None,
+        }
+    }
+
+    /// theta_target <- tau * theta + (1 - tau) * theta_target (paper Eq. 3), on `self`
+    /// as the target.
+    pub fn soft_update_from(&mut self, online: &Net, tau: f32) {
+        for (t, &o) in self.params.iter_mut().zip(&online.params) {
+            *t = tau * o + (1.0 - tau) * *t;
+        }
+    }
+}
+
+/// A network as saved to disk: its shape and its flat parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SavedNet {
+    /// The shape.
+    pub spec: NetSpec,
+    /// The parameters, in the layout [`Net::new`] gives the shape.
+    pub params: Vec<f32>,
+}
+
+impl Net {
+    /// The network's saved form.
+    pub fn to_saved(&self) -> SavedNet {
+        SavedNet {
+            spec: self.spec.clone(),
+            params: self.params.clone(),
+        }
+    }
+
+    /// Rebuilds a network from its saved form, checking that the parameters fit the shape.
+    pub fn from_saved(saved: SavedNet) -> Result<Self> {
+        let mut net = Net::new(saved.spec, &mut crate::rng::rng_from_seed(0))?;
+        if saved.params.len() != net.params.len() {
+            return Err(DiscoError::invalid(
+                "params",
+                saved.params.len(),
+                format!("the network's shape needs {} parameters", net.params.len()),
+            ));
+        }
+        if let Some(bad) = saved.params.iter().find(|v| !v.is_finite()) {
+            return Err(DiscoError::invalid(
+                "params",
+                bad,
+                "parameters must be finite",
+            ));
+        }
+        net.params = saved.params;
+        Ok(net)
+    }
+}
+
+/// Scales `g` so that its L2 norm is at most `max_norm`; returns the norm before.
+pub fn clip_grad_norm(g: &mut [f32], max_norm: f32) -> f32 {
+    let norm = g.iter().map(|v| v * v).sum::<f32>().sqrt();
+    if norm > max_norm && norm > 0.0 {
+        let s = max_norm / norm;
+        g.iter_mut().for_each(|v| *v *= s);
+    }
+    norm
+}
+
+/// Which optimizer trains the networks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum OptimizerKind {
+    /// Adam (beta1 0.9, beta2 0.999, eps 1e-8).
+    Adam,
+    /// RMSprop (alpha 0.99, eps 1e-8), DIAL's optimizer.
+    Rmsprop,
+}
+
+/// An optimizer's state for one flat parameter vector.
+#[derive(Debug, Clone)]
+pub enum Optimizer {
+    /// Adam with bias correction.
+    Adam {
+        /// Learning rate.
+        lr: f32,
+        /// First moments.
+        m: Vec<f32>,
+        /// Second moments.
+        v: Vec<f32>,
+        /// Steps taken.
+        t: i32,
+    },
+    /// RMSprop without momentum.
+    Rmsprop {
+        /// Learning rate.
+        lr: f32,
+        /// Running mean of squared gradients.
+        v: Vec<f32>,
+    },
+}
+
+impl Optimizer {
+    /// A fresh optimizer for `n` parameters.
+    pub fn new(kind: OptimizerKind, lr: f32, n: usize) -> Self {
+        match kind {
+            OptimizerKind::Adam => Optimizer::Adam {
+                lr,
+                m: vec![0.0; n],
+                v: vec![0.0; n],
+                t: 0,
+            },
+            OptimizerKind::Rmsprop => Optimizer::Rmsprop {
+                lr,
+                v: vec![0.0; n],
+            },
+        }
+    }
+
+    /// One step: params -= update(g).
+    pub fn step(&mut self, params: &mut [f32], g: &[f32]) {
+        const EPS: f32 = 1e-8;
+        match self {
+            Optimizer::Adam { lr, m, v, t } => {
+                const B1: f32 = 0.9;
+                const B2: f32 = 0.999;
+                *t += 1;
+                let c1 = 1.0 - B1.powi(*t);
+                let c2 = 1.0 - B2.powi(*t);
+                let step = *lr / c1;
+                let c2s = c2.sqrt();
+                for (((p, &gi), mi), vi) in
+                    params.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut())
+                {
+                    *mi = B1 * *mi + (1.0 - B1) * gi;
+                    *vi = B2 * *vi + (1.0 - B2) * gi * gi;
+                    *p -= step * *mi / (vi.sqrt() / c2s + EPS);
+                }
+            }
+            Optimizer::Rmsprop { lr, v } => {
+                const ALPHA: f32 = 0.99;
+                for ((p, &gi), vi) in params.iter_mut().zip(g).zip(v.iter_mut()) {
+                    *vi = ALPHA * *vi + (1.0 - ALPHA) * gi * gi;
+                    *p -= *lr * gi / (vi.sqrt() + EPS);
+                }
+            }
+        }
+    }
+}
+
+/// Copies rows `rows` of `a` into a new array (a small helper for gathers).
+pub fn gather_rows(a: &Array2<f32>, rows: &[usize]) -> Array2<f32> {
+    a.select(Axis(0), rows)
+}
+
+/// Column block `[c0, c0 + w)` of `a`, as a view.
+pub fn col_block(a: &Array2<f32>, c0: usize, w: usize) -> ArrayView2<'_, f32> {
+    a.slice(s![.., c0..c0 + w])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::rng_from_seed;
+
+    /// A scalar loss of the network output with a known gradient: L = sum(out * c).
+    fn loss_and_grad(net: &Net, obs: &Obs, msg: &Option<Array2<f32>>, c: &Array2<f32>) -> f64 {
+        let out = net.predict(obs.clone(), msg.clone());
+        out.iter()
+            .zip(c.iter())
+            .map(|(&o, &ci)| f64::from(o) * f64::from(ci))
+            .sum()
+    }
+
+    fn check_net(spec: NetSpec, obs: Obs, msg: Option<Array2<f32>>) {
+        let mut rng = rng_from_seed(1);
+        let mut net = Net::new(spec.clone(), &mut rng).unwrap();
+        let rows = obs.rows();
+        let c = Array2::from_shape_fn((rows, spec.out), |(i, j)| {
+            ((i * 7 + j * 3) % 5) as f32 * 0.3 - 0.6
+        });
+        let (_, cache) = net.forward(obs.clone(), msg.clone());
+        let mut g = net.zero_grad();
+        let dmsg = net.backward(&cache, c.view(), &mut g, true);
+        // Which ReLUs are on: a perturbation that switches one crosses a kink, where a
+        // finite difference is not a derivative; such parameters are skipped (and counted).
+        let pattern = |net: &Net| -> Vec<bool> {
+            let (_, cache) = net.forward(obs.clone(), msg.clone());
+            cache
+                .acts
+                .iter()
+                .flat_map(|a| a.iter().map(|&v| v > 0.0).collect::<Vec<_>>())
+                .collect()
+        };
+        let base = pattern(&net);
+        let h = 2e-3f32;
+        let (mut checked, mut skipped) = (0, 0);
+        for i in 0..net.n_params() {
+            let orig = net.params[i];
+            net.params[i] = orig + h;
+            let lp = loss_and_grad(&net, &obs, &msg, &c);
+            let kink = pattern(&net) != base;
+            net.params[i] = orig - h;
+            let lm = loss_and_grad(&net, &obs, &msg, &c);
+            let kink = kink || pattern(&net) != base;
+            net.params[i] = orig;
+            if kink {
+                skipped += 1;
+                continue;
+            }
+            let fd = (lp - lm) / (2.0 * f64::from(h));
+            let an = f64::from(g[i]);
+            assert!(
+                (fd - an).abs() < 2e-3 * (1.0 + fd.abs()),
+                "param {i}: analytic {an} vs fd {fd}"
+            );
+            checked += 1;
+        }
+        assert!(
+            skipped * 10 <= net.n_params(),
+            "{skipped} of {} parameters sit on a kink",
+            net.n_params()
+        );
+        assert_eq!(checked + skipped, net.n_params());
+        if let Some(m) = msg {
+            let dmsg = dmsg.expect("message gradient");
+            let mut mm = m.clone();
+            for r in 0..m.nrows() {
+                for cidx in 0..m.ncols() {
+                    let orig = mm[[r, cidx]];
+                    mm[[r, cidx]] = orig + h;
+                    let lp = loss_and_grad(&net, &obs, &Some(mm.clone()), &c);
+                    mm[[r, cidx]] = orig - h;
+                    let lm = loss_and_grad(&net, &obs, &Some(mm.clone()), &c);
+                    mm[[r, cidx]] = orig;
+                    let fd = (lp - lm) / (2.0 * f64::from(h));
+                    let an = f64::from(dmsg[[r, cidx]]);
+                    assert!(
+                        (fd - an).abs() < 2e-3 * (1.0 + fd.abs()),
+                        "msg ({r},{cidx}): {an} vs {fd}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn two_input_net_with_one_hot_observations_matches_finite_differences() {
+        let spec = NetSpec {
+            input: InputSpec::OneHot(6),
+            msg_in: 4,
+            hidden: vec![5, 4],
+            out: 2,
+        };
+        let obs = Obs::Index(vec![0, 3, 5, 3, 1]);
+        let msg = Array2::from_shape_fn((5, 4), |(i, j)| ((i + 2 * j) % 3) as f32 * 0.5);
+        check_net(spec, obs, Some(msg));
+    }
+
+    #[test]
+    fn dense_net_without_messages_matches_finite_differences() {
+        let spec = NetSpec {
+            input: InputSpec::Dense(3),
+            msg_in: 0,
+            hidden: vec![6],
+            out: 3,
+        };
+        let obs = Obs::Dense(Array2::from_shape_fn((4, 3), |(i, j)| {
+            (i as f32 - 1.5) * 0.7 + j as f32 * 0.2
+        }));
+        check_net(spec, obs, None);
+    }
+
+    #[test]
+    fn linear_layer_gradients_match_finite_differences() {
+        let mut off = 0;
+        let l = Linear::alloc(&mut off, 3, 2, true);
+        let mut rng = rng_from_seed(4);
+        let mut p: Vec<f32> = (0..off).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let x = Array2::from_shape_fn((4, 3), |(i, j)| (i * 3 + j) as f32 * 0.1 - 0.5);
+        let c = Array2::from_shape_fn((4, 2), |(i, j)| (i + j) as f32 * 0.25 - 0.4);
+        let loss = |p: &[f32], x: &Array2<f32>| -> f64 {
+            let (y, _) = l.forward(p, x.clone());
+            y.iter()
+                .zip(c.iter())
+                .map(|(&a, &b)| f64::from(a * b))
+                .sum()
+        };
+        let mut g = vec![0.0; off];
+        let dx = l.backward(&p, x.view(), c.view(), &mut g, true).unwrap();
+        let h = 1e-2;
+        for i in 0..off {
+            let o = p[i];
+            p[i] = o + h;
+            let lp = loss(&p, &x);
+            p[i] = o - h;
+            let lm = loss(&p, &x);
+            p[i] = o;
+            let fd = (lp - lm) / (2.0 * f64::from(h));
+            assert!((fd - f64::from(g[i])).abs() < 1e-3, "w {i}");
+        }
+        for r in 0..4 {
+            for k in 0..3 {
+                let mut xp = x.clone();
+                xp[[r, k]] += h;
+                let mut xm = x.clone();
+                xm[[r, k]] -= h;
+                let fd = (loss(&p, &xp) - loss(&p, &xm)) / (2.0 * f64::from(h));
+                assert!((fd - f64::from(dx[[r, k]])).abs() < 1e-3, "x ({r},{k})");
+            }
+        }
+    }
+
+    #[test]
+    fn one_hot_gather_equals_the_dense_product() {
+        let mut off = 0;
+        let e = Embedding::alloc(&mut off, 5, 3);
+        let p: Vec<f32> = (0..off).map(|i| i as f32 * 0.1).collect();
+        let idx = [4usize, 0, 2];
+        let mut y = Array2::zeros((3, 3));
+        e.forward_add(&p, &idx, &mut y);
+        let table = ArrayView2::from_shape((5, 3), &p[..15]).unwrap();
+        let onehot = Array2::from_shape_fn((3, 5), |(r, c)| if idx[r] == c { 1.0 } else { 0.0 });
+        assert_eq!(y, onehot.dot(&table));
+    }
+
+    #[test]
+    fn soft_update_moves_target_by_tau() {
+        let mut rng = rng_from_seed(2);
+        let spec = NetSpec {
+            input: InputSpec::Dense(2),
+            msg_in: 0,
+            hidden: vec![3],
+            out: 1,
+        };
+        let online = Net::new(spec.clone(), &mut rng).unwrap();
+        let mut target = Net::new(spec, &mut rng).unwrap();
+        let before = target.params.clone();
+        target.soft_update_from(&online, 0.25);
+        for ((t, b), o) in target.params.iter().zip(&before).zip(&online.params) {
+            assert!((t - (0.25 * o + 0.75 * b)).abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn clipping_bounds_the_norm_and_optimizers_descend() {
+        let mut g = vec![3.0, 4.0];
+        let n = clip_grad_norm(&mut g, 1.0);
+        assert!((n - 5.0).abs() < 1e-6);
+        assert!((g[0] - 0.6).abs() < 1e-6 && (g[1] - 0.8).abs() < 1e-6);
+        // Minimise (p - 3)^2 with each optimizer: both must get close to 3.
+        for kind in [OptimizerKind::Adam, OptimizerKind::Rmsprop] {
+            let mut p = vec![0.0f32];
+            let mut opt = Optimizer::new(kind, 0.05, 1);
+            for _ in 0..2000 {
+                let g = vec![2.0 * (p[0] - 3.0)];
+                opt.step(&mut p, &g);
+            }
+            assert!((p[0] - 3.0).abs() < 0.1, "{kind:?}: {}", p[0]);
+        }
+    }
+
+    #[test]
+    fn saved_networks_round_trip_to_the_same_outputs() {
+        let mut rng = rng_from_seed(8);
+        let spec = NetSpec {
+            input: InputSpec::OneHot(5),
+            msg_in: 3,
+            hidden: vec![4, 4],
+            out: 2,
+        };
+        let net = Net::new(spec, &mut rng).unwrap();
+        let json = serde_json::to_string(&net.to_saved()).unwrap();
+        let back = Net::from_saved(serde_json::from_str(&json).unwrap()).unwrap();
+        let obs = Obs::Index(vec![0, 4, 2]);
+        let msg = Array2::from_shape_fn((3, 3), |(i, j)| ((i + j) % 2) as f32);
+        assert_eq!(
+            net.predict(obs.clone(), Some(msg.clone())),
+            back.predict(obs, Some(msg))
+        );
+        let mut bad = net.to_saved();
+        bad.params.pop();
+        assert!(Net::from_saved(bad)
+            .unwrap_err()
+            .to_string()
+            .contains("parameters"));
+    }
+
+    #[test]
+    fn bad_shapes_are_errors() {
+        let mut rng = rng_from_seed(0);
+        let spec = NetSpec {
+            input: InputSpec::OneHot(4),
+            msg_in: 0,
+            hidden: vec![],
+            out: 2,
+        };
+        assert!(Net::new(spec, &mut rng).is_err());
+    }
+}

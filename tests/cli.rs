@@ -1,0 +1,166 @@
+//! The binaries as a user runs them: outputs, and clear errors on bad input.
+
+use std::fs;
+use std::io::BufReader;
+use std::path::PathBuf;
+use std::process::Command;
+
+use rerun::external::re_log_encoding::Decoder;
+use rerun::external::re_log_types::LogMsg;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("disco-cli-{name}-{}", std::process::id()));
+    let _ = fs::remove_dir_all(&d);
+    fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run(bin: &str, args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(bin).args(args).output().expect("binary runs");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+const RESPONSE_BINS: [&str; 4] = [
+    env!("CARGO_BIN_EXE_fig2_dru_response"),
+    env!("CARGO_BIN_EXE_fig3_gs_response"),
+    env!("CARGO_BIN_EXE_fig4_st_dru_response"),
+    env!("CARGO_BIN_EXE_fig5_st_gs_response"),
+];
+
+#[test]
+fn response_figures_write_a_decodable_recording_and_a_table() {
+    for bin in RESPONSE_BINS
+        .iter()
+        .chain([&env!("CARGO_BIN_EXE_response_histograms")])
+    {
+        let d = tmp("resp");
+        let rec = d.join("r.rrd");
+        let (ok, stdout, stderr) = run(
+            bin,
+            &[
+                "--recording",
+                rec.to_str().unwrap(),
+                "--out-dir",
+                d.to_str().unwrap(),
+            ],
+        );
+        assert!(ok, "{bin}: {stderr}");
+        // Eight histogram lines: {train, eval} x {+0.1, -0.1, +2.0, -2.0}.
+        assert_eq!(
+            stdout
+                .lines()
+                .filter(|l| l.starts_with("train") || l.starts_with("eval"))
+                .count(),
+            8,
+            "{stdout}"
+        );
+        let f = fs::File::open(&rec).unwrap();
+        assert!(f.metadata().unwrap().len() > 0);
+        let msgs: Vec<LogMsg> = Decoder::<LogMsg>::decode_eager(BufReader::new(f))
+            .unwrap()
+            .map(|m| m.unwrap())
+            .collect();
+        let arrow = msgs
+            .iter()
+            .filter(|m| matches!(m, LogMsg::ArrowMsg(..)))
+            .count();
+        assert!(
+            arrow >= 9,
+            "{bin}: {arrow} data messages (8 histograms + notebook expected)"
+        );
+        assert!(fs::read_dir(&d).unwrap().any(|e| e
+            .unwrap()
+            .path()
+            .extension()
+            .is_some_and(|x| x == "md")));
+        let _ = fs::remove_dir_all(&d);
+    }
+}
+
+#[test]
+fn bad_unit_parameters_are_clear_errors() {
+    let bin = RESPONSE_BINS[0];
+    let d = tmp("bad");
+    let rec = d.join("r.rrd");
+    for (flag, value, word) in [
+        ("--sigma", "0", "sigma"),
+        ("--sigma", "-1", "sigma"),
+        ("--tau", "0", "tau"),
+        ("--sigma", "NaN", "sigma"),
+        ("--tau", "inf", "tau"),
+    ] {
+        let arg = format!("{flag}={value}");
+        let (ok, _, stderr) = run(bin, &[&arg, "--recording", rec.to_str().unwrap()]);
+        assert!(!ok, "{flag} {value} accepted");
+        assert!(stderr.contains(word), "{flag} {value}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+    let (ok, _, stderr) = run(
+        env!("CARGO_BIN_EXE_response_histograms"),
+        &["--unit", "bogus"],
+    );
+    assert!(!ok && stderr.contains("bogus"), "{stderr}");
+    let _ = fs::remove_dir_all(&d);
+}
+
+#[test]
+fn an_unwritable_recording_path_is_a_clear_error() {
+    let (ok, _, stderr) = run(RESPONSE_BINS[1], &["--recording", "/proc/disco/nope.rrd"]);
+    assert!(!ok);
+    assert!(stderr.contains("/proc/disco"), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
+#[test]
+fn matrix_figure_rejects_bad_budgets_and_bit_counts() {
+    let bin = env!("CARGO_BIN_EXE_fig7_complex_matrix");
+    let d = tmp("fig7bad");
+    let out = d.to_str().unwrap();
+    for (args, word) in [
+        (vec!["--iterations", "0"], "iterations"),
+        (vec!["--bits", "7"], "bits"),
+        (vec!["--seeds", "0"], "seeds"),
+        (vec!["--lr=-1"], "lr"),
+    ] {
+        let mut a = args.clone();
+        a.extend(["--out-dir", out, "--no-recording"]);
+        let (ok, _, stderr) = run(bin, &a);
+        assert!(!ok, "{args:?} accepted");
+        assert!(stderr.contains(word), "{args:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+    // Nothing was written by the failed runs.
+    assert!(!d.join("data/fig7_complex_matrix.csv").exists());
+    let _ = fs::remove_dir_all(&d);
+}
+
+#[test]
+fn table4_rejects_a_malformed_table_and_keeps_the_old_summary() {
+    let d = tmp("t4");
+    let data = d.join("data");
+    fs::create_dir_all(&data).unwrap();
+    fs::write(
+        data.join("x.csv"),
+        "experiment,unit,seed\nsimple_matrix,ste,notanumber\n",
+    )
+    .unwrap();
+    let out = d.join("table4.md");
+    fs::write(&out, "old").unwrap();
+    let (ok, _, stderr) = run(
+        env!("CARGO_BIN_EXE_table4"),
+        &[
+            "--data-dir",
+            data.to_str().unwrap(),
+            "--output",
+            out.to_str().unwrap(),
+        ],
+    );
+    assert!(!ok);
+    assert!(stderr.contains("x.csv"), "{stderr}");
+    assert_eq!(fs::read_to_string(&out).unwrap(), "old");
+    let _ = fs::remove_dir_all(&d);
+}
