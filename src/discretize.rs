@@ -183,11 +183,13 @@ impl Discretizer for StDru {
     }
 }
 
-/// Draws `g1 - g2` for two independent Gumbel(0, 1) variables.
+/// Draws `g1 - g2` for two independent Gumbel(0, 1) variables. That difference is
+/// exactly Logistic(0, 1), so it is drawn as one: ln(u) - ln(1 - u), u uniform on
+/// (0, 1) (two logarithms instead of the four that two Gumbel draws take).
 fn gumbel_difference(rng: &mut Rng) -> f32 {
-    let g1 = gumbel(rng);
-    let g2 = gumbel(rng);
-    g1 - g2
+    let u: f64 = rng.random::<f64>();
+    let u = u.clamp(f64::MIN_POSITIVE, 1.0 - f64::EPSILON);
+    (u.ln() - (-u).ln_1p()) as f32
 }
 
 /// The Gumbel-max sample for one bit: 1 when class 0 (probability sigmoid(x)) wins.
@@ -524,6 +526,28 @@ mod tests {
                 assert!(
                     (ev - p).abs() < binomial_tol(p, DRAWS),
                     "{unit} eval x = {x}: {ev} vs {p}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn gumbel_difference_has_the_logistic_distribution_of_two_gumbels() {
+        // P(g1 - g2 <= t) = sigmoid(t): compare the drawn difference, and the
+        // difference of two Gumbel draws, with that CDF at a few points.
+        let mut rng = rng_from_seed(21);
+        let n = DRAWS;
+        let a: Vec<f32> = (0..n).map(|_| gumbel_difference(&mut rng)).collect();
+        let b: Vec<f32> = (0..n)
+            .map(|_| gumbel(&mut rng) - gumbel(&mut rng))
+            .collect();
+        for t in [-3.0f32, -1.0, 0.0, 0.5, 2.0] {
+            let p = f64::from(sigmoid(t));
+            for (name, v) in [("drawn", &a), ("two gumbels", &b)] {
+                let f = v.iter().filter(|&&x| x <= t).count() as f64 / n as f64;
+                assert!(
+                    (f - p).abs() < binomial_tol(p, n),
+                    "{name} at {t}: {f} vs {p}"
                 );
             }
         }

@@ -401,11 +401,7 @@ impl Net {
                 .expect("asked for dx");
             // Through the ReLU that produced x.
             d = dx;
-            ndarray::Zip::from(&mut d).and(x).for_each(|dv, &xv| {
-                if xv <= 0.0 {
-                    *dv = 0.0;
-                }
-            });
+            relu_backward(&mut d, x);
         }
         // d is now dL/dz0 (pre-activation of the first hidden layer).
         let h0 = self.spec.hidden[0];
@@ -480,6 +476,20 @@ impl Net {
     }
 }
 
+/// dL/dz = dL/dx where the ReLU's output x is positive, 0 elsewhere (in place).
+fn relu_backward(d: &mut Array2<f32>, x: &Array2<f32>) {
+    match (d.as_slice_mut(), x.as_slice()) {
+        (Some(d), Some(x)) => dispatch_simd(|| {
+            for (dv, &xv) in d.iter_mut().zip(x) {
+                *dv = if xv > 0.0 { *dv } else { 0.0 };
+            }
+        }),
+        _ => ndarray::Zip::from(d).and(x).for_each(|dv, &xv| {
+            *dv = if xv > 0.0 { *dv } else { 0.0 };
+        }),
+    }
+}
+
 /// Scales `g` so that its L2 norm is at most `max_norm`; returns the norm before.
 pub fn clip_grad_norm(g: &mut [f32], max_norm: f32) -> f32 {
     let norm = g.iter().map(|v| v * v).sum::<f32>().sqrt();
@@ -542,33 +552,91 @@ impl Optimizer {
 
     /// One step: params -= update(g).
     pub fn step(&mut self, params: &mut [f32], g: &[f32]) {
-        const EPS: f32 = 1e-8;
         match self {
             Optimizer::Adam { lr, m, v, t } => {
                 const B1: f32 = 0.9;
                 const B2: f32 = 0.999;
                 *t += 1;
-                let c1 = 1.0 - B1.powi(*t);
-                let c2 = 1.0 - B2.powi(*t);
-                let step = *lr / c1;
-                let c2s = c2.sqrt();
-                for (((p, &gi), mi), vi) in
-                    params.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut())
-                {
-                    *mi = B1 * *mi + (1.0 - B1) * gi;
-                    *vi = B2 * *vi + (1.0 - B2) * gi * gi;
-                    *p -= step * *mi / (vi.sqrt() / c2s + EPS);
-                }
+                let k = AdamStep {
+                    b1: B1,
+                    b2: B2,
+                    step: *lr / (1.0 - B1.powi(*t)),
+                    inv_c2s: 1.0 / (1.0 - B2.powi(*t)).sqrt(),
+                };
+                dispatch_simd(|| adam_kernel(&k, params, g, m, v));
             }
             Optimizer::Rmsprop { lr, v } => {
-                const ALPHA: f32 = 0.99;
-                for ((p, &gi), vi) in params.iter_mut().zip(g).zip(v.iter_mut()) {
-                    *vi = ALPHA * *vi + (1.0 - ALPHA) * gi * gi;
-                    *p -= *lr * gi / (vi.sqrt() + EPS);
-                }
+                let lr = *lr;
+                dispatch_simd(|| rmsprop_kernel(lr, params, g, v));
             }
         }
     }
+}
+
+/// Adam's per-step constants.
+struct AdamStep {
+    b1: f32,
+    b2: f32,
+    /// lr / (1 - b1^t)
+    step: f32,
+    /// 1 / sqrt(1 - b2^t)
+    inv_c2s: f32,
+}
+
+const OPT_EPS: f32 = 1e-8;
+
+/// Moments below this are set to 0: moments of parameters whose gradient is 0
+/// (embedding rows of numbers not in the batch) decay geometrically into
+/// subnormal floats, which cost the CPU ~100x per operation. At this size they
+/// move no parameter by more than 1e-22 x lr.
+const FLUSH: f32 = 1e-30;
+
+#[inline(always)]
+fn flush(v: f32) -> f32 {
+    if v.abs() < FLUSH {
+        0.0
+    } else {
+        v
+    }
+}
+
+#[inline(always)]
+fn adam_kernel(k: &AdamStep, params: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]) {
+    for (((p, &gi), mi), vi) in params.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+        *mi = flush(k.b1 * *mi + (1.0 - k.b1) * gi);
+        *vi = flush(k.b2 * *vi + (1.0 - k.b2) * gi * gi);
+        *p -= k.step * *mi / (vi.sqrt() * k.inv_c2s + OPT_EPS);
+    }
+}
+
+#[inline(always)]
+fn rmsprop_kernel(lr: f32, params: &mut [f32], g: &[f32], v: &mut [f32]) {
+    const ALPHA: f32 = 0.99;
+    for ((p, &gi), vi) in params.iter_mut().zip(g).zip(v.iter_mut()) {
+        *vi = flush(ALPHA * *vi + (1.0 - ALPHA) * gi * gi);
+        *p -= lr * gi / (vi.sqrt() + OPT_EPS);
+    }
+}
+
+/// Runs an element-wise kernel compiled for AVX2 + FMA when the CPU has them (the
+/// same arithmetic, 8 lanes wide instead of SSE2's 4), else the portable build.
+/// Every lane does the same IEEE operations in the same order, so results do not
+/// depend on which path ran.
+#[inline(always)]
+fn dispatch_simd(f: impl FnOnce()) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2")]
+        unsafe fn avx2(f: impl FnOnce()) {
+            f()
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the feature was detected on this CPU just above.
+            unsafe { avx2(f) };
+            return;
+        }
+    }
+    f()
 }
 
 /// Copies rows `rows` of `a` into a new array (a small helper for gathers).
