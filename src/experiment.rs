@@ -248,7 +248,7 @@ fn notebook(fig: &MatrixFigure, sweep: &SweepArgs, jobs: &[Job], outcome: Option
         fig.setup.channel.label()
     );
     s.push_str(&format!(
-        "## The paper's words\n\n> {}\n\n",
+        "## The paper's words\n\n*“{}”*\n\n",
         fig.paper_words
     ));
     s.push_str("## Outcome\n\n");

@@ -40,7 +40,7 @@ impl MatrixPreset {
                 channel: Channel::Identity,
             },
             iterations: 80_000,
-            quick_iterations: 8_000,
+            quick_iterations: 20_000,
             quick_seeds: 2,
         }
     }
@@ -57,8 +57,8 @@ impl MatrixPreset {
                 channel: Channel::Identity,
             },
             iterations: 100_000,
-            quick_iterations: 10_000,
-            quick_seeds: 1,
+            quick_iterations: 20_000,
+            quick_seeds: 2,
         }
     }
 
@@ -75,7 +75,7 @@ impl MatrixPreset {
                 channel: Channel::BitFlip { p: 0.5, k: 1 },
             },
             iterations: 50_000,
-            quick_iterations: 5_000,
+            quick_iterations: 10_000,
             quick_seeds: 2,
         }
     }

@@ -225,7 +225,7 @@ pub fn run_figure(fig: &ResponseFigure, args: &ResponseArgs) -> Result<Vec<Histo
     let words = if fig.paper_words.is_empty() {
         "The paper describes this unit but does not plot it.".to_string()
     } else {
-        format!("> {}", fig.paper_words)
+        format!("*“{}”*", fig.paper_words)
     };
     let md = format!(
         "# {}\n\n**Binary** `{}` · unit **{}** · {} draws per input · sigma = {}, tau = {} · seed {}\n\n\

@@ -6,7 +6,7 @@
 //!
 //! The setup (`MatrixPreset::error_correction`): N = 10 agents, M = 2 numbers, 3-bit messages,
 //! each message copy corrupted with probability 1/2 by one flipped bit (in training and evaluation); 5 units x 5 seeds x 50k iterations, in parallel over the cores;
-//! `--quick` runs 5k iterations x 2 seeds in about a minute. The README's "Results" has our numbers.
+//! `--quick` runs 10k iterations x 2 seeds in about a minute. The README's "Results" has our numbers.
 //!
 //! `cargo run --release --bin fig10_error_correction`, then `rerun recordings/fig10_error_correction.rrd`;
 //! `cargo run --release --bin table4` summarises every table in `analysis/data/`.

@@ -173,7 +173,7 @@ fn run(args: Args) -> anyhow::Result<()> {
          N = 10, M = 2, 3-bit messages, each copy corrupted with probability 1/2 by one flip. \
          {} sent messages per unit ({} episodes), seed index {}. Rows: input number; columns: \
          message, bit 0 most significant. *Overlap*: the share of received messages that \
-         occur for both inputs.\n\n## The paper's words\n\n> {PAPER_WORDS}\n\n## Outcome\n\n{summary}\n{md}",
+         occur for both inputs.\n\n## The paper's words\n\n*“{PAPER_WORDS}”*\n\n## Outcome\n\n{summary}\n{md}",
         episodes * preset.setup.agents,
         episodes,
         args.seed_index

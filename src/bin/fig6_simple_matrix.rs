@@ -5,7 +5,7 @@
 //!
 //! The setup (`MatrixPreset::simple_matrix`): N = 3 agents, M = 4 numbers, 2-bit messages,
 //! a perfect channel; 5 units x 5 seeds x 80k iterations, in parallel over the cores;
-//! `--quick` runs 8k iterations x 2 seeds in about a minute. The README's "Results" has our numbers.
+//! `--quick` runs 20k iterations x 2 seeds in about a minute. The README's "Results" has our numbers.
 //!
 //! `cargo run --release --bin fig6_simple_matrix`, then `rerun recordings/fig6_simple_matrix.rrd`;
 //! `cargo run --release --bin table4` summarises every table in `analysis/data/`.

@@ -7,7 +7,7 @@
 //!
 //! The setup (`MatrixPreset::complex_matrix`): N = 5 agents, M = 256 numbers, 8-bit messages,
 //! a perfect channel; 5 units x 5 seeds x 100k iterations, in parallel over the cores;
-//! `--quick` runs 10k iterations x 1 seed in about a minute. The README's "Results" has our numbers.
+//! `--quick` runs 20k iterations x 2 seeds in about a minute. The README's "Results" has our numbers.
 //!
 //! `cargo run --release --bin fig7_complex_matrix`, then `rerun recordings/fig7_complex_matrix.rrd`;
 //! `cargo run --release --bin table4` summarises every table in `analysis/data/`.

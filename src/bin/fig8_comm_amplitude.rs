@@ -152,7 +152,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
     let md = format!(
         "# Figure 8: communication amplitude in the Complex Matrix game\n\n\
-         **Binary** `fig8_comm_amplitude`, from `{}`.\n\n## The paper's words\n\n> {PAPER_WORDS}\n\n\
+         **Binary** `fig8_comm_amplitude`, from `{}`.\n\n## The paper's words\n\n*“{PAPER_WORDS}”*\n\n\
          ## Outcome\n\nMean over seeds of the per-iteration EWMA (alpha = 5e-5, bias-corrected) \
          of mean |x| during training.\n\n{outcome}",
         table.display()
