@@ -505,6 +505,23 @@ pub fn overlap_share(counts: &ndarray::Array2<u64>) -> f64 {
     ambiguous as f64 / total as f64
 }
 
+/// The share of received messages that a majority decoder (each message read as
+/// the input that sends it most often) reads wrong: sum over messages of all but
+/// the largest count, over the total. Closer to the paper's "overlap in 0.5% of the
+/// cases" than [`overlap_share`], which counts every copy of an ambiguous message.
+pub fn confusable_share(counts: &ndarray::Array2<u64>) -> f64 {
+    let total: u64 = counts.iter().sum();
+    if total == 0 {
+        return 0.0;
+    }
+    let wrong: u64 = counts
+        .columns()
+        .into_iter()
+        .map(|c| c.sum() - c.iter().copied().max().unwrap_or(0))
+        .sum();
+    wrong as f64 / total as f64
+}
+
 /// The share of sent messages that are not their input's most frequent message
 /// (a protocol's "stray" messages).
 pub fn stray_share(counts: &ndarray::Array2<u64>) -> f64 {
@@ -567,6 +584,7 @@ mod protocol_tests {
     fn a_repetition_code_never_overlaps_after_one_flip() {
         let c = received(&[&[0.0, 0.0, 0.0], &[1.0, 1.0, 1.0]], 2000);
         assert_eq!(overlap_share(&c), 0.0);
+        assert_eq!(confusable_share(&c), 0.0);
         // All four received patterns per input occur.
         assert_eq!(c.iter().filter(|&&v| v > 0).count(), 8);
     }
@@ -575,6 +593,9 @@ mod protocol_tests {
     fn a_one_bit_code_overlaps_fully() {
         let c = received(&[&[0.0], &[1.0]], 2000);
         assert_eq!(overlap_share(&c), 1.0);
+        // Half the copies are flipped: a majority decoder is wrong about half the time.
+        let w = confusable_share(&c);
+        assert!((w - 0.5).abs() < 0.03, "{w}");
     }
 
     #[test]

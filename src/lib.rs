@@ -22,6 +22,7 @@
 
 pub mod analysis;
 pub mod channel;
+pub mod cli;
 pub mod config;
 pub mod dial;
 pub mod discretize;

@@ -150,6 +150,7 @@ impl Recorder {
         path: &str,
         values: &[f64],
         abscissa: &[f64],
+        width: f32,
         color: [u8; 3],
         static_: bool,
     ) -> Result<()> {
@@ -161,6 +162,7 @@ impl Recorder {
             vec![abscissa.len() as u64],
             TensorBuffer::F64(abscissa.to_vec().into()),
         ))
+        .with_widths(vec![width; values.len()])
         .with_color(rerun::Color::from_rgb(color[0], color[1], color[2]));
         if static_ {
             self.rec.log_static(path, &chart).map_err(rec_err)

@@ -99,7 +99,7 @@ pub fn table(hists: &[Histogram]) -> String {
     for b in 0..BINS {
         s.push_str(&format!(
             " {:>5}",
-            format!("{:.1}", (b as f64 + 0.5) / BINS as f64)
+            format!("{:.2}", (b as f64 + 0.5) / BINS as f64)
         ));
     }
     s.push('\n');
@@ -167,7 +167,14 @@ pub fn log(rec: &Recorder, unit: UnitKind, hists: &[Histogram]) -> Result<()> {
             [140, 140, 140]
         };
         let pct: Vec<f64> = h.fractions.iter().map(|f| 100.0 * f).collect();
-        rec.bar_chart(&hist_path(h), &pct, &centres, color, true)?;
+        rec.bar_chart(
+            &hist_path(h),
+            &pct,
+            &centres,
+            1.0 / BINS as f32,
+            color,
+            true,
+        )?;
     }
     Ok(())
 }

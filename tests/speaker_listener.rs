@@ -1,12 +1,18 @@
 //! The speaker-listener environment against the reference implementation.
 
-use disco::env::{Integration, SpeakerListener, SpeakerListenerState, EPISODE_STEPS, LANDMARK_COLORS};
+use disco::env::{
+    Integration, SpeakerListener, SpeakerListenerState, EPISODE_STEPS, LANDMARK_COLORS,
+};
 use disco::rng::rng_from_seed;
 use serde_json::Value;
 
 fn fixture(version: &str) -> Value {
-    let path = format!("{}/tests/fixtures/speaker_listener_{version}.json", env!("CARGO_MANIFEST_DIR"));
-    serde_json::from_str(&std::fs::read_to_string(&path).expect("fixture exists")).expect("fixture parses")
+    let path = format!(
+        "{}/tests/fixtures/speaker_listener_{version}.json",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    serde_json::from_str(&std::fs::read_to_string(&path).expect("fixture exists"))
+        .expect("fixture parses")
 }
 
 fn pair(v: &Value) -> [f64; 2] {
@@ -34,9 +40,15 @@ fn replay(version: &str, integration: Integration) -> f64 {
         let steps = ep["steps"].as_array().unwrap();
         assert_eq!(steps.len(), EPISODE_STEPS);
         for (t, s) in steps.iter().enumerate() {
-            let out = env.step(s["listener_action"].as_u64().unwrap() as usize).unwrap();
+            let out = env
+                .step(s["listener_action"].as_u64().unwrap() as usize)
+                .unwrap();
             let lo = s["listener_obs"].as_array().unwrap();
-            assert_eq!(lo.len(), 11, "the reference listener sees 8 numbers + a 3-bit message");
+            assert_eq!(
+                lo.len(),
+                11,
+                "the reference listener sees 8 numbers + a 3-bit message"
+            );
             for (i, &v) in out.listener_obs.iter().enumerate() {
                 worst = worst.max((v - lo[i].as_f64().unwrap()).abs());
                 compared += 1;
@@ -50,7 +62,11 @@ fn replay(version: &str, integration: Integration) -> f64 {
                 compared += 1;
             }
             let p = pair(&s["listener_pos"]);
-            worst = worst.max((env.state().listener_pos[0] - p[0]).abs().max((env.state().listener_pos[1] - p[1]).abs()));
+            worst = worst.max(
+                (env.state().listener_pos[0] - p[0])
+                    .abs()
+                    .max((env.state().listener_pos[1] - p[1]).abs()),
+            );
             assert_eq!(out.truncations[0], t + 1 == EPISODE_STEPS);
         }
     }
@@ -86,7 +102,13 @@ fn observations_have_the_spec_layout_and_episodes_truncate_at_25() {
         assert_eq!(l[2 + 2 * i], st.landmarks[i][0] - st.listener_pos[0]);
         assert_eq!(l[3 + 2 * i], st.landmarks[i][1] - st.listener_pos[1]);
     }
-    for pos in [st.speaker_pos, st.listener_pos, st.landmarks[0], st.landmarks[1], st.landmarks[2]] {
+    for pos in [
+        st.speaker_pos,
+        st.listener_pos,
+        st.landmarks[0],
+        st.landmarks[1],
+        st.landmarks[2],
+    ] {
         assert!(pos.iter().all(|v| (-1.0..=1.0).contains(v)));
     }
     for t in 0..EPISODE_STEPS {
@@ -152,7 +174,10 @@ fn heading_for_the_goal_beats_parking_at_the_centroid() {
     let still = scripted_return(|_| 0);
     eprintln!("scripted listeners: greedy {greedy:.2}, centroid {centroid:.2}, still {still:.2}");
     assert!(greedy > -18.0, "greedy {greedy}");
-    assert!(greedy > centroid + 8.0, "greedy {greedy} vs centroid {centroid}");
+    assert!(
+        greedy > centroid + 8.0,
+        "greedy {greedy} vs centroid {centroid}"
+    );
     assert!(centroid < -22.0 && centroid > -40.0, "centroid {centroid}");
     assert!(still < centroid - 20.0, "still {still}");
 }

@@ -19,7 +19,9 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Parser;
-use disco::analysis::{overlap_share, protocol_markdown, stray_share, write_atomic};
+use disco::analysis::{
+    confusable_share, overlap_share, protocol_markdown, stray_share, write_atomic,
+};
 use disco::config::{TrainArgs, TrainConfig};
 use disco::dial::{run_matrix, MatrixTrainer};
 use disco::discretize::UnitKind;
@@ -99,7 +101,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     let rec = Recorder::create("fig11_confusion_matrices", &path, blueprint)?;
 
     let mut md = String::new();
-    let mut summary = String::from("| unit | eval return | stray sent messages | overlap after errors | source |\n|---|---|---|---|---|\n");
+    let mut summary = String::from("| unit | eval return | stray sent messages | overlap after errors | read wrong by a majority decoder | source |\n|---|---|---|---|---|---|\n");
     for &u in &args.units {
         // Networks: fig10's saved run, or a run trained here with fig10's seed.
         let file = nets.join(format!("{u}-seed{}.json", args.seed_index));
@@ -136,6 +138,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         let received = ev.received_codes.expect("asked for codes");
         let overlap = overlap_share(&received);
         let stray = stray_share(&sent);
+        let confusable = confusable_share(&received);
         for (what, m) in [("sent", &sent), ("received", &received)] {
             rec.matrix(
                 &format!("protocol/{what}/{u}"),
@@ -155,11 +158,12 @@ fn run(args: Args) -> anyhow::Result<()> {
             ev.mean_return
         );
         summary.push_str(&format!(
-            "| {} | {:.3} | {:.2}% | {:.2}% | {source} |\n",
+            "| {} | {:.3} | {:.2}% | {:.2}% | {:.2}% | {source} |\n",
             u.label(),
             ev.mean_return,
             100.0 * stray,
-            100.0 * overlap
+            100.0 * overlap,
+            100.0 * confusable
         ));
         md.push_str(&format!(
             "### {}\n\nBefore errors (as sent):\n\n{}\nAfter errors (as received):\n\n{}\n",
@@ -173,7 +177,8 @@ fn run(args: Args) -> anyhow::Result<()> {
          N = 10, M = 2, 3-bit messages, each copy corrupted with probability 1/2 by one flip. \
          {} sent messages per unit ({} episodes), seed index {}. Rows: input number; columns: \
          message, bit 0 most significant. *Overlap*: the share of received messages that \
-         occur for both inputs.\n\n## The paper's words\n\n*“{PAPER_WORDS}”*\n\n## Outcome\n\n{summary}\n{md}",
+         occur for both inputs; *read wrong*: the received messages a majority decoder (each \
+         message read as the input that sends it most often) gets wrong.\n\n## The paper's words\n\n*“{PAPER_WORDS}”*\n\n## Outcome\n\n{summary}\n{md}",
         episodes * preset.setup.agents,
         episodes,
         args.seed_index
@@ -190,5 +195,6 @@ fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn main() -> anyhow::Result<()> {
+    disco::cli::init();
     run(Args::parse())
 }

@@ -34,5 +34,6 @@ fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn main() -> anyhow::Result<()> {
+    disco::cli::init();
     run(Args::parse())
 }
