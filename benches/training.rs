@@ -11,7 +11,7 @@ use std::time::Instant;
 use disco::config::TrainConfig;
 use disco::dial::{MatrixSetup, MatrixTrainer};
 use disco::discretize::UnitKind;
-use disco::experiment::{run_matrix_figure, MatrixFigure, SweepArgs};
+use disco::experiment::{run_sweep, Figure, SweepArgs, Task};
 use disco::presets::MatrixPreset;
 
 /// Multiply-add FLOPs (2 per MAC) of one training iteration's dense products:
@@ -65,25 +65,17 @@ fn main() {
     );
     println!("  {:.2} MFLOP per iteration in dense products", f / 1e6);
     println!("  one core's f32 peak with AVX2 FMA: 32 FLOP/cycle (about 96 GFLOP/s at 3 GHz)\n");
-    bench(
-        "simple_matrix",
-        &MatrixPreset::simple_matrix().setup,
-        20_000,
-    );
+    bench("simple_matrix", &MatrixPreset::simple_matrix().setup, 20_000);
     bench("complex_matrix", &complex, 5_000);
-    bench(
-        "error_correction",
-        &MatrixPreset::error_correction().setup,
-        5_000,
-    );
+    bench("error_correction", &MatrixPreset::error_correction().setup, 5_000);
     if fig7 {
         let p = MatrixPreset::complex_matrix();
-        let fig = MatrixFigure {
+        let fig = Figure {
             binary: p.binary,
             experiment: p.experiment,
             title: "bench",
             paper_words: "",
-            setup: p.setup,
+            task: Task::Matrix(p.setup),
             train: TrainConfig {
                 iterations: p.iterations,
                 ..TrainConfig::default()
@@ -103,7 +95,7 @@ fn main() {
             no_recording: false,
         };
         let t0 = Instant::now();
-        run_matrix_figure(&fig, &sweep).expect("fig7 runs");
+        run_sweep(&fig, &sweep).expect("fig7 runs");
         println!(
             "\nfig7_complex_matrix at its defaults (25 runs): {:.1} s wall",
             t0.elapsed().as_secs_f64()

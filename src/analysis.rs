@@ -145,10 +145,7 @@ pub fn read_table(path: &Path) -> Result<DataFrame> {
             .column(name)
             .map_err(|_| malformed(format!("no `{name}` column (expected columns {COLUMNS:?})")))?;
         if numeric && !c.dtype().is_primitive_numeric() {
-            return Err(malformed(format!(
-                "column `{name}` is not numeric ({})",
-                c.dtype()
-            )));
+            return Err(malformed(format!("column `{name}` is not numeric ({})", c.dtype())));
         }
         if c.null_count() > 0 {
             return Err(malformed(format!("column `{name}` has empty cells")));
@@ -301,9 +298,7 @@ pub fn table4(dir: &Path) -> Result<Vec<Table4Row>> {
     let t = table4_frame(all)?;
     let s = |name: &str| -> Result<Vec<String>> {
         let c = t.column(name)?.str()?.clone();
-        Ok((0..c.len())
-            .map(|i| c.get(i).unwrap_or_default().to_string())
-            .collect())
+        Ok((0..c.len()).map(|i| c.get(i).unwrap_or_default().to_string()).collect())
     };
     let f = |name: &str| -> Result<Vec<f64>> {
         let c = t.column(name)?.cast(&DataType::Float64)?;
@@ -370,10 +365,7 @@ pub fn table4_markdown(rows: &[Table4Row]) -> String {
 }
 
 /// Per-iteration mean and standard deviation over seeds of one column, for one unit.
-pub fn curve_over_seeds(
-    points: &[&[EvalPoint]],
-    value: impl Fn(&EvalPoint) -> f64,
-) -> Vec<(usize, f64, f64)> {
+pub fn curve_over_seeds(points: &[&[EvalPoint]], value: impl Fn(&EvalPoint) -> f64) -> Vec<(usize, f64, f64)> {
     let Some(first) = points.first() else {
         return Vec::new();
     };
@@ -429,12 +421,8 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("disco-t4-{}", std::process::id()));
         let _ = fs::remove_dir_all(&dir);
         // 20 points per run; the final 10% are iterations 190 and 200.
-        let a: Vec<EvalPoint> = (1..=20)
-            .map(|i| pt(i * 10, if i > 18 { 3.0 } else { 0.0 }))
-            .collect();
-        let b: Vec<EvalPoint> = (1..=20)
-            .map(|i| pt(i * 10, if i > 18 { 1.0 } else { 9.0 }))
-            .collect();
+        let a: Vec<EvalPoint> = (1..=20).map(|i| pt(i * 10, if i > 18 { 3.0 } else { 0.0 })).collect();
+        let b: Vec<EvalPoint> = (1..=20).map(|i| pt(i * 10, if i > 18 { 1.0 } else { 9.0 })).collect();
         let mut df = frame(&[
             RunTable {
                 experiment: "simple_matrix",
@@ -469,9 +457,7 @@ mod tests {
 
     #[test]
     fn empty_or_missing_folder_is_an_error() {
-        let e = table4(Path::new("/no/such/folder"))
-            .unwrap_err()
-            .to_string();
+        let e = table4(Path::new("/no/such/folder")).unwrap_err().to_string();
         assert!(e.contains("/no/such/folder"));
     }
 

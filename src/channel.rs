@@ -70,12 +70,7 @@ impl Channel {
     }
 
     /// Sends `m` (rows x slots*bits) through the channel.
-    pub fn forward(
-        &self,
-        m: ArrayView2<f32>,
-        bits: usize,
-        rng: &mut Rng,
-    ) -> (Array2<f32>, ChannelCache) {
+    pub fn forward(&self, m: ArrayView2<f32>, bits: usize, rng: &mut Rng) -> (Array2<f32>, ChannelCache) {
         debug_assert_eq!(m.ncols() % bits, 0);
         match *self {
             Channel::Identity => (
@@ -166,17 +161,11 @@ mod tests {
         let per = corrupted as f64 / 3.0;
         let sd = (corrupted as f64 * (1.0 / 3.0) * (2.0 / 3.0)).sqrt();
         for c in pos_counts {
-            assert!(
-                (c as f64 - per).abs() < 5.0 * sd,
-                "positions {pos_counts:?}"
-            );
+            assert!((c as f64 - per).abs() < 5.0 * sd, "positions {pos_counts:?}");
         }
         let d = Array2::from_elem(m.raw_dim(), 2.0f32);
         let back = ch.backward(&cache, d.view());
-        assert!(back
-            .iter()
-            .zip(cache.dm_out_dm_in.iter())
-            .all(|(&b, &s)| b == 2.0 * s));
+        assert!(back.iter().zip(cache.dm_out_dm_in.iter()).all(|(&b, &s)| b == 2.0 * s));
     }
 
     #[test]

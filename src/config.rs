@@ -49,6 +49,10 @@ pub struct TrainConfig {
     pub gamma: f32,
     /// Soft target-update weight (multi-step environments; paper Eq. 3).
     pub target_tau: f32,
+    /// Replay buffer capacity in transitions (multi-step environments).
+    pub replay: usize,
+    /// Transitions collected before the first update (multi-step environments).
+    pub learning_starts: usize,
 }
 
 impl Default for TrainConfig {
@@ -69,6 +73,8 @@ impl Default for TrainConfig {
             eval_episodes: 100,
             gamma: 0.95,
             target_tau: 0.01,
+            replay: 50_000,
+            learning_starts: 1_000,
         }
     }
 }
@@ -114,10 +120,16 @@ impl TrainConfig {
         probability("eps-end", self.eps_end)?;
         probability("gamma", self.gamma)?;
         if !(self.target_tau.is_finite() && self.target_tau > 0.0 && self.target_tau <= 1.0) {
+            return Err(DiscoError::invalid("target-tau", self.target_tau, "must lie in (0, 1]"));
+        }
+        if self.replay < self.batch {
             return Err(DiscoError::invalid(
-                "target-tau",
-                self.target_tau,
-                "must lie in (0, 1]",
+                "replay",
+                self.replay,
+                format!(
+                    "the replay buffer must hold at least one batch ({} transitions)",
+                    self.batch
+                ),
             ));
         }
         self.unit.check()
@@ -179,6 +191,18 @@ pub struct TrainArgs {
     /// Episodes per evaluation [default: the paper's protocol]
     #[arg(long)]
     pub eval_episodes: Option<usize>,
+    /// Discount factor, multi-step environments [default: 0.95]
+    #[arg(long)]
+    pub gamma: Option<f32>,
+    /// Soft target-update weight tau, multi-step environments [default: 0.01]
+    #[arg(long)]
+    pub target_tau: Option<f32>,
+    /// Replay buffer capacity in transitions, multi-step environments [default: 50000]
+    #[arg(long)]
+    pub replay: Option<usize>,
+    /// Transitions collected before the first update, multi-step environments [default: 1000]
+    #[arg(long)]
+    pub learning_starts: Option<usize>,
 }
 
 impl TrainArgs {
@@ -199,7 +223,11 @@ impl TrainArgs {
             eps_end,
             eps_decay,
             eval_every,
-            eval_episodes
+            eval_episodes,
+            gamma,
+            target_tau,
+            replay,
+            learning_starts
         );
         if let Some(s) = self.sigma {
             cfg.unit.sigma = s;
@@ -225,6 +253,7 @@ mod tests {
             (Box::new(|c| c.unit.sigma = 0.0), "sigma"),
             (Box::new(|c| c.unit.tau = -2.0), "tau"),
             (Box::new(|c| c.batch = 0), "batch"),
+            (Box::new(|c| c.replay = 8), "replay"),
         ];
         for (f, name) in cases {
             let mut c = TrainConfig::default();
@@ -232,6 +261,61 @@ mod tests {
             let e = c.check().unwrap_err().to_string();
             assert!(e.contains(name), "{e} should name {name}");
         }
+    }
+
+    /// Every flag reaches the config: a flag that parses but is dropped would be a
+    /// silent default.
+    #[test]
+    fn every_flag_overrides_its_default() {
+        use clap::Parser;
+        #[derive(clap::Parser)]
+        struct Cli {
+            #[command(flatten)]
+            train: TrainArgs,
+        }
+        let cli = Cli::parse_from([
+            "x",
+            "--iterations=7",
+            "--batch=3",
+            "--optimizer=rmsprop",
+            "--lr=0.5",
+            "--grad-clip=2",
+            "--c-hidden=5",
+            "--a-hidden=6",
+            "--eps-start=0.9",
+            "--eps-end=0.2",
+            "--eps-decay=11",
+            "--sigma=1.5",
+            "--tau=0.5",
+            "--eval-every=13",
+            "--eval-episodes=17",
+            "--gamma=0.5",
+            "--target-tau=0.3",
+            "--replay=99",
+            "--learning-starts=19",
+        ]);
+        let mut c = TrainConfig::default();
+        cli.train.apply(&mut c);
+        let want = TrainConfig {
+            iterations: 7,
+            batch: 3,
+            optimizer: OptimizerKind::Rmsprop,
+            lr: 0.5,
+            grad_clip: 2.0,
+            c_hidden: 5,
+            a_hidden: 6,
+            eps_start: 0.9,
+            eps_end: 0.2,
+            eps_decay: 11,
+            unit: UnitParams { sigma: 1.5, tau: 0.5 },
+            eval_every: 13,
+            eval_episodes: 17,
+            gamma: 0.5,
+            target_tau: 0.3,
+            replay: 99,
+            learning_starts: 19,
+        };
+        assert_eq!(c, want);
     }
 
     #[test]

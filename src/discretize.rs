@@ -73,10 +73,7 @@ pub struct UnitParams {
 
 impl Default for UnitParams {
     fn default() -> Self {
-        Self {
-            sigma: 2.0,
-            tau: 1.0,
-        }
+        Self { sigma: 2.0, tau: 1.0 }
     }
 }
 
@@ -244,19 +241,7 @@ impl Discretizer for StGs {
 }
 
 /// The units by name, as on every command line (`dru ste gs st-dru st-gs`).
-#[derive(
-    Debug,
-    Clone,
-    Copy,
-    PartialEq,
-    Eq,
-    Hash,
-    PartialOrd,
-    Ord,
-    Serialize,
-    Deserialize,
-    clap::ValueEnum,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum UnitKind {
     /// Discretize/regularize unit (DIAL).
@@ -308,9 +293,7 @@ impl UnitKind {
         Self::ALL
             .into_iter()
             .find(|u| u.name() == name)
-            .ok_or_else(|| {
-                DiscoError::invalid("unit", name, "expected one of dru, ste, gs, st-dru, st-gs")
-            })
+            .ok_or_else(|| DiscoError::invalid("unit", name, "expected one of dru, ste, gs, st-dru, st-gs"))
     }
 
     /// A colour per unit, the same in every recording and figure.
@@ -328,14 +311,10 @@ impl UnitKind {
     pub fn build(self, params: UnitParams) -> Result<DiscretizationUnit> {
         params.check()?;
         let inner: Box<dyn Discretizer> = match self {
-            UnitKind::Dru => Box::new(Dru {
-                sigma: params.sigma,
-            }),
+            UnitKind::Dru => Box::new(Dru { sigma: params.sigma }),
             UnitKind::Ste => Box::new(Ste),
             UnitKind::Gs => Box::new(Gs { tau: params.tau }),
-            UnitKind::StDru => Box::new(StDru {
-                sigma: params.sigma,
-            }),
+            UnitKind::StDru => Box::new(StDru { sigma: params.sigma }),
             UnitKind::StGs => Box::new(StGs { tau: params.tau }),
         };
         Ok(DiscretizationUnit { kind: self, inner })
@@ -389,11 +368,7 @@ impl DiscretizationUnit {
     }
 
     /// Training forward at given noise (same shape as `x`), for tests and analysis.
-    pub fn forward_train_with_noise(
-        &self,
-        x: ArrayView2<f32>,
-        noise: ArrayView2<f32>,
-    ) -> (Array2<f32>, UnitCache) {
+    pub fn forward_train_with_noise(&self, x: ArrayView2<f32>, noise: ArrayView2<f32>) -> (Array2<f32>, UnitCache) {
         let mut m = Array2::zeros(x.raw_dim());
         let mut d = Array2::zeros(x.raw_dim());
         Zip::from(&mut m)
@@ -416,9 +391,7 @@ impl DiscretizationUnit {
     /// Evaluation forward: exactly 0 or 1 everywhere.
     pub fn forward_eval(&self, x: ArrayView2<f32>, rng: &mut Rng) -> Array2<f32> {
         let mut m = Array2::zeros(x.raw_dim());
-        Zip::from(&mut m)
-            .and(&x)
-            .for_each(|m, &x| *m = self.inner.eval(x, rng));
+        Zip::from(&mut m).and(&x).for_each(|m, &x| *m = self.inner.eval(x, rng));
         m
     }
 }
@@ -440,9 +413,7 @@ mod tests {
         let x = z / std::f64::consts::SQRT_2;
         let t = 1.0 / (1.0 + 0.327_591_1 * x.abs());
         let y = 1.0
-            - (((((1.061_405_429 * t - 1.453_152_027) * t) + 1.421_413_741) * t - 0.284_496_736)
-                * t
-                + 0.254_829_592)
+            - (((((1.061_405_429 * t - 1.453_152_027) * t) + 1.421_413_741) * t - 0.284_496_736) * t + 0.254_829_592)
                 * t
                 * (-x * x).exp();
         let erf = if x >= 0.0 { y } else { -y };
@@ -500,10 +471,7 @@ mod tests {
         for (i, &x) in [-2.0f32, -0.1, 0.1, 2.0, 3.5].iter().enumerate() {
             let p = phi(f64::from(x) / 2.0);
             let got = fraction_of_ones(UnitKind::StDru, x, true, 100 + i as u64);
-            assert!(
-                (got - p).abs() < binomial_tol(p, DRAWS),
-                "x = {x}: {got} vs {p}"
-            );
+            assert!((got - p).abs() < binomial_tol(p, DRAWS), "x = {x}: {got} vs {p}");
         }
     }
 
@@ -538,17 +506,12 @@ mod tests {
         let mut rng = rng_from_seed(21);
         let n = DRAWS;
         let a: Vec<f32> = (0..n).map(|_| gumbel_difference(&mut rng)).collect();
-        let b: Vec<f32> = (0..n)
-            .map(|_| gumbel(&mut rng) - gumbel(&mut rng))
-            .collect();
+        let b: Vec<f32> = (0..n).map(|_| gumbel(&mut rng) - gumbel(&mut rng)).collect();
         for t in [-3.0f32, -1.0, 0.0, 0.5, 2.0] {
             let p = f64::from(sigmoid(t));
             for (name, v) in [("drawn", &a), ("two gumbels", &b)] {
                 let f = v.iter().filter(|&&x| x <= t).count() as f64 / n as f64;
-                assert!(
-                    (f - p).abs() < binomial_tol(p, n),
-                    "{name} at {t}: {f} vs {p}"
-                );
+                assert!((f - p).abs() < binomial_tol(p, n), "{name} at {t}: {f} vs {p}");
             }
         }
     }
@@ -565,11 +528,7 @@ mod tests {
         let ks = v
             .iter()
             .enumerate()
-            .map(|(i, &x)| {
-                ((i as f64 + 1.0) / n - x)
-                    .abs()
-                    .max((x - i as f64 / n).abs())
-            })
+            .map(|(i, &x)| ((i as f64 + 1.0) / n - x).abs().max((x - i as f64 / n).abs()))
             .fold(0.0, f64::max);
         // Kolmogorov-Smirnov critical value at alpha = 0.001: 1.95 / sqrt(n).
         assert!(ks < 1.95 / n.sqrt(), "KS distance {ks}");
@@ -597,24 +556,16 @@ mod tests {
 
     #[test]
     fn backward_matches_finite_differences_at_the_drawn_noise() {
-        let p = UnitParams {
-            sigma: 2.0,
-            tau: 0.7,
-        };
+        let p = UnitParams { sigma: 2.0, tau: 0.7 };
         for unit in UnitKind::ALL {
             let u = unit.build(p).unwrap();
             let mut rng = rng_from_seed(9);
-            let xs =
-                Array2::from_shape_fn((30, 2), |(i, j)| (i as f32 - 15.0) * 0.2 + j as f32 * 0.05);
-            let noise =
-                Array2::from_shape_fn(xs.raw_dim(), |_| u.discretizer().draw_noise(&mut rng));
+            let xs = Array2::from_shape_fn((30, 2), |(i, j)| (i as f32 - 15.0) * 0.2 + j as f32 * 0.05);
+            let noise = Array2::from_shape_fn(xs.raw_dim(), |_| u.discretizer().draw_noise(&mut rng));
             let (m, cache) = u.forward_train_with_noise(xs.view(), noise.view());
             let dm = Array2::from_shape_fn(xs.raw_dim(), |(i, j)| 1.0 + 0.1 * (i + j) as f32);
             let dx = u.backward(&cache, dm.view());
-            for ((&x, &n), ((&g, &up), &out)) in xs
-                .iter()
-                .zip(noise.iter())
-                .zip(dx.iter().zip(dm.iter()).zip(m.iter()))
+            for ((&x, &n), ((&g, &up), &out)) in xs.iter().zip(noise.iter()).zip(dx.iter().zip(dm.iter()).zip(m.iter()))
             {
                 let fd = fd_soft(u.discretizer(), x, n) * f64::from(up);
                 let tol = 1e-3 * (1.0 + fd.abs());
@@ -645,16 +596,10 @@ mod tests {
             (2.0, 0.0),
             (2.0, f32::INFINITY),
         ] {
-            let e = UnitKind::Dru
-                .build(UnitParams { sigma, tau })
-                .unwrap_err()
-                .to_string();
+            let e = UnitKind::Dru.build(UnitParams { sigma, tau }).unwrap_err().to_string();
             assert!(e.contains("sigma") || e.contains("tau"), "{e}");
         }
-        assert!(UnitKind::from_name("bogus")
-            .unwrap_err()
-            .to_string()
-            .contains("bogus"));
+        assert!(UnitKind::from_name("bogus").unwrap_err().to_string().contains("bogus"));
         assert_eq!(UnitKind::from_name("st-gs").unwrap(), UnitKind::StGs);
     }
 }

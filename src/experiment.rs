@@ -13,13 +13,13 @@ use std::time::{Duration, Instant};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use rerun::blueprint::{
-    Blueprint, Horizontal, Tabs, TensorView, TextDocumentView, TimeSeriesView, Vertical,
+    Blueprint, ContainerLike, Horizontal, Spatial2DView, Tabs, TensorView, TextDocumentView, TimeSeriesView, Vertical,
 };
 use serde::Serialize;
 
 use crate::analysis::{self, RunTable};
 use crate::config::TrainConfig;
-use crate::dial::{run_matrix, EvalPoint, MatrixSetup, MatrixTrainer};
+use crate::dial::{run_matrix, run_speaker_listener, EvalPoint, MatrixSetup, SlSetup};
 use crate::discretize::UnitKind;
 use crate::error::{DiscoError, Result};
 use crate::record::{config_markdown, Recorder};
@@ -61,11 +61,7 @@ impl SweepArgs {
             return Err(DiscoError::invalid("seeds", 0, "must be at least 1"));
         }
         if self.units.is_empty() {
-            return Err(DiscoError::invalid(
-                "units",
-                "(none)",
-                "name at least one unit",
-            ));
+            return Err(DiscoError::invalid("units", "(none)", "name at least one unit"));
         }
         Ok(())
     }
@@ -120,7 +116,7 @@ pub fn run_parallel<T: Send>(
 
 /// Everything that defines a Matrix figure.
 #[derive(Debug, Clone, Serialize)]
-pub struct MatrixFigure {
+pub struct Figure {
     /// Binary name (`fig7_complex_matrix`): recording and table file names.
     pub binary: &'static str,
     /// Experiment name in tables (`complex_matrix`).
@@ -129,14 +125,61 @@ pub struct MatrixFigure {
     pub title: &'static str,
     /// The paper's words for the figure (its description).
     pub paper_words: &'static str,
-    /// The environment and channel.
-    pub setup: MatrixSetup,
+    /// The environment, message size and channel.
+    pub task: Task,
     /// The trainer's hyperparameters, resolved.
     pub train: TrainConfig,
     /// EWMA weight for the smoothed amplitude (paper Fig. 8: 5e-5 per iteration).
     pub ewma_alpha: f64,
     /// Episodes for the final protocol (number x message) counts.
     pub protocol_episodes: usize,
+}
+
+/// What a figure trains on.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Task {
+    /// The Matrix game (one-step, shared parameters).
+    Matrix(MatrixSetup),
+    /// The speaker-listener scenario (25 steps, replay, target networks).
+    SpeakerListener(SlSetup),
+}
+
+impl Task {
+    /// Validates the task.
+    pub fn check(&self) -> Result<()> {
+        match self {
+            Task::Matrix(s) => s.check(),
+            Task::SpeakerListener(s) => s.check(),
+        }
+    }
+
+    /// One line for the notebook.
+    pub fn describe(&self) -> String {
+        match self {
+            Task::Matrix(s) => format!(
+                "Matrix game N = {}, M = {}, {} bits, channel {}",
+                s.agents,
+                s.numbers,
+                s.bits,
+                s.channel.label()
+            ),
+            Task::SpeakerListener(s) => format!(
+                "speaker-listener ({:?} integration), {} bits, channel {}",
+                s.integration,
+                s.bits,
+                s.channel.label()
+            ),
+        }
+    }
+
+    /// Axis names of the protocol matrices.
+    fn protocol_axes(&self) -> [&'static str; 2] {
+        match self {
+            Task::Matrix(_) => ["input number", "message"],
+            Task::SpeakerListener(_) => ["goal landmark", "message"],
+        }
+    }
 }
 
 /// A finished run.
@@ -150,15 +193,13 @@ pub struct FinishedRun {
     pub sent_codes: ndarray::Array2<u64>,
     /// counts[number][message] as received, after the channel.
     pub received_codes: ndarray::Array2<u64>,
-    /// The trained networks.
-    pub trainer: MatrixTrainer,
     /// Wall time of the run.
     pub seconds: f64,
 }
 
 /// What a Matrix figure produced.
 #[derive(Debug)]
-pub struct MatrixFigureOutcome {
+pub struct SweepOutcome {
     /// Every run, in job order.
     pub runs: Vec<FinishedRun>,
     /// The combined table's path.
@@ -175,7 +216,7 @@ pub struct MatrixFigureOutcome {
 #[derive(Debug, Serialize)]
 pub struct ResolvedConfig<'a> {
     /// The figure.
-    pub figure: &'a MatrixFigure,
+    pub figure: &'a Figure,
     /// Units, seeds, base seed, threads.
     pub units: Vec<&'static str>,
     /// Seeds per unit.
@@ -186,7 +227,7 @@ pub struct ResolvedConfig<'a> {
     pub jobs: &'a [Job],
 }
 
-fn matrix_blueprint(units: &[UnitKind]) -> Blueprint {
+fn sweep_blueprint(task: &Task, units: &[UnitKind]) -> Blueprint {
     let tensor_tabs = |what: &str, title: &str| {
         Tabs::new(
             units
@@ -201,9 +242,7 @@ fn matrix_blueprint(units: &[UnitKind]) -> Blueprint {
     };
     Blueprint::new(Vertical::new([
         Horizontal::new([
-            TextDocumentView::new("Notebook")
-                .with_origin("/notebook")
-                .into(),
+            TextDocumentView::new("Notebook").with_origin("/notebook").into(),
             TimeSeriesView::new("Evaluation return, mean ± std over seeds")
                 .with_origin("/summary/eval/return")
                 .into(),
@@ -217,43 +256,52 @@ fn matrix_blueprint(units: &[UnitKind]) -> Blueprint {
             TimeSeriesView::new("Communication amplitude mean |x| (EWMA), mean over seeds")
                 .with_origin("/summary/comm/amplitude_ewma")
                 .into(),
-            TimeSeriesView::new("TD loss per run")
-                .with_origin("/train/loss")
-                .into(),
+            TimeSeriesView::new("TD loss per run").with_origin("/train/loss").into(),
         ])
         .into(),
-        Horizontal::new([
-            tensor_tabs(
-                "messages",
-                "Evaluation messages (rows: agent x episode, cols: bits)",
-            )
-            .into(),
-            tensor_tabs("protocol/sent", "Protocol, number x message").into(),
-        ])
-        .into(),
+        Horizontal::new(bottom_row(task, units, tensor_tabs)).into(),
     ]))
     .with_auto_views(false)
 }
 
+fn bottom_row(task: &Task, units: &[UnitKind], tensor_tabs: impl Fn(&str, &str) -> Tabs) -> Vec<ContainerLike> {
+    let mut row: Vec<ContainerLike> = vec![
+        tensor_tabs("messages", "Evaluation messages (rows: agent x episode, cols: bits)").into(),
+        tensor_tabs("protocol/sent", "Protocol, input x message").into(),
+    ];
+    if let Task::SpeakerListener(_) = task {
+        row.push(
+            Tabs::new(
+                units
+                    .iter()
+                    .map(|u| {
+                        Spatial2DView::new(format!("Listener's path: {}", u.label()))
+                            .with_origin(format!("/scene/{}/seed0", u.name()))
+                            .into()
+                    })
+                    .collect::<Vec<_>>(),
+            )
+            .into(),
+        );
+    }
+    row
+}
+
 /// Renders the figure's notebook page.
-fn notebook(fig: &MatrixFigure, sweep: &SweepArgs, jobs: &[Job], outcome: Option<&str>) -> String {
+fn notebook(fig: &Figure, sweep: &SweepArgs, jobs: &[Job], outcome: Option<&str>) -> String {
     let mut s = format!(
-        "# {}\n\n**Binary** `{}` · **experiment** `{}` · N = {}, M = {}, {} bits, channel {}\n\n",
+        "# {}\n\n**Binary** `{}` · **experiment** `{}` · {}\n\n",
         fig.title,
         fig.binary,
         fig.experiment,
-        fig.setup.agents,
-        fig.setup.numbers,
-        fig.setup.bits,
-        fig.setup.channel.label()
+        fig.task.describe()
     );
-    s.push_str(&format!(
-        "## The paper's words\n\n*“{}”*\n\n",
-        fig.paper_words
-    ));
+    s.push_str(&format!("## The paper's words\n\n*“{}”*\n\n", fig.paper_words));
     s.push_str("## Outcome\n\n");
     s.push_str(outcome.unwrap_or("*Running…* (this page is rewritten when the sweep finishes)\n"));
-    s.push_str("\n## How to read this recording\n\n- **Evaluation return**: greedy actions, units in evaluation mode, every ");
+    s.push_str(
+        "\n## How to read this recording\n\n- **Evaluation return**: greedy actions, units in evaluation mode, every ",
+    );
     s.push_str(&format!(
         "{} iterations over {} episodes. The top-right view is the mean over seeds (thick) with mean ± std (thin).\n",
         fig.train.eval_every, fig.train.eval_episodes
@@ -268,7 +316,7 @@ fn notebook(fig: &MatrixFigure, sweep: &SweepArgs, jobs: &[Job], outcome: Option
         sweep.base_seed
     ));
     s.push_str(&config_markdown("Trainer", &fig.train));
-    s.push_str(&config_markdown("Environment", &fig.setup));
+    s.push_str(&config_markdown("Environment", &fig.task));
     s.push_str(&format!(
         "\nRun seeds: {}\n",
         jobs.iter()
@@ -280,17 +328,16 @@ fn notebook(fig: &MatrixFigure, sweep: &SweepArgs, jobs: &[Job], outcome: Option
 }
 
 /// Runs a Matrix figure: every (unit, seed) in parallel, recorded and tabled.
-pub fn run_matrix_figure(fig: &MatrixFigure, sweep: &SweepArgs) -> Result<MatrixFigureOutcome> {
+pub fn run_sweep(fig: &Figure, sweep: &SweepArgs) -> Result<SweepOutcome> {
     sweep.check()?;
-    fig.setup.check()?;
+    fig.task.check()?;
     fig.train.check()?;
     let start = Instant::now();
     let jobs = jobs(fig.experiment, sweep.base_seed, &sweep.units, sweep.seeds);
     let data_dir = sweep.out_dir.join("data");
     let runs_dir = data_dir.join("runs").join(fig.binary);
     let nets_dir = networks_dir(&sweep.out_dir, fig.binary);
-    std::fs::create_dir_all(&runs_dir)
-        .map_err(|e| DiscoError::io("create folder", &runs_dir, e))?;
+    std::fs::create_dir_all(&runs_dir).map_err(|e| DiscoError::io("create folder", &runs_dir, e))?;
 
     let rec = if sweep.no_recording {
         Recorder::disabled()
@@ -299,7 +346,7 @@ pub fn run_matrix_figure(fig: &MatrixFigure, sweep: &SweepArgs) -> Result<Matrix
             .recording
             .clone()
             .unwrap_or_else(|| crate::record::default_path(fig.binary));
-        Recorder::create(fig.binary, &path, matrix_blueprint(&sweep.units))?
+        Recorder::create(fig.binary, &path, sweep_blueprint(&fig.task, &sweep.units))?
     };
     rec.markdown("notebook", &notebook(fig, sweep, &jobs, None))?;
     for &u in &sweep.units {
@@ -337,28 +384,20 @@ pub fn run_matrix_figure(fig: &MatrixFigure, sweep: &SweepArgs) -> Result<Matrix
                 0.7,
             )?;
         }
-        rec.series_style(
-            &format!("summary/comm/amplitude_ewma/{u}"),
-            u.label(),
-            u.color(),
-            2.0,
-        )?;
+        rec.series_style(&format!("summary/comm/amplitude_ewma/{u}"), u.label(), u.color(), 2.0)?;
     }
 
     let multi = MultiProgress::new();
     let overall = multi.add(ProgressBar::new((jobs.len() * fig.train.iterations) as u64));
     overall.set_style(
-        ProgressStyle::with_template(
-            "{prefix:>14} [{bar:40}] {percent:>3}% {elapsed_precise} eta {eta}",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
+        ProgressStyle::with_template("{prefix:>14} [{bar:40}] {percent:>3}% {elapsed_precise} eta {eta}")
+            .expect("valid template")
+            .progress_chars("=> "),
     );
     overall.set_prefix(fig.binary);
-    let run_style =
-        ProgressStyle::with_template("{prefix:>14} [{bar:30}] {pos}/{len} it, {per_sec} {msg}")
-            .expect("valid template")
-            .progress_chars("=> ");
+    let run_style = ProgressStyle::with_template("{prefix:>14} [{bar:30}] {pos}/{len} it, {per_sec} {msg}")
+        .expect("valid template")
+        .progress_chars("=> ");
 
     let finished = run_parallel(&jobs, sweep.thread_count(), |job| {
         let t0 = Instant::now();
@@ -366,54 +405,70 @@ pub fn run_matrix_figure(fig: &MatrixFigure, sweep: &SweepArgs) -> Result<Matrix
         bar.set_style(run_style.clone());
         bar.set_prefix(format!("{}#{}", job.unit, job.seed_index));
         let (u, k) = (job.unit, job.seed_index);
-        let mut last_it = 0;
+        let log_point = |p: &EvalPoint, messages: &ndarray::Array2<u8>| -> Result<()> {
+            let delta = (p.iteration as u64).saturating_sub(bar.position());
+            bar.inc(delta);
+            overall.inc(delta);
+            bar.set_message(format!("return {:.3}", p.eval_return));
+            rec.set_iteration(p.iteration);
+            rec.scalar(&format!("eval/return/{u}/seed{k}"), p.eval_return)?;
+            rec.scalar(&format!("train/loss/{u}/seed{k}"), p.train_loss)?;
+            rec.scalar(&format!("train/epsilon/{u}/seed{k}"), p.epsilon)?;
+            if p.train_return.is_finite() {
+                rec.scalar(&format!("train/return/{u}/seed{k}"), p.train_return)?;
+            }
+            rec.scalar(&format!("comm/amplitude/{u}/seed{k}"), p.comm_amplitude)?;
+            rec.scalar(&format!("comm/amplitude_ewma/{u}/seed{k}"), p.comm_amplitude_ewma)?;
+            rec.matrix(
+                &format!("messages/{u}/seed{k}"),
+                messages.nrows(),
+                messages.ncols(),
+                messages.iter().map(|&b| f32::from(b)).collect(),
+                ["agent x episode", "bit"],
+                false,
+            )
+        };
         let mut log_err = None;
-        let outcome = run_matrix(
-            &fig.setup,
-            &fig.train,
-            u,
-            job.seed,
-            fig.ewma_alpha,
-            |p, ev| {
-                bar.inc((p.iteration - last_it) as u64);
-                overall.inc((p.iteration - last_it) as u64);
-                last_it = p.iteration;
-                bar.set_message(format!("return {:.3}", p.eval_return));
-                rec.set_iteration(p.iteration);
-                let r = (|| -> Result<()> {
-                    rec.scalar(&format!("eval/return/{u}/seed{k}"), p.eval_return)?;
-                    rec.scalar(&format!("train/loss/{u}/seed{k}"), p.train_loss)?;
-                    rec.scalar(&format!("train/epsilon/{u}/seed{k}"), p.epsilon)?;
-                    rec.scalar(&format!("train/return/{u}/seed{k}"), p.train_return)?;
-                    rec.scalar(&format!("comm/amplitude/{u}/seed{k}"), p.comm_amplitude)?;
-                    rec.scalar(
-                        &format!("comm/amplitude_ewma/{u}/seed{k}"),
-                        p.comm_amplitude_ewma,
-                    )?;
-                    let m = &ev.messages;
-                    rec.matrix(
-                        &format!("messages/{u}/seed{k}"),
-                        m.nrows(),
-                        m.ncols(),
-                        m.iter().map(|&b| f32::from(b)).collect(),
-                        ["agent x episode", "bit"],
-                        false,
-                    )
-                })();
-                if let Err(e) = r {
-                    log_err.get_or_insert(e);
-                }
-            },
-        )?;
+        let mut prng = rng_from_seed(derive_seed(job.seed, &["protocol"]));
+        let (points, sent, received) = match &fig.task {
+            Task::Matrix(setup) => {
+                let outcome = run_matrix(setup, &fig.train, u, job.seed, fig.ewma_alpha, |p, ev| {
+                    if let Err(e) = log_point(p, &ev.messages) {
+                        log_err.get_or_insert(e);
+                    }
+                })?;
+                let proto = outcome.trainer.evaluate(fig.protocol_episodes, &mut prng, 0, true);
+                outcome
+                    .trainer
+                    .save(job.seed, &nets_dir.join(format!("{u}-seed{k}.json")))?;
+                let codes = (proto.sent_codes, proto.received_codes);
+                (
+                    outcome.points,
+                    codes.0.expect("asked for codes"),
+                    codes.1.expect("asked for codes"),
+                )
+            }
+            Task::SpeakerListener(setup) => {
+                let outcome = run_speaker_listener(setup, &fig.train, u, job.seed, fig.ewma_alpha, |p, ev| {
+                    let r = log_point(p, &ev.messages).and_then(|()| {
+                        if k == 0 {
+                            if let Some(scene) = ev.scenes.first() {
+                                log_scene(&rec, &format!("scene/{u}/seed{k}"), scene)?;
+                            }
+                        }
+                        Ok(())
+                    });
+                    if let Err(e) = r {
+                        log_err.get_or_insert(e);
+                    }
+                })?;
+                let proto = outcome.trainer.evaluate(fig.protocol_episodes, &mut prng, 0)?;
+                (outcome.points, proto.sent_codes, proto.received_codes)
+            }
+        };
         if let Some(e) = log_err {
             return Err(e);
         }
-        let mut prng = rng_from_seed(derive_seed(job.seed, &["protocol"]));
-        let proto = outcome
-            .trainer
-            .evaluate(fig.protocol_episodes, &mut prng, 0, true);
-        let sent = proto.sent_codes.expect("asked for codes");
-        let received = proto.received_codes.expect("asked for codes");
         rec.set_iteration(fig.train.iterations);
         for (what, m) in [("sent", &sent), ("received", &received)] {
             rec.matrix(
@@ -421,7 +476,7 @@ pub fn run_matrix_figure(fig: &MatrixFigure, sweep: &SweepArgs) -> Result<Matrix
                 m.nrows(),
                 m.ncols(),
                 m.iter().map(|&c| c as f32).collect(),
-                ["input number", "message"],
+                fig.task.protocol_axes(),
                 true,
             )?;
         }
@@ -429,19 +484,15 @@ pub fn run_matrix_figure(fig: &MatrixFigure, sweep: &SweepArgs) -> Result<Matrix
             experiment: fig.experiment,
             unit: u.name(),
             seed: k,
-            points: &outcome.points,
+            points: &points,
         }])?;
         analysis::write_csv(&runs_dir.join(format!("{u}-seed{k}.csv")), &mut df)?;
-        outcome
-            .trainer
-            .save(job.seed, &nets_dir.join(format!("{u}-seed{k}.json")))?;
         bar.finish_and_clear();
         Ok(FinishedRun {
             job: *job,
-            points: outcome.points,
+            points,
             sent_codes: sent,
             received_codes: received,
-            trainer: outcome.trainer,
             seconds: t0.elapsed().as_secs_f64(),
         })
     })?;
@@ -449,8 +500,7 @@ pub fn run_matrix_figure(fig: &MatrixFigure, sweep: &SweepArgs) -> Result<Matrix
 
     // Per-unit curves over seeds, and the final-10% summary.
     let mut summary = Vec::new();
-    let mut outcome_md =
-        String::from("| unit | final 10%: mean ± std (ours) | paper Table 4 |\n|---|---|---|\n");
+    let mut outcome_md = String::from("| unit | final 10%: mean ± std (ours) | paper Table 4 |\n|---|---|---|\n");
     for &u in &sweep.units {
         let runs: Vec<&[EvalPoint]> = finished
             .iter()
@@ -481,10 +531,7 @@ pub fn run_matrix_figure(fig: &MatrixFigure, sweep: &SweepArgs) -> Result<Matrix
         let paper = analysis::paper_table4(fig.experiment, u.name())
             .map(|(m, s)| format!("{m:.3} ± {s:.3}"))
             .unwrap_or_else(|| "–".into());
-        outcome_md.push_str(&format!(
-            "| {} | {mean:.3} ± {sd:.3} | {paper} |\n",
-            u.label()
-        ));
+        outcome_md.push_str(&format!("| {} | {mean:.3} ± {sd:.3} | {paper} |\n", u.label()));
     }
     let seconds = start.elapsed().as_secs_f64();
     outcome_md.push_str(&format!(
@@ -519,7 +566,7 @@ pub fn run_matrix_figure(fig: &MatrixFigure, sweep: &SweepArgs) -> Result<Matrix
         },
     )?;
     let recording_path = rec.finish()?;
-    Ok(MatrixFigureOutcome {
+    Ok(SweepOutcome {
         runs: finished,
         table_path,
         recording_path,
@@ -532,6 +579,41 @@ pub fn run_matrix_figure(fig: &MatrixFigure, sweep: &SweepArgs) -> Result<Matrix
 /// one `<unit>-seed<k>.json` per run ([`crate::dial::SavedMatrixRun`]).
 pub fn networks_dir(out_dir: &Path, binary: &str) -> PathBuf {
     out_dir.join("data").join("networks").join(binary)
+}
+
+/// Draws a speaker-listener scene: landmarks (the goal larger), the listener's path.
+pub fn log_scene(rec: &Recorder, path: &str, scene: &crate::dial::Scene) -> Result<()> {
+    let colors: Vec<rerun::Color> = crate::env::LANDMARK_COLORS
+        .iter()
+        .map(|c| rerun::Color::from_rgb((c[0] * 255.0) as u8, (c[1] * 255.0) as u8, (c[2] * 255.0) as u8))
+        .collect();
+    let radii: Vec<f32> = (0..3).map(|i| if i == scene.goal { 0.08 } else { 0.04 }).collect();
+    rec.stream()
+        .log(
+            format!("{path}/landmarks"),
+            &rerun::Points2D::new(scene.landmarks.iter().map(|p| (p[0], p[1])))
+                .with_colors(colors)
+                .with_radii(radii),
+        )
+        .map_err(|e| DiscoError::Recording(e.to_string()))?;
+    rec.stream()
+        .log(
+            format!("{path}/listener_path"),
+            &rerun::LineStrips2D::new([scene.path.iter().map(|p| (p[0], p[1])).collect::<Vec<_>>()])
+                .with_colors([rerun::Color::from_rgb(60, 60, 60)]),
+        )
+        .map_err(|e| DiscoError::Recording(e.to_string()))?;
+    if let Some(end) = scene.path.last() {
+        rec.stream()
+            .log(
+                format!("{path}/listener"),
+                &rerun::Points2D::new([(end[0], end[1])])
+                    .with_radii([0.075])
+                    .with_colors([rerun::Color::from_rgb(64, 64, 64)]),
+            )
+            .map_err(|e| DiscoError::Recording(e.to_string()))?;
+    }
+    Ok(())
 }
 
 /// Mean and sample standard deviation (0 for fewer than two values).
@@ -561,20 +643,12 @@ pub fn human(d: Duration) -> String {
 
 /// Prints a per-unit summary table to stdout.
 pub fn print_summary(experiment: &str, summary: &[(UnitKind, f64, f64)]) {
-    println!(
-        "{:<8} {:>22} {:>22}",
-        "unit", "final 10% (ours)", "paper Table 4"
-    );
+    println!("{:<8} {:>22} {:>22}", "unit", "final 10% (ours)", "paper Table 4");
     for &(u, m, s) in summary {
         let paper = analysis::paper_table4(experiment, u.name())
             .map(|(pm, ps)| format!("{pm:.3} ± {ps:.3}"))
             .unwrap_or_else(|| "-".into());
-        println!(
-            "{:<8} {:>22} {:>22}",
-            u.label(),
-            format!("{m:.3} ± {s:.3}"),
-            paper
-        );
+        println!("{:<8} {:>22} {:>22}", u.label(), format!("{m:.3} ± {s:.3}"), paper);
     }
 }
 

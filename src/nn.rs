@@ -54,21 +54,12 @@ impl Linear {
     }
 
     fn w<'a>(&self, p: &'a [f32]) -> ArrayView2<'a, f32> {
-        ArrayView2::from_shape(
-            (self.n_in, self.n_out),
-            &p[self.w..self.w + self.n_in * self.n_out],
-        )
-        .expect("layer shape fits its slice")
+        ArrayView2::from_shape((self.n_in, self.n_out), &p[self.w..self.w + self.n_in * self.n_out])
+            .expect("layer shape fits its slice")
     }
 
     /// `y = x W + b` (or `y += x W` into an existing output when accumulating).
-    pub fn forward_into(
-        &self,
-        p: &[f32],
-        x: ArrayView2<f32>,
-        y: &mut Array2<f32>,
-        accumulate: bool,
-    ) {
+    pub fn forward_into(&self, p: &[f32], x: ArrayView2<f32>, y: &mut Array2<f32>, accumulate: bool) {
         let beta = if accumulate { 1.0 } else { 0.0 };
         general_mat_mul(1.0, &x, &self.w(p), beta, y);
         if let Some(b) = self.b {
@@ -94,11 +85,9 @@ impl Linear {
         want_dx: bool,
     ) -> Option<Array2<f32>> {
         {
-            let mut gw = ArrayViewMut2::from_shape(
-                (self.n_in, self.n_out),
-                &mut g[self.w..self.w + self.n_in * self.n_out],
-            )
-            .expect("layer shape fits its slice");
+            let mut gw =
+                ArrayViewMut2::from_shape((self.n_in, self.n_out), &mut g[self.w..self.w + self.n_in * self.n_out])
+                    .expect("layer shape fits its slice");
             general_mat_mul(1.0, &x.t(), &dy, 1.0, &mut gw);
         }
         if let Some(b) = self.b {
@@ -372,10 +361,7 @@ impl Net {
                 out = Some(y);
             }
         }
-        (
-            out.expect("trunk has a last layer"),
-            NetCache { obs, msg, acts },
-        )
+        (out.expect("trunk has a last layer"), NetCache { obs, msg, acts })
     }
 
     /// Forward without keeping a cache (evaluation).
@@ -396,9 +382,7 @@ impl Net {
         let mut d = dout.to_owned();
         for (i, l) in self.trunk.iter().enumerate().rev() {
             let x = &cache.acts[i];
-            let dx = l
-                .backward(p, x.view(), d.view(), g, true)
-                .expect("asked for dx");
+            let dx = l.backward(p, x.view(), d.view(), g, true).expect("asked for dx");
             // Through the ReLU that produced x.
             d = dx;
             relu_backward(&mut d, x);
@@ -465,11 +449,7 @@ impl Net {
             ));
         }
         if let Some(bad) = saved.params.iter().find(|v| !v.is_finite()) {
-            return Err(DiscoError::invalid(
-                "params",
-                bad,
-                "parameters must be finite",
-            ));
+            return Err(DiscoError::invalid("params", bad, "parameters must be finite"));
         }
         net.params = saved.params;
         Ok(net)
@@ -543,10 +523,7 @@ impl Optimizer {
                 v: vec![0.0; n],
                 t: 0,
             },
-            OptimizerKind::Rmsprop => Optimizer::Rmsprop {
-                lr,
-                v: vec![0.0; n],
-            },
+            OptimizerKind::Rmsprop => Optimizer::Rmsprop { lr, v: vec![0.0; n] },
         }
     }
 
@@ -667,9 +644,7 @@ mod tests {
         let mut rng = rng_from_seed(1);
         let mut net = Net::new(spec.clone(), &mut rng).unwrap();
         let rows = obs.rows();
-        let c = Array2::from_shape_fn((rows, spec.out), |(i, j)| {
-            ((i * 7 + j * 3) % 5) as f32 * 0.3 - 0.6
-        });
+        let c = Array2::from_shape_fn((rows, spec.out), |(i, j)| ((i * 7 + j * 3) % 5) as f32 * 0.3 - 0.6);
         let (_, cache) = net.forward(obs.clone(), msg.clone());
         let mut g = net.zero_grad();
         let dmsg = net.backward(&cache, c.view(), &mut g, true);
@@ -772,10 +747,7 @@ mod tests {
         let c = Array2::from_shape_fn((4, 2), |(i, j)| (i + j) as f32 * 0.25 - 0.4);
         let loss = |p: &[f32], x: &Array2<f32>| -> f64 {
             let (y, _) = l.forward(p, x.clone());
-            y.iter()
-                .zip(c.iter())
-                .map(|(&a, &b)| f64::from(a * b))
-                .sum()
+            y.iter().zip(c.iter()).map(|(&a, &b)| f64::from(a * b)).sum()
         };
         let mut g = vec![0.0; off];
         let dx = l.backward(&p, x.view(), c.view(), &mut g, true).unwrap();
@@ -871,10 +843,7 @@ mod tests {
         );
         let mut bad = net.to_saved();
         bad.params.pop();
-        assert!(Net::from_saved(bad)
-            .unwrap_err()
-            .to_string()
-            .contains("parameters"));
+        assert!(Net::from_saved(bad).unwrap_err().to_string().contains("parameters"));
     }
 
     #[test]

@@ -80,3 +80,45 @@ impl MatrixPreset {
         }
     }
 }
+
+/// The speaker-listener experiment of the paper (Fig. 9).
+#[derive(Debug, Clone, Serialize)]
+pub struct SlPreset {
+    /// The figure binary that runs it.
+    pub binary: &'static str,
+    /// Experiment name in tables.
+    pub experiment: &'static str,
+    /// Message size, channel, integration order.
+    pub setup: crate::dial::SlSetup,
+    /// Training iterations (environment steps; read off the paper's figure).
+    pub iterations: usize,
+    /// Evaluate every this many iterations (the paper: 50).
+    pub eval_every: usize,
+    /// Episodes per evaluation (the paper: 10).
+    pub eval_episodes: usize,
+    /// `--quick` iterations.
+    pub quick_iterations: usize,
+    /// `--quick` seeds per unit.
+    pub quick_seeds: usize,
+}
+
+impl SlPreset {
+    /// Speaker-listener (Fig. 9): 3-bit messages, a perfect channel, v3 physics,
+    /// about 20k iterations, 10 evaluation episodes every 50 iterations.
+    pub fn speaker_listener() -> Self {
+        Self {
+            binary: "fig9_speaker_listener",
+            experiment: "speaker_listener",
+            setup: crate::dial::SlSetup {
+                bits: 3,
+                channel: Channel::Identity,
+                integration: crate::env::Integration::V3,
+            },
+            iterations: 20_000,
+            eval_every: 50,
+            eval_episodes: 10,
+            quick_iterations: 10_000,
+            quick_seeds: 2,
+        }
+    }
+}

@@ -57,9 +57,7 @@ pub struct Recorder {
 
 impl std::fmt::Debug for Recorder {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Recorder")
-            .field("path", &self.path)
-            .finish()
+        f.debug_struct("Recorder").field("path", &self.path).finish()
     }
 }
 
@@ -84,19 +82,12 @@ impl Recorder {
         partial.push(".partial");
         let partial = PathBuf::from(partial);
         // Probe writability ourselves, for an error that names the path.
-        std::fs::File::create(&partial)
-            .map_err(|e| DiscoError::io("write recording", &partial, e))?;
+        std::fs::File::create(&partial).map_err(|e| DiscoError::io("write recording", &partial, e))?;
         let rec = rerun::RecordingStreamBuilder::new(APP_ID)
             .recording_id(recording_id(run_name))
             .with_blueprint(blueprint)
             .save(&partial)
-            .map_err(|e| {
-                DiscoError::io(
-                    "write recording",
-                    &partial,
-                    std::io::Error::other(e.to_string()),
-                )
-            })?;
+            .map_err(|e| DiscoError::io("write recording", &partial, std::io::Error::other(e.to_string())))?;
         rec.set_log_time_enabled(false);
         Ok(Self {
             rec,
@@ -126,9 +117,7 @@ impl Recorder {
 
     /// Logs one scalar at the current time.
     pub fn scalar(&self, path: &str, value: f64) -> Result<()> {
-        self.rec
-            .log(path, &rerun::Scalars::single(value))
-            .map_err(rec_err)
+        self.rec.log(path, &rerun::Scalars::single(value)).map_err(rec_err)
     }
 
     /// Names and colours a series (static).
@@ -195,14 +184,7 @@ impl Recorder {
     }
 
     /// A grey-scale image (0 = black, 255 = white) of `rows x cols` pixels.
-    pub fn image_l8(
-        &self,
-        path: &str,
-        rows: usize,
-        cols: usize,
-        pixels: Vec<u8>,
-        static_: bool,
-    ) -> Result<()> {
+    pub fn image_l8(&self, path: &str, rows: usize, cols: usize, pixels: Vec<u8>, static_: bool) -> Result<()> {
         let img = rerun::Image::from_l8(pixels, [cols as u32, rows as u32]);
         if static_ {
             self.rec.log_static(path, &img).map_err(rec_err)
@@ -226,8 +208,7 @@ impl Recorder {
         drop(rec);
         match (self.partial.take(), self.path.take()) {
             (Some(partial), Some(path)) => {
-                std::fs::rename(&partial, &path)
-                    .map_err(|e| DiscoError::io("move recording to", &path, e))?;
+                std::fs::rename(&partial, &path).map_err(|e| DiscoError::io("move recording to", &path, e))?;
                 Ok(Some(path))
             }
             _ => Ok(None),
@@ -237,8 +218,7 @@ impl Recorder {
 
 /// A Markdown block for a config: pretty JSON in a code fence.
 pub fn config_markdown<T: serde::Serialize>(title: &str, value: &T) -> String {
-    let json =
-        serde_json::to_string_pretty(value).unwrap_or_else(|e| format!("(unserialisable: {e})"));
+    let json = serde_json::to_string_pretty(value).unwrap_or_else(|e| format!("(unserialisable: {e})"));
     format!("### {title}\n\n```json\n{json}\n```\n")
 }
 
@@ -257,8 +237,7 @@ mod tests {
 
     #[test]
     fn unwritable_path_is_a_clear_error() {
-        let e = Recorder::create("t", Path::new("/proc/no/such/dir/x.rrd"), Blueprint::auto())
-            .unwrap_err();
+        let e = Recorder::create("t", Path::new("/proc/no/such/dir/x.rrd"), Blueprint::auto()).unwrap_err();
         assert!(e.to_string().contains("/proc/no/such/dir"), "{e}");
     }
 }

@@ -35,20 +35,11 @@ pub fn fractions(values: &[f32], bins: usize) -> Vec<f64> {
         let b = ((f64::from(v) * bins as f64) as usize).min(bins - 1);
         c[b] += 1;
     }
-    c.into_iter()
-        .map(|n| n as f64 / values.len() as f64)
-        .collect()
+    c.into_iter().map(|n| n as f64 / values.len() as f64).collect()
 }
 
 /// Draws `draws` outputs of `unit` at input `x`.
-pub fn responses(
-    unit: UnitKind,
-    params: UnitParams,
-    x: f32,
-    train: bool,
-    draws: usize,
-    seed: u64,
-) -> Result<Vec<f32>> {
+pub fn responses(unit: UnitKind, params: UnitParams, x: f32, train: bool, draws: usize, seed: u64) -> Result<Vec<f32>> {
     let u = unit.build(params)?;
     let mut rng = rng_from_seed(seed);
     let xs = Array2::from_elem((draws, 1), x);
@@ -61,12 +52,7 @@ pub fn responses(
 }
 
 /// All eight histograms of a figure: {train, eval} x {+-0.1, +-2.0}.
-pub fn histograms(
-    unit: UnitKind,
-    params: UnitParams,
-    draws: usize,
-    base_seed: u64,
-) -> Result<Vec<Histogram>> {
+pub fn histograms(unit: UnitKind, params: UnitParams, draws: usize, base_seed: u64) -> Result<Vec<Histogram>> {
     if draws == 0 {
         return Err(DiscoError::invalid("draws", 0, "must be at least 1"));
     }
@@ -97,10 +83,7 @@ pub fn hist_path(h: &Histogram) -> String {
 pub fn table(hists: &[Histogram]) -> String {
     let mut s = format!("{:<6} {:>6} ", "mode", "x");
     for b in 0..BINS {
-        s.push_str(&format!(
-            " {:>5}",
-            format!("{:.2}", (b as f64 + 0.5) / BINS as f64)
-        ));
+        s.push_str(&format!(" {:>5}", format!("{:.2}", (b as f64 + 0.5) / BINS as f64)));
     }
     s.push('\n');
     for h in hists {
@@ -149,9 +132,7 @@ pub fn blueprint() -> Blueprint {
         }
     }
     Blueprint::new(Horizontal::new([
-        TextDocumentView::new("Notebook")
-            .with_origin("/notebook")
-            .into(),
+        TextDocumentView::new("Notebook").with_origin("/notebook").into(),
         Vertical::new([Grid::new(views).with_grid_columns(2).into()]).into(),
     ]))
     .with_auto_views(false)
@@ -161,20 +142,9 @@ pub fn blueprint() -> Blueprint {
 pub fn log(rec: &Recorder, unit: UnitKind, hists: &[Histogram]) -> Result<()> {
     let centres: Vec<f64> = (0..BINS).map(|b| (b as f64 + 0.5) / BINS as f64).collect();
     for h in hists {
-        let color = if h.x > 0.0 {
-            unit.color()
-        } else {
-            [140, 140, 140]
-        };
+        let color = if h.x > 0.0 { unit.color() } else { [140, 140, 140] };
         let pct: Vec<f64> = h.fractions.iter().map(|f| 100.0 * f).collect();
-        rec.bar_chart(
-            &hist_path(h),
-            &pct,
-            &centres,
-            1.0 / BINS as f32,
-            color,
-            true,
-        )?;
+        rec.bar_chart(&hist_path(h), &pct, &centres, 1.0 / BINS as f32, color, true)?;
     }
     Ok(())
 }

@@ -33,20 +33,12 @@ const RESPONSE_BINS: [&str; 4] = [
 
 #[test]
 fn response_figures_write_a_decodable_recording_and_a_table() {
-    for bin in RESPONSE_BINS
-        .iter()
-        .chain([&env!("CARGO_BIN_EXE_response_histograms")])
-    {
+    for bin in RESPONSE_BINS.iter().chain([&env!("CARGO_BIN_EXE_response_histograms")]) {
         let d = tmp("resp");
         let rec = d.join("r.rrd");
         let (ok, stdout, stderr) = run(
             bin,
-            &[
-                "--recording",
-                rec.to_str().unwrap(),
-                "--out-dir",
-                d.to_str().unwrap(),
-            ],
+            &["--recording", rec.to_str().unwrap(), "--out-dir", d.to_str().unwrap()],
         );
         assert!(ok, "{bin}: {stderr}");
         // Eight histogram lines: {train, eval} x {+0.1, -0.1, +2.0, -2.0}.
@@ -64,19 +56,14 @@ fn response_figures_write_a_decodable_recording_and_a_table() {
             .unwrap()
             .map(|m| m.unwrap())
             .collect();
-        let arrow = msgs
-            .iter()
-            .filter(|m| matches!(m, LogMsg::ArrowMsg(..)))
-            .count();
+        let arrow = msgs.iter().filter(|m| matches!(m, LogMsg::ArrowMsg(..))).count();
         assert!(
             arrow >= 9,
             "{bin}: {arrow} data messages (8 histograms + notebook expected)"
         );
-        assert!(fs::read_dir(&d).unwrap().any(|e| e
+        assert!(fs::read_dir(&d)
             .unwrap()
-            .path()
-            .extension()
-            .is_some_and(|x| x == "md")));
+            .any(|e| e.unwrap().path().extension().is_some_and(|x| x == "md")));
         let _ = fs::remove_dir_all(&d);
     }
 }
@@ -99,10 +86,7 @@ fn bad_unit_parameters_are_clear_errors() {
         assert!(stderr.contains(word), "{flag} {value}: {stderr}");
         assert!(!stderr.contains("panicked"), "{stderr}");
     }
-    let (ok, _, stderr) = run(
-        env!("CARGO_BIN_EXE_response_histograms"),
-        &["--unit", "bogus"],
-    );
+    let (ok, _, stderr) = run(env!("CARGO_BIN_EXE_response_histograms"), &["--unit", "bogus"]);
     assert!(!ok && stderr.contains("bogus"), "{stderr}");
     let _ = fs::remove_dir_all(&d);
 }
@@ -152,12 +136,7 @@ fn table4_rejects_a_malformed_table_and_keeps_the_old_summary() {
     fs::write(&out, "old").unwrap();
     let (ok, _, stderr) = run(
         env!("CARGO_BIN_EXE_table4"),
-        &[
-            "--data-dir",
-            data.to_str().unwrap(),
-            "--output",
-            out.to_str().unwrap(),
-        ],
+        &["--data-dir", data.to_str().unwrap(), "--output", out.to_str().unwrap()],
     );
     assert!(!ok);
     assert!(stderr.contains("x.csv"), "{stderr}");

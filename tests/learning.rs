@@ -21,20 +21,9 @@ fn simple_cfg(iterations: usize) -> TrainConfig {
 #[test]
 fn ste_learns_to_communicate_on_the_simple_matrix() {
     let setup = MatrixPreset::simple_matrix().setup;
-    let out = run_matrix(
-        &setup,
-        &simple_cfg(4_000),
-        UnitKind::Ste,
-        7,
-        5e-5,
-        |_, _| {},
-    )
-    .unwrap();
+    let out = run_matrix(&setup, &simple_cfg(4_000), UnitKind::Ste, 7, 5e-5, |_, _| {}).unwrap();
     let r = final_mean(&out.points);
-    assert!(
-        r > 2.6,
-        "STE ends at {r}, not well above the no-communication 1.5"
-    );
+    assert!(r > 2.6, "STE ends at {r}, not well above the no-communication 1.5");
 }
 
 /// The same budget with the channel cut cannot beat 1.5 by more than noise:
@@ -47,15 +36,7 @@ fn a_cut_channel_stays_at_the_no_communication_return() {
         channel: Channel::Cut,
         ..MatrixPreset::simple_matrix().setup
     };
-    let out = run_matrix(
-        &setup,
-        &simple_cfg(4_000),
-        UnitKind::Ste,
-        7,
-        5e-5,
-        |_, _| {},
-    )
-    .unwrap();
+    let out = run_matrix(&setup, &simple_cfg(4_000), UnitKind::Ste, 7, 5e-5, |_, _| {}).unwrap();
     let r = final_mean(&out.points);
     assert!((r - 1.5).abs() < 0.25, "cut channel ends at {r}");
 }
@@ -71,15 +52,9 @@ fn runs_are_reproducible_from_their_seed() {
         ..TrainConfig::default()
     };
     for unit in UnitKind::ALL {
-        let a = run_matrix(&setup, &cfg, unit, 11, 5e-5, |_, _| {})
-            .unwrap()
-            .points;
-        let b = run_matrix(&setup, &cfg, unit, 11, 5e-5, |_, _| {})
-            .unwrap()
-            .points;
-        let c = run_matrix(&setup, &cfg, unit, 12, 5e-5, |_, _| {})
-            .unwrap()
-            .points;
+        let a = run_matrix(&setup, &cfg, unit, 11, 5e-5, |_, _| {}).unwrap().points;
+        let b = run_matrix(&setup, &cfg, unit, 11, 5e-5, |_, _| {}).unwrap().points;
+        let c = run_matrix(&setup, &cfg, unit, 12, 5e-5, |_, _| {}).unwrap().points;
         assert_eq!(a, b, "{unit}");
         assert_ne!(a, c, "{unit}");
     }

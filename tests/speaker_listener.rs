@@ -1,8 +1,6 @@
 //! The speaker-listener environment against the reference implementation.
 
-use disco::env::{
-    Integration, SpeakerListener, SpeakerListenerState, EPISODE_STEPS, LANDMARK_COLORS,
-};
+use disco::env::{Integration, SpeakerListener, SpeakerListenerState, EPISODE_STEPS, LANDMARK_COLORS};
 use disco::rng::rng_from_seed;
 use serde_json::Value;
 
@@ -11,8 +9,7 @@ fn fixture(version: &str) -> Value {
         "{}/tests/fixtures/speaker_listener_{version}.json",
         env!("CARGO_MANIFEST_DIR")
     );
-    serde_json::from_str(&std::fs::read_to_string(&path).expect("fixture exists"))
-        .expect("fixture parses")
+    serde_json::from_str(&std::fs::read_to_string(&path).expect("fixture exists")).expect("fixture parses")
 }
 
 fn pair(v: &Value) -> [f64; 2] {
@@ -40,15 +37,9 @@ fn replay(version: &str, integration: Integration) -> f64 {
         let steps = ep["steps"].as_array().unwrap();
         assert_eq!(steps.len(), EPISODE_STEPS);
         for (t, s) in steps.iter().enumerate() {
-            let out = env
-                .step(s["listener_action"].as_u64().unwrap() as usize)
-                .unwrap();
+            let out = env.step(s["listener_action"].as_u64().unwrap() as usize).unwrap();
             let lo = s["listener_obs"].as_array().unwrap();
-            assert_eq!(
-                lo.len(),
-                11,
-                "the reference listener sees 8 numbers + a 3-bit message"
-            );
+            assert_eq!(lo.len(), 11, "the reference listener sees 8 numbers + a 3-bit message");
             for (i, &v) in out.listener_obs.iter().enumerate() {
                 worst = worst.max((v - lo[i].as_f64().unwrap()).abs());
                 compared += 1;
@@ -174,10 +165,7 @@ fn heading_for_the_goal_beats_parking_at_the_centroid() {
     let still = scripted_return(|_| 0);
     eprintln!("scripted listeners: greedy {greedy:.2}, centroid {centroid:.2}, still {still:.2}");
     assert!(greedy > -18.0, "greedy {greedy}");
-    assert!(
-        greedy > centroid + 8.0,
-        "greedy {greedy} vs centroid {centroid}"
-    );
+    assert!(greedy > centroid + 8.0, "greedy {greedy} vs centroid {centroid}");
     assert!(centroid < -22.0 && centroid > -40.0, "centroid {centroid}");
     assert!(still < centroid - 20.0, "still {still}");
 }

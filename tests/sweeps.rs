@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use disco::config::TrainConfig;
 use disco::discretize::UnitKind;
-use disco::experiment::{run_matrix_figure, MatrixFigure, SweepArgs};
+use disco::experiment::{run_sweep, Figure, SweepArgs, Task};
 use disco::presets::MatrixPreset;
 use rerun::external::re_log_encoding::Decoder;
 use rerun::external::re_log_types::LogMsg;
@@ -17,14 +17,14 @@ fn tmp(name: &str) -> PathBuf {
     d
 }
 
-fn figure(iterations: usize) -> MatrixFigure {
+fn figure(iterations: usize) -> Figure {
     let p = MatrixPreset::simple_matrix();
-    MatrixFigure {
+    Figure {
         binary: p.binary,
         experiment: p.experiment,
         title: "test",
         paper_words: "test",
-        setup: p.setup,
+        task: Task::Matrix(p.setup),
         train: TrainConfig {
             iterations,
             ..TrainConfig::default()
@@ -66,16 +66,14 @@ pub fn decode_rrd(path: &Path) -> usize {
 fn same_seed_same_table_with_one_and_two_threads() {
     let (d1, d2) = (tmp("t1"), tmp("t2"));
     let fig = figure(400);
-    run_matrix_figure(&fig, &sweep(&d1, 1, false)).unwrap();
-    run_matrix_figure(&fig, &sweep(&d2, 2, false)).unwrap();
+    run_sweep(&fig, &sweep(&d1, 1, false)).unwrap();
+    run_sweep(&fig, &sweep(&d2, 2, false)).unwrap();
     let t1 = fs::read(d1.join("data/fig6_simple_matrix.csv")).unwrap();
     let t2 = fs::read(d2.join("data/fig6_simple_matrix.csv")).unwrap();
     assert!(t1.len() > 100);
     assert_eq!(t1, t2, "tables differ between 1 and 2 threads");
     // One per-run table per (unit, seed), written as each run finished.
-    let runs = fs::read_dir(d1.join("data/runs/fig6_simple_matrix"))
-        .unwrap()
-        .count();
+    let runs = fs::read_dir(d1.join("data/runs/fig6_simple_matrix")).unwrap().count();
     assert_eq!(runs, 6);
     // The resolved config is saved next to the results.
     let cfg = fs::read_to_string(d1.join("data/fig6_simple_matrix.config.json")).unwrap();
@@ -88,7 +86,7 @@ fn same_seed_same_table_with_one_and_two_threads() {
 #[test]
 fn sweep_recording_decodes() {
     let d = tmp("rec");
-    run_matrix_figure(&figure(200), &sweep(&d, 2, true)).unwrap();
+    run_sweep(&figure(200), &sweep(&d, 2, true)).unwrap();
     let n = decode_rrd(&d.join("rec.rrd"));
     assert!(n > 10, "only {n} data messages");
     assert!(!d.join("rec.rrd.partial").exists());

@@ -19,9 +19,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Parser;
-use disco::analysis::{
-    confusable_share, overlap_share, protocol_markdown, stray_share, write_atomic,
-};
+use disco::analysis::{confusable_share, overlap_share, protocol_markdown, stray_share, write_atomic};
 use disco::config::{TrainArgs, TrainConfig};
 use disco::dial::{run_matrix, MatrixTrainer};
 use disco::discretize::UnitKind;
@@ -88,9 +86,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         }
     }
     let blueprint = Blueprint::new(Horizontal::new([
-        TextDocumentView::new("Notebook")
-            .with_origin("/notebook")
-            .into(),
+        TextDocumentView::new("Notebook").with_origin("/notebook").into(),
         Grid::new(views).with_grid_columns(2).into(),
     ]))
     .with_auto_views(false);
@@ -123,13 +119,10 @@ fn run(args: Args) -> anyhow::Result<()> {
                 file.display(),
                 train.iterations
             );
-            let out = run_matrix(&preset.setup, &train, u, seed, 5e-5, |_, _| {})
-                .with_context(|| format!("training {u}"))?;
+            let out =
+                run_matrix(&preset.setup, &train, u, seed, 5e-5, |_, _| {}).with_context(|| format!("training {u}"))?;
             out.trainer.save(seed, &file)?;
-            (
-                out.trainer,
-                format!("trained here ({} iterations)", train.iterations),
-            )
+            (out.trainer, format!("trained here ({} iterations)", train.iterations))
         };
         let bits = trainer.setup().bits;
         let mut rng = rng_from_seed(derive_seed(seed, &["fig11"]));

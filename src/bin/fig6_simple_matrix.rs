@@ -12,7 +12,7 @@
 
 use clap::Parser;
 use disco::config::{TrainArgs, TrainConfig};
-use disco::experiment::{print_summary, run_matrix_figure, MatrixFigure, SweepArgs};
+use disco::experiment::{print_summary, run_sweep, Figure, SweepArgs, Task};
 use disco::presets::MatrixPreset;
 
 /// The paper's description of Figure 6.
@@ -52,19 +52,19 @@ fn run(args: Args) -> anyhow::Result<()> {
     if let Some(b) = args.bits {
         setup.bits = b;
     }
-    let fig = MatrixFigure {
+    let fig = Figure {
         binary: preset.binary,
         experiment: preset.experiment,
         title: "Figure 6: DIAL on the Simple Matrix game",
         paper_words: PAPER_WORDS,
-        setup,
+        task: Task::Matrix(setup),
         train,
         ewma_alpha: 5e-5,
         protocol_episodes: 2_000,
     };
 
     // Training, recording and tables: every (unit, seed) run in parallel.
-    let out = run_matrix_figure(&fig, &sweep)?;
+    let out = run_sweep(&fig, &sweep)?;
 
     print_summary(fig.experiment, &out.summary);
     println!(

@@ -17,7 +17,7 @@ use clap::Parser;
 use disco::analysis::read_table;
 use disco::config::{TrainArgs, TrainConfig};
 use disco::discretize::UnitKind;
-use disco::experiment::{run_matrix_figure, MatrixFigure, SweepArgs};
+use disco::experiment::{run_sweep, Figure, SweepArgs, Task};
 use disco::presets::MatrixPreset;
 use disco::record::Recorder;
 use polars::prelude::*;
@@ -51,16 +51,9 @@ struct Args {
 
 fn run(args: Args) -> anyhow::Result<()> {
     let preset = MatrixPreset::complex_matrix();
-    let table = args
-        .sweep
-        .out_dir
-        .join("data")
-        .join(format!("{}.csv", preset.binary));
+    let table = args.sweep.out_dir.join("data").join(format!("{}.csv", preset.binary));
     if args.rerun || !table.exists() {
-        println!(
-            "no {} yet: running the Complex Matrix sweep first",
-            table.display()
-        );
+        println!("no {} yet: running the Complex Matrix sweep first", table.display());
         let mut sweep = args.sweep.clone();
         let mut train = TrainConfig {
             iterations: preset.iterations,
@@ -73,17 +66,17 @@ fn run(args: Args) -> anyhow::Result<()> {
         args.train.apply(&mut train);
         // The sweep's own recording goes where fig7's would.
         sweep.recording = None;
-        let fig = MatrixFigure {
+        let fig = Figure {
             binary: preset.binary,
             experiment: preset.experiment,
             title: "Figure 7: DIAL on the Complex Matrix game (run by fig8)",
             paper_words: "",
-            setup: preset.setup.clone(),
+            task: Task::Matrix(preset.setup.clone()),
             train,
             ewma_alpha: 5e-5,
             protocol_episodes: 2_000,
         };
-        run_matrix_figure(&fig, &sweep)?;
+        run_sweep(&fig, &sweep)?;
     }
 
     // Read the amplitude column: unit -> iteration -> values over seeds.
@@ -111,25 +104,17 @@ fn run(args: Args) -> anyhow::Result<()> {
         .clone()
         .unwrap_or_else(|| disco::record::default_path("fig8_comm_amplitude"));
     let blueprint = Blueprint::new(Horizontal::new([
-        TextDocumentView::new("Notebook")
-            .with_origin("/notebook")
-            .into(),
+        TextDocumentView::new("Notebook").with_origin("/notebook").into(),
         TimeSeriesView::new("Communication amplitude (EWMA, alpha = 5e-5), mean over seeds")
             .with_origin("/comm/amplitude_ewma")
             .into(),
     ]))
     .with_auto_views(false);
     let rec = Recorder::create("fig8_comm_amplitude", &path, blueprint)?;
-    let mut outcome =
-        String::from("| unit | max (ours) | final (ours) | paper |\n|---|---|---|---|\n");
+    let mut outcome = String::from("| unit | max (ours) | final (ours) | paper |\n|---|---|---|---|\n");
     println!("{:<8} {:>10} {:>10}  paper", "unit", "max", "final");
     for (u, by_it) in &curves {
-        rec.series_style(
-            &format!("comm/amplitude_ewma/{u}"),
-            u.label(),
-            u.color(),
-            2.0,
-        )?;
+        rec.series_style(&format!("comm/amplitude_ewma/{u}"), u.label(), u.color(), 2.0)?;
         let mut max = f64::MIN;
         let mut last = f64::NAN;
         for (&it, vals) in by_it {
@@ -139,11 +124,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             max = max.max(m);
             last = m;
         }
-        println!(
-            "{:<8} {max:>10.3} {last:>10.3}  {}",
-            u.label(),
-            paper_reading(*u)
-        );
+        println!("{:<8} {max:>10.3} {last:>10.3}  {}", u.label(), paper_reading(*u));
         outcome.push_str(&format!(
             "| {} | {max:.3} | {last:.3} | {} |\n",
             u.label(),

@@ -26,8 +26,7 @@ struct Args {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let rows = table4(&args.data_dir)
-        .with_context(|| format!("computing Table 4 from {}", args.data_dir.display()))?;
+    let rows = table4(&args.data_dir).with_context(|| format!("computing Table 4 from {}", args.data_dir.display()))?;
     let md = format!(
         "# Table 4: evaluation return over the final 10% of training iterations\n\n\
          Mean ± standard deviation over every evaluation point in the final 10% of each run, \

@@ -10,7 +10,9 @@ use crate::config::TrainConfig;
 use crate::discretize::{DiscretizationUnit, UnitKind};
 use crate::env::MatrixGame;
 use crate::error::{DiscoError, Result};
-use crate::nn::{clip_grad_norm, InputSpec, Net, NetSpec, Obs, Optimizer};
+use crate::nn::{InputSpec, Net, NetSpec, Obs};
+
+use super::agent::{amplitude, send_backward, send_train, Learner};
 use crate::rng::{derive_seed, rng_from_seed, Rng};
 
 /// The environment and message side of a Matrix experiment.
@@ -64,8 +66,7 @@ impl MatrixSetup {
 
 /// The index of a message read as a binary number, bit 0 most significant.
 pub fn message_index(bits: &[f32]) -> usize {
-    bits.iter()
-        .fold(0, |acc, &b| (acc << 1) | usize::from(b > 0.5))
+    bits.iter().fold(0, |acc, &b| (acc << 1) | usize::from(b > 0.5))
 }
 
 /// One evaluation's outcome.
@@ -114,13 +115,9 @@ pub struct MatrixTrainer {
     cfg: TrainConfig,
     unit: DiscretizationUnit,
     /// The shared C-Net (number -> one logit per bit).
-    pub cnet: Net,
+    pub c: Learner,
     /// The shared A-Net (number + received messages -> Q(same), Q(different)).
-    pub anet: Net,
-    c_opt: Optimizer,
-    a_opt: Optimizer,
-    c_grad: Vec<f32>,
-    a_grad: Vec<f32>,
+    pub a: Learner,
     rng: Rng,
     iteration: usize,
     /// For receiving row r and slot s: the sending row.
@@ -172,13 +169,7 @@ fn gather_received(m: ArrayView2<f32>, table: &[usize], slots: usize) -> Array2<
 }
 
 /// The adjoint of [`gather_received`]: sums each copy's gradient into its sender's row.
-fn scatter_received(
-    d: ArrayView2<f32>,
-    table: &[usize],
-    slots: usize,
-    senders: usize,
-    bits: usize,
-) -> Array2<f32> {
+fn scatter_received(d: ArrayView2<f32>, table: &[usize], slots: usize, senders: usize, bits: usize) -> Array2<f32> {
     let mut dm = Array2::zeros((senders, bits));
     for (row, srcs) in table.chunks_exact(slots).enumerate() {
         let d_row = d.row(row);
@@ -203,38 +194,34 @@ impl MatrixTrainer {
         cfg.check()?;
         let unit = kind.build(cfg.unit)?;
         let mut init_rng = rng_from_seed(derive_seed(seed, &["init"]));
-        let cnet = Net::new(
+        let c = Learner::new(
             NetSpec {
                 input: InputSpec::OneHot(setup.numbers),
                 msg_in: 0,
                 hidden: vec![cfg.c_hidden],
                 out: setup.bits,
             },
+            &cfg,
             &mut init_rng,
         )?;
-        let anet = Net::new(
+        let a = Learner::new(
             NetSpec {
                 input: InputSpec::OneHot(setup.numbers),
                 msg_in: setup.received_width(),
                 hidden: vec![cfg.a_hidden, cfg.a_hidden],
                 out: 2,
             },
+            &cfg,
             &mut init_rng,
         )?;
-        let c_opt = Optimizer::new(cfg.optimizer, cfg.lr, cnet.n_params());
-        let a_opt = Optimizer::new(cfg.optimizer, cfg.lr, anet.n_params());
         Ok(Self {
             recv_src: receive_table(cfg.batch, setup.agents),
-            c_grad: cnet.zero_grad(),
-            a_grad: anet.zero_grad(),
             rng: rng_from_seed(derive_seed(seed, &["train"])),
             setup,
             cfg,
             unit,
-            cnet,
-            anet,
-            c_opt,
-            a_opt,
+            c,
+            a,
             iteration: 0,
         })
     }
@@ -251,7 +238,7 @@ impl MatrixTrainer {
 
     /// Forward and backward of one batch at given numbers, with the given actions
     /// (`None`: epsilon-greedy). Returns the loss and leaves the gradients in
-    /// `c_grad` / `a_grad`. Used by [`Self::train_iteration`] and the gradient tests.
+    /// `c.grad` / `a.grad`. Used by [`Self::train_iteration`] and the gradient tests.
     fn forward_backward(&mut self, numbers: &[usize], eps: f32) -> IterStats {
         let n = self.setup.agents;
         let bits = self.setup.bits;
@@ -259,17 +246,18 @@ impl MatrixTrainer {
         let episodes = rows / n;
         let slots = n - 1;
 
-        let (x, c_cache) = self.cnet.forward(Obs::Index(numbers.to_vec()), None);
-        let amplitude = f64::from(x.iter().map(|v| v.abs()).sum::<f32>()) / x.len() as f64;
-        let (m, u_cache) = self.unit.forward_train(x.view(), &mut self.rng);
-        let received = gather_received(m.view(), &self.recv_src, slots);
-        let (received, ch_cache) = self
-            .setup
-            .channel
-            .forward(received.view(), bits, &mut self.rng);
-        let (q, a_cache) = self
-            .anet
-            .forward(Obs::Index(numbers.to_vec()), Some(received));
+        let (x, c_cache) = self.c.net.forward(Obs::Index(numbers.to_vec()), None);
+        let amp = amplitude(&x);
+        let table = &self.recv_src;
+        let (received, m_cache) = send_train(
+            &self.unit,
+            &self.setup.channel,
+            x.view(),
+            bits,
+            |m| gather_received(m, table, slots),
+            &mut self.rng,
+        );
+        let (q, a_cache) = self.a.net.forward(Obs::Index(numbers.to_vec()), Some(received));
 
         let mut actions = vec![0usize; rows];
         for (r, a) in actions.iter_mut().enumerate() {
@@ -286,11 +274,7 @@ impl MatrixTrainer {
         let scale = 1.0 / rows as f32;
         for b in 0..episodes {
             let range = b * n..(b + 1) * n;
-            MatrixGame::rewards_into(
-                &numbers[range.clone()],
-                &actions[range.clone()],
-                &mut rewards,
-            );
+            MatrixGame::rewards_into(&numbers[range.clone()], &actions[range.clone()], &mut rewards);
             let team: f32 = rewards.iter().sum();
             total_return += f64::from(team);
             for r in range {
@@ -300,21 +284,21 @@ impl MatrixTrainer {
             }
         }
 
-        self.a_grad.iter_mut().for_each(|g| *g = 0.0);
-        self.c_grad.iter_mut().for_each(|g| *g = 0.0);
+        self.a.zero_grad();
+        self.c.zero_grad();
         let d_received = self
-            .anet
-            .backward(&a_cache, dq.view(), &mut self.a_grad, true)
+            .a
+            .net
+            .backward(&a_cache, dq.view(), &mut self.a.grad, true)
             .expect("the A-Net has a message input");
-        let d_received = self.setup.channel.backward(&ch_cache, d_received.view());
-        let dm = scatter_received(d_received.view(), &self.recv_src, slots, rows, bits);
-        let dx = self.unit.backward(&u_cache, dm.view());
-        self.cnet
-            .backward(&c_cache, dx.view(), &mut self.c_grad, false);
+        let dx = send_backward(&self.unit, &self.setup.channel, &m_cache, d_received.view(), |d| {
+            scatter_received(d, table, slots, rows, bits)
+        });
+        self.c.net.backward(&c_cache, dx.view(), &mut self.c.grad, false);
 
         IterStats {
             loss: loss / rows as f64,
-            amplitude,
+            amplitude: amp,
             mean_return: total_return / episodes as f64,
         }
     }
@@ -328,12 +312,8 @@ impl MatrixTrainer {
         }
         let eps = self.cfg.epsilon(self.iteration);
         let stats = self.forward_backward(&numbers, eps);
-        if self.cfg.grad_clip > 0.0 {
-            clip_grad_norm(&mut self.a_grad, self.cfg.grad_clip);
-            clip_grad_norm(&mut self.c_grad, self.cfg.grad_clip);
-        }
-        self.a_opt.step(&mut self.anet.params, &self.a_grad);
-        self.c_opt.step(&mut self.cnet.params, &self.c_grad);
+        self.a.step(self.cfg.grad_clip);
+        self.c.step(self.cfg.grad_clip);
         self.iteration += 1;
         stats
     }
@@ -341,13 +321,7 @@ impl MatrixTrainer {
     /// Greedy evaluation with the units in evaluation mode and the same channel.
     /// Keeps the messages of the first `keep_messages` episodes; counts codes when
     /// `count_codes` (needs 2^bits * M counters).
-    pub fn evaluate(
-        &self,
-        episodes: usize,
-        rng: &mut Rng,
-        keep_messages: usize,
-        count_codes: bool,
-    ) -> EvalOutcome {
+    pub fn evaluate(&self, episodes: usize, rng: &mut Rng, keep_messages: usize, count_codes: bool) -> EvalOutcome {
         let n = self.setup.agents;
         let bits = self.setup.bits;
         let rows = episodes * n;
@@ -355,15 +329,13 @@ impl MatrixTrainer {
         for ep in numbers.chunks_exact_mut(n) {
             MatrixGame::sample_into(n, self.setup.numbers, rng, ep);
         }
-        let x = self.cnet.predict(Obs::Index(numbers.clone()), None);
-        let amplitude = f64::from(x.iter().map(|v| v.abs()).sum::<f32>()) / x.len() as f64;
+        let x = self.c.net.predict(Obs::Index(numbers.clone()), None);
+        let amp = amplitude(&x);
         let m = self.unit.forward_eval(x.view(), rng);
         let table = receive_table(episodes, n);
         let sent = gather_received(m.view(), &table, n - 1);
         let (received, _) = self.setup.channel.forward(sent.view(), bits, rng);
-        let q = self
-            .anet
-            .predict(Obs::Index(numbers.clone()), Some(received.clone()));
+        let q = self.a.net.predict(Obs::Index(numbers.clone()), Some(received.clone()));
         let mut rewards = vec![0.0f32; n];
         let mut total = 0.0f64;
         let actions: Vec<usize> = (0..rows).map(|r| argmax2(q.view(), r)).collect();
@@ -378,20 +350,14 @@ impl MatrixTrainer {
             let mut s = Array2::zeros((self.setup.numbers, 1 << bits));
             for r in 0..rows {
                 let row = m.row(r);
-                s[[
-                    numbers[r],
-                    message_index(row.as_slice().expect("row-major")),
-                ]] += 1;
+                s[[numbers[r], message_index(row.as_slice().expect("row-major"))]] += 1;
             }
             let mut rc = Array2::zeros((self.setup.numbers, 1 << bits));
             for (r, srcs) in table.chunks_exact(n - 1).enumerate() {
                 let row = received.row(r);
                 let row = row.as_slice().expect("row-major");
                 for (slot, &src) in srcs.iter().enumerate() {
-                    rc[[
-                        numbers[src],
-                        message_index(&row[slot * bits..(slot + 1) * bits]),
-                    ]] += 1;
+                    rc[[numbers[src], message_index(&row[slot * bits..(slot + 1) * bits])]] += 1;
                 }
             }
             (Some(s), Some(rc))
@@ -400,7 +366,7 @@ impl MatrixTrainer {
         };
         EvalOutcome {
             mean_return: total / episodes as f64,
-            amplitude,
+            amplitude: amp,
             messages,
             message_numbers: numbers[..keep].to_vec(),
             sent_codes,
@@ -413,7 +379,7 @@ impl MatrixTrainer {
     pub fn c_net_gradient(&mut self, numbers: &[usize]) -> (f64, Vec<f32>) {
         self.recv_src = receive_table(numbers.len() / self.setup.agents, self.setup.agents);
         let stats = self.forward_backward(numbers, 0.0);
-        (stats.loss, self.c_grad.clone())
+        (stats.loss, self.c.grad.clone())
     }
 
     /// The receivers' loss on a fixed batch with greedy actions, with the trainer's
@@ -461,8 +427,8 @@ impl MatrixTrainer {
             unit: self.unit.kind(),
             seed,
             iterations: self.iteration,
-            cnet: self.cnet.to_saved(),
-            anet: self.anet.to_saved(),
+            cnet: self.c.net.to_saved(),
+            anet: self.a.net.to_saved(),
         }
     }
 
@@ -478,15 +444,15 @@ impl MatrixTrainer {
         let mut t = MatrixTrainer::new(saved.setup, saved.train, saved.unit, saved.seed)?;
         let cnet = Net::from_saved(saved.cnet)?;
         let anet = Net::from_saved(saved.anet)?;
-        if cnet.spec() != t.cnet.spec() || anet.spec() != t.anet.spec() {
+        if cnet.spec() != t.c.net.spec() || anet.spec() != t.a.net.spec() {
             return Err(DiscoError::invalid(
                 "networks",
                 "saved shapes",
                 "the saved networks do not fit the saved setup and configuration",
             ));
         }
-        t.cnet = cnet;
-        t.anet = anet;
+        t.c.net = cnet;
+        t.a.net = anet;
         t.iteration = saved.iterations;
         Ok(t)
     }
@@ -499,11 +465,10 @@ impl MatrixTrainer {
     /// Loads a run saved by [`Self::save`]; a missing or corrupt file is a clear error.
     pub fn load(path: &std::path::Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| DiscoError::io("read", path, e))?;
-        let saved: SavedMatrixRun =
-            serde_json::from_str(&text).map_err(|e| DiscoError::Malformed {
-                path: path.to_path_buf(),
-                why: format!("not a saved Matrix run: {e}"),
-            })?;
+        let saved: SavedMatrixRun = serde_json::from_str(&text).map_err(|e| DiscoError::Malformed {
+            path: path.to_path_buf(),
+            why: format!("not a saved Matrix run: {e}"),
+        })?;
         Self::from_saved(saved).map_err(|e| DiscoError::Malformed {
             path: path.to_path_buf(),
             why: e.to_string(),
@@ -612,21 +577,20 @@ mod tests {
     #[test]
     fn inter_agent_gradient_matches_finite_differences() {
         for channel in [Channel::Identity, Channel::BitFlip { p: 0.5, k: 1 }] {
-            let mut t =
-                MatrixTrainer::new(simple(2, channel), small_cfg(), UnitKind::Dru, 3).unwrap();
+            let mut t = MatrixTrainer::new(simple(2, channel), small_cfg(), UnitKind::Dru, 3).unwrap();
             let numbers = vec![0, 0, 0, 1, 2, 3, 3, 3, 3, 2, 1, 2];
             t.reseed(99);
             let (_, g) = t.c_net_gradient(&numbers);
             let nonzero = g.iter().filter(|v| v.abs() > 1e-6).count();
             assert!(nonzero > 0, "the C-Net gets gradient from the receivers");
             let h = 1e-2f32;
-            for i in 0..t.cnet.n_params() {
-                let orig = t.cnet.params[i];
-                t.cnet.params[i] = orig + h;
+            for i in 0..t.c.net.n_params() {
+                let orig = t.c.net.params[i];
+                t.c.net.params[i] = orig + h;
                 let lp = t.loss_at(&numbers, 99);
-                t.cnet.params[i] = orig - h;
+                t.c.net.params[i] = orig - h;
                 let lm = t.loss_at(&numbers, 99);
-                t.cnet.params[i] = orig;
+                t.c.net.params[i] = orig;
                 let fd = (lp - lm) / (2.0 * f64::from(h));
                 assert!(
                     (fd - f64::from(g[i])).abs() < 2e-3 + 2e-2 * fd.abs(),
@@ -640,13 +604,9 @@ mod tests {
     #[test]
     fn ste_gradient_is_nonzero_and_cut_channel_gives_zero() {
         let numbers = vec![0, 0, 0, 1, 2, 3, 3, 3, 3, 2, 1, 2];
-        let mut t = MatrixTrainer::new(simple(2, Channel::Identity), small_cfg(), UnitKind::Ste, 1)
-            .unwrap();
+        let mut t = MatrixTrainer::new(simple(2, Channel::Identity), small_cfg(), UnitKind::Ste, 1).unwrap();
         let (_, g) = t.c_net_gradient(&numbers);
-        assert!(
-            g.iter().any(|v| v.abs() > 1e-6),
-            "STE passes gradient to the sender"
-        );
+        assert!(g.iter().any(|v| v.abs() > 1e-6), "STE passes gradient to the sender");
         for unit in UnitKind::ALL {
             let mut t = MatrixTrainer::new(simple(2, Channel::Cut), small_cfg(), unit, 1).unwrap();
             let (_, g) = t.c_net_gradient(&numbers);
@@ -703,9 +663,7 @@ mod tests {
         std::fs::write(&path, "{ not json").unwrap();
         let e = MatrixTrainer::load(&path).unwrap_err().to_string();
         assert!(e.contains("run.json"), "{e}");
-        let e = MatrixTrainer::load(&dir.join("missing.json"))
-            .unwrap_err()
-            .to_string();
+        let e = MatrixTrainer::load(&dir.join("missing.json")).unwrap_err().to_string();
         assert!(e.contains("missing.json"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }

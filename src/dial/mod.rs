@@ -6,9 +6,13 @@
 //! way: A-Net -> dL/dm' -> channel backward -> unit backward (the surrogate) ->
 //! the senders' C-Net. Without that inter-agent gradient the C-Net learns nothing.
 
+mod agent;
 mod matrix;
+mod speaker_listener;
+
+pub use agent::{amplitude, send_backward, send_train, Learner, MessageCache};
+pub use speaker_listener::{run_speaker_listener, Scene, SlEvalOutcome, SlRunOutcome, SlSetup, SlTrainer};
 
 pub use matrix::{
-    message_index, run_matrix, EvalOutcome, EvalPoint, MatrixSetup, MatrixTrainer, RunOutcome,
-    SavedMatrixRun,
+    message_index, run_matrix, EvalOutcome, EvalPoint, MatrixSetup, MatrixTrainer, RunOutcome, SavedMatrixRun,
 };

@@ -98,8 +98,7 @@ impl MatrixGame {
             // Uniform over the tuples that are not all equal, by rejection
             // (acceptance probability 1 - M^(1-N) >= 1/2).
             loop {
-                out.iter_mut()
-                    .for_each(|o| *o = rng.random_range(0..n_numbers));
+                out.iter_mut().for_each(|o| *o = rng.random_range(0..n_numbers));
                 if out.iter().any(|&o| o != out[0]) {
                     break;
                 }
@@ -119,12 +118,7 @@ impl MatrixGame {
     /// Starts an episode from `seed`; returns each agent's observation.
     pub fn reset(&mut self, seed: u64) -> MatrixObs {
         self.rng = rng_from_seed(seed);
-        Self::sample_into(
-            self.n_agents,
-            self.n_numbers,
-            &mut self.rng,
-            &mut self.numbers,
-        );
+        Self::sample_into(self.n_agents, self.n_numbers, &mut self.rng, &mut self.numbers);
         self.done = false;
         MatrixObs {
             numbers: self.numbers.clone(),
@@ -134,11 +128,7 @@ impl MatrixGame {
     /// Every agent answers; the episode ends.
     pub fn step(&mut self, actions: &[usize]) -> Result<MatrixStep> {
         if self.done {
-            return Err(DiscoError::invalid(
-                "step",
-                "after the end",
-                "call reset before step",
-            ));
+            return Err(DiscoError::invalid("step", "after the end", "call reset before step"));
         }
         if actions.len() != self.n_agents {
             return Err(DiscoError::invalid(
@@ -195,10 +185,7 @@ mod tests {
                 let e = draws as f64 / m as f64;
                 for &c in &counts {
                     let sd = (e * (1.0 - 1.0 / m as f64)).sqrt();
-                    assert!(
-                        (c as f64 - e).abs() < 5.0 * sd,
-                        "N={n} M={m}: counts {counts:?}"
-                    );
+                    assert!((c as f64 - e).abs() < 5.0 * sd, "N={n} M={m}: counts {counts:?}");
                 }
             }
         }
@@ -242,13 +229,7 @@ mod tests {
 
     #[test]
     fn bad_sizes_are_clear_errors() {
-        assert!(MatrixGame::new(1, 4)
-            .unwrap_err()
-            .to_string()
-            .contains("agents"));
-        assert!(MatrixGame::new(3, 1)
-            .unwrap_err()
-            .to_string()
-            .contains("numbers"));
+        assert!(MatrixGame::new(1, 4).unwrap_err().to_string().contains("agents"));
+        assert!(MatrixGame::new(3, 1).unwrap_err().to_string().contains("numbers"));
     }
 }

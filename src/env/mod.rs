@@ -7,6 +7,6 @@ mod speaker_listener;
 
 pub use matrix::{MatrixGame, MatrixObs, MatrixStep, DIFFERENT, SAME};
 pub use speaker_listener::{
-    Integration, SpeakerListener, SpeakerListenerState, SpeakerListenerStep, EPISODE_STEPS,
-    LANDMARK_COLORS, LISTENER_ACTIONS, LISTENER_OBS, SPEAKER_OBS,
+    Integration, SpeakerListener, SpeakerListenerState, SpeakerListenerStep, EPISODE_STEPS, LANDMARK_COLORS,
+    LISTENER_ACTIONS, LISTENER_OBS, SPEAKER_OBS,
 };

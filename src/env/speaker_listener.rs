@@ -17,8 +17,7 @@ use crate::error::{DiscoError, Result};
 use crate::rng::{rng_from_seed, Rng};
 
 /// Landmark colours, in landmark order.
-pub const LANDMARK_COLORS: [[f64; 3]; 3] =
-    [[0.65, 0.15, 0.15], [0.15, 0.65, 0.15], [0.15, 0.15, 0.65]];
+pub const LANDMARK_COLORS: [[f64; 3]; 3] = [[0.65, 0.15, 0.15], [0.15, 0.65, 0.15], [0.15, 0.15, 0.65]];
 /// Episode length (PettingZoo's `max_cycles`).
 pub const EPISODE_STEPS: usize = 25;
 /// Width of the speaker's observation.
@@ -49,11 +48,7 @@ impl Integration {
         match name {
             "v3" => Ok(Integration::V3),
             "v4" => Ok(Integration::V4),
-            _ => Err(DiscoError::invalid(
-                "integration",
-                name,
-                "expected v3 or v4",
-            )),
+            _ => Err(DiscoError::invalid("integration", name, "expected v3 or v4")),
         }
     }
 }
@@ -123,11 +118,7 @@ impl SpeakerListener {
     /// Sets the full state (tests, fixtures).
     pub fn set_state(&mut self, state: SpeakerListenerState) -> Result<()> {
         if state.goal >= 3 {
-            return Err(DiscoError::invalid(
-                "goal",
-                state.goal,
-                "a landmark index in 0..3",
-            ));
+            return Err(DiscoError::invalid("goal", state.goal, "a landmark index in 0..3"));
         }
         self.state = state;
         Ok(())
@@ -135,12 +126,7 @@ impl SpeakerListener {
 
     /// Draws a fresh episode from `rng`: goal uniform, every position uniform in [-1, 1]^2.
     pub fn reset_with(&mut self, rng: &mut Rng) -> ([f64; SPEAKER_OBS], [f64; LISTENER_OBS]) {
-        let mut p = || {
-            [
-                rng.random_range(-1.0f64..1.0),
-                rng.random_range(-1.0f64..1.0),
-            ]
-        };
+        let mut p = || [rng.random_range(-1.0f64..1.0), rng.random_range(-1.0f64..1.0)];
         let speaker_pos = p();
         let listener_pos = p();
         let landmarks = [p(), p(), p()];

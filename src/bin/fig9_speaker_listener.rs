@@ -1,0 +1,99 @@
+//! Paper Figure 9: DIAL on the MPE speaker-listener scenario.
+//!
+//! Claim 5 of the spec: STE is worst; GS and DRU are best; all pass a first
+//! plateau near -40 (paper Table 4: DRU -22.330, STE -32.224, GS -21.533,
+//! ST-DRU -29.966, ST-GS -24.211). Scale from the reference environment: a
+//! listener heading for the goal scores about -12, one parking at the landmarks'
+//! centroid about -29.
+//!
+//! The setup (`SlPreset::speaker_listener`): 3-bit messages from the speaker's
+//! C-Net to the listener's A-Net, v3 physics, DQN with replay and soft target
+//! updates; 5 units x 5 seeds x 20k iterations (one environment step and one
+//! update each), 10 evaluation episodes every 50 iterations. The recording draws
+//! the listener's path in evaluation episodes.
+//!
+//! `cargo run --release --bin fig9_speaker_listener`, then
+//! `rerun recordings/fig9_speaker_listener.rrd`.
+
+use clap::Parser;
+use disco::config::{TrainArgs, TrainConfig};
+use disco::env::Integration;
+use disco::experiment::{print_summary, run_sweep, Figure, SweepArgs, Task};
+use disco::presets::SlPreset;
+
+/// The paper's description of Figure 9.
+const PAPER_WORDS: &str = "This figure shows the evolution of the mean return during training. We see that all of the methods reach a first plateau at a return of -40 after 1k training iterations. Afterwards the curve of the Gumbel Softmax keeps rising until reaching a return of -20 after 17.5k training iterations. The other methods remain at a return of -40 until 11k training iterations have been done. Then the curves of the Discretize Regularize Unit, the Straight Through Discretize Regularize Unit and the Straight Through Gumbel Softmax start rising as well. The Discretize Regularize Unit and the Straight Through Gumbel Softmax manage to reach a return of -25 after 17.5k training iterations. The Discretize Regularize Unit reaches a return of -27 and the Straight Through Estimator reaches a return of -30.";
+
+/// DIAL on the speaker-listener scenario (paper Figure 9): the speaker tells the
+/// listener which landmark is the goal through a 3-bit discrete channel. Writes a
+/// Rerun recording and a result table (analysis/data/fig9_speaker_listener.csv)
+/// and prints the final-10% returns beside the paper's Table 4.
+#[derive(Parser, Debug)]
+#[command(version, about, long_about = None)]
+struct Args {
+    #[command(flatten)]
+    sweep: SweepArgs,
+    #[command(flatten)]
+    train: TrainArgs,
+    /// Bits per message [default: 3]
+    #[arg(long)]
+    bits: Option<usize>,
+    /// Physics integration order of the reference: v3 (the paper's era) or v4
+    #[arg(long, value_enum)]
+    integration: Option<Integration>,
+}
+
+fn run(args: Args) -> anyhow::Result<()> {
+    // Config: the experiment, the shared trainer defaults with this figure's
+    // budget and evaluation protocol, then the user's flags.
+    let preset = SlPreset::speaker_listener();
+    let mut sweep = args.sweep.clone();
+    let mut train = TrainConfig {
+        iterations: preset.iterations,
+        eval_every: preset.eval_every,
+        eval_episodes: preset.eval_episodes,
+        ..TrainConfig::default()
+    };
+    if sweep.quick {
+        train.iterations = preset.quick_iterations;
+        sweep.seeds = sweep.seeds.min(preset.quick_seeds);
+    }
+    args.train.apply(&mut train);
+    let mut setup = preset.setup.clone();
+    if let Some(b) = args.bits {
+        setup.bits = b;
+    }
+    if let Some(i) = args.integration {
+        setup.integration = i;
+    }
+    let fig = Figure {
+        binary: preset.binary,
+        experiment: preset.experiment,
+        title: "Figure 9: DIAL on the speaker-listener scenario",
+        paper_words: PAPER_WORDS,
+        task: Task::SpeakerListener(setup),
+        train,
+        ewma_alpha: 5e-5,
+        protocol_episodes: 100,
+    };
+
+    // Training, recording and tables: every (unit, seed) run in parallel.
+    let out = run_sweep(&fig, &sweep)?;
+
+    print_summary(fig.experiment, &out.summary);
+    println!(
+        "{} runs in {:.1} s; table: {}",
+        out.runs.len(),
+        out.seconds,
+        out.table_path.display()
+    );
+    if let Some(p) = out.recording_path {
+        println!("recording: {}", p.display());
+    }
+    Ok(())
+}
+
+fn main() -> anyhow::Result<()> {
+    disco::cli::init();
+    run(Args::parse())
+}

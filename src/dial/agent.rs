@@ -1,0 +1,90 @@
+//! What both DIAL trainers share: a network with its optimizer and gradient
+//! buffer, updated with clipping; and the message path (C-Net logits -> unit ->
+//! channel, and back).
+
+use ndarray::{Array2, ArrayView2};
+
+use crate::channel::{Channel, ChannelCache};
+use crate::config::TrainConfig;
+use crate::discretize::{DiscretizationUnit, UnitCache};
+use crate::error::Result;
+use crate::nn::{clip_grad_norm, Net, NetSpec, Optimizer};
+use crate::rng::Rng;
+
+/// A network being trained: parameters, optimizer state, gradient buffer.
+#[derive(Debug, Clone)]
+pub struct Learner {
+    /// The network.
+    pub net: Net,
+    opt: Optimizer,
+    /// dL/dtheta, accumulated by backward passes since the last step.
+    pub grad: Vec<f32>,
+}
+
+impl Learner {
+    /// A fresh network of `spec` with the configured optimizer.
+    pub fn new(spec: NetSpec, cfg: &TrainConfig, rng: &mut Rng) -> Result<Self> {
+        let net = Net::new(spec, rng)?;
+        Ok(Self {
+            opt: Optimizer::new(cfg.optimizer, cfg.lr, net.n_params()),
+            grad: net.zero_grad(),
+            net,
+        })
+    }
+
+    /// Clears the gradient.
+    pub fn zero_grad(&mut self) {
+        self.grad.iter_mut().for_each(|g| *g = 0.0);
+    }
+
+    /// Clips the gradient's norm (0: no clipping) and takes one optimizer step.
+    pub fn step(&mut self, clip: f32) {
+        if clip > 0.0 {
+            clip_grad_norm(&mut self.grad, clip);
+        }
+        self.opt.step(&mut self.net.params, &self.grad);
+    }
+}
+
+/// The unit's and channel's caches of one message forward.
+#[derive(Debug)]
+pub struct MessageCache {
+    unit: UnitCache,
+    channel: ChannelCache,
+}
+
+/// Training-mode message path for messages already laid out as the receivers get
+/// them (rows x slots*bits): unit forward with fresh noise, then the channel.
+/// `route` maps the unit's output (one row per sender) to the receivers' layout.
+pub fn send_train(
+    unit: &DiscretizationUnit,
+    channel: &Channel,
+    logits: ArrayView2<f32>,
+    bits: usize,
+    route: impl FnOnce(ArrayView2<f32>) -> Array2<f32>,
+    rng: &mut Rng,
+) -> (Array2<f32>, MessageCache) {
+    let (m, u) = unit.forward_train(logits, rng);
+    let routed = route(m.view());
+    let (received, c) = channel.forward(routed.view(), bits, rng);
+    (received, MessageCache { unit: u, channel: c })
+}
+
+/// The adjoint of [`send_train`]: dL/dlogits from dL/dreceived; `unroute` is the
+/// adjoint of the forward's `route`.
+pub fn send_backward(
+    unit: &DiscretizationUnit,
+    channel: &Channel,
+    cache: &MessageCache,
+    d_received: ArrayView2<f32>,
+    unroute: impl FnOnce(ArrayView2<f32>) -> Array2<f32>,
+) -> Array2<f32> {
+    let d = channel.backward(&cache.channel, d_received);
+    let dm = unroute(d.view());
+    unit.backward(&cache.unit, dm.view())
+}
+
+/// Mean |x| of a batch of logits (the paper's communication amplitude).
+pub fn amplitude(x: &Array2<f32>) -> f64 {
+    f64::from(x.iter().map(|v| v.abs()).sum::<f32>()) / x.len().max(1) as f64
+}

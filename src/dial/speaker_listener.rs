@@ -1,0 +1,531 @@
+//! DIAL on the speaker-listener scenario: 25-step episodes, two different agents
+//! (the speaker has only a C-Net, the listener only an A-Net), DQN with a replay
+//! buffer and soft-updated target networks.
+//!
+//! One iteration is one environment step (with exploration and training-mode
+//! messages) and, once `learning_starts` transitions are stored, one update on a
+//! batch drawn from the replay buffer. At update time the messages are recomputed
+//! from the stored speaker observations with fresh unit noise, so the listener's
+//! TD loss sends its gradient through the unit into the speaker's C-Net; the
+//! TD target uses the target C-Net and A-Net. The listener hears the speaker's
+//! message of the same step (the speaker's observation does not change within an
+//! episode, so the one-step delay of MPE's own channel would change nothing but
+//! the first step). A truncation at 25 steps is not a termination: the target
+//! bootstraps.
+
+use ndarray::{Array2, ArrayView2};
+use rand::Rng as _;
+use serde::{Deserialize, Serialize};
+
+use crate::channel::Channel;
+use crate::config::TrainConfig;
+use crate::discretize::{DiscretizationUnit, UnitKind};
+use crate::env::{Integration, SpeakerListener, EPISODE_STEPS, LISTENER_ACTIONS, LISTENER_OBS, SPEAKER_OBS};
+use crate::error::{DiscoError, Result};
+use crate::nn::{InputSpec, Net, NetSpec, Obs};
+use crate::rng::{derive_seed, rng_from_seed, Rng};
+
+use super::agent::{amplitude, send_backward, send_train, Learner};
+use super::matrix::{message_index, EvalPoint, MAX_BITS};
+
+/// The environment and message side of a speaker-listener experiment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SlSetup {
+    /// Bits per message (the paper: 3).
+    pub bits: usize,
+    /// The channel.
+    pub channel: Channel,
+    /// The integration order of the reference (v3: the paper's era).
+    pub integration: Integration,
+}
+
+impl SlSetup {
+    /// Validates the setup.
+    pub fn check(&self) -> Result<()> {
+        if self.bits == 0 || self.bits > MAX_BITS {
+            return Err(DiscoError::invalid(
+                "bits",
+                self.bits,
+                format!("the message size must be in 1..={MAX_BITS}"),
+            ));
+        }
+        self.channel.check(self.bits)
+    }
+}
+
+/// A listener's path in one evaluation episode, for drawing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    /// Landmark positions.
+    pub landmarks: [[f32; 2]; 3],
+    /// The goal's index.
+    pub goal: usize,
+    /// The listener's positions, from the start through every step.
+    pub path: Vec<[f32; 2]>,
+}
+
+/// One evaluation's outcome.
+#[derive(Debug, Clone)]
+pub struct SlEvalOutcome {
+    /// Mean episode return (2 x the sum of the per-step reward, as RLlib reports).
+    pub mean_return: f64,
+    /// Mean |x| of the speaker's logits.
+    pub amplitude: f64,
+    /// The message sent in each evaluation episode (its first step), bits as 0/1.
+    pub messages: Array2<u8>,
+    /// The first episodes' scenes.
+    pub scenes: Vec<Scene>,
+    /// counts[goal][message] of messages as sent (every step of every episode).
+    pub sent_codes: Array2<u64>,
+    /// counts[goal][message] as received.
+    pub received_codes: Array2<u64>,
+}
+
+struct Replay {
+    cap: usize,
+    next: usize,
+    len: usize,
+    s: Vec<[f32; SPEAKER_OBS]>,
+    l: Vec<[f32; LISTENER_OBS]>,
+    a: Vec<usize>,
+    r: Vec<f32>,
+    s2: Vec<[f32; SPEAKER_OBS]>,
+    l2: Vec<[f32; LISTENER_OBS]>,
+}
+
+impl Replay {
+    fn new(cap: usize) -> Self {
+        Self {
+            cap,
+            next: 0,
+            len: 0,
+            s: vec![[0.0; SPEAKER_OBS]; cap],
+            l: vec![[0.0; LISTENER_OBS]; cap],
+            a: vec![0; cap],
+            r: vec![0.0; cap],
+            s2: vec![[0.0; SPEAKER_OBS]; cap],
+            l2: vec![[0.0; LISTENER_OBS]; cap],
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn push(&mut self, s: [f32; 3], l: [f32; 8], a: usize, r: f32, s2: [f32; 3], l2: [f32; 8]) {
+        let i = self.next;
+        self.s[i] = s;
+        self.l[i] = l;
+        self.a[i] = a;
+        self.r[i] = r;
+        self.s2[i] = s2;
+        self.l2[i] = l2;
+        self.next = (self.next + 1) % self.cap;
+        self.len = (self.len + 1).min(self.cap);
+    }
+}
+
+fn f32s<const N: usize>(v: [f64; N]) -> [f32; N] {
+    v.map(|x| x as f32)
+}
+
+fn rows<const N: usize>(v: &[[f32; N]]) -> Array2<f32> {
+    Array2::from_shape_fn((v.len(), N), |(r, c)| v[r][c])
+}
+
+fn argmax(q: ArrayView2<f32>, r: usize) -> usize {
+    let row = q.row(r);
+    let mut best = 0;
+    for (i, &v) in row.iter().enumerate() {
+        if v > row[best] {
+            best = i;
+        }
+    }
+    best
+}
+
+/// DIAL on the speaker-listener scenario, one run.
+pub struct SlTrainer {
+    setup: SlSetup,
+    cfg: TrainConfig,
+    unit: DiscretizationUnit,
+    /// The speaker's C-Net (goal colour -> one logit per bit).
+    pub c: Learner,
+    /// The listener's A-Net (own observation + message -> 5 Q-values).
+    pub a: Learner,
+    c_target: Net,
+    a_target: Net,
+    env: SpeakerListener,
+    obs: ([f32; SPEAKER_OBS], [f32; LISTENER_OBS]),
+    replay: Replay,
+    rng: Rng,
+    iteration: usize,
+    episode_return: f64,
+    finished_returns: Vec<f64>,
+}
+
+impl std::fmt::Debug for SlTrainer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SlTrainer")
+            .field("setup", &self.setup)
+            .field("iteration", &self.iteration)
+            .finish()
+    }
+}
+
+impl SlTrainer {
+    /// A fresh trainer.
+    pub fn new(setup: SlSetup, cfg: TrainConfig, kind: UnitKind, seed: u64) -> Result<Self> {
+        setup.check()?;
+        cfg.check()?;
+        let unit = kind.build(cfg.unit)?;
+        let mut init = rng_from_seed(derive_seed(seed, &["init"]));
+        let c = Learner::new(
+            NetSpec {
+                input: InputSpec::Dense(SPEAKER_OBS),
+                msg_in: 0,
+                hidden: vec![cfg.c_hidden],
+                out: setup.bits,
+            },
+            &cfg,
+            &mut init,
+        )?;
+        let a = Learner::new(
+            NetSpec {
+                input: InputSpec::Dense(LISTENER_OBS),
+                msg_in: setup.bits,
+                hidden: vec![cfg.a_hidden, cfg.a_hidden],
+                out: LISTENER_ACTIONS,
+            },
+            &cfg,
+            &mut init,
+        )?;
+        let mut env = SpeakerListener::new(setup.integration);
+        let mut rng = rng_from_seed(derive_seed(seed, &["train"]));
+        let (s, l) = env.reset_with(&mut rng);
+        Ok(Self {
+            c_target: c.net.clone(),
+            a_target: a.net.clone(),
+            replay: Replay::new(cfg.replay),
+            obs: (f32s(s), f32s(l)),
+            setup,
+            cfg,
+            unit,
+            c,
+            a,
+            env,
+            rng,
+            iteration: 0,
+            episode_return: 0.0,
+            finished_returns: Vec::new(),
+        })
+    }
+
+    /// Acts one step in the environment; stores the transition.
+    fn act(&mut self) -> Result<()> {
+        let (s, l) = self.obs;
+        let x = self.c.net.predict(Obs::Dense(rows(&[s])), None);
+        let (m, _) = send_train(
+            &self.unit,
+            &self.setup.channel,
+            x.view(),
+            self.setup.bits,
+            |m| m.to_owned(),
+            &mut self.rng,
+        );
+        let q = self.a.net.predict(Obs::Dense(rows(&[l])), Some(m));
+        let eps = self.cfg.epsilon(self.iteration);
+        let action = if self.rng.random::<f32>() < eps {
+            self.rng.random_range(0..LISTENER_ACTIONS)
+        } else {
+            argmax(q.view(), 0)
+        };
+        let out = self.env.step(action)?;
+        let team = out.rewards[0] + out.rewards[1];
+        self.episode_return += team;
+        let (s2, l2) = (f32s(out.speaker_obs), f32s(out.listener_obs));
+        self.replay.push(s, l, action, team as f32, s2, l2);
+        if out.truncations[0] {
+            self.finished_returns.push(self.episode_return);
+            self.episode_return = 0.0;
+            let (s, l) = self.env.reset_with(&mut self.rng);
+            self.obs = (f32s(s), f32s(l));
+        } else {
+            self.obs = (s2, l2);
+        }
+        Ok(())
+    }
+
+    /// One update from the replay buffer; returns (loss, amplitude).
+    fn update(&mut self) -> (f64, f64) {
+        let b = self.cfg.batch;
+        let idx: Vec<usize> = (0..b).map(|_| self.rng.random_range(0..self.replay.len)).collect();
+        let pick = |v: &Vec<[f32; 3]>| rows(&idx.iter().map(|&i| v[i]).collect::<Vec<_>>());
+        let pick8 = |v: &Vec<[f32; 8]>| rows(&idx.iter().map(|&i| v[i]).collect::<Vec<_>>());
+        let (s, s2) = (pick(&self.replay.s), pick(&self.replay.s2));
+        let (l, l2) = (pick8(&self.replay.l), pick8(&self.replay.l2));
+        let bits = self.setup.bits;
+        // Target: r + gamma * max_a Q_target(l', m_target(s')), messages in training mode.
+        let x2 = self.c_target.predict(Obs::Dense(s2), None);
+        let (m2, _) = send_train(
+            &self.unit,
+            &self.setup.channel,
+            x2.view(),
+            bits,
+            |m| m.to_owned(),
+            &mut self.rng,
+        );
+        let q2 = self.a_target.predict(Obs::Dense(l2), Some(m2));
+        // Online: messages recomputed from the stored speaker observations.
+        let (x, c_cache) = self.c.net.forward(Obs::Dense(s), None);
+        let amp = amplitude(&x);
+        let (m, m_cache) = send_train(
+            &self.unit,
+            &self.setup.channel,
+            x.view(),
+            bits,
+            |m| m.to_owned(),
+            &mut self.rng,
+        );
+        let (q, a_cache) = self.a.net.forward(Obs::Dense(l), Some(m));
+        let mut dq = Array2::zeros(q.raw_dim());
+        let mut loss = 0.0f64;
+        for (r, &i) in idx.iter().enumerate() {
+            let best = q2.row(r).iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            let y = self.replay.r[i] + self.cfg.gamma * best;
+            let a = self.replay.a[i];
+            let err = q[[r, a]] - y;
+            loss += f64::from(err * err);
+            dq[[r, a]] = 2.0 * err / b as f32;
+        }
+        self.a.zero_grad();
+        self.c.zero_grad();
+        let dm = self
+            .a
+            .net
+            .backward(&a_cache, dq.view(), &mut self.a.grad, true)
+            .expect("the A-Net has a message input");
+        let dx = send_backward(&self.unit, &self.setup.channel, &m_cache, dm.view(), |d| d.to_owned());
+        self.c.net.backward(&c_cache, dx.view(), &mut self.c.grad, false);
+        self.a.step(self.cfg.grad_clip);
+        self.c.step(self.cfg.grad_clip);
+        self.a_target.soft_update_from(&self.a.net, self.cfg.target_tau);
+        self.c_target.soft_update_from(&self.c.net, self.cfg.target_tau);
+        (loss / b as f64, amp)
+    }
+
+    /// One training iteration: one environment step, then one update once
+    /// `learning_starts` transitions are stored. Returns (loss, amplitude) of the
+    /// update, if there was one.
+    pub fn train_iteration(&mut self) -> Result<Option<(f64, f64)>> {
+        self.act()?;
+        self.iteration += 1;
+        if self.replay.len >= self.cfg.learning_starts.max(self.cfg.batch) {
+            Ok(Some(self.update()))
+        } else {
+            Ok(None)
+        }
+    }
+
+    /// The C-Net's gradient of the listener's TD loss on the current buffer (for
+    /// the inter-agent gradient test): runs one update's backward without stepping.
+    pub fn c_net_gradient_norm(&mut self) -> f64 {
+        let c_before = self.c.net.params.clone();
+        let a_before = self.a.net.params.clone();
+        let (ct, at) = (self.c_target.clone(), self.a_target.clone());
+        self.update();
+        let norm = self.c.grad.iter().map(|g| f64::from(*g).powi(2)).sum::<f64>().sqrt();
+        self.c.net.params = c_before;
+        self.a.net.params = a_before;
+        (self.c_target, self.a_target) = (ct, at);
+        norm
+    }
+
+    /// Returns of the training episodes finished since the last call.
+    pub fn take_train_returns(&mut self) -> Vec<f64> {
+        std::mem::take(&mut self.finished_returns)
+    }
+
+    /// Greedy evaluation with the unit in evaluation mode, on fresh episodes from `rng`.
+    pub fn evaluate(&self, episodes: usize, rng: &mut Rng, keep_scenes: usize) -> Result<SlEvalOutcome> {
+        let bits = self.setup.bits;
+        let mut env = SpeakerListener::new(self.setup.integration);
+        let mut total = 0.0f64;
+        let mut amp = 0.0f64;
+        let mut messages = Array2::zeros((episodes, bits));
+        let mut scenes = Vec::new();
+        let mut sent_codes = Array2::zeros((3, 1 << bits));
+        let mut received_codes = Array2::zeros((3, 1 << bits));
+        for ep in 0..episodes {
+            let (s, l) = env.reset_with(rng);
+            let (mut s, mut l) = (f32s(s), f32s(l));
+            let st = *env.state();
+            let mut scene = Scene {
+                landmarks: st.landmarks.map(f32s),
+                goal: st.goal,
+                path: vec![f32s(st.listener_pos)],
+            };
+            for t in 0..EPISODE_STEPS {
+                let x = self.c.net.predict(Obs::Dense(rows(&[s])), None);
+                amp += amplitude(&x);
+                let m = self.unit.forward_eval(x.view(), rng);
+                let (received, _) = self.setup.channel.forward(m.view(), bits, rng);
+                let row = m.row(0);
+                sent_codes[[st.goal, message_index(row.as_slice().expect("row-major"))]] += 1;
+                let rrow = received.row(0);
+                received_codes[[st.goal, message_index(rrow.as_slice().expect("row-major"))]] += 1;
+                if t == 0 {
+                    for b in 0..bits {
+                        messages[[ep, b]] = u8::from(m[[0, b]] > 0.5);
+                    }
+                }
+                let q = self.a.net.predict(Obs::Dense(rows(&[l])), Some(received));
+                let out = env.step(argmax(q.view(), 0))?;
+                total += f64::from(out.rewards[0] + out.rewards[1]);
+                s = f32s(out.speaker_obs);
+                l = f32s(out.listener_obs);
+                scene.path.push(f32s(env.state().listener_pos));
+            }
+            if scenes.len() < keep_scenes {
+                scenes.push(scene);
+            }
+        }
+        Ok(SlEvalOutcome {
+            mean_return: total / episodes as f64,
+            amplitude: amp / (episodes * EPISODE_STEPS) as f64,
+            messages,
+            scenes,
+            sent_codes,
+            received_codes,
+        })
+    }
+}
+
+/// What a whole run produced.
+#[derive(Debug)]
+pub struct SlRunOutcome {
+    /// One row per evaluation.
+    pub points: Vec<EvalPoint>,
+    /// The trained run.
+    pub trainer: SlTrainer,
+}
+
+/// Trains one run, evaluating every `cfg.eval_every` iterations.
+pub fn run_speaker_listener(
+    setup: &SlSetup,
+    cfg: &TrainConfig,
+    kind: UnitKind,
+    seed: u64,
+    ewma_alpha: f64,
+    mut on_eval: impl FnMut(&EvalPoint, &SlEvalOutcome),
+) -> Result<SlRunOutcome> {
+    let mut trainer = SlTrainer::new(setup.clone(), cfg.clone(), kind, seed)?;
+    let mut eval_rng = rng_from_seed(derive_seed(seed, &["eval"]));
+    let mut points = Vec::new();
+    let (mut loss, mut amp, mut count) = (0.0, 0.0, 0usize);
+    let (mut ew_num, mut ew_den) = (0.0f64, 0.0f64);
+    for it in 1..=cfg.iterations {
+        if let Some((l, a)) = trainer.train_iteration()? {
+            loss += l;
+            amp += a;
+            count += 1;
+            ew_num = (1.0 - ewma_alpha) * ew_num + a;
+            ew_den = (1.0 - ewma_alpha) * ew_den + 1.0;
+        }
+        if it % cfg.eval_every == 0 || it == cfg.iterations {
+            let ev = trainer.evaluate(cfg.eval_episodes, &mut eval_rng, 2)?;
+            let c = count.max(1) as f64;
+            let rets = trainer.take_train_returns();
+            let p = EvalPoint {
+                iteration: it,
+                eval_return: ev.mean_return,
+                comm_amplitude: amp / c,
+                comm_amplitude_ewma: if ew_den > 0.0 { ew_num / ew_den } else { 0.0 },
+                eval_amplitude: ev.amplitude,
+                train_loss: loss / c,
+                train_return: if rets.is_empty() {
+                    f64::NAN
+                } else {
+                    rets.iter().sum::<f64>() / rets.len() as f64
+                },
+                epsilon: f64::from(cfg.epsilon(it)),
+            };
+            on_eval(&p, &ev);
+            points.push(p);
+            (loss, amp, count) = (0.0, 0.0, 0);
+        }
+    }
+    Ok(SlRunOutcome { points, trainer })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn setup(channel: Channel) -> SlSetup {
+        SlSetup {
+            bits: 3,
+            channel,
+            integration: Integration::V3,
+        }
+    }
+
+    fn cfg() -> TrainConfig {
+        TrainConfig {
+            learning_starts: 64,
+            batch: 16,
+            c_hidden: 16,
+            a_hidden: 16,
+            ..TrainConfig::default()
+        }
+    }
+
+    #[test]
+    fn the_speaker_gets_gradient_from_the_listener_and_none_through_a_cut_channel() {
+        for unit in UnitKind::ALL {
+            let mut t = SlTrainer::new(setup(Channel::Identity), cfg(), unit, 1).unwrap();
+            for _ in 0..100 {
+                t.train_iteration().unwrap();
+            }
+            assert!(
+                t.c_net_gradient_norm() > 1e-6,
+                "{unit}: no gradient reaches the speaker"
+            );
+            let mut t = SlTrainer::new(setup(Channel::Cut), cfg(), unit, 1).unwrap();
+            for _ in 0..100 {
+                t.train_iteration().unwrap();
+            }
+            assert_eq!(t.c_net_gradient_norm(), 0.0, "{unit}: gradient through a cut channel");
+        }
+    }
+
+    #[test]
+    fn bad_setups_are_clear_errors() {
+        let mut s = setup(Channel::Identity);
+        s.bits = 0;
+        assert!(SlTrainer::new(s, cfg(), UnitKind::Ste, 0)
+            .unwrap_err()
+            .to_string()
+            .contains("bits"));
+        let c = TrainConfig {
+            replay: 8,
+            batch: 32,
+            ..TrainConfig::default()
+        };
+        let e = SlTrainer::new(setup(Channel::Identity), c, UnitKind::Ste, 0)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("replay"), "{e}");
+        assert!(Integration::from_name("v5").unwrap_err().to_string().contains("v5"));
+    }
+
+    #[test]
+    fn evaluation_returns_match_the_environment_scale_and_repeat() {
+        let t = SlTrainer::new(setup(Channel::Identity), cfg(), UnitKind::Dru, 2).unwrap();
+        let a = t.evaluate(5, &mut rng_from_seed(3), 1).unwrap();
+        let b = t.evaluate(5, &mut rng_from_seed(3), 1).unwrap();
+        assert_eq!(a.mean_return, b.mean_return);
+        assert!(a.mean_return < 0.0);
+        assert_eq!(a.scenes.len(), 1);
+        assert_eq!(a.scenes[0].path.len(), EPISODE_STEPS + 1);
+        assert_eq!(a.sent_codes.iter().sum::<u64>(), (5 * EPISODE_STEPS) as u64);
+    }
+}
