@@ -140,7 +140,7 @@ mod tests {
                 let diff: Vec<usize> = (0..bits)
                     .filter(|&b| out[[r, s * bits + b]] != m[[r, s * bits + b]])
                     .collect();
-                assert!(diff.len() == 0 || diff.len() == 1, "exactly k bits differ");
+                assert!(diff.len() <= 1, "exactly k bits differ");
                 if let [b] = diff[..] {
                     corrupted += 1;
                     pos_counts[b] += 1;

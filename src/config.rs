@@ -245,7 +245,8 @@ mod tests {
     #[test]
     fn defaults_pass_and_bad_values_name_themselves() {
         TrainConfig::default().check().unwrap();
-        let cases: Vec<(Box<dyn Fn(&mut TrainConfig)>, &str)> = vec![
+        type Case = (Box<dyn Fn(&mut TrainConfig)>, &'static str);
+        let cases: Vec<Case> = vec![
             (Box::new(|c| c.iterations = 0), "iterations"),
             (Box::new(|c| c.lr = -1.0), "lr"),
             (Box::new(|c| c.lr = f32::NAN), "lr"),

@@ -640,6 +640,8 @@ mod tests {
             .sum()
     }
 
+    // Parameters are perturbed in place by index.
+    #[allow(clippy::needless_range_loop)]
     fn check_net(spec: NetSpec, obs: Obs, msg: Option<Array2<f32>>) {
         let mut rng = rng_from_seed(1);
         let mut net = Net::new(spec.clone(), &mut rng).unwrap();

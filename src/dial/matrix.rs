@@ -575,6 +575,8 @@ mod tests {
     /// H is 0 almost everywhere, so we compare against DRU with its noise fixed,
     /// whose forward is smooth in x).
     #[test]
+    // Parameters are perturbed in place by index.
+    #[allow(clippy::needless_range_loop)]
     fn inter_agent_gradient_matches_finite_differences() {
         for channel in [Channel::Identity, Channel::BitFlip { p: 0.5, k: 1 }] {
             let mut t = MatrixTrainer::new(simple(2, channel), small_cfg(), UnitKind::Dru, 3).unwrap();

@@ -379,7 +379,7 @@ impl SlTrainer {
                 }
                 let q = self.a.net.predict(Obs::Dense(rows(&[l])), Some(received));
                 let out = env.step(argmax(q.view(), 0))?;
-                total += f64::from(out.rewards[0] + out.rewards[1]);
+                total += out.rewards[0] + out.rewards[1];
                 s = f32s(out.speaker_obs);
                 l = f32s(out.listener_obs);
                 scene.path.push(f32s(env.state().listener_pos));

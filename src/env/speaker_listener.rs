@@ -197,18 +197,18 @@ impl SpeakerListener {
             _ => {}
         }
         let s = &mut self.state;
-        for d in 0..2 {
-            let f = u[d] * SENSITIVITY;
+        for ((p, v), u) in s.listener_pos.iter_mut().zip(s.listener_vel.iter_mut()).zip(u) {
+            let f = u * SENSITIVITY;
             match self.integration {
                 Integration::V3 => {
-                    s.listener_vel[d] *= 1.0 - DAMPING;
-                    s.listener_vel[d] += (f / MASS) * DT;
-                    s.listener_pos[d] += s.listener_vel[d] * DT;
+                    *v *= 1.0 - DAMPING;
+                    *v += (f / MASS) * DT;
+                    *p += *v * DT;
                 }
                 Integration::V4 => {
-                    s.listener_pos[d] += s.listener_vel[d] * DT;
-                    s.listener_vel[d] *= 1.0 - DAMPING;
-                    s.listener_vel[d] += (f / MASS) * DT;
+                    *p += *v * DT;
+                    *v *= 1.0 - DAMPING;
+                    *v += (f / MASS) * DT;
                 }
             }
         }
