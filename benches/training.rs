@@ -1,7 +1,8 @@
 //! Training speed of the DIAL trainer, one thread, per experiment and unit.
 //!
 //! `cargo bench --bench training` prints training iterations per second for the
-//! Simple and Complex Matrix (and the error-correction game) for every unit, and
+//! Simple and Complex Matrix, the error-correction game and the speaker-listener
+//! scenario for every unit, and
 //! the FLOPs per iteration of the Complex Matrix's matrix products against the
 //! core's peak. `cargo bench --bench training -- --fig7` also times the whole
 //! `fig7_complex_matrix` sweep at its defaults (25 runs, about 5 minutes).
@@ -9,10 +10,10 @@
 use std::time::Instant;
 
 use disco::config::TrainConfig;
-use disco::dial::{MatrixSetup, MatrixTrainer};
+use disco::dial::{MatrixSetup, MatrixTrainer, SlTrainer};
 use disco::discretize::UnitKind;
 use disco::experiment::{run_sweep, Figure, SweepArgs, Task};
-use disco::presets::MatrixPreset;
+use disco::presets::{MatrixPreset, SlPreset};
 
 /// Multiply-add FLOPs (2 per MAC) of one training iteration's dense products:
 /// forward, the weight gradients and the input gradients. Gathers and element-wise
@@ -49,6 +50,23 @@ fn bench(name: &str, setup: &MatrixSetup, iterations: usize) {
     }
 }
 
+/// Speaker-listener iterations (one environment step + one replayed update) per second.
+fn bench_speaker_listener(iterations: usize) {
+    let cfg = TrainConfig::default();
+    for unit in UnitKind::ALL {
+        let mut t = SlTrainer::new(SlPreset::speaker_listener().setup, cfg.clone(), unit, 1).expect("valid setup");
+        for _ in 0..cfg.learning_starts + 200 {
+            t.train_iteration().expect("steps");
+        }
+        let t0 = Instant::now();
+        for _ in 0..iterations {
+            t.train_iteration().expect("steps");
+        }
+        let ips = iterations as f64 / t0.elapsed().as_secs_f64();
+        println!("{:<16} {:<7} {ips:>9.0} it/s", "speaker_listener", unit.label());
+    }
+}
+
 fn main() {
     let fig7 = std::env::args().any(|a| a == "--fig7");
     let cfg = TrainConfig::default();
@@ -68,6 +86,7 @@ fn main() {
     bench("simple_matrix", &MatrixPreset::simple_matrix().setup, 20_000);
     bench("complex_matrix", &complex, 5_000);
     bench("error_correction", &MatrixPreset::error_correction().setup, 5_000);
+    bench_speaker_listener(10_000);
     if fig7 {
         let p = MatrixPreset::complex_matrix();
         let fig = Figure {

@@ -641,6 +641,21 @@ pub fn human(d: Duration) -> String {
     }
 }
 
+/// Prints what a sweep produced: the summary beside the paper's Table 4, the
+/// wall time and where the table and the recording went.
+pub fn print_outcome(fig: &Figure, out: &SweepOutcome) {
+    print_summary(fig.experiment, &out.summary);
+    println!(
+        "{} runs in {:.1} s; table: {}",
+        out.runs.len(),
+        out.seconds,
+        out.table_path.display()
+    );
+    if let Some(p) = &out.recording_path {
+        println!("recording: {}", p.display());
+    }
+}
+
 /// Prints a per-unit summary table to stdout.
 pub fn print_summary(experiment: &str, summary: &[(UnitKind, f64, f64)]) {
     println!("{:<8} {:>22} {:>22}", "unit", "final 10% (ours)", "paper Table 4");

@@ -143,3 +143,24 @@ fn table4_rejects_a_malformed_table_and_keeps_the_old_summary() {
     assert_eq!(fs::read_to_string(&out).unwrap(), "old");
     let _ = fs::remove_dir_all(&d);
 }
+
+#[test]
+fn speaker_listener_rejects_bad_message_sizes_replay_and_integration() {
+    let bin = env!("CARGO_BIN_EXE_fig9_speaker_listener");
+    let d = tmp("fig9bad");
+    let out = d.to_str().unwrap();
+    for (args, word) in [
+        (vec!["--bits=0"], "bits"),
+        (vec!["--replay=8"], "replay"),
+        (vec!["--integration=v5"], "v5"),
+    ] {
+        let mut a = args.clone();
+        a.extend(["--out-dir", out, "--no-recording"]);
+        let (ok, _, stderr) = run(bin, &a);
+        assert!(!ok, "{args:?} accepted");
+        assert!(stderr.contains(word), "{args:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+    assert!(!d.join("data/fig9_speaker_listener.csv").exists());
+    let _ = fs::remove_dir_all(&d);
+}

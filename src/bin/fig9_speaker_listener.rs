@@ -18,7 +18,7 @@
 use clap::Parser;
 use disco::config::{TrainArgs, TrainConfig};
 use disco::env::Integration;
-use disco::experiment::{print_summary, run_sweep, Figure, SweepArgs, Task};
+use disco::experiment::{print_outcome, run_sweep, Figure, SweepArgs, Task};
 use disco::presets::SlPreset;
 
 /// The paper's description of Figure 9.
@@ -80,16 +80,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     // Training, recording and tables: every (unit, seed) run in parallel.
     let out = run_sweep(&fig, &sweep)?;
 
-    print_summary(fig.experiment, &out.summary);
-    println!(
-        "{} runs in {:.1} s; table: {}",
-        out.runs.len(),
-        out.seconds,
-        out.table_path.display()
-    );
-    if let Some(p) = out.recording_path {
-        println!("recording: {}", p.display());
-    }
+    print_outcome(&fig, &out);
     Ok(())
 }
 
