@@ -35,7 +35,7 @@ const PAPER_WORDS: &str = "This figure shows the communication protocol for each
 /// The learned protocols of the error-correction game (paper Figure 11): input
 /// number x message, before and after the channel's bit flips, per unit.
 #[derive(Parser, Debug)]
-#[command(version, about, long_about = None)]
+#[command(version)]
 struct Args {
     /// Units to show, comma-separated
     #[arg(long, value_enum, value_delimiter = ',', default_values_t = UnitKind::ALL.to_vec())]

@@ -16,7 +16,7 @@ const PAPER_WORDS: &str = "The figure shows four histograms. On each histogram, 
 /// response histograms of the Gumbel-Softmax (paper Figure 3): 10,000 outputs at x = +-0.1 and +-2.0, in training
 /// and evaluation mode, as histograms in a Rerun recording and a printed table.
 #[derive(Parser, Debug)]
-#[command(version, about, long_about = None)]
+#[command(version)]
 struct Args {
     #[command(flatten)]
     response: ResponseArgs,

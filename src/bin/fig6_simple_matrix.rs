@@ -23,7 +23,7 @@ const PAPER_WORDS: &str = "This figure shows the evolution of the mean return du
 /// table (analysis/data/fig6_simple_matrix.csv) and prints the final-10% returns beside the
 /// paper's Table 4.
 #[derive(Parser, Debug)]
-#[command(version, about, long_about = None)]
+#[command(version)]
 struct Args {
     #[command(flatten)]
     sweep: SweepArgs,

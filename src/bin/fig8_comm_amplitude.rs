@@ -38,7 +38,7 @@ fn paper_reading(u: UnitKind) -> &'static str {
 /// Communication amplitude in the Complex Matrix game (paper Figure 8): mean |x| of
 /// the C-Net's output over training, EWMA-smoothed, mean over seeds per unit.
 #[derive(Parser, Debug)]
-#[command(version, about, long_about = None)]
+#[command(version)]
 struct Args {
     /// Re-run the Complex Matrix sweep even if its table exists
     #[arg(long)]

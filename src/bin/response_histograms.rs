@@ -11,7 +11,7 @@ use disco::response::{run_figure, ResponseArgs, ResponseFigure};
 /// Response histograms of one discretization unit: 10,000 outputs at x = +-0.1 and
 /// +-2.0, in training and evaluation mode (as the paper's Figs. 2-5).
 #[derive(Parser, Debug)]
-#[command(version, about, long_about = None)]
+#[command(version)]
 struct Args {
     /// The unit
     #[arg(long, value_enum, default_value_t = UnitKind::Ste)]

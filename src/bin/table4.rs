@@ -15,7 +15,7 @@ use disco::analysis::{table4, table4_markdown, write_atomic};
 
 /// Summarise every result table into the paper's Table 4 (ours beside the paper's).
 #[derive(Parser, Debug)]
-#[command(version, about, long_about = None)]
+#[command(version)]
 struct Args {
     /// Folder of result tables (*.csv, one row per evaluation point)
     #[arg(long, default_value = "analysis/data")]
