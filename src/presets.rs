@@ -8,7 +8,21 @@
 use serde::Serialize;
 
 use crate::channel::Channel;
+use crate::config::{TrainArgs, TrainConfig};
 use crate::dial::MatrixSetup;
+use crate::experiment::SweepArgs;
+
+/// The shared trainer defaults with a budget, `--quick`'s smaller budget (which
+/// also caps the seeds per unit), then the user's flags, in that order.
+fn resolve(base: TrainConfig, quick: (usize, usize), sweep: &mut SweepArgs, flags: &TrainArgs) -> TrainConfig {
+    let mut train = base;
+    if sweep.quick {
+        train.iterations = quick.0;
+        sweep.seeds = sweep.seeds.min(quick.1);
+    }
+    flags.apply(&mut train);
+    train
+}
 
 /// A Matrix experiment of the paper.
 #[derive(Debug, Clone, Serialize)]
@@ -28,6 +42,15 @@ pub struct MatrixPreset {
 }
 
 impl MatrixPreset {
+    /// This experiment's trainer config: defaults, budget, `--quick`, the user's flags.
+    pub fn train_config(&self, sweep: &mut SweepArgs, flags: &TrainArgs) -> TrainConfig {
+        let base = TrainConfig {
+            iterations: self.iterations,
+            ..TrainConfig::default()
+        };
+        resolve(base, (self.quick_iterations, self.quick_seeds), sweep, flags)
+    }
+
     /// Simple Matrix (Fig. 6): N = 3, M = 4, 2 bits, about 80k iterations.
     pub fn simple_matrix() -> Self {
         Self {
@@ -103,6 +126,18 @@ pub struct SlPreset {
 }
 
 impl SlPreset {
+    /// This experiment's trainer config: defaults, budget and evaluation protocol,
+    /// `--quick`, the user's flags.
+    pub fn train_config(&self, sweep: &mut SweepArgs, flags: &TrainArgs) -> TrainConfig {
+        let base = TrainConfig {
+            iterations: self.iterations,
+            eval_every: self.eval_every,
+            eval_episodes: self.eval_episodes,
+            ..TrainConfig::default()
+        };
+        resolve(base, (self.quick_iterations, self.quick_seeds), sweep, flags)
+    }
+
     /// Speaker-listener (Fig. 9): 3-bit messages, a perfect channel, v3 physics,
     /// about 20k iterations, 10 evaluation episodes every 50 iterations.
     pub fn speaker_listener() -> Self {

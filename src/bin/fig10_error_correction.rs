@@ -13,7 +13,7 @@
 
 use clap::Parser;
 use disco::channel::Channel;
-use disco::config::{TrainArgs, TrainConfig};
+use disco::config::TrainArgs;
 use disco::experiment::{print_outcome, run_sweep, Figure, SweepArgs, Task};
 use disco::presets::MatrixPreset;
 
@@ -47,15 +47,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     // budget, then the user's flags.
     let preset = MatrixPreset::error_correction();
     let mut sweep = args.sweep.clone();
-    let mut train = TrainConfig {
-        iterations: preset.iterations,
-        ..TrainConfig::default()
-    };
-    if sweep.quick {
-        train.iterations = preset.quick_iterations;
-        sweep.seeds = sweep.seeds.min(preset.quick_seeds);
-    }
-    args.train.apply(&mut train);
+    let train = preset.train_config(&mut sweep, &args.train);
     let mut setup = preset.setup.clone();
     if let Some(b) = args.bits {
         setup.bits = b;

@@ -11,7 +11,7 @@
 //! `cargo run --release --bin table4` summarises every table in `analysis/data/`.
 
 use clap::Parser;
-use disco::config::{TrainArgs, TrainConfig};
+use disco::config::TrainArgs;
 use disco::experiment::{print_outcome, run_sweep, Figure, SweepArgs, Task};
 use disco::presets::MatrixPreset;
 
@@ -39,15 +39,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     // budget, then the user's flags.
     let preset = MatrixPreset::simple_matrix();
     let mut sweep = args.sweep.clone();
-    let mut train = TrainConfig {
-        iterations: preset.iterations,
-        ..TrainConfig::default()
-    };
-    if sweep.quick {
-        train.iterations = preset.quick_iterations;
-        sweep.seeds = sweep.seeds.min(preset.quick_seeds);
-    }
-    args.train.apply(&mut train);
+    let train = preset.train_config(&mut sweep, &args.train);
     let mut setup = preset.setup.clone();
     if let Some(b) = args.bits {
         setup.bits = b;

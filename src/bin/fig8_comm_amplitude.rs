@@ -15,7 +15,7 @@ use std::collections::BTreeMap;
 
 use clap::Parser;
 use disco::analysis::read_table;
-use disco::config::{TrainArgs, TrainConfig};
+use disco::config::TrainArgs;
 use disco::discretize::UnitKind;
 use disco::experiment::{run_sweep, Figure, SweepArgs, Task};
 use disco::presets::MatrixPreset;
@@ -55,15 +55,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     if args.rerun || !table.exists() {
         println!("no {} yet: running the Complex Matrix sweep first", table.display());
         let mut sweep = args.sweep.clone();
-        let mut train = TrainConfig {
-            iterations: preset.iterations,
-            ..TrainConfig::default()
-        };
-        if sweep.quick {
-            train.iterations = preset.quick_iterations;
-            sweep.seeds = sweep.seeds.min(preset.quick_seeds);
-        }
-        args.train.apply(&mut train);
+        let train = preset.train_config(&mut sweep, &args.train);
         // The sweep's own recording goes where fig7's would.
         sweep.recording = None;
         let fig = Figure {

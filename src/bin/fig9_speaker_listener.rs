@@ -16,7 +16,7 @@
 //! `rerun recordings/fig9_speaker_listener.rrd`.
 
 use clap::Parser;
-use disco::config::{TrainArgs, TrainConfig};
+use disco::config::TrainArgs;
 use disco::env::Integration;
 use disco::experiment::{print_outcome, run_sweep, Figure, SweepArgs, Task};
 use disco::presets::SlPreset;
@@ -48,17 +48,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     // budget and evaluation protocol, then the user's flags.
     let preset = SlPreset::speaker_listener();
     let mut sweep = args.sweep.clone();
-    let mut train = TrainConfig {
-        iterations: preset.iterations,
-        eval_every: preset.eval_every,
-        eval_episodes: preset.eval_episodes,
-        ..TrainConfig::default()
-    };
-    if sweep.quick {
-        train.iterations = preset.quick_iterations;
-        sweep.seeds = sweep.seeds.min(preset.quick_seeds);
-    }
-    args.train.apply(&mut train);
+    let train = preset.train_config(&mut sweep, &args.train);
     let mut setup = preset.setup.clone();
     if let Some(b) = args.bits {
         setup.bits = b;
