@@ -308,7 +308,7 @@ fn notebook(fig: &Figure, sweep: &SweepArgs, jobs: &[Job], outcome: Option<&str>
     ));
     s.push_str("- **Communication amplitude**: mean |x| of the C-Net's output (the unit's input) during training.\n");
     s.push_str("- **Messages**: bits sent in a few evaluation episodes (one row per agent and episode), for seed 0 of each unit; scrub the timeline to watch the code form.\n");
-    s.push_str("- **Protocol**: for each input number (rows), how often each message (columns, bit 0 most significant) was sent at the end of training.\n\n");
+    s.push_str("- **Protocol**: for each input number (rows), how often each message (columns, bit 0 most significant) was sent at the end of training. The outcome table gives its message entropy H(m) and speaker consistency I(input; m) (Lowe et al. 2019), mean over seeds.\n\n");
     s.push_str(&format!(
         "## Configuration (ours: the paper gives none)\n\nUnits: {}; {} seeds each; base seed {}.\n\n",
         sweep.units.iter().map(|u| u.label()).collect::<Vec<_>>().join(", "),
@@ -500,7 +500,10 @@ pub fn run_sweep(fig: &Figure, sweep: &SweepArgs) -> Result<SweepOutcome> {
 
     // Per-unit curves over seeds, and the final-10% summary.
     let mut summary = Vec::new();
-    let mut outcome_md = String::from("| unit | final 10%: mean ± std (ours) | paper Table 4 |\n|---|---|---|\n");
+    let mut outcome_md = String::from(
+        "| unit | final 10%: mean ± std (ours) | paper Table 4 | message entropy (bits) | speaker consistency (bits) |\n\
+         |---|---|---|---|---|\n",
+    );
     for &u in &sweep.units {
         let runs: Vec<&[EvalPoint]> = finished
             .iter()
@@ -531,7 +534,23 @@ pub fn run_sweep(fig: &Figure, sweep: &SweepArgs) -> Result<SweepOutcome> {
         let paper = analysis::paper_table4(fig.experiment, u.name())
             .map(|(m, s)| format!("{m:.3} ± {s:.3}"))
             .unwrap_or_else(|| "–".into());
-        outcome_md.push_str(&format!("| {} | {mean:.3} ± {sd:.3} | {paper} |\n", u.label()));
+        // Of the final protocols (sent messages), mean over seeds.
+        let of_unit: Vec<&FinishedRun> = finished.iter().filter(|r| r.job.unit == u).collect();
+        let n = of_unit.len().max(1) as f64;
+        let h = of_unit
+            .iter()
+            .map(|r| crate::metrics::message_entropy(&r.sent_codes))
+            .sum::<f64>()
+            / n;
+        let sc = of_unit
+            .iter()
+            .map(|r| crate::metrics::speaker_consistency(&r.sent_codes))
+            .sum::<f64>()
+            / n;
+        outcome_md.push_str(&format!(
+            "| {} | {mean:.3} ± {sd:.3} | {paper} | {h:.2} | {sc:.2} |\n",
+            u.label()
+        ));
     }
     let seconds = start.elapsed().as_secs_f64();
     outcome_md.push_str(&format!(
@@ -645,6 +664,22 @@ pub fn human(d: Duration) -> String {
 /// wall time and where the table and the recording went.
 pub fn print_outcome(fig: &Figure, out: &SweepOutcome) {
     print_summary(fig.experiment, &out.summary);
+    println!("final protocols, mean over seeds: message entropy H(m) / speaker consistency I(input; m), bits");
+    for &(u, _, _) in &out.summary {
+        let runs: Vec<&FinishedRun> = out.runs.iter().filter(|r| r.job.unit == u).collect();
+        let n = runs.len().max(1) as f64;
+        let h = runs
+            .iter()
+            .map(|r| crate::metrics::message_entropy(&r.sent_codes))
+            .sum::<f64>()
+            / n;
+        let sc = runs
+            .iter()
+            .map(|r| crate::metrics::speaker_consistency(&r.sent_codes))
+            .sum::<f64>()
+            / n;
+        println!("{:<8} {h:>6.2} / {sc:.2}", u.label());
+    }
     println!(
         "{} runs in {:.1} s; table: {}",
         out.runs.len(),

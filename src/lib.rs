@@ -29,6 +29,7 @@ pub mod discretize;
 pub mod env;
 pub mod error;
 pub mod experiment;
+pub mod metrics;
 pub mod nn;
 pub mod presets;
 pub mod record;

@@ -1,0 +1,108 @@
+//! Measures of emergent communication (Lowe et al. 2019, "On the Pitfalls of
+//! Measuring Emergent Communication"), in bits, from protocol counts and
+//! receiver policies. Groundwork for the per-evaluation metrics of the
+//! reproduction sweep; every function is exact on its inputs.
+
+use ndarray::Array2;
+
+/// Shannon entropy (bits) of a distribution given by counts or weights.
+pub fn entropy_bits(weights: impl IntoIterator<Item = f64>) -> f64 {
+    let w: Vec<f64> = weights.into_iter().filter(|&v| v > 0.0).collect();
+    let total: f64 = w.iter().sum();
+    if total <= 0.0 {
+        return 0.0;
+    }
+    -w.iter().map(|&v| (v / total) * (v / total).log2()).sum::<f64>()
+}
+
+/// Message entropy H(m) of a protocol's counts (rows: observation, columns: message).
+pub fn message_entropy(joint: &Array2<u64>) -> f64 {
+    entropy_bits(joint.columns().into_iter().map(|c| c.sum() as f64))
+}
+
+/// Speaker consistency: the mutual information I(observation; message) in bits,
+/// H(m) - H(m | observation), from joint counts.
+pub fn speaker_consistency(joint: &Array2<u64>) -> f64 {
+    let total: f64 = joint.iter().sum::<u64>() as f64;
+    if total == 0.0 {
+        return 0.0;
+    }
+    let conditional: f64 = joint
+        .rows()
+        .into_iter()
+        .map(|r| {
+            let n = r.sum() as f64;
+            (n / total) * entropy_bits(r.iter().map(|&v| v as f64))
+        })
+        .sum();
+    (message_entropy(joint) - conditional).max(0.0)
+}
+
+/// One-step causal influence of communication (bits): with the message set by
+/// intervention, sum over messages m of p(m) KL(p(a | m) || p(a)), where
+/// p(a) = sum_m p(m) p(a | m) is the receiver's action distribution marginalised
+/// over the speaker's messages (a sum, not an average over message values, which
+/// would add up to log |messages| for an unused message space).
+/// `p_m`: the speaker's message distribution; `p_a_given_m`: one row per message.
+pub fn causal_influence(p_m: &[f64], p_a_given_m: &Array2<f64>) -> f64 {
+    assert_eq!(p_m.len(), p_a_given_m.nrows(), "one policy row per message");
+    let mut p_a = vec![0.0; p_a_given_m.ncols()];
+    for (pm, row) in p_m.iter().zip(p_a_given_m.rows()) {
+        for (pa, &v) in p_a.iter_mut().zip(row.iter()) {
+            *pa += pm * v;
+        }
+    }
+    p_m.iter()
+        .zip(p_a_given_m.rows())
+        .filter(|(&pm, _)| pm > 0.0)
+        .map(|(&pm, row)| {
+            pm * row
+                .iter()
+                .zip(&p_a)
+                .filter(|(&q, _)| q > 0.0)
+                .map(|(&q, &pa)| q * (q / pa).log2())
+                .sum::<f64>()
+        })
+        .sum::<f64>()
+        .max(0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_one_to_one_protocol_has_log_m_consistency_and_entropy() {
+        let m = 8;
+        let joint = Array2::from_shape_fn((m, m), |(i, j)| if i == j { 50 } else { 0 });
+        assert!((speaker_consistency(&joint) - 3.0).abs() < 1e-12);
+        assert!((message_entropy(&joint) - 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_constant_message_has_zero_of_both() {
+        let joint = Array2::from_shape_fn((4, 4), |(_, j)| if j == 2 { 10 } else { 0 });
+        assert_eq!(speaker_consistency(&joint), 0.0);
+        assert_eq!(message_entropy(&joint), 0.0);
+    }
+
+    #[test]
+    fn consistency_is_between_zero_and_the_entropy_for_a_noisy_protocol() {
+        let joint = Array2::from_shape_vec((2, 2), vec![90u64, 10, 10, 90]).unwrap();
+        let sc = speaker_consistency(&joint);
+        // 1 - H(0.1) = 0.531 bits.
+        assert!((sc - (1.0 - entropy_bits([0.1, 0.9]))).abs() < 1e-12, "{sc}");
+        assert!(sc < message_entropy(&joint));
+    }
+
+    #[test]
+    fn a_receiver_that_ignores_messages_has_zero_influence_and_one_that_copies_has_h_m() {
+        let p_m = [0.25; 4];
+        let ignore = Array2::from_shape_fn((4, 3), |(_, a)| [0.2, 0.3, 0.5][a]);
+        assert!(causal_influence(&p_m, &ignore).abs() < 1e-12);
+        let copy = Array2::from_shape_fn((4, 4), |(m, a)| if m == a { 1.0 } else { 0.0 });
+        assert!((causal_influence(&p_m, &copy) - 2.0).abs() < 1e-12);
+        // Unused messages do not count: all mass on one message gives zero influence.
+        assert!(causal_influence(&[1.0, 0.0, 0.0, 0.0], &copy).abs() < 1e-12);
+    }
+}
