@@ -379,6 +379,7 @@ impl MatrixTrainer {
     pub fn c_net_gradient(&mut self, numbers: &[usize]) -> (f64, Vec<f32>) {
         self.recv_src = receive_table(numbers.len() / self.setup.agents, self.setup.agents);
         let stats = self.forward_backward(numbers, 0.0);
+        self.recv_src = receive_table(self.cfg.batch, self.setup.agents);
         (stats.loss, self.c.grad.clone())
     }
 

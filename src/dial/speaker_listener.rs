@@ -256,6 +256,17 @@ impl SlTrainer {
 
     /// One update from the replay buffer; returns (loss, amplitude).
     fn update(&mut self) -> (f64, f64) {
+        let out = self.gradients();
+        self.a.step(self.cfg.grad_clip);
+        self.c.step(self.cfg.grad_clip);
+        self.a_target.soft_update_from(&self.a.net, self.cfg.target_tau);
+        self.c_target.soft_update_from(&self.c.net, self.cfg.target_tau);
+        out
+    }
+
+    /// The TD loss's gradients of a replayed batch, left in `a.grad` and `c.grad`;
+    /// returns (loss, amplitude).
+    fn gradients(&mut self) -> (f64, f64) {
         let b = self.cfg.batch;
         let idx: Vec<usize> = (0..b).map(|_| self.rng.random_range(0..self.replay.len)).collect();
         let pick = |v: &Vec<[f32; 3]>| rows(&idx.iter().map(|&i| v[i]).collect::<Vec<_>>());
@@ -305,10 +316,6 @@ impl SlTrainer {
             .expect("the A-Net has a message input");
         let dx = send_backward(&self.unit, &self.setup.channel, &m_cache, dm.view(), |d| d.to_owned());
         self.c.net.backward(&c_cache, dx.view(), &mut self.c.grad, false);
-        self.a.step(self.cfg.grad_clip);
-        self.c.step(self.cfg.grad_clip);
-        self.a_target.soft_update_from(&self.a.net, self.cfg.target_tau);
-        self.c_target.soft_update_from(&self.c.net, self.cfg.target_tau);
         (loss / b as f64, amp)
     }
 
@@ -325,18 +332,11 @@ impl SlTrainer {
         }
     }
 
-    /// The C-Net's gradient of the listener's TD loss on the current buffer (for
-    /// the inter-agent gradient test): runs one update's backward without stepping.
+    /// The norm of the C-Net's gradient of the listener's TD loss on a replayed
+    /// batch (for the inter-agent gradient test); changes no parameter.
     pub fn c_net_gradient_norm(&mut self) -> f64 {
-        let c_before = self.c.net.params.clone();
-        let a_before = self.a.net.params.clone();
-        let (ct, at) = (self.c_target.clone(), self.a_target.clone());
-        self.update();
-        let norm = self.c.grad.iter().map(|g| f64::from(*g).powi(2)).sum::<f64>().sqrt();
-        self.c.net.params = c_before;
-        self.a.net.params = a_before;
-        (self.c_target, self.a_target) = (ct, at);
-        norm
+        self.gradients();
+        self.c.grad.iter().map(|g| f64::from(*g).powi(2)).sum::<f64>().sqrt()
     }
 
     /// Returns of the training episodes finished since the last call.
