@@ -8,7 +8,7 @@
 //! finished; the figure's whole table is written when the sweep ends.
 
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use rayon::prelude::*;
@@ -650,16 +650,6 @@ pub fn mean_std(v: &[f64]) -> (f64, f64) {
     (mean, sd)
 }
 
-/// Formats a duration as `1m 23s`.
-pub fn human(d: Duration) -> String {
-    let s = d.as_secs();
-    if s >= 60 {
-        format!("{}m {:02}s", s / 60, s % 60)
-    } else {
-        format!("{:.1}s", d.as_secs_f64())
-    }
-}
-
 /// Prints what a sweep produced: the summary beside the paper's Table 4, the
 /// wall time and where the table and the recording went.
 pub fn print_outcome(fig: &Figure, out: &SweepOutcome) {
@@ -700,13 +690,4 @@ pub fn print_summary(experiment: &str, summary: &[(UnitKind, f64, f64)]) {
             .unwrap_or_else(|| "-".into());
         println!("{:<8} {:>22} {:>22}", u.label(), format!("{m:.3} ± {s:.3}"), paper);
     }
-}
-
-/// Checks that `path`'s folder can be written before a long run starts.
-pub fn check_writable_dir(dir: &Path) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|e| DiscoError::io("create folder", dir, e))?;
-    let probe = dir.join(format!(".write-probe-{}", std::process::id()));
-    std::fs::write(&probe, b"").map_err(|e| DiscoError::io("write into", dir, e))?;
-    let _ = std::fs::remove_file(probe);
-    Ok(())
 }

@@ -12,7 +12,7 @@
 //! input; the A-Net has one.
 
 use ndarray::linalg::general_mat_mul;
-use ndarray::{s, Array2, ArrayView2, ArrayViewMut2, Axis};
+use ndarray::{Array2, ArrayView2, ArrayViewMut2};
 use rand::Rng as _;
 use serde::{Deserialize, Serialize};
 
@@ -614,16 +614,6 @@ fn dispatch_simd(f: impl FnOnce()) {
         }
     }
     f()
-}
-
-/// Copies rows `rows` of `a` into a new array (a small helper for gathers).
-pub fn gather_rows(a: &Array2<f32>, rows: &[usize]) -> Array2<f32> {
-    a.select(Axis(0), rows)
-}
-
-/// Column block `[c0, c0 + w)` of `a`, as a view.
-pub fn col_block(a: &Array2<f32>, c0: usize, w: usize) -> ArrayView2<'_, f32> {
-    a.slice(s![.., c0..c0 + w])
 }
 
 #[cfg(test)]

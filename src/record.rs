@@ -183,16 +183,6 @@ impl Recorder {
         }
     }
 
-    /// A grey-scale image (0 = black, 255 = white) of `rows x cols` pixels.
-    pub fn image_l8(&self, path: &str, rows: usize, cols: usize, pixels: Vec<u8>, static_: bool) -> Result<()> {
-        let img = rerun::Image::from_l8(pixels, [cols as u32, rows as u32]);
-        if static_ {
-            self.rec.log_static(path, &img).map_err(rec_err)
-        } else {
-            self.rec.log(path, &img).map_err(rec_err)
-        }
-    }
-
     /// A static Markdown page.
     pub fn markdown(&self, path: &str, markdown: &str) -> Result<()> {
         self.rec
