@@ -534,19 +534,7 @@ pub fn run_sweep(fig: &Figure, sweep: &SweepArgs) -> Result<SweepOutcome> {
         let paper = analysis::paper_table4(fig.experiment, u.name())
             .map(|(m, s)| format!("{m:.3} ± {s:.3}"))
             .unwrap_or_else(|| "–".into());
-        // Of the final protocols (sent messages), mean over seeds.
-        let of_unit: Vec<&FinishedRun> = finished.iter().filter(|r| r.job.unit == u).collect();
-        let n = of_unit.len().max(1) as f64;
-        let h = of_unit
-            .iter()
-            .map(|r| crate::metrics::message_entropy(&r.sent_codes))
-            .sum::<f64>()
-            / n;
-        let sc = of_unit
-            .iter()
-            .map(|r| crate::metrics::speaker_consistency(&r.sent_codes))
-            .sum::<f64>()
-            / n;
+        let (h, sc) = protocol_metrics(&finished, u);
         outcome_md.push_str(&format!(
             "| {} | {mean:.3} ± {sd:.3} | {paper} | {h:.2} | {sc:.2} |\n",
             u.label()
@@ -650,24 +638,31 @@ pub fn mean_std(v: &[f64]) -> (f64, f64) {
     (mean, sd)
 }
 
+/// Message entropy and speaker consistency (bits) of a unit's final protocols
+/// (messages as sent), mean over its seeds.
+pub fn protocol_metrics(runs: &[FinishedRun], unit: UnitKind) -> (f64, f64) {
+    let of_unit: Vec<&FinishedRun> = runs.iter().filter(|r| r.job.unit == unit).collect();
+    let n = of_unit.len().max(1) as f64;
+    let h = of_unit
+        .iter()
+        .map(|r| crate::metrics::message_entropy(&r.sent_codes))
+        .sum::<f64>()
+        / n;
+    let sc = of_unit
+        .iter()
+        .map(|r| crate::metrics::speaker_consistency(&r.sent_codes))
+        .sum::<f64>()
+        / n;
+    (h, sc)
+}
+
 /// Prints what a sweep produced: the summary beside the paper's Table 4, the
 /// wall time and where the table and the recording went.
 pub fn print_outcome(fig: &Figure, out: &SweepOutcome) {
     print_summary(fig.experiment, &out.summary);
     println!("final protocols, mean over seeds: message entropy H(m) / speaker consistency I(input; m), bits");
     for &(u, _, _) in &out.summary {
-        let runs: Vec<&FinishedRun> = out.runs.iter().filter(|r| r.job.unit == u).collect();
-        let n = runs.len().max(1) as f64;
-        let h = runs
-            .iter()
-            .map(|r| crate::metrics::message_entropy(&r.sent_codes))
-            .sum::<f64>()
-            / n;
-        let sc = runs
-            .iter()
-            .map(|r| crate::metrics::speaker_consistency(&r.sent_codes))
-            .sum::<f64>()
-            / n;
+        let (h, sc) = protocol_metrics(&out.runs, u);
         println!("{:<8} {h:>6.2} / {sc:.2}", u.label());
     }
     println!(
