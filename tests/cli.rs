@@ -99,18 +99,13 @@ fn an_unwritable_recording_path_is_a_clear_error() {
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
 
-#[test]
-fn matrix_figure_rejects_bad_budgets_and_bit_counts() {
-    let bin = env!("CARGO_BIN_EXE_fig7_complex_matrix");
-    let d = tmp("fig7bad");
+/// Runs a sweep binary with each bad argument list: each must fail with a message
+/// naming its word, without a panic, and leave no result table in a fresh folder.
+fn assert_sweep_rejects(bin: &str, name: &str, cases: &[(&[&str], &str)]) {
+    let d = tmp(name);
     let out = d.to_str().unwrap();
-    for (args, word) in [
-        (vec!["--iterations", "0"], "iterations"),
-        (vec!["--bits", "7"], "bits"),
-        (vec!["--seeds", "0"], "seeds"),
-        (vec!["--lr=-1"], "lr"),
-    ] {
-        let mut a = args.clone();
+    for (args, word) in cases {
+        let mut a = args.to_vec();
         a.extend(["--out-dir", out, "--no-recording"]);
         let (ok, _, stderr) = run(bin, &a);
         assert!(!ok, "{args:?} accepted");
@@ -118,8 +113,22 @@ fn matrix_figure_rejects_bad_budgets_and_bit_counts() {
         assert!(!stderr.contains("panicked"), "{stderr}");
     }
     // Nothing was written by the failed runs.
-    assert!(!d.join("data/fig7_complex_matrix.csv").exists());
+    assert!(!d.join("data").exists(), "a failed run wrote results");
     let _ = fs::remove_dir_all(&d);
+}
+
+#[test]
+fn matrix_figure_rejects_bad_budgets_and_bit_counts() {
+    assert_sweep_rejects(
+        env!("CARGO_BIN_EXE_fig7_complex_matrix"),
+        "fig7bad",
+        &[
+            (&["--iterations", "0"], "iterations"),
+            (&["--bits", "7"], "bits"),
+            (&["--seeds", "0"], "seeds"),
+            (&["--lr=-1"], "lr"),
+        ],
+    );
 }
 
 #[test]
@@ -146,21 +155,13 @@ fn table4_rejects_a_malformed_table_and_keeps_the_old_summary() {
 
 #[test]
 fn speaker_listener_rejects_bad_message_sizes_replay_and_integration() {
-    let bin = env!("CARGO_BIN_EXE_fig9_speaker_listener");
-    let d = tmp("fig9bad");
-    let out = d.to_str().unwrap();
-    for (args, word) in [
-        (vec!["--bits=0"], "bits"),
-        (vec!["--replay=8"], "replay"),
-        (vec!["--integration=v5"], "v5"),
-    ] {
-        let mut a = args.clone();
-        a.extend(["--out-dir", out, "--no-recording"]);
-        let (ok, _, stderr) = run(bin, &a);
-        assert!(!ok, "{args:?} accepted");
-        assert!(stderr.contains(word), "{args:?}: {stderr}");
-        assert!(!stderr.contains("panicked"), "{stderr}");
-    }
-    assert!(!d.join("data/fig9_speaker_listener.csv").exists());
-    let _ = fs::remove_dir_all(&d);
+    assert_sweep_rejects(
+        env!("CARGO_BIN_EXE_fig9_speaker_listener"),
+        "fig9bad",
+        &[
+            (&["--bits=0"], "bits"),
+            (&["--replay=8"], "replay"),
+            (&["--integration=v5"], "v5"),
+        ],
+    );
 }

@@ -12,7 +12,7 @@ use crate::env::MatrixGame;
 use crate::error::{DiscoError, Result};
 use crate::nn::{InputSpec, Net, NetSpec, Obs};
 
-use super::agent::{amplitude, send_backward, send_train, Learner};
+use super::agent::{amplitude, greedy, send_backward, send_train, Learner, TrainWindow};
 use crate::rng::{derive_seed, rng_from_seed, Rng};
 
 /// The environment and message side of a Matrix experiment.
@@ -183,10 +183,6 @@ fn scatter_received(d: ArrayView2<f32>, table: &[usize], slots: usize, senders: 
     dm
 }
 
-fn argmax2(q: ArrayView2<f32>, r: usize) -> usize {
-    usize::from(q[[r, 1]] > q[[r, 0]])
-}
-
 impl MatrixTrainer {
     /// A fresh trainer: networks initialised from `seed`, and the unit of `kind`.
     pub fn new(setup: MatrixSetup, cfg: TrainConfig, kind: UnitKind, seed: u64) -> Result<Self> {
@@ -246,6 +242,9 @@ impl MatrixTrainer {
         let episodes = rows / n;
         let slots = n - 1;
 
+        if self.recv_src.len() != rows * slots {
+            self.recv_src = receive_table(episodes, n);
+        }
         let (x, c_cache) = self.c.net.forward(Obs::Index(numbers.to_vec()), None);
         let amp = amplitude(&x);
         let table = &self.recv_src;
@@ -264,7 +263,7 @@ impl MatrixTrainer {
             *a = if self.rng.random::<f32>() < eps {
                 self.rng.random_range(0..2)
             } else {
-                argmax2(q.view(), r)
+                greedy(q.view(), r)
             };
         }
         let mut rewards = vec![0.0f32; n];
@@ -338,7 +337,7 @@ impl MatrixTrainer {
         let q = self.a.net.predict(Obs::Index(numbers.clone()), Some(received.clone()));
         let mut rewards = vec![0.0f32; n];
         let mut total = 0.0f64;
-        let actions: Vec<usize> = (0..rows).map(|r| argmax2(q.view(), r)).collect();
+        let actions: Vec<usize> = (0..rows).map(|r| greedy(q.view(), r)).collect();
         for b in 0..episodes {
             let range = b * n..(b + 1) * n;
             MatrixGame::rewards_into(&numbers[range.clone()], &actions[range], &mut rewards);
@@ -377,9 +376,7 @@ impl MatrixTrainer {
     /// The C-Net's parameter gradient of the receivers' loss on a fixed batch, with
     /// exploration off (for the inter-agent gradient tests). Returns (loss, gradient).
     pub fn c_net_gradient(&mut self, numbers: &[usize]) -> (f64, Vec<f32>) {
-        self.recv_src = receive_table(numbers.len() / self.setup.agents, self.setup.agents);
         let stats = self.forward_backward(numbers, 0.0);
-        self.recv_src = receive_table(self.cfg.batch, self.setup.agents);
         (stats.loss, self.c.grad.clone())
     }
 
@@ -500,33 +497,16 @@ pub fn run_matrix(
     let mut trainer = MatrixTrainer::new(setup.clone(), cfg.clone(), kind, seed)?;
     let mut eval_rng = rng_from_seed(derive_seed(seed, &["eval"]));
     let mut points = Vec::with_capacity(cfg.iterations / cfg.eval_every + 1);
-    let (mut loss, mut amp, mut ret, mut count) = (0.0, 0.0, 0.0, 0usize);
-    // Bias-corrected EWMA (pandas' adjust=True): num / den.
-    let (mut ew_num, mut ew_den) = (0.0f64, 0.0f64);
+    let mut window = TrainWindow::new(ewma_alpha);
     for it in 1..=cfg.iterations {
         let s = trainer.train_iteration();
-        loss += s.loss;
-        amp += s.amplitude;
-        ret += s.mean_return;
-        count += 1;
-        ew_num = (1.0 - ewma_alpha) * ew_num + s.amplitude;
-        ew_den = (1.0 - ewma_alpha) * ew_den + 1.0;
+        window.update(s.loss, s.amplitude);
+        window.training_return(s.mean_return);
         if it % cfg.eval_every == 0 || it == cfg.iterations {
             let ev = trainer.evaluate(cfg.eval_episodes, &mut eval_rng, 4, false);
-            let c = count as f64;
-            let p = EvalPoint {
-                iteration: it,
-                eval_return: ev.mean_return,
-                comm_amplitude: amp / c,
-                comm_amplitude_ewma: ew_num / ew_den,
-                eval_amplitude: ev.amplitude,
-                train_loss: loss / c,
-                train_return: ret / c,
-                epsilon: f64::from(cfg.epsilon(it)),
-            };
+            let p = window.point(it, ev.mean_return, ev.amplitude, f64::from(cfg.epsilon(it)));
             on_eval(&p, &ev);
             points.push(p);
-            (loss, amp, ret, count) = (0.0, 0.0, 0.0, 0);
         }
     }
     Ok(RunOutcome { points, trainer })

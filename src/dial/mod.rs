@@ -10,7 +10,7 @@ mod agent;
 mod matrix;
 mod speaker_listener;
 
-pub use agent::{amplitude, send_backward, send_train, Learner, MessageCache};
+pub use agent::{amplitude, greedy, send_backward, send_train, Learner, MessageCache, TrainWindow};
 pub use speaker_listener::{run_speaker_listener, Scene, SlEvalOutcome, SlRunOutcome, SlSetup, SlTrainer};
 
 pub use matrix::{

@@ -13,7 +13,7 @@
 //! the first step). A truncation at 25 steps is not a termination: the target
 //! bootstraps.
 
-use ndarray::{Array2, ArrayView2};
+use ndarray::Array2;
 use rand::Rng as _;
 use serde::{Deserialize, Serialize};
 
@@ -25,7 +25,7 @@ use crate::error::{DiscoError, Result};
 use crate::nn::{InputSpec, Net, NetSpec, Obs};
 use crate::rng::{derive_seed, rng_from_seed, Rng};
 
-use super::agent::{amplitude, send_backward, send_train, Learner};
+use super::agent::{amplitude, greedy, send_backward, send_train, Learner, TrainWindow};
 use super::matrix::{message_index, EvalPoint, MAX_BITS};
 
 /// The environment and message side of a speaker-listener experiment.
@@ -131,17 +131,6 @@ fn rows<const N: usize>(v: &[[f32; N]]) -> Array2<f32> {
     Array2::from_shape_fn((v.len(), N), |(r, c)| v[r][c])
 }
 
-fn argmax(q: ArrayView2<f32>, r: usize) -> usize {
-    let row = q.row(r);
-    let mut best = 0;
-    for (i, &v) in row.iter().enumerate() {
-        if v > row[best] {
-            best = i;
-        }
-    }
-    best
-}
-
 /// DIAL on the speaker-listener scenario, one run.
 pub struct SlTrainer {
     setup: SlSetup,
@@ -236,7 +225,7 @@ impl SlTrainer {
         let action = if self.rng.random::<f32>() < eps {
             self.rng.random_range(0..LISTENER_ACTIONS)
         } else {
-            argmax(q.view(), 0)
+            greedy(q.view(), 0)
         };
         let out = self.env.step(action)?;
         let team = out.rewards[0] + out.rewards[1];
@@ -378,7 +367,7 @@ impl SlTrainer {
                     }
                 }
                 let q = self.a.net.predict(Obs::Dense(rows(&[l])), Some(received));
-                let out = env.step(argmax(q.view(), 0))?;
+                let out = env.step(greedy(q.view(), 0))?;
                 total += out.rewards[0] + out.rewards[1];
                 s = f32s(out.speaker_obs);
                 l = f32s(out.listener_obs);
@@ -420,37 +409,19 @@ pub fn run_speaker_listener(
     let mut trainer = SlTrainer::new(setup.clone(), cfg.clone(), kind, seed)?;
     let mut eval_rng = rng_from_seed(derive_seed(seed, &["eval"]));
     let mut points = Vec::new();
-    let (mut loss, mut amp, mut count) = (0.0, 0.0, 0usize);
-    let (mut ew_num, mut ew_den) = (0.0f64, 0.0f64);
+    let mut window = TrainWindow::new(ewma_alpha);
     for it in 1..=cfg.iterations {
-        if let Some((l, a)) = trainer.train_iteration()? {
-            loss += l;
-            amp += a;
-            count += 1;
-            ew_num = (1.0 - ewma_alpha) * ew_num + a;
-            ew_den = (1.0 - ewma_alpha) * ew_den + 1.0;
+        if let Some((loss, amp)) = trainer.train_iteration()? {
+            window.update(loss, amp);
+        }
+        for r in trainer.take_train_returns() {
+            window.training_return(r);
         }
         if it % cfg.eval_every == 0 || it == cfg.iterations {
             let ev = trainer.evaluate(cfg.eval_episodes, &mut eval_rng, 2)?;
-            let c = count.max(1) as f64;
-            let rets = trainer.take_train_returns();
-            let p = EvalPoint {
-                iteration: it,
-                eval_return: ev.mean_return,
-                comm_amplitude: amp / c,
-                comm_amplitude_ewma: if ew_den > 0.0 { ew_num / ew_den } else { 0.0 },
-                eval_amplitude: ev.amplitude,
-                train_loss: loss / c,
-                train_return: if rets.is_empty() {
-                    f64::NAN
-                } else {
-                    rets.iter().sum::<f64>() / rets.len() as f64
-                },
-                epsilon: f64::from(cfg.epsilon(it)),
-            };
+            let p = window.point(it, ev.mean_return, ev.amplitude, f64::from(cfg.epsilon(it)));
             on_eval(&p, &ev);
             points.push(p);
-            (loss, amp, count) = (0.0, 0.0, 0);
         }
     }
     Ok(SlRunOutcome { points, trainer })
