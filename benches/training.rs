@@ -112,6 +112,8 @@ fn main() {
             out_dir: dir.clone(),
             quick: false,
             no_recording: false,
+            shard: disco::results::Shard::WHOLE,
+            overwrite: true,
         };
         let t0 = Instant::now();
         run_sweep(&fig, &sweep).expect("fig7 runs");

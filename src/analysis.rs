@@ -18,7 +18,7 @@ use crate::discretize::UnitKind;
 use crate::error::{DiscoError, Result};
 
 /// The columns of every result table, in order.
-pub const COLUMNS: [&str; 11] = [
+pub const COLUMNS: [&str; 14] = [
     "experiment",
     "unit",
     "seed",
@@ -30,6 +30,9 @@ pub const COLUMNS: [&str; 11] = [
     "train_loss",
     "train_return",
     "epsilon",
+    "message_entropy",
+    "speaker_consistency",
+    "causal_influence",
 ];
 
 /// One run's evaluation points, labelled.
@@ -51,7 +54,7 @@ pub fn frame(runs: &[RunTable<'_>]) -> Result<DataFrame> {
     let mut unit = Vec::new();
     let mut seed = Vec::new();
     let mut iteration = Vec::new();
-    let mut cols: [Vec<f64>; 7] = Default::default();
+    let mut cols: [Vec<f64>; 10] = Default::default();
     for r in runs {
         for p in r.points {
             experiment.push(r.experiment.to_string());
@@ -66,12 +69,15 @@ pub fn frame(runs: &[RunTable<'_>]) -> Result<DataFrame> {
                 p.train_loss,
                 p.train_return,
                 p.epsilon,
+                p.message_entropy,
+                p.speaker_consistency,
+                p.causal_influence,
             ]) {
                 c.push(v);
             }
         }
     }
-    let [c0, c1, c2, c3, c4, c5, c6] = cols;
+    let [c0, c1, c2, c3, c4, c5, c6, c7, c8, c9] = cols;
     let df = DataFrame::new_infer_height(vec![
         Column::new("experiment".into(), experiment),
         Column::new("unit".into(), unit),
@@ -84,6 +90,9 @@ pub fn frame(runs: &[RunTable<'_>]) -> Result<DataFrame> {
         Column::new("train_loss".into(), c4),
         Column::new("train_return".into(), c5),
         Column::new("epsilon".into(), c6),
+        Column::new("message_entropy".into(), c7),
+        Column::new("speaker_consistency".into(), c8),
+        Column::new("causal_influence".into(), c9),
     ])?;
     Ok(df)
 }
@@ -140,6 +149,9 @@ pub fn read_table(path: &Path) -> Result<DataFrame> {
         ("seed", true),
         ("iteration", true),
         ("eval_return", true),
+        ("message_entropy", true),
+        ("speaker_consistency", true),
+        ("causal_influence", true),
     ] {
         let c = df
             .column(name)
@@ -157,13 +169,22 @@ pub fn read_table(path: &Path) -> Result<DataFrame> {
     Ok(df)
 }
 
-/// Every `*.csv` result table directly in `dir`, sorted by name.
+/// Every run table `<dir>/runs/<binary>/*.csv`, sorted by path. A missing `dir`
+/// is an error; a `dir` without runs gives none.
 pub fn table_paths(dir: &Path) -> Result<Vec<PathBuf>> {
-    let rd = fs::read_dir(dir).map_err(|e| DiscoError::io("read folder", dir, e))?;
-    let mut v: Vec<PathBuf> = rd
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "csv") && p.is_file())
-        .collect();
+    fs::read_dir(dir).map_err(|e| DiscoError::io("read folder", dir, e))?;
+    let runs = dir.join("runs");
+    let mut v = Vec::new();
+    let Ok(binaries) = fs::read_dir(&runs) else {
+        return Ok(v);
+    };
+    for b in binaries.flatten().map(|e| e.path()).filter(|p| p.is_dir()) {
+        let rd = fs::read_dir(&b).map_err(|e| DiscoError::io("read folder", &b, e))?;
+        v.extend(
+            rd.filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.extension().is_some_and(|x| x == "csv") && p.is_file()),
+        );
+    }
     v.sort();
     Ok(v)
 }
@@ -201,7 +222,7 @@ pub fn paper_table4(experiment: &str, unit: &str) -> Option<(f64, f64)> {
         ],
         _ => return None,
     };
-    let i = UnitKind::ALL.iter().position(|u| u.name() == unit)?;
+    let i = UnitKind::PAPER.iter().position(|u| u.name() == unit)?;
     Some(row[i])
 }
 
@@ -216,24 +237,93 @@ pub struct Table4Row {
     pub mean: f64,
     /// Its standard deviation (ddof 1).
     pub std: f64,
+    /// Interquartile mean of the per-seed scores (a seed's score: the mean of its final 10%).
+    pub iqm: f64,
+    /// 95% bootstrap confidence interval of the mean of the per-seed scores.
+    pub ci: (f64, f64),
     /// Number of seeds.
     pub seeds: usize,
     /// Training iterations of the runs (their largest evaluated iteration).
     pub iterations: u64,
     /// Evaluation points pooled.
     pub points: usize,
+    /// Final-10% message entropy H(m), mean over seeds (bits).
+    pub message_entropy: f64,
+    /// Final-10% speaker consistency I(observation; m), mean over seeds (bits).
+    pub speaker_consistency: f64,
+    /// Final-10% causal influence, mean over seeds (bits).
+    pub causal_influence: f64,
 }
 
-/// Table 4 from result frames (concatenated): the final 10% of each run's
-/// evaluated iterations (iteration > 0.9 x the run's last), pooled over seeds.
-pub fn table4_frame(df: DataFrame) -> Result<DataFrame> {
+/// Resamples of the bootstrap behind [`Table4Row::ci`].
+pub const BOOTSTRAP_RESAMPLES: usize = 10_000;
+
+/// The interquartile mean: the mean of what is left after cutting
+/// floor(n / 4) values from each end of the sorted sample (as
+/// `scipy.stats.trim_mean(x, 0.25)`, which rliable uses). NaN for an empty sample.
+pub fn iqm(values: &[f64]) -> f64 {
+    let mut v: Vec<f64> = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let cut = v.len() / 4;
+    let mid = &v[cut..v.len() - cut];
+    if mid.is_empty() {
+        return f64::NAN;
+    }
+    mid.iter().sum::<f64>() / mid.len() as f64
+}
+
+/// A percentile confidence interval (level e.g. 0.95) of `stat` by the stratified
+/// bootstrap (rliable): each resample draws, within every stratum, as many values
+/// as it has, with replacement, and applies `stat` to their union. With one stratum
+/// (one Table 4 cell: the seeds of one unit on one experiment) it is the plain
+/// bootstrap over seeds. Deterministic given `rng`.
+pub fn stratified_bootstrap_ci(
+    strata: &[&[f64]],
+    stat: impl Fn(&[f64]) -> f64,
+    resamples: usize,
+    level: f64,
+    rng: &mut crate::rng::Rng,
+) -> (f64, f64) {
+    use rand::Rng as _;
+    let total: usize = strata.iter().map(|s| s.len()).sum();
+    if total == 0 || resamples == 0 {
+        return (f64::NAN, f64::NAN);
+    }
+    let mut buf = Vec::with_capacity(total);
+    let mut stats: Vec<f64> = (0..resamples)
+        .map(|_| {
+            buf.clear();
+            for s in strata.iter().filter(|s| !s.is_empty()) {
+                for _ in 0..s.len() {
+                    buf.push(s[rng.random_range(0..s.len())]);
+                }
+            }
+            stat(&buf)
+        })
+        .collect();
+    stats.sort_by(f64::total_cmp);
+    let q = |p: f64| {
+        let i = (p * (resamples - 1) as f64).round() as usize;
+        stats[i.min(resamples - 1)]
+    };
+    let alpha = (1.0 - level) / 2.0;
+    (q(alpha), q(1.0 - alpha))
+}
+
+fn mean_of(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
+/// The final 10% of each run's evaluated iterations (iteration > 0.9 x the run's
+/// last), with the run's last iteration as `last_iteration`.
+fn final_tenth(df: DataFrame) -> Result<LazyFrame> {
     let keys = [col("experiment"), col("unit"), col("seed")];
     let last = df
         .clone()
         .lazy()
         .group_by(keys.clone())
         .agg([col("iteration").max().alias("last_iteration")]);
-    let out = df
+    Ok(df
         .lazy()
         .select([
             col("experiment").cast(DataType::String),
@@ -241,6 +331,9 @@ pub fn table4_frame(df: DataFrame) -> Result<DataFrame> {
             col("seed").cast(DataType::Int64),
             col("iteration").cast(DataType::Float64),
             col("eval_return").cast(DataType::Float64),
+            col("message_entropy").cast(DataType::Float64),
+            col("speaker_consistency").cast(DataType::Float64),
+            col("causal_influence").cast(DataType::Float64),
         ])
         .join(
             last.select([
@@ -253,7 +346,13 @@ pub fn table4_frame(df: DataFrame) -> Result<DataFrame> {
             keys,
             JoinArgs::new(JoinType::Inner),
         )
-        .filter(col("iteration").gt(col("last_iteration") * lit(0.9)))
+        .filter(col("iteration").gt(col("last_iteration") * lit(0.9))))
+}
+
+/// Table 4 from result frames (concatenated): the final 10% of each run,
+/// pooled over seeds, per experiment and unit.
+pub fn table4_frame(df: DataFrame) -> Result<DataFrame> {
+    let out = final_tenth(df)?
         .group_by([col("experiment"), col("unit")])
         .agg([
             col("eval_return").mean().alias("mean"),
@@ -267,65 +366,140 @@ pub fn table4_frame(df: DataFrame) -> Result<DataFrame> {
     Ok(out)
 }
 
-/// Reads every table in `dir` and computes Table 4.
-pub fn table4(dir: &Path) -> Result<Vec<Table4Row>> {
-    let paths = table_paths(dir)?;
+/// Per-seed scores: each run's final-10% mean of the return and of the
+/// communication metrics.
+pub fn seed_scores_frame(df: DataFrame) -> Result<DataFrame> {
+    let out = final_tenth(df)?
+        .group_by([col("experiment"), col("unit"), col("seed")])
+        .agg([
+            col("eval_return").mean().alias("score"),
+            col("message_entropy").mean(),
+            col("speaker_consistency").mean(),
+            col("causal_influence").mean(),
+        ])
+        .sort(["experiment", "unit", "seed"], SortMultipleOptions::default())
+        .collect()?;
+    Ok(out)
+}
+
+fn strings(t: &DataFrame, name: &str) -> Result<Vec<String>> {
+    let c = t.column(name)?.str()?.clone();
+    Ok((0..c.len()).map(|i| c.get(i).unwrap_or_default().to_string()).collect())
+}
+
+fn floats(t: &DataFrame, name: &str) -> Result<Vec<f64>> {
+    let c = t.column(name)?.cast(&DataType::Float64)?;
+    let c = c.f64()?;
+    Ok((0..c.len()).map(|i| c.get(i).unwrap_or(f64::NAN)).collect())
+}
+
+/// Reads every run table under the given folders (`<dir>/runs/<binary>/*.csv`,
+/// as sweeps and their shards write them) and computes Table 4. The same run
+/// (experiment, unit, seed) in two files is an error naming both.
+pub fn table4(dirs: &[PathBuf]) -> Result<Vec<Table4Row>> {
+    let mut paths = Vec::new();
+    for d in dirs {
+        paths.extend(table_paths(d)?);
+    }
     if paths.is_empty() {
         return Err(DiscoError::Malformed {
-            path: dir.to_path_buf(),
-            why: "no result tables (*.csv) in this folder: run a figure binary first".into(),
+            path: dirs.first().cloned().unwrap_or_default(),
+            why: "no run tables (runs/<binary>/*.csv) in this folder: run a figure binary or `reproduce` first".into(),
         });
     }
-    let mut frames = Vec::new();
+    let mut all: Option<DataFrame> = None;
+    let mut seen: std::collections::BTreeMap<(String, String, i64), PathBuf> = Default::default();
     for p in &paths {
-        let df = read_table(p)?;
-        frames.push(
-            df.lazy()
-                .select([
-                    col("experiment").cast(DataType::String),
-                    col("unit").cast(DataType::String),
-                    col("seed").cast(DataType::Int64),
-                    col("iteration").cast(DataType::Int64),
-                    col("eval_return").cast(DataType::Float64),
-                ])
-                .collect()?,
+        let df = read_table(p)?
+            .lazy()
+            .select([
+                col("experiment").cast(DataType::String),
+                col("unit").cast(DataType::String),
+                col("seed").cast(DataType::Int64),
+                col("iteration").cast(DataType::Int64),
+                col("eval_return").cast(DataType::Float64),
+                col("message_entropy").cast(DataType::Float64),
+                col("speaker_consistency").cast(DataType::Float64),
+                col("causal_influence").cast(DataType::Float64),
+            ])
+            .collect()?;
+        let runs = df
+            .clone()
+            .lazy()
+            .select([col("experiment"), col("unit"), col("seed")])
+            .unique(None, UniqueKeepStrategy::First)
+            .collect()?;
+        let (e, u, s) = (
+            strings(&runs, "experiment")?,
+            strings(&runs, "unit")?,
+            floats(&runs, "seed")?,
         );
+        for i in 0..runs.height() {
+            let key = (e[i].clone(), u[i].clone(), s[i] as i64);
+            if let Some(first) = seen.insert(key.clone(), p.clone()) {
+                return Err(DiscoError::Malformed {
+                    path: p.clone(),
+                    why: format!(
+                        "run {} / {} / seed {} is also in `{}`: merge folders that hold disjoint runs (shards of one sweep)",
+                        key.0,
+                        key.1,
+                        key.2,
+                        first.display()
+                    ),
+                });
+            }
+        }
+        match &mut all {
+            None => all = Some(df),
+            Some(a) => {
+                a.vstack_mut(&df)?;
+            }
+        }
     }
-    let mut all = frames.remove(0);
-    for f in frames {
-        all.vstack_mut(&f)?;
-    }
-    let t = table4_frame(all)?;
-    let s = |name: &str| -> Result<Vec<String>> {
-        let c = t.column(name)?.str()?.clone();
-        Ok((0..c.len()).map(|i| c.get(i).unwrap_or_default().to_string()).collect())
-    };
-    let f = |name: &str| -> Result<Vec<f64>> {
-        let c = t.column(name)?.cast(&DataType::Float64)?;
-        let c = c.f64()?;
-        Ok((0..c.len()).map(|i| c.get(i).unwrap_or(f64::NAN)).collect())
-    };
+    let all = all.expect("at least one table");
+    let t = table4_frame(all.clone())?;
+    let scores = seed_scores_frame(all)?;
+    let (se, su) = (strings(&scores, "experiment")?, strings(&scores, "unit")?);
+    let sc = floats(&scores, "score")?;
+    let (sh, ss, si) = (
+        floats(&scores, "message_entropy")?,
+        floats(&scores, "speaker_consistency")?,
+        floats(&scores, "causal_influence")?,
+    );
     let (e, u, m, sd, n, it, pts) = (
-        s("experiment")?,
-        s("unit")?,
-        f("mean")?,
-        f("std")?,
-        f("seeds")?,
-        f("iterations")?,
-        f("points")?,
+        strings(&t, "experiment")?,
+        strings(&t, "unit")?,
+        floats(&t, "mean")?,
+        floats(&t, "std")?,
+        floats(&t, "seeds")?,
+        floats(&t, "iterations")?,
+        floats(&t, "points")?,
     );
     let mut rows: Vec<Table4Row> = (0..t.height())
-        .map(|i| Table4Row {
-            experiment: e[i].clone(),
-            unit: u[i].clone(),
-            mean: m[i],
-            std: if sd[i].is_nan() { 0.0 } else { sd[i] },
-            seeds: n[i] as usize,
-            iterations: it[i] as u64,
-            points: pts[i] as usize,
+        .map(|i| {
+            let idx: Vec<usize> = (0..scores.height())
+                .filter(|&j| se[j] == e[i] && su[j] == u[i])
+                .collect();
+            let pick = |v: &[f64]| idx.iter().map(|&j| v[j]).collect::<Vec<f64>>();
+            let seed_scores = pick(&sc);
+            let mut rng = crate::rng::rng_from_seed(crate::rng::derive_seed(0, &["bootstrap", &e[i], &u[i]]));
+            Table4Row {
+                experiment: e[i].clone(),
+                unit: u[i].clone(),
+                mean: m[i],
+                std: if sd[i].is_nan() { 0.0 } else { sd[i] },
+                iqm: iqm(&seed_scores),
+                ci: stratified_bootstrap_ci(&[&seed_scores], mean_of, BOOTSTRAP_RESAMPLES, 0.95, &mut rng),
+                seeds: n[i] as usize,
+                iterations: it[i] as u64,
+                points: pts[i] as usize,
+                message_entropy: mean_of(&pick(&sh)),
+                speaker_consistency: mean_of(&pick(&ss)),
+                causal_influence: mean_of(&pick(&si)),
+            }
         })
         .collect();
-    // Paper order: experiments as in Table 4, units as in its columns, others after.
+    // Paper order: experiments as in Table 4, units as in its columns, baselines after.
     let exp_order = [
         "simple_matrix",
         "complex_matrix",
@@ -347,18 +521,32 @@ pub fn table4(dir: &Path) -> Result<Vec<Table4Row>> {
     Ok(rows)
 }
 
-/// Our Table 4 beside the paper's, as Markdown.
+/// Our Table 4 beside the paper's, as Markdown, with the statistics beyond mean ± std
+/// and the final communication metrics.
 pub fn table4_markdown(rows: &[Table4Row]) -> String {
     let mut s = String::from(
-        "| experiment | unit | ours: mean ± std | paper: mean ± std | seeds | iterations |\n|---|---|---|---|---|---|\n",
+        "| experiment | unit | ours: mean ± std | IQM | 95% CI of the mean | paper: mean ± std | seeds | iterations | H(m) | I(obs; m) | influence |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let paper = paper_table4(&r.experiment, &r.unit)
             .map(|(m, sd)| format!("{m:.3} ± {sd:.3}"))
             .unwrap_or_else(|| "–".into());
         s.push_str(&format!(
-            "| {} | {} | {:.3} ± {:.3} | {} | {} | {} |\n",
-            r.experiment, r.unit, r.mean, r.std, paper, r.seeds, r.iterations
+            "| {} | {} | {:.3} ± {:.3} | {:.3} | [{:.3}, {:.3}] | {} | {} | {} | {:.2} | {:.2} | {:.2} |\n",
+            r.experiment,
+            r.unit,
+            r.mean,
+            r.std,
+            r.iqm,
+            r.ci.0,
+            r.ci.1,
+            paper,
+            r.seeds,
+            r.iterations,
+            r.message_entropy,
+            r.speaker_consistency,
+            r.causal_influence
         ));
     }
     s
@@ -413,7 +601,20 @@ mod tests {
             train_loss: 0.0,
             train_return: 0.0,
             epsilon: 0.0,
+            message_entropy: 0.0,
+            speaker_consistency: 0.0,
+            causal_influence: 0.0,
         }
+    }
+
+    fn one_run(experiment: &'static str, unit: &'static str, seed: usize, points: &[EvalPoint]) -> DataFrame {
+        frame(&[RunTable {
+            experiment,
+            unit,
+            seed,
+            points,
+        }])
+        .unwrap()
     }
 
     #[test]
@@ -423,42 +624,82 @@ mod tests {
         // 20 points per run; the final 10% are iterations 190 and 200.
         let a: Vec<EvalPoint> = (1..=20).map(|i| pt(i * 10, if i > 18 { 3.0 } else { 0.0 })).collect();
         let b: Vec<EvalPoint> = (1..=20).map(|i| pt(i * 10, if i > 18 { 1.0 } else { 9.0 })).collect();
-        let mut df = frame(&[
-            RunTable {
-                experiment: "simple_matrix",
-                unit: "ste",
-                seed: 0,
-                points: &a,
-            },
-            RunTable {
-                experiment: "simple_matrix",
-                unit: "ste",
-                seed: 1,
-                points: &b,
-            },
-        ])
+        let runs = dir.join("runs").join("fig6_simple_matrix");
+        write_csv(&runs.join("ste-seed0.csv"), &mut one_run("simple_matrix", "ste", 0, &a)).unwrap();
+        write_csv(&runs.join("ste-seed1.csv"), &mut one_run("simple_matrix", "ste", 1, &b)).unwrap();
+        // A figure's whole table beside the runs is not counted twice.
+        write_csv(
+            &dir.join("fig6_simple_matrix.csv"),
+            &mut one_run("simple_matrix", "ste", 0, &a),
+        )
         .unwrap();
-        write_csv(&dir.join("fig6.csv"), &mut df).unwrap();
-        let rows = table4(&dir).unwrap();
+        let rows = table4(std::slice::from_ref(&dir)).unwrap();
         assert_eq!(rows.len(), 1);
         let r = &rows[0];
         assert_eq!((r.seeds, r.iterations, r.points), (2, 200, 4));
         assert!((r.mean - 2.0).abs() < 1e-12);
         // Sample std of [3, 3, 1, 1] = sqrt(4/3).
         assert!((r.std - (4.0f64 / 3.0).sqrt()).abs() < 1e-12);
+        // Seed scores 3 and 1: IQM of two values is their mean; the CI lies within them.
+        assert!((r.iqm - 2.0).abs() < 1e-12);
+        assert!(r.ci.0 >= 1.0 && r.ci.1 <= 3.0 && r.ci.0 < r.ci.1, "{:?}", r.ci);
         let md = table4_markdown(&rows);
         assert!(md.contains("2.999 ± 0.005"), "{md}");
+        // The same run in a second folder (a shard's) is an error naming both files.
+        let other = dir.join("other");
+        write_csv(
+            &other.join("runs").join("fig6_simple_matrix").join("ste-seed1.csv"),
+            &mut one_run("simple_matrix", "ste", 1, &b),
+        )
+        .unwrap();
+        let e = table4(&[dir.clone(), other.clone()]).unwrap_err().to_string();
+        assert!(e.contains("seed 1") && e.contains("ste-seed1.csv"), "{e}");
         // A malformed table is a clear error naming the file.
-        write_atomic(&dir.join("bad.csv"), b"experiment,unit\nx,y\n").unwrap();
-        let e = table4(&dir).unwrap_err().to_string();
+        write_atomic(&runs.join("bad.csv"), b"experiment,unit\nx,y\n").unwrap();
+        let e = table4(std::slice::from_ref(&dir)).unwrap_err().to_string();
         assert!(e.contains("bad.csv") && e.contains("seed"), "{e}");
         fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
     fn empty_or_missing_folder_is_an_error() {
-        let e = table4(Path::new("/no/such/folder")).unwrap_err().to_string();
+        let e = table4(&[PathBuf::from("/no/such/folder")]).unwrap_err().to_string();
         assert!(e.contains("/no/such/folder"));
+    }
+
+    #[test]
+    fn iqm_trims_a_quarter_from_each_end() {
+        assert_eq!(iqm(&[1.0, 2.0, 3.0, 4.0, 100.0]), 3.0);
+        assert_eq!(iqm(&[4.0, 1.0, 3.0, 2.0, -50.0, 60.0, 5.0, 6.0]), 3.5);
+        assert_eq!(iqm(&[7.0]), 7.0);
+        assert!(iqm(&[]).is_nan());
+    }
+
+    /// The bootstrap interval of the mean contains the sample mean, and shrinks
+    /// as seeds grow: for n draws of N(0, 1) its width is about 2 x 1.96 / sqrt(n)
+    /// (3.5 at n = 5, 1.1 at n = 50); we ask for a ratio above 2 (sqrt(10) = 3.2).
+    #[test]
+    fn bootstrap_intervals_contain_the_mean_and_shrink_with_more_seeds() {
+        use rand_distr::{Distribution, StandardNormal};
+        let mut draw = crate::rng::rng_from_seed(11);
+        let sample =
+            |n: usize, r: &mut crate::rng::Rng| -> Vec<f64> { (0..n).map(|_| StandardNormal.sample(r)).collect() };
+        let mut widths = Vec::new();
+        for n in [5usize, 50] {
+            let v = sample(n, &mut draw);
+            let mut rng = crate::rng::rng_from_seed(3);
+            let (lo, hi) = stratified_bootstrap_ci(&[&v], mean_of, BOOTSTRAP_RESAMPLES, 0.95, &mut rng);
+            let m = mean_of(&v);
+            assert!(lo <= m && m <= hi, "n={n}: {m} not in [{lo}, {hi}]");
+            widths.push(hi - lo);
+        }
+        assert!(widths[0] > 2.0 * widths[1], "{widths:?}");
+        // Stratified: resampling within strata keeps each stratum's share, so two
+        // constant strata give a zero-width interval at their pooled mean.
+        let (a, b) = ([1.0; 3], [5.0; 3]);
+        let mut rng = crate::rng::rng_from_seed(4);
+        let (lo, hi) = stratified_bootstrap_ci(&[&a, &b], mean_of, 1000, 0.95, &mut rng);
+        assert_eq!((lo, hi), (3.0, 3.0));
     }
 
     #[test]

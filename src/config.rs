@@ -53,6 +53,12 @@ pub struct TrainConfig {
     pub replay: usize,
     /// Transitions collected before the first update (multi-step environments).
     pub learning_starts: usize,
+    /// Communication metrics at each evaluation: messages drawn per sender
+    /// observation (every observation value is enumerated) for H(m) and I(obs; m).
+    pub metric_draws: usize,
+    /// Communication metrics at each evaluation: receiver contexts (evaluation
+    /// episodes) over which the causal influence of a message is averaged.
+    pub metric_contexts: usize,
 }
 
 impl Default for TrainConfig {
@@ -75,6 +81,8 @@ impl Default for TrainConfig {
             target_tau: 0.01,
             replay: 50_000,
             learning_starts: 1_000,
+            metric_draws: 4,
+            metric_contexts: 8,
         }
     }
 }
@@ -102,6 +110,8 @@ impl TrainConfig {
         positive("a-hidden", self.a_hidden)?;
         positive("eval-every", self.eval_every)?;
         positive("eval-episodes", self.eval_episodes)?;
+        positive("metric-draws", self.metric_draws)?;
+        positive("metric-contexts", self.metric_contexts)?;
         if !(self.lr.is_finite() && self.lr > 0.0) {
             return Err(DiscoError::invalid(
                 "lr",
@@ -203,6 +213,12 @@ pub struct TrainArgs {
     /// Transitions collected before the first update, multi-step environments [default: 1000]
     #[arg(long)]
     pub learning_starts: Option<usize>,
+    /// Messages drawn per sender observation for the message entropy and speaker consistency at each evaluation [default: 4]
+    #[arg(long)]
+    pub metric_draws: Option<usize>,
+    /// Receiver contexts averaged for the causal influence at each evaluation [default: 8]
+    #[arg(long)]
+    pub metric_contexts: Option<usize>,
 }
 
 impl TrainArgs {
@@ -227,7 +243,9 @@ impl TrainArgs {
             gamma,
             target_tau,
             replay,
-            learning_starts
+            learning_starts,
+            metric_draws,
+            metric_contexts
         );
         if let Some(s) = self.sigma {
             cfg.unit.sigma = s;
@@ -255,6 +273,8 @@ mod tests {
             (Box::new(|c| c.unit.tau = -2.0), "tau"),
             (Box::new(|c| c.batch = 0), "batch"),
             (Box::new(|c| c.replay = 8), "replay"),
+            (Box::new(|c| c.metric_draws = 0), "metric-draws"),
+            (Box::new(|c| c.metric_contexts = 0), "metric-contexts"),
         ];
         for (f, name) in cases {
             let mut c = TrainConfig::default();
@@ -294,6 +314,8 @@ mod tests {
             "--target-tau=0.3",
             "--replay=99",
             "--learning-starts=19",
+            "--metric-draws=23",
+            "--metric-contexts=29",
         ]);
         let mut c = TrainConfig::default();
         cli.train.apply(&mut c);
@@ -315,6 +337,8 @@ mod tests {
             target_tau: 0.3,
             replay: 99,
             learning_starts: 19,
+            metric_draws: 23,
+            metric_contexts: 29,
         };
         assert_eq!(c, want);
     }

@@ -19,6 +19,14 @@
 //! GS softmax is exactly `sigmoid((x + g1 - g2) / tau)`, since
 //! `log s - log(1 - s) = x`; that is how it is computed (stable for any x).
 //!
+//! Two baselines go through the same trainer, as the floor and the ceiling every
+//! unit sits between ([`UnitKind::BASELINES`]):
+//! - **no communication** (`no-comm`): the channel is cut ([`UnitKind::channel`]
+//!   turns any channel into [`Channel::Cut`]): receivers get zeros and senders no
+//!   gradient; the sender still "speaks" H(x), so its protocol can be measured;
+//! - **continuous** (`continuous`): m = sigmoid(x) in training and evaluation, no
+//!   noise, no discretization: real-valued messages.
+//!
 //! A new unit is one [`Discretizer`] implementation plus one [`UnitKind`] variant:
 //! every figure, table and benchmark iterates over [`UnitKind::ALL`].
 
@@ -27,6 +35,7 @@ use rand::Rng as _;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
+use crate::channel::Channel;
 use crate::error::{DiscoError, Result};
 use crate::rng::Rng;
 
@@ -110,8 +119,29 @@ pub trait Discretizer: Send + Sync + std::fmt::Debug {
     /// The function whose derivative the backward uses, at a given noise draw
     /// (for finite-difference checks). For DRU and GS it is the forward itself.
     fn soft(&self, x: f32, noise: f32) -> f32;
-    /// Evaluation forward: exactly 0 or 1. (GS and ST-GS still sample here.)
+    /// Evaluation forward: exactly 0 or 1 for the paper's units (GS and ST-GS
+    /// still sample here); the continuous baseline stays real-valued.
     fn eval(&self, x: f32, rng: &mut Rng) -> f32;
+}
+
+/// The continuous baseline: sigmoid(x) in both modes, its derivative backward.
+#[derive(Debug, Clone, Copy)]
+pub struct Continuous;
+
+impl Discretizer for Continuous {
+    fn draw_noise(&self, _rng: &mut Rng) -> f32 {
+        0.0
+    }
+    fn train(&self, x: f32, _noise: f32) -> (f32, f32) {
+        let s = sigmoid(x);
+        (s, s * (1.0 - s))
+    }
+    fn soft(&self, x: f32, _noise: f32) -> f32 {
+        sigmoid(x)
+    }
+    fn eval(&self, x: f32, _rng: &mut Rng) -> f32 {
+        sigmoid(x)
+    }
 }
 
 /// Straight-through estimator: H(x) forward, identity backward.
@@ -240,7 +270,8 @@ impl Discretizer for StGs {
     }
 }
 
-/// The units by name, as on every command line (`dru ste gs st-dru st-gs`).
+/// The units by name, as on every command line (`dru ste gs st-dru st-gs`, and the
+/// baselines `no-comm continuous`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum UnitKind {
@@ -254,17 +285,49 @@ pub enum UnitKind {
     StDru,
     /// Straight-through Gumbel-Softmax.
     StGs,
+    /// Baseline: no communication (the channel is cut; the sender sends H(x)).
+    NoComm,
+    /// Baseline: continuous messages sigmoid(x), no discretization.
+    Continuous,
 }
 
 impl UnitKind {
-    /// Every unit, in the paper's table order.
-    pub const ALL: [UnitKind; 5] = [
+    /// The paper's five units, in its table order.
+    pub const PAPER: [UnitKind; 5] = [
         UnitKind::Dru,
         UnitKind::Ste,
         UnitKind::Gs,
         UnitKind::StDru,
         UnitKind::StGs,
     ];
+
+    /// The baselines: the floor (no communication) and the ceiling (continuous).
+    pub const BASELINES: [UnitKind; 2] = [UnitKind::NoComm, UnitKind::Continuous];
+
+    /// Every unit and baseline: what sweeps run by default.
+    pub const ALL: [UnitKind; 7] = [
+        UnitKind::Dru,
+        UnitKind::Ste,
+        UnitKind::Gs,
+        UnitKind::StDru,
+        UnitKind::StGs,
+        UnitKind::NoComm,
+        UnitKind::Continuous,
+    ];
+
+    /// Whether this is a baseline rather than one of the paper's units.
+    pub fn is_baseline(self) -> bool {
+        Self::BASELINES.contains(&self)
+    }
+
+    /// The channel this unit's messages go through: the experiment's, except for
+    /// the no-communication baseline, which cuts it.
+    pub fn channel(self, experiment_channel: Channel) -> Channel {
+        match self {
+            UnitKind::NoComm => Channel::Cut,
+            _ => experiment_channel,
+        }
+    }
 
     /// The command-line name (`st-dru`).
     pub fn name(self) -> &'static str {
@@ -274,6 +337,8 @@ impl UnitKind {
             UnitKind::Gs => "gs",
             UnitKind::StDru => "st-dru",
             UnitKind::StGs => "st-gs",
+            UnitKind::NoComm => "no-comm",
+            UnitKind::Continuous => "continuous",
         }
     }
 
@@ -285,15 +350,20 @@ impl UnitKind {
             UnitKind::Gs => "GS",
             UnitKind::StDru => "ST-DRU",
             UnitKind::StGs => "ST-GS",
+            UnitKind::NoComm => "No comm.",
+            UnitKind::Continuous => "Continuous",
         }
     }
 
     /// Parses a command-line name.
     pub fn from_name(name: &str) -> Result<Self> {
-        Self::ALL
-            .into_iter()
-            .find(|u| u.name() == name)
-            .ok_or_else(|| DiscoError::invalid("unit", name, "expected one of dru, ste, gs, st-dru, st-gs"))
+        Self::ALL.into_iter().find(|u| u.name() == name).ok_or_else(|| {
+            DiscoError::invalid(
+                "unit",
+                name,
+                "expected one of dru, ste, gs, st-dru, st-gs, no-comm, continuous",
+            )
+        })
     }
 
     /// A colour per unit, the same in every recording and figure.
@@ -304,6 +374,8 @@ impl UnitKind {
             UnitKind::Gs => [44, 160, 44],
             UnitKind::StDru => [214, 39, 40],
             UnitKind::StGs => [148, 103, 189],
+            UnitKind::NoComm => [127, 127, 127],
+            UnitKind::Continuous => [23, 23, 23],
         }
     }
 
@@ -316,6 +388,8 @@ impl UnitKind {
             UnitKind::Gs => Box::new(Gs { tau: params.tau }),
             UnitKind::StDru => Box::new(StDru { sigma: params.sigma }),
             UnitKind::StGs => Box::new(StGs { tau: params.tau }),
+            UnitKind::NoComm => Box::new(Ste),
+            UnitKind::Continuous => Box::new(Continuous),
         };
         Ok(DiscretizationUnit { kind: self, inner })
     }
@@ -388,7 +462,7 @@ impl DiscretizationUnit {
         &dm * &cache.dm_dx
     }
 
-    /// Evaluation forward: exactly 0 or 1 everywhere.
+    /// Evaluation forward: exactly 0 or 1 everywhere for the paper's units.
     pub fn forward_eval(&self, x: ArrayView2<f32>, rng: &mut Rng) -> Array2<f32> {
         let mut m = Array2::zeros(x.raw_dim());
         Zip::from(&mut m).and(&x).for_each(|m, &x| *m = self.inner.eval(x, rng));
@@ -440,7 +514,7 @@ mod tests {
     #[test]
     fn evaluation_outputs_are_exactly_binary_and_deterministic_units_equal_heaviside() {
         let xs = Array2::from_shape_fn((50, 4), |(i, j)| (i as f32 - 25.0) * 0.3 + j as f32 * 0.01);
-        for unit in UnitKind::ALL {
+        for unit in UnitKind::PAPER {
             let u = unit.build(params()).unwrap();
             let mut rng = rng_from_seed(7);
             let m = u.forward_eval(xs.view(), &mut rng);
@@ -582,6 +656,13 @@ mod tests {
                     UnitKind::Ste => assert_eq!(g, up),
                     // Straight-through units: the forward is the hard version at the same draw.
                     UnitKind::StDru | UnitKind::StGs => assert_eq!(out, heaviside(x + n)),
+                    // The sender of the no-comm baseline speaks like STE (its channel is cut).
+                    UnitKind::NoComm => assert_eq!((out, g), (heaviside(x), up)),
+                    // Continuous: the forward is the soft function, in evaluation too.
+                    UnitKind::Continuous => {
+                        assert_eq!(out, sigmoid(x));
+                        assert_eq!(u.forward_eval(xs.view(), &mut rng)[[0, 0]], sigmoid(xs[[0, 0]]));
+                    }
                 }
             }
         }
@@ -601,5 +682,17 @@ mod tests {
         }
         assert!(UnitKind::from_name("bogus").unwrap_err().to_string().contains("bogus"));
         assert_eq!(UnitKind::from_name("st-gs").unwrap(), UnitKind::StGs);
+        assert_eq!(UnitKind::from_name("no-comm").unwrap(), UnitKind::NoComm);
+    }
+
+    #[test]
+    fn only_the_no_comm_baseline_cuts_the_channel() {
+        let flip = Channel::BitFlip { p: 0.5, k: 1 };
+        for unit in UnitKind::ALL {
+            let expected = if unit == UnitKind::NoComm { Channel::Cut } else { flip };
+            assert_eq!(unit.channel(flip), expected, "{unit}");
+        }
+        assert_eq!(UnitKind::ALL.len(), UnitKind::PAPER.len() + UnitKind::BASELINES.len());
+        assert!(UnitKind::PAPER.iter().all(|u| !u.is_baseline()));
     }
 }

@@ -34,9 +34,23 @@ pub enum DiscoError {
         /// What is wrong with it.
         why: String,
     },
+    /// A result on disk from a different configuration than the one asked for.
+    #[error(
+        "`{path}` holds a result from an incompatible config ({why}); nothing was overwritten: \
+         pass --overwrite to replace such runs, or choose another --out-dir"
+    )]
+    Incompatible {
+        /// The result file.
+        path: PathBuf,
+        /// How its config differs.
+        why: String,
+    },
     /// The Rerun SDK refused something.
     #[error("recording error: {0}")]
     Recording(String),
+    /// Drawing or encoding a figure failed.
+    #[error("figure error: {0}")]
+    Plot(String),
     /// A polars computation failed.
     #[error("table error: {0}")]
     Table(String),

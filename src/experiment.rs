@@ -3,9 +3,10 @@
 //!
 //! A run's result depends only on its seed, never on the thread count or the
 //! order in which runs finish: each run owns its RNGs, and results are sorted
-//! back into job order. Each finished run's table is written at once (atomically)
-//! to `<out>/data/runs/<binary>/`, so an interrupted sweep keeps every run that
-//! finished; the figure's whole table is written when the sweep ends.
+//! back into job order. Each finished run is committed at once (atomically) to
+//! `<out>/data/runs/<binary>/` ([`crate::results`]), so an interrupted sweep keeps
+//! every run that finished and the next sweep with the same config resumes from
+//! them; the figure's whole table is written when every run is on disk.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -23,6 +24,7 @@ use crate::dial::{run_matrix, run_speaker_listener, EvalPoint, MatrixSetup, SlSe
 use crate::discretize::UnitKind;
 use crate::error::{DiscoError, Result};
 use crate::record::{config_markdown, Recorder};
+use crate::results::{count_matrix, count_rows, lookup, record_path, Lookup, RunKey, RunRecord, Shard, RECORD_FORMAT};
 use crate::rng::{derive_seed, rng_from_seed};
 
 /// The flags every sweep binary shares.
@@ -52,6 +54,16 @@ pub struct SweepArgs {
     /// Do not write a recording
     #[arg(long)]
     pub no_recording: bool,
+    /// Run only slice I of N of the jobs (1-based, e.g. 3/8: jobs 2, 10, 18, ...); slices share --out-dir
+    #[arg(long, default_value = "1/1", value_parser = parse_shard)]
+    pub shard: Shard,
+    /// Retrain runs that are already on disk (and replace results from another config) instead of resuming
+    #[arg(long)]
+    pub overwrite: bool,
+}
+
+fn parse_shard(s: &str) -> std::result::Result<Shard, String> {
+    s.parse::<Shard>().map_err(|e| e.to_string())
 }
 
 impl SweepArgs {
@@ -193,8 +205,10 @@ pub struct FinishedRun {
     pub sent_codes: ndarray::Array2<u64>,
     /// counts[number][message] as received, after the channel.
     pub received_codes: ndarray::Array2<u64>,
-    /// Wall time of the run.
+    /// Wall time of the run (when it was trained).
     pub seconds: f64,
+    /// Whether it was loaded from disk rather than trained by this sweep.
+    pub from_disk: bool,
 }
 
 /// What a Matrix figure produced.
@@ -202,14 +216,16 @@ pub struct FinishedRun {
 pub struct SweepOutcome {
     /// Every run, in job order.
     pub runs: Vec<FinishedRun>,
-    /// The combined table's path.
-    pub table_path: PathBuf,
+    /// The figure's whole table (written once every run of the sweep is on disk).
+    pub table_path: Option<PathBuf>,
     /// The recording's path (if recorded).
     pub recording_path: Option<PathBuf>,
     /// Wall time of the sweep.
     pub seconds: f64,
     /// Per-unit final-10% mean and std (pooled over seeds), in unit order.
     pub summary: Vec<(UnitKind, f64, f64)>,
+    /// Runs trained by this sweep (the others were found on disk).
+    pub trained: usize,
 }
 
 /// The resolved configuration of a figure, as saved next to its results.
@@ -327,48 +343,139 @@ fn notebook(fig: &Figure, sweep: &SweepArgs, jobs: &[Job], outcome: Option<&str>
     s
 }
 
-/// Runs a Matrix figure: every (unit, seed) in parallel, recorded and tabled.
+/// Everything a run's result depends on: the key of its record on disk
+/// ([`crate::results`]). A run with the same key is never trained twice.
+pub fn run_key(fig: &Figure, job: &Job) -> RunKey {
+    serde_json::json!({
+        "binary": fig.binary,
+        "experiment": fig.experiment,
+        "unit": job.unit,
+        "seed_index": job.seed_index,
+        "seed": job.seed,
+        "task": fig.task,
+        "train": fig.train,
+        "ewma_alpha": fig.ewma_alpha,
+        "protocol_episodes": fig.protocol_episodes,
+    })
+}
+
+/// The file stem of a run's outputs (`st-dru-seed3`).
+pub fn run_stem(job: &Job) -> String {
+    format!("{}-seed{}", job.unit, job.seed_index)
+}
+
+/// Where a figure's per-run records and tables go: `<out>/data/runs/<binary>/`.
+pub fn runs_dir(out_dir: &Path, binary: &str) -> PathBuf {
+    out_dir.join("data").join("runs").join(binary)
+}
+
+fn finished_from_record(job: &Job, rec: RunRecord, path: &Path) -> Result<FinishedRun> {
+    Ok(FinishedRun {
+        job: *job,
+        sent_codes: count_matrix(&rec.sent_codes, path)?,
+        received_codes: count_matrix(&rec.received_codes, path)?,
+        points: rec.points,
+        seconds: rec.seconds,
+        from_disk: true,
+    })
+}
+
+/// Commits a finished run: its record (the commit marker), then its table.
+fn commit_run(fig: &Figure, runs_dir: &Path, run: &FinishedRun) -> Result<()> {
+    let stem = run_stem(&run.job);
+    let record = RunRecord {
+        format: RECORD_FORMAT,
+        key: run_key(fig, &run.job),
+        points: run.points.clone(),
+        sent_codes: count_rows(&run.sent_codes),
+        received_codes: count_rows(&run.received_codes),
+        seconds: run.seconds,
+    };
+    let json = serde_json::to_vec(&record).map_err(|e| DiscoError::Table(e.to_string()))?;
+    analysis::write_atomic(&record_path(runs_dir, &stem), &json)?;
+    write_run_table(fig, runs_dir, run)
+}
+
+fn write_run_table(fig: &Figure, runs_dir: &Path, run: &FinishedRun) -> Result<()> {
+    let mut df = analysis::frame(&[RunTable {
+        experiment: fig.experiment,
+        unit: run.job.unit.name(),
+        seed: run.job.seed_index,
+        points: &run.points,
+    }])?;
+    analysis::write_csv(&runs_dir.join(format!("{}.csv", run_stem(&run.job))), &mut df)
+}
+
+/// Looks every job up on disk: (finished runs found, jobs to train). An
+/// incompatible record is an error unless `overwrite`.
+fn look_up_jobs(fig: &Figure, runs_dir: &Path, jobs: &[Job], overwrite: bool) -> Result<(Vec<FinishedRun>, Vec<Job>)> {
+    let mut found = Vec::new();
+    let mut missing = Vec::new();
+    for job in jobs {
+        let path = record_path(runs_dir, &run_stem(job));
+        match lookup(&path, &run_key(fig, job))? {
+            Lookup::Found(rec) if !overwrite => found.push(finished_from_record(job, *rec, &path)?),
+            Lookup::Incompatible(why) if !overwrite => return Err(DiscoError::Incompatible { path, why }),
+            _ => missing.push(*job),
+        }
+    }
+    Ok((found, missing))
+}
+
+/// Runs a figure's sweep: every selected (unit, seed) that is not already on
+/// disk, in parallel; recorded and tabled. Runs found on disk with the same key
+/// are loaded instead (resume); `--shard I/N` takes one slice of the jobs.
 pub fn run_sweep(fig: &Figure, sweep: &SweepArgs) -> Result<SweepOutcome> {
     sweep.check()?;
     fig.task.check()?;
     fig.train.check()?;
     let start = Instant::now();
-    let jobs = jobs(fig.experiment, sweep.base_seed, &sweep.units, sweep.seeds);
+    let all_jobs = jobs(fig.experiment, sweep.base_seed, &sweep.units, sweep.seeds);
+    let jobs: Vec<Job> = all_jobs
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| sweep.shard.contains(*i))
+        .map(|(_, j)| *j)
+        .collect();
     let data_dir = sweep.out_dir.join("data");
-    let runs_dir = data_dir.join("runs").join(fig.binary);
+    let runs_dir = runs_dir(&sweep.out_dir, fig.binary);
     let nets_dir = networks_dir(&sweep.out_dir, fig.binary);
+    // Every run is looked up before anything is trained or written.
+    let (found, to_run) = look_up_jobs(fig, &runs_dir, &jobs, sweep.overwrite)?;
     std::fs::create_dir_all(&runs_dir).map_err(|e| DiscoError::io("create folder", &runs_dir, e))?;
+    crate::results::remove_stale_temporaries(&runs_dir)?;
 
     let rec = if sweep.no_recording {
         Recorder::disabled()
     } else {
-        let path = sweep
-            .recording
-            .clone()
-            .unwrap_or_else(|| crate::record::default_path(fig.binary));
+        let path = sweep.recording.clone().unwrap_or_else(|| {
+            if sweep.shard.is_whole() {
+                crate::record::default_path(fig.binary)
+            } else {
+                let name = format!("{}.shard{}of{}", fig.binary, sweep.shard.index, sweep.shard.count);
+                crate::record::default_path(&name)
+            }
+        });
         Recorder::create(fig.binary, &path, sweep_blueprint(&fig.task, &sweep.units))?
     };
     rec.markdown("notebook", &notebook(fig, sweep, &jobs, None))?;
     for &u in &sweep.units {
         for k in 0..sweep.seeds {
-            rec.series_style(
-                &format!("eval/return/{u}/seed{k}"),
-                &format!("{} seed {k}", u.label()),
-                u.color(),
-                1.0,
-            )?;
-            rec.series_style(
-                &format!("train/loss/{u}/seed{k}"),
-                &format!("{} seed {k}", u.label()),
-                u.color(),
-                1.0,
-            )?;
-            rec.series_style(
-                &format!("comm/amplitude/{u}/seed{k}"),
-                &format!("{} seed {k}", u.label()),
-                u.color(),
-                1.0,
-            )?;
+            for what in [
+                "eval/return",
+                "train/loss",
+                "comm/amplitude",
+                "comm/message_entropy",
+                "comm/speaker_consistency",
+                "comm/causal_influence",
+            ] {
+                rec.series_style(
+                    &format!("{what}/{u}/seed{k}"),
+                    &format!("{} seed {k}", u.label()),
+                    u.color(),
+                    1.0,
+                )?;
+            }
         }
         rec.series_style(
             &format!("summary/eval/return/{u}/mean"),
@@ -386,20 +493,35 @@ pub fn run_sweep(fig: &Figure, sweep: &SweepArgs) -> Result<SweepOutcome> {
         }
         rec.series_style(&format!("summary/comm/amplitude_ewma/{u}"), u.label(), u.color(), 2.0)?;
     }
+    // Runs found on disk: their points go to the recording as they were measured.
+    for r in &found {
+        for p in &r.points {
+            log_point_scalars(&rec, r.job.unit, r.job.seed_index, p)?;
+        }
+    }
 
     let multi = MultiProgress::new();
-    let overall = multi.add(ProgressBar::new((jobs.len() * fig.train.iterations) as u64));
+    let overall = multi.add(ProgressBar::new((to_run.len() * fig.train.iterations) as u64));
     overall.set_style(
         ProgressStyle::with_template("{prefix:>14} [{bar:40}] {percent:>3}% {elapsed_precise} eta {eta}")
             .expect("valid template")
             .progress_chars("=> "),
     );
     overall.set_prefix(fig.binary);
+    if !found.is_empty() {
+        overall.println(format!(
+            "{}: {} of {} runs found on disk (same config), {} to train",
+            fig.binary,
+            found.len(),
+            jobs.len(),
+            to_run.len()
+        ));
+    }
     let run_style = ProgressStyle::with_template("{prefix:>14} [{bar:30}] {pos}/{len} it, {per_sec} {msg}")
         .expect("valid template")
         .progress_chars("=> ");
 
-    let finished = run_parallel(&jobs, sweep.thread_count(), |job| {
+    let ran = run_parallel(&to_run, sweep.thread_count(), |job| {
         let t0 = Instant::now();
         let bar = multi.add(ProgressBar::new(fig.train.iterations as u64));
         bar.set_style(run_style.clone());
@@ -410,15 +532,7 @@ pub fn run_sweep(fig: &Figure, sweep: &SweepArgs) -> Result<SweepOutcome> {
             bar.inc(delta);
             overall.inc(delta);
             bar.set_message(format!("return {:.3}", p.eval_return));
-            rec.set_iteration(p.iteration);
-            rec.scalar(&format!("eval/return/{u}/seed{k}"), p.eval_return)?;
-            rec.scalar(&format!("train/loss/{u}/seed{k}"), p.train_loss)?;
-            rec.scalar(&format!("train/epsilon/{u}/seed{k}"), p.epsilon)?;
-            if p.train_return.is_finite() {
-                rec.scalar(&format!("train/return/{u}/seed{k}"), p.train_return)?;
-            }
-            rec.scalar(&format!("comm/amplitude/{u}/seed{k}"), p.comm_amplitude)?;
-            rec.scalar(&format!("comm/amplitude_ewma/{u}/seed{k}"), p.comm_amplitude_ewma)?;
+            log_point_scalars(&rec, u, k, p)?;
             rec.matrix(
                 &format!("messages/{u}/seed{k}"),
                 messages.nrows(),
@@ -440,7 +554,7 @@ pub fn run_sweep(fig: &Figure, sweep: &SweepArgs) -> Result<SweepOutcome> {
                 let proto = outcome.trainer.evaluate(fig.protocol_episodes, &mut prng, 0, true);
                 outcome
                     .trainer
-                    .save(job.seed, &nets_dir.join(format!("{u}-seed{k}.json")))?;
+                    .save(job.seed, &nets_dir.join(format!("{}.json", run_stem(job))))?;
                 let codes = (proto.sent_codes, proto.received_codes);
                 (
                     outcome.points,
@@ -469,8 +583,33 @@ pub fn run_sweep(fig: &Figure, sweep: &SweepArgs) -> Result<SweepOutcome> {
         if let Some(e) = log_err {
             return Err(e);
         }
+        let run = FinishedRun {
+            job: *job,
+            points,
+            sent_codes: sent,
+            received_codes: received,
+            seconds: t0.elapsed().as_secs_f64(),
+            from_disk: false,
+        };
+        commit_run(fig, &runs_dir, &run)?;
+        bar.finish_and_clear();
+        Ok(run)
+    })?;
+    overall.finish_and_clear();
+
+    // Every selected run, in job order.
+    let trained = ran.len();
+    let mut finished: Vec<FinishedRun> = found.into_iter().chain(ran).collect();
+    let order = |j: &Job| all_jobs.iter().position(|x| x == j).unwrap_or(usize::MAX);
+    finished.sort_by_key(|r| order(&r.job));
+    for r in &finished {
+        // A committed record whose table went missing: the table is derived, write it again.
+        if r.from_disk && !runs_dir.join(format!("{}.csv", run_stem(&r.job))).exists() {
+            write_run_table(fig, &runs_dir, r)?;
+        }
+        let (u, k) = (r.job.unit, r.job.seed_index);
         rec.set_iteration(fig.train.iterations);
-        for (what, m) in [("sent", &sent), ("received", &received)] {
+        for (what, m) in [("sent", &r.sent_codes), ("received", &r.received_codes)] {
             rec.matrix(
                 &format!("protocol/{what}/{u}/seed{k}"),
                 m.nrows(),
@@ -480,29 +619,13 @@ pub fn run_sweep(fig: &Figure, sweep: &SweepArgs) -> Result<SweepOutcome> {
                 true,
             )?;
         }
-        let mut df = analysis::frame(&[RunTable {
-            experiment: fig.experiment,
-            unit: u.name(),
-            seed: k,
-            points: &points,
-        }])?;
-        analysis::write_csv(&runs_dir.join(format!("{u}-seed{k}.csv")), &mut df)?;
-        bar.finish_and_clear();
-        Ok(FinishedRun {
-            job: *job,
-            points,
-            sent_codes: sent,
-            received_codes: received,
-            seconds: t0.elapsed().as_secs_f64(),
-        })
-    })?;
-    overall.finish_and_clear();
+    }
 
     // Per-unit curves over seeds, and the final-10% summary.
     let mut summary = Vec::new();
     let mut outcome_md = String::from(
-        "| unit | final 10%: mean ± std (ours) | paper Table 4 | message entropy (bits) | speaker consistency (bits) |\n\
-         |---|---|---|---|---|\n",
+        "| unit | final 10%: mean ± std (ours) | paper Table 4 | message entropy (bits) | speaker consistency (bits) | causal influence (bits) |\n\
+         |---|---|---|---|---|---|\n",
     );
     for &u in &sweep.units {
         let runs: Vec<&[EvalPoint]> = finished
@@ -510,6 +633,9 @@ pub fn run_sweep(fig: &Figure, sweep: &SweepArgs) -> Result<SweepOutcome> {
             .filter(|r| r.job.unit == u)
             .map(|r| r.points.as_slice())
             .collect();
+        if runs.is_empty() {
+            continue;
+        }
         for (it, mean, sd) in analysis::curve_over_seeds(&runs, |p| p.eval_return) {
             rec.set_iteration(it);
             rec.scalar(&format!("summary/eval/return/{u}/mean"), mean)?;
@@ -535,43 +661,66 @@ pub fn run_sweep(fig: &Figure, sweep: &SweepArgs) -> Result<SweepOutcome> {
             .map(|(m, s)| format!("{m:.3} ± {s:.3}"))
             .unwrap_or_else(|| "–".into());
         let (h, sc) = protocol_metrics(&finished, u);
+        let ci = runs.iter().map(|r| final_influence(r)).sum::<f64>() / runs.len() as f64;
         outcome_md.push_str(&format!(
-            "| {} | {mean:.3} ± {sd:.3} | {paper} | {h:.2} | {sc:.2} |\n",
+            "| {} | {mean:.3} ± {sd:.3} | {paper} | {h:.2} | {sc:.2} | {ci:.2} |\n",
             u.label()
         ));
     }
     let seconds = start.elapsed().as_secs_f64();
     outcome_md.push_str(&format!(
-        "\n{} runs of {} iterations in {:.1} s on {} threads.\n",
+        "\n{} runs of {} iterations ({} trained now in {:.1} s on {} threads, {} found on disk).\n",
         finished.len(),
         fig.train.iterations,
+        trained,
         seconds,
-        sweep.thread_count()
+        sweep.thread_count(),
+        finished.len() - trained
     ));
     rec.markdown("notebook", &notebook(fig, sweep, &jobs, Some(&outcome_md)))?;
 
-    let tables: Vec<RunTable<'_>> = finished
-        .iter()
-        .map(|r| RunTable {
-            experiment: fig.experiment,
-            unit: r.job.unit.name(),
-            seed: r.job.seed_index,
-            points: &r.points,
-        })
-        .collect();
-    let mut df = analysis::frame(&tables)?;
-    let table_path = data_dir.join(format!("{}.csv", fig.binary));
-    analysis::write_csv(&table_path, &mut df)?;
-    analysis::write_json(
-        &data_dir.join(format!("{}.config.json", fig.binary)),
-        &ResolvedConfig {
-            figure: fig,
-            units: sweep.units.iter().map(|u| u.name()).collect(),
-            seeds: sweep.seeds,
-            base_seed: sweep.base_seed,
-            jobs: &jobs,
-        },
-    )?;
+    // The figure's table and pictures: once every run of the sweep is on disk
+    // (a slice looks up the other slices' records; the last one to finish writes them).
+    let whole = if sweep.shard.is_whole() {
+        Some(finished.iter().collect::<Vec<_>>())
+    } else {
+        None
+    };
+    let others = match whole {
+        Some(_) => None,
+        None => {
+            let (all_found, missing) = look_up_jobs(fig, &runs_dir, &all_jobs, false)?;
+            missing.is_empty().then_some(all_found)
+        }
+    };
+    let complete: Option<Vec<&FinishedRun>> = whole.or_else(|| others.as_ref().map(|v| v.iter().collect()));
+    let mut table_path = None;
+    if let Some(all) = &complete {
+        let tables: Vec<RunTable<'_>> = all
+            .iter()
+            .map(|r| RunTable {
+                experiment: fig.experiment,
+                unit: r.job.unit.name(),
+                seed: r.job.seed_index,
+                points: &r.points,
+            })
+            .collect();
+        let mut df = analysis::frame(&tables)?;
+        let path = data_dir.join(format!("{}.csv", fig.binary));
+        analysis::write_csv(&path, &mut df)?;
+        analysis::write_json(
+            &data_dir.join(format!("{}.config.json", fig.binary)),
+            &ResolvedConfig {
+                figure: fig,
+                units: sweep.units.iter().map(|u| u.name()).collect(),
+                seeds: sweep.seeds,
+                base_seed: sweep.base_seed,
+                jobs: &all_jobs,
+            },
+        )?;
+        table_path = Some(path);
+        sweep_figures(fig, all, &sweep.out_dir.join("figures"))?;
+    }
     let recording_path = rec.finish()?;
     Ok(SweepOutcome {
         runs: finished,
@@ -579,7 +728,35 @@ pub fn run_sweep(fig: &Figure, sweep: &SweepArgs) -> Result<SweepOutcome> {
         recording_path,
         seconds,
         summary,
+        trained,
     })
+}
+
+/// A run's scalars at one evaluation point, under the metric names of the tables.
+fn log_point_scalars(rec: &Recorder, u: UnitKind, k: usize, p: &EvalPoint) -> Result<()> {
+    rec.set_iteration(p.iteration);
+    rec.scalar(&format!("eval/return/{u}/seed{k}"), p.eval_return)?;
+    rec.scalar(&format!("train/loss/{u}/seed{k}"), p.train_loss)?;
+    rec.scalar(&format!("train/epsilon/{u}/seed{k}"), p.epsilon)?;
+    if p.train_return.is_finite() {
+        rec.scalar(&format!("train/return/{u}/seed{k}"), p.train_return)?;
+    }
+    rec.scalar(&format!("comm/amplitude/{u}/seed{k}"), p.comm_amplitude)?;
+    rec.scalar(&format!("comm/amplitude_ewma/{u}/seed{k}"), p.comm_amplitude_ewma)?;
+    rec.scalar(&format!("comm/message_entropy/{u}/seed{k}"), p.message_entropy)?;
+    rec.scalar(&format!("comm/speaker_consistency/{u}/seed{k}"), p.speaker_consistency)?;
+    rec.scalar(&format!("comm/causal_influence/{u}/seed{k}"), p.causal_influence)
+}
+
+/// Mean causal influence over the final 10% of a run's evaluation points.
+fn final_influence(points: &[EvalPoint]) -> f64 {
+    let cut = points.last().map_or(0.0, |p| p.iteration as f64 * 0.9);
+    let tail: Vec<f64> = points
+        .iter()
+        .filter(|p| p.iteration as f64 > cut)
+        .map(|p| p.causal_influence)
+        .collect();
+    mean_std(&tail).0
 }
 
 /// Where a figure's trained networks are saved: `<out>/data/networks/<binary>/`,
@@ -666,11 +843,16 @@ pub fn print_outcome(fig: &Figure, out: &SweepOutcome) {
         println!("{:<8} {h:>6.2} / {sc:.2}", u.label());
     }
     println!(
-        "{} runs in {:.1} s; table: {}",
+        "{} runs ({} trained in {:.1} s, {} found on disk)",
         out.runs.len(),
+        out.trained,
         out.seconds,
-        out.table_path.display()
+        out.runs.len() - out.trained
     );
+    match &out.table_path {
+        Some(p) => println!("table: {}", p.display()),
+        None => println!("table: not yet (other slices of the sweep are still missing)"),
+    }
     if let Some(p) = &out.recording_path {
         println!("recording: {}", p.display());
     }
@@ -685,4 +867,98 @@ pub fn print_summary(experiment: &str, summary: &[(UnitKind, f64, f64)]) {
             .unwrap_or_else(|| "-".into());
         println!("{:<8} {:>22} {:>22}", u.label(), format!("{m:.3} ± {s:.3}"), paper);
     }
+}
+
+/// The figure's pictures from its whole sweep, in `figures_dir`:
+/// `<binary>.png` (evaluation return, mean ± std over seeds per unit),
+/// `<binary>_comm.png` (amplitude EWMA and the three communication metrics) and
+/// `<binary>_protocols.png` (seed 0's final protocol per unit, as sent and, for
+/// a noisy channel, as received). Returns the paths written.
+pub fn sweep_figures(fig: &Figure, runs: &[&FinishedRun], figures_dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut units: Vec<UnitKind> = runs.iter().map(|r| r.job.unit).collect();
+    units.dedup();
+    let curves = |value: fn(&EvalPoint) -> f64| -> Vec<crate::plot::Series> {
+        units
+            .iter()
+            .map(|&u| {
+                let of_unit: Vec<&[EvalPoint]> = runs
+                    .iter()
+                    .filter(|r| r.job.unit == u)
+                    .map(|r| r.points.as_slice())
+                    .collect();
+                crate::plot::Series {
+                    label: u.label().into(),
+                    color: u.color(),
+                    points: analysis::curve_over_seeds(&of_unit, value)
+                        .into_iter()
+                        .map(|(it, m, sd)| (it as f64, m, sd))
+                        .collect(),
+                }
+            })
+            .collect()
+    };
+    let panel = |title: &str, y: &str, value: fn(&EvalPoint) -> f64| crate::plot::CurvePanel {
+        title: title.into(),
+        x_label: "training iteration".into(),
+        y_label: y.into(),
+        series: curves(value),
+    };
+    let seeds = runs.iter().map(|r| r.job.seed_index).max().map_or(0, |k| k + 1);
+    let mut written = Vec::new();
+    let path = figures_dir.join(format!("{}.png", fig.binary));
+    crate::plot::curves_png(
+        &path,
+        &format!("{} (mean ± std over {seeds} seeds)", fig.title),
+        &[panel(
+            "evaluation return (greedy, units in evaluation mode)",
+            "return",
+            |p| p.eval_return,
+        )],
+        1,
+    )?;
+    written.push(path);
+    let path = figures_dir.join(format!("{}_comm.png", fig.binary));
+    crate::plot::curves_png(
+        &path,
+        &format!("{}: communication (mean ± std over {seeds} seeds)", fig.title),
+        &[
+            panel("amplitude mean |x|, EWMA", "amplitude", |p| p.comm_amplitude_ewma),
+            panel("message entropy H(m)", "bits", |p| p.message_entropy),
+            panel("speaker consistency I(observation; m)", "bits", |p| {
+                p.speaker_consistency
+            }),
+            panel("causal influence of a message on the action", "bits", |p| {
+                p.causal_influence
+            }),
+        ],
+        2,
+    )?;
+    written.push(path);
+    let noisy = match &fig.task {
+        Task::Matrix(s) => s.channel != crate::channel::Channel::Identity,
+        Task::SpeakerListener(s) => s.channel != crate::channel::Channel::Identity,
+    };
+    let [rows_label, _] = fig.task.protocol_axes();
+    let mut heat = Vec::new();
+    for r in runs.iter().filter(|r| r.job.seed_index == 0) {
+        let mut both = vec![("sent", &r.sent_codes)];
+        if noisy {
+            both.push(("received", &r.received_codes));
+        }
+        for (what, m) in both {
+            heat.push(crate::plot::HeatPanel {
+                title: format!("{} ({what})", r.job.unit.label()),
+                values: m.mapv(|c| c as f64),
+                x_label: format!("message (0..{})", m.ncols().saturating_sub(1)),
+                y_label: rows_label.into(),
+            });
+        }
+    }
+    if !heat.is_empty() {
+        let path = figures_dir.join(format!("{}_protocols.png", fig.binary));
+        let cols = if noisy { 2 } else { 4 };
+        crate::plot::heatmaps_png(&path, &format!("{}: final protocols of seed 0", fig.title), &heat, cols)?;
+        written.push(path);
+    }
+    Ok(written)
 }

@@ -29,11 +29,14 @@ pub mod discretize;
 pub mod env;
 pub mod error;
 pub mod experiment;
+pub mod figures;
 pub mod metrics;
 pub mod nn;
+pub mod plot;
 pub mod presets;
 pub mod record;
 pub mod response;
+pub mod results;
 pub mod rng;
 
 pub use error::{DiscoError, Result};

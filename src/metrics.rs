@@ -1,9 +1,57 @@
 //! Measures of emergent communication (Lowe et al. 2019, "On the Pitfalls of
 //! Measuring Emergent Communication"), in bits, from protocol counts and
-//! receiver policies. Groundwork for the per-evaluation metrics of the
-//! reproduction sweep; every function is exact on its inputs.
+//! receiver policies. Both trainers compute a [`CommMetrics`] at every
+//! evaluation point (`MatrixTrainer::comm_metrics`, `SlTrainer::comm_metrics`);
+//! every function here is exact on its inputs.
 
 use ndarray::Array2;
+use serde::{Deserialize, Serialize};
+
+/// The communication measures of one evaluation point, in bits.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct CommMetrics {
+    /// Message entropy H(m) of the messages sent (column `message_entropy`).
+    pub message_entropy: f64,
+    /// Speaker consistency I(observation; m) (column `speaker_consistency`).
+    pub speaker_consistency: f64,
+    /// One-step causal influence of a message on the receiver's greedy action,
+    /// averaged over receiver contexts (column `causal_influence`).
+    pub causal_influence: f64,
+}
+
+impl CommMetrics {
+    /// From protocol counts and one receiver action per intervention sample and context.
+    pub fn from_counts_and_actions(joint: &Array2<u64>, actions: &[Vec<usize>], n_actions: usize) -> Self {
+        let influence = if actions.is_empty() {
+            0.0
+        } else {
+            actions
+                .iter()
+                .map(|a| influence_of_greedy_actions(a, n_actions))
+                .sum::<f64>()
+                / actions.len() as f64
+        };
+        Self {
+            message_entropy: message_entropy(joint),
+            speaker_consistency: speaker_consistency(joint),
+            causal_influence: influence,
+        }
+    }
+}
+
+/// Causal influence for one receiver context, when the message is set by
+/// intervention to each of K equally likely samples of the speaker's messages
+/// (one per sender observation) and the receiver acts greedily: `actions[k]` is
+/// its action under sample k. p(a | m_k) is one-hot, p(a) their sum over samples.
+pub fn influence_of_greedy_actions(actions: &[usize], n_actions: usize) -> f64 {
+    let k = actions.len();
+    if k == 0 {
+        return 0.0;
+    }
+    let p_m = vec![1.0 / k as f64; k];
+    let p_a = Array2::from_shape_fn((k, n_actions), |(i, a)| if actions[i] == a { 1.0 } else { 0.0 });
+    causal_influence(&p_m, &p_a)
+}
 
 /// Shannon entropy (bits) of a distribution given by counts or weights.
 pub fn entropy_bits(weights: impl IntoIterator<Item = f64>) -> f64 {
@@ -104,5 +152,20 @@ mod tests {
         assert!((causal_influence(&p_m, &copy) - 2.0).abs() < 1e-12);
         // Unused messages do not count: all mass on one message gives zero influence.
         assert!(causal_influence(&[1.0, 0.0, 0.0, 0.0], &copy).abs() < 1e-12);
+    }
+
+    #[test]
+    fn greedy_influence_is_the_entropy_of_the_intervened_actions() {
+        // A receiver that acts the same whatever the message: zero.
+        assert_eq!(influence_of_greedy_actions(&[1, 1, 1, 1], 2), 0.0);
+        // Half the samples flip the action: one bit.
+        assert!((influence_of_greedy_actions(&[0, 1, 0, 1], 2) - 1.0).abs() < 1e-12);
+        // Five actions, four samples, all different: log2(4) = 2 bits.
+        assert!((influence_of_greedy_actions(&[0, 1, 2, 4], 5) - 2.0).abs() < 1e-12);
+        let joint = Array2::from_shape_fn((4, 4), |(i, j)| u64::from(i == j));
+        let m = CommMetrics::from_counts_and_actions(&joint, &[vec![0, 0, 0, 0], vec![0, 1, 0, 1]], 2);
+        assert!((m.message_entropy - 2.0).abs() < 1e-12);
+        assert!((m.speaker_consistency - 2.0).abs() < 1e-12);
+        assert!((m.causal_influence - 0.5).abs() < 1e-12, "{m:?}");
     }
 }

@@ -10,7 +10,10 @@ use serde::Serialize;
 use crate::channel::Channel;
 use crate::config::{TrainArgs, TrainConfig};
 use crate::dial::MatrixSetup;
-use crate::experiment::SweepArgs;
+use crate::experiment::{Figure, SweepArgs, Task};
+
+/// EWMA weight per iteration of the smoothed amplitude (paper Fig. 8: 5e-5).
+pub const EWMA_ALPHA: f64 = 5e-5;
 
 /// The shared trainer defaults with a budget, `--quick`'s smaller budget (which
 /// also caps the seeds per unit), then the user's flags, in that order.
@@ -29,6 +32,10 @@ fn resolve(base: TrainConfig, quick: (usize, usize), sweep: &mut SweepArgs, flag
 pub struct MatrixPreset {
     /// The figure binary that runs it.
     pub binary: &'static str,
+    /// The figure's title (notebook pages, pictures).
+    pub title: &'static str,
+    /// The paper's description of the figure.
+    pub paper_words: &'static str,
     /// Experiment name in tables.
     pub experiment: &'static str,
     /// Environment and channel.
@@ -51,10 +58,26 @@ impl MatrixPreset {
         resolve(base, (self.quick_iterations, self.quick_seeds), sweep, flags)
     }
 
+    /// The figure of this experiment with a (possibly changed) task and a resolved config.
+    pub fn figure(&self, task: Task, train: TrainConfig) -> Figure {
+        Figure {
+            binary: self.binary,
+            experiment: self.experiment,
+            title: self.title,
+            paper_words: self.paper_words,
+            task,
+            train,
+            ewma_alpha: EWMA_ALPHA,
+            protocol_episodes: 2_000,
+        }
+    }
+
     /// Simple Matrix (Fig. 6): N = 3, M = 4, 2 bits, about 80k iterations.
     pub fn simple_matrix() -> Self {
         Self {
             binary: "fig6_simple_matrix",
+            title: "Figure 6: DIAL on the Simple Matrix game",
+            paper_words: "This figure shows the evolution of the mean return during training. We see that only the Straight Through Estimator method is able to achieve the maximum reward of 3 after 70k training iterations. The Discretize Regularize Unit, Straight Through Discretize Regularize Unit and the Straight Through Gumbel Softmax reach a reward of 2.9 after 40k training iterations. The Gumbel Softmax achieves the worst results. It reaches a reward of 2.7 after 20k training iterations.",
             experiment: "simple_matrix",
             setup: MatrixSetup {
                 agents: 3,
@@ -72,6 +95,8 @@ impl MatrixPreset {
     pub fn complex_matrix() -> Self {
         Self {
             binary: "fig7_complex_matrix",
+            title: "Figure 7: DIAL on the Complex Matrix game",
+            paper_words: "This figure shows the evolution of the mean return during training. We see that only the Straight Through Estimator method is able to achieve the maximum reward of 5 after 5k training iterations. The Discretize Regularize Unit, the Gumbel Softmax, the Straight Through Discretize Regularize Unit and the Straight Through Gumbel Softmax achieve a reward around 2.5 until they start improving after 15k training iterations. They reach a reward of 4.6 after 80k training iterations.",
             experiment: "complex_matrix",
             setup: MatrixSetup {
                 agents: 5,
@@ -90,6 +115,8 @@ impl MatrixPreset {
     pub fn error_correction() -> Self {
         Self {
             binary: "fig10_error_correction",
+            title: "Figure 10: error correction over a noisy channel",
+            paper_words: "This figure shows the evolution of the mean return during training. We see that only the Straight Through Estimator method is unable to learn in this environment. The Straight Through Estimator achieves a reward of 5 with peaks of 6.5. The other methods are able to reach a reward close to the maximum reward of 10. They reach their maximum return after 40k training iterations.",
             experiment: "error_correction",
             setup: MatrixSetup {
                 agents: 10,
@@ -109,6 +136,10 @@ impl MatrixPreset {
 pub struct SlPreset {
     /// The figure binary that runs it.
     pub binary: &'static str,
+    /// The figure's title (notebook pages, pictures).
+    pub title: &'static str,
+    /// The paper's description of the figure.
+    pub paper_words: &'static str,
     /// Experiment name in tables.
     pub experiment: &'static str,
     /// Message size, channel, integration order.
@@ -138,11 +169,27 @@ impl SlPreset {
         resolve(base, (self.quick_iterations, self.quick_seeds), sweep, flags)
     }
 
+    /// The figure of this experiment with a (possibly changed) task and a resolved config.
+    pub fn figure(&self, task: Task, train: TrainConfig) -> Figure {
+        Figure {
+            binary: self.binary,
+            experiment: self.experiment,
+            title: self.title,
+            paper_words: self.paper_words,
+            task,
+            train,
+            ewma_alpha: EWMA_ALPHA,
+            protocol_episodes: 100,
+        }
+    }
+
     /// Speaker-listener (Fig. 9): 3-bit messages, a perfect channel, v3 physics,
     /// about 20k iterations, 10 evaluation episodes every 50 iterations.
     pub fn speaker_listener() -> Self {
         Self {
             binary: "fig9_speaker_listener",
+            title: "Figure 9: DIAL on the speaker-listener scenario",
+            paper_words: "This figure shows the evolution of the mean return during training. We see that all of the methods reach a first plateau at a return of -40 after 1k training iterations. Afterwards the curve of the Gumbel Softmax keeps rising until reaching a return of -20 after 17.5k training iterations. The other methods remain at a return of -40 until 11k training iterations have been done. Then the curves of the Discretize Regularize Unit, the Straight Through Discretize Regularize Unit and the Straight Through Gumbel Softmax start rising as well. The Discretize Regularize Unit and the Straight Through Gumbel Softmax manage to reach a return of -25 after 17.5k training iterations. The Discretize Regularize Unit reaches a return of -27 and the Straight Through Estimator reaches a return of -30.",
             experiment: "speaker_listener",
             setup: crate::dial::SlSetup {
                 bits: 3,

@@ -135,9 +135,9 @@ fn matrix_figure_rejects_bad_budgets_and_bit_counts() {
 fn table4_rejects_a_malformed_table_and_keeps_the_old_summary() {
     let d = tmp("t4");
     let data = d.join("data");
-    fs::create_dir_all(&data).unwrap();
+    fs::create_dir_all(data.join("runs/fig6_simple_matrix")).unwrap();
     fs::write(
-        data.join("x.csv"),
+        data.join("runs/fig6_simple_matrix/x.csv"),
         "experiment,unit,seed\nsimple_matrix,ste,notanumber\n",
     )
     .unwrap();

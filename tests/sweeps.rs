@@ -44,6 +44,8 @@ fn sweep(dir: &Path, threads: usize, record: bool) -> SweepArgs {
         out_dir: dir.to_path_buf(),
         quick: false,
         no_recording: !record,
+        shard: disco::results::Shard::WHOLE,
+        overwrite: false,
     }
 }
 
@@ -72,9 +74,13 @@ fn same_seed_same_table_with_one_and_two_threads() {
     let t2 = fs::read(d2.join("data/fig6_simple_matrix.csv")).unwrap();
     assert!(t1.len() > 100);
     assert_eq!(t1, t2, "tables differ between 1 and 2 threads");
-    // One per-run table per (unit, seed), written as each run finished.
-    let runs = fs::read_dir(d1.join("data/runs/fig6_simple_matrix")).unwrap().count();
-    assert_eq!(runs, 6);
+    // One record and one table per (unit, seed), written as each run finished.
+    let names: Vec<String> = fs::read_dir(d1.join("data/runs/fig6_simple_matrix"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names.iter().filter(|n| n.ends_with(".csv")).count(), 6, "{names:?}");
+    assert_eq!(names.iter().filter(|n| n.ends_with(".json")).count(), 6, "{names:?}");
     // The resolved config is saved next to the results.
     let cfg = fs::read_to_string(d1.join("data/fig6_simple_matrix.config.json")).unwrap();
     assert!(cfg.contains("\"iterations\": 400"), "{cfg}");

@@ -14,11 +14,8 @@
 use clap::Parser;
 use disco::channel::Channel;
 use disco::config::TrainArgs;
-use disco::experiment::{print_outcome, run_sweep, Figure, SweepArgs, Task};
+use disco::experiment::{print_outcome, run_sweep, SweepArgs, Task};
 use disco::presets::MatrixPreset;
-
-/// The paper's description of Figure 10.
-const PAPER_WORDS: &str = "This figure shows the evolution of the mean return during training. We see that only the Straight Through Estimator method is unable to learn in this environment. The Straight Through Estimator achieves a reward of 5 with peaks of 6.5. The other methods are able to reach a reward close to the maximum reward of 10. They reach their maximum return after 40k training iterations.";
 
 /// error correction over a noisy channel (paper Figure 10): DIAL with each discretization unit on the Matrix game
 /// (N = 10, M = 2, 3-bit messages, half the copies with one bit flipped). Writes a Rerun recording and a result
@@ -56,16 +53,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         *p = args.flip_prob.unwrap_or(*p);
         *k = args.flip_bits.unwrap_or(*k);
     }
-    let fig = Figure {
-        binary: preset.binary,
-        experiment: preset.experiment,
-        title: "Figure 10: error correction over a noisy channel",
-        paper_words: PAPER_WORDS,
-        task: Task::Matrix(setup),
-        train,
-        ewma_alpha: 5e-5,
-        protocol_episodes: 2_000,
-    };
+    let fig = preset.figure(Task::Matrix(setup), train);
 
     // Training, recording and tables: every (unit, seed) run in parallel.
     let out = run_sweep(&fig, &sweep)?;

@@ -12,11 +12,8 @@
 
 use clap::Parser;
 use disco::config::TrainArgs;
-use disco::experiment::{print_outcome, run_sweep, Figure, SweepArgs, Task};
+use disco::experiment::{print_outcome, run_sweep, SweepArgs, Task};
 use disco::presets::MatrixPreset;
-
-/// The paper's description of Figure 6.
-const PAPER_WORDS: &str = "This figure shows the evolution of the mean return during training. We see that only the Straight Through Estimator method is able to achieve the maximum reward of 3 after 70k training iterations. The Discretize Regularize Unit, Straight Through Discretize Regularize Unit and the Straight Through Gumbel Softmax reach a reward of 2.9 after 40k training iterations. The Gumbel Softmax achieves the worst results. It reaches a reward of 2.7 after 20k training iterations.";
 
 /// DIAL on the Simple Matrix game (paper Figure 6): DIAL with each discretization unit on the Matrix game
 /// (N = 3, M = 4, 2-bit messages). Writes a Rerun recording and a result
@@ -44,16 +41,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     if let Some(b) = args.bits {
         setup.bits = b;
     }
-    let fig = Figure {
-        binary: preset.binary,
-        experiment: preset.experiment,
-        title: "Figure 6: DIAL on the Simple Matrix game",
-        paper_words: PAPER_WORDS,
-        task: Task::Matrix(setup),
-        train,
-        ewma_alpha: 5e-5,
-        protocol_episodes: 2_000,
-    };
+    let fig = preset.figure(Task::Matrix(setup), train);
 
     // Training, recording and tables: every (unit, seed) run in parallel.
     let out = run_sweep(&fig, &sweep)?;

@@ -14,11 +14,8 @@
 
 use clap::Parser;
 use disco::config::TrainArgs;
-use disco::experiment::{print_outcome, run_sweep, Figure, SweepArgs, Task};
+use disco::experiment::{print_outcome, run_sweep, SweepArgs, Task};
 use disco::presets::MatrixPreset;
-
-/// The paper's description of Figure 7.
-const PAPER_WORDS: &str = "This figure shows the evolution of the mean return during training. We see that only the Straight Through Estimator method is able to achieve the maximum reward of 5 after 5k training iterations. The Discretize Regularize Unit, the Gumbel Softmax, the Straight Through Discretize Regularize Unit and the Straight Through Gumbel Softmax achieve a reward around 2.5 until they start improving after 15k training iterations. They reach a reward of 4.6 after 80k training iterations.";
 
 /// DIAL on the Complex Matrix game (paper Figure 7): DIAL with each discretization unit on the Matrix game
 /// (N = 5, M = 256, 8-bit messages). Writes a Rerun recording and a result
@@ -46,16 +43,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     if let Some(b) = args.bits {
         setup.bits = b;
     }
-    let fig = Figure {
-        binary: preset.binary,
-        experiment: preset.experiment,
-        title: "Figure 7: DIAL on the Complex Matrix game",
-        paper_words: PAPER_WORDS,
-        task: Task::Matrix(setup),
-        train,
-        ewma_alpha: 5e-5,
-        protocol_episodes: 2_000,
-    };
+    let fig = preset.figure(Task::Matrix(setup), train);
 
     // Training, recording and tables: every (unit, seed) run in parallel.
     let out = run_sweep(&fig, &sweep)?;

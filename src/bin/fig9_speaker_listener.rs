@@ -18,11 +18,8 @@
 use clap::Parser;
 use disco::config::TrainArgs;
 use disco::env::Integration;
-use disco::experiment::{print_outcome, run_sweep, Figure, SweepArgs, Task};
+use disco::experiment::{print_outcome, run_sweep, SweepArgs, Task};
 use disco::presets::SlPreset;
-
-/// The paper's description of Figure 9.
-const PAPER_WORDS: &str = "This figure shows the evolution of the mean return during training. We see that all of the methods reach a first plateau at a return of -40 after 1k training iterations. Afterwards the curve of the Gumbel Softmax keeps rising until reaching a return of -20 after 17.5k training iterations. The other methods remain at a return of -40 until 11k training iterations have been done. Then the curves of the Discretize Regularize Unit, the Straight Through Discretize Regularize Unit and the Straight Through Gumbel Softmax start rising as well. The Discretize Regularize Unit and the Straight Through Gumbel Softmax manage to reach a return of -25 after 17.5k training iterations. The Discretize Regularize Unit reaches a return of -27 and the Straight Through Estimator reaches a return of -30.";
 
 /// DIAL on the speaker-listener scenario (paper Figure 9): the speaker tells the
 /// listener which landmark is the goal through a 3-bit discrete channel. Writes a
@@ -56,16 +53,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     if let Some(i) = args.integration {
         setup.integration = i;
     }
-    let fig = Figure {
-        binary: preset.binary,
-        experiment: preset.experiment,
-        title: "Figure 9: DIAL on the speaker-listener scenario",
-        paper_words: PAPER_WORDS,
-        task: Task::SpeakerListener(setup),
-        train,
-        ewma_alpha: 5e-5,
-        protocol_episodes: 100,
-    };
+    let fig = preset.figure(Task::SpeakerListener(setup), train);
 
     // Training, recording and tables: every (unit, seed) run in parallel.
     let out = run_sweep(&fig, &sweep)?;

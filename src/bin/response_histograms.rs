@@ -27,6 +27,8 @@ fn run(args: Args) -> anyhow::Result<()> {
         UnitKind::Gs => "response_gs",
         UnitKind::StDru => "response_st-dru",
         UnitKind::StGs => "response_st-gs",
+        UnitKind::NoComm => "response_no-comm",
+        UnitKind::Continuous => "response_continuous",
     };
     let fig = ResponseFigure {
         binary,

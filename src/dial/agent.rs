@@ -147,7 +147,14 @@ impl TrainWindow {
     }
 
     /// The evaluation point at `iteration`; starts the next window (the EWMA goes on).
-    pub fn point(&mut self, iteration: usize, eval_return: f64, eval_amplitude: f64, epsilon: f64) -> super::EvalPoint {
+    pub fn point(
+        &mut self,
+        iteration: usize,
+        eval_return: f64,
+        eval_amplitude: f64,
+        epsilon: f64,
+        comm: crate::metrics::CommMetrics,
+    ) -> super::EvalPoint {
         let c = self.updates.max(1) as f64;
         let p = super::EvalPoint {
             iteration,
@@ -166,6 +173,9 @@ impl TrainWindow {
                 self.ret / self.returns as f64
             },
             epsilon,
+            message_entropy: comm.message_entropy,
+            speaker_consistency: comm.speaker_consistency,
+            causal_influence: comm.causal_influence,
         };
         (self.loss, self.amp, self.updates, self.ret, self.returns) = (0.0, 0.0, 0, 0.0, 0);
         p

@@ -10,6 +10,7 @@ use crate::config::TrainConfig;
 use crate::discretize::{DiscretizationUnit, UnitKind};
 use crate::env::MatrixGame;
 use crate::error::{DiscoError, Result};
+use crate::metrics::CommMetrics;
 use crate::nn::{InputSpec, Net, NetSpec, Obs};
 
 use super::agent::{amplitude, greedy, send_backward, send_train, Learner, TrainWindow};
@@ -106,6 +107,12 @@ pub struct EvalPoint {
     pub train_return: f64,
     /// Exploration epsilon at this iteration.
     pub epsilon: f64,
+    /// Message entropy H(m), bits (evaluation mode, every sender observation).
+    pub message_entropy: f64,
+    /// Speaker consistency I(observation; m), bits.
+    pub speaker_consistency: f64,
+    /// One-step causal influence of a message on the receiver's action, bits.
+    pub causal_influence: f64,
 }
 
 /// DIAL for the Matrix game, one run.
@@ -185,10 +192,12 @@ fn scatter_received(d: ArrayView2<f32>, table: &[usize], slots: usize, senders: 
 
 impl MatrixTrainer {
     /// A fresh trainer: networks initialised from `seed`, and the unit of `kind`.
-    pub fn new(setup: MatrixSetup, cfg: TrainConfig, kind: UnitKind, seed: u64) -> Result<Self> {
+    pub fn new(mut setup: MatrixSetup, cfg: TrainConfig, kind: UnitKind, seed: u64) -> Result<Self> {
         setup.check()?;
         cfg.check()?;
         let unit = kind.build(cfg.unit)?;
+        // The no-communication baseline cuts whatever channel the experiment has.
+        setup.channel = kind.channel(setup.channel);
         let mut init_rng = rng_from_seed(derive_seed(seed, &["init"]));
         let c = Learner::new(
             NetSpec {
@@ -373,6 +382,51 @@ impl MatrixTrainer {
         }
     }
 
+    /// The communication metrics of the current networks, units in evaluation mode
+    /// ([`CommMetrics`]): every number is sent `metric_draws` times (numbers are
+    /// uniform, so these counts are the protocol's joint distribution) for H(m) and
+    /// I(number; m); for the causal influence, in each of `metric_contexts` fresh
+    /// episodes agent 1's message to agent 0 is set to the message sent for each
+    /// number in turn (its first draw: a sample of the speaker's marginal p(m)),
+    /// passed through the channel, and agent 0's greedy action read off.
+    pub fn comm_metrics(&self, rng: &mut Rng) -> CommMetrics {
+        let (n, bits, numbers) = (self.setup.agents, self.setup.bits, self.setup.numbers);
+        let draws = self.cfg.metric_draws;
+        let obs: Vec<usize> = (0..numbers).flat_map(|v| std::iter::repeat_n(v, draws)).collect();
+        let x = self.c.net.predict(Obs::Index(obs.clone()), None);
+        let msgs = self.unit.forward_eval(x.view(), rng);
+        let mut joint = Array2::zeros((numbers, 1 << bits));
+        for (r, &v) in obs.iter().enumerate() {
+            joint[[v, message_index(msgs.row(r).as_slice().expect("row-major"))]] += 1;
+        }
+
+        let contexts = self.cfg.metric_contexts;
+        let mut ctx_numbers = vec![0usize; contexts * n];
+        for ep in ctx_numbers.chunks_exact_mut(n) {
+            MatrixGame::sample_into(n, numbers, rng, ep);
+        }
+        let xc = self.c.net.predict(Obs::Index(ctx_numbers.clone()), None);
+        let mc = self.unit.forward_eval(xc.view(), rng);
+        let sent = gather_received(mc.view(), &receive_table(contexts, n), n - 1);
+        // One row per (context, intervention sample): agent 0's input, slot 0 (agent 1) replaced.
+        let mut intervened = Array2::zeros((contexts * numbers, sent.ncols()));
+        let mut receivers = Vec::with_capacity(contexts * numbers);
+        for b in 0..contexts {
+            for v in 0..numbers {
+                let mut row = intervened.row_mut(b * numbers + v);
+                row.assign(&sent.row(b * n));
+                row.slice_mut(ndarray::s![..bits]).assign(&msgs.row(v * draws));
+                receivers.push(ctx_numbers[b * n]);
+            }
+        }
+        let (received, _) = self.setup.channel.forward(intervened.view(), bits, rng);
+        let q = self.a.net.predict(Obs::Index(receivers), Some(received));
+        let actions: Vec<Vec<usize>> = (0..contexts)
+            .map(|b| (0..numbers).map(|v| greedy(q.view(), b * numbers + v)).collect())
+            .collect();
+        CommMetrics::from_counts_and_actions(&joint, &actions, 2)
+    }
+
     /// The C-Net's parameter gradient of the receivers' loss on a fixed batch, with
     /// exploration off (for the inter-agent gradient tests). Returns (loss, gradient).
     pub fn c_net_gradient(&mut self, numbers: &[usize]) -> (f64, Vec<f32>) {
@@ -496,6 +550,8 @@ pub fn run_matrix(
 ) -> Result<RunOutcome> {
     let mut trainer = MatrixTrainer::new(setup.clone(), cfg.clone(), kind, seed)?;
     let mut eval_rng = rng_from_seed(derive_seed(seed, &["eval"]));
+    // Its own stream, so that measuring changes neither training nor the returns.
+    let mut metric_rng = rng_from_seed(derive_seed(seed, &["metrics"]));
     let mut points = Vec::with_capacity(cfg.iterations / cfg.eval_every + 1);
     let mut window = TrainWindow::new(ewma_alpha);
     for it in 1..=cfg.iterations {
@@ -504,7 +560,8 @@ pub fn run_matrix(
         window.training_return(s.mean_return);
         if it % cfg.eval_every == 0 || it == cfg.iterations {
             let ev = trainer.evaluate(cfg.eval_episodes, &mut eval_rng, 4, false);
-            let p = window.point(it, ev.mean_return, ev.amplitude, f64::from(cfg.epsilon(it)));
+            let comm = trainer.comm_metrics(&mut metric_rng);
+            let p = window.point(it, ev.mean_return, ev.amplitude, f64::from(cfg.epsilon(it)), comm);
             on_eval(&p, &ev);
             points.push(p);
         }

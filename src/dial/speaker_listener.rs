@@ -22,6 +22,7 @@ use crate::config::TrainConfig;
 use crate::discretize::{DiscretizationUnit, UnitKind};
 use crate::env::{Integration, SpeakerListener, EPISODE_STEPS, LISTENER_ACTIONS, LISTENER_OBS, SPEAKER_OBS};
 use crate::error::{DiscoError, Result};
+use crate::metrics::CommMetrics;
 use crate::nn::{InputSpec, Net, NetSpec, Obs};
 use crate::rng::{derive_seed, rng_from_seed, Rng};
 
@@ -162,10 +163,12 @@ impl std::fmt::Debug for SlTrainer {
 
 impl SlTrainer {
     /// A fresh trainer.
-    pub fn new(setup: SlSetup, cfg: TrainConfig, kind: UnitKind, seed: u64) -> Result<Self> {
+    pub fn new(mut setup: SlSetup, cfg: TrainConfig, kind: UnitKind, seed: u64) -> Result<Self> {
         setup.check()?;
         cfg.check()?;
         let unit = kind.build(cfg.unit)?;
+        // The no-communication baseline cuts whatever channel the experiment has.
+        setup.channel = kind.channel(setup.channel);
         let mut init = rng_from_seed(derive_seed(seed, &["init"]));
         let c = Learner::new(
             NetSpec {
@@ -388,6 +391,47 @@ impl SlTrainer {
     }
 }
 
+impl SlTrainer {
+    /// The communication metrics of the current networks, unit in evaluation mode
+    /// ([`CommMetrics`]): the speaker is shown each goal `metric_draws` times (goals
+    /// are uniform) for H(m) and I(goal; m); for the causal influence, in each of
+    /// `metric_contexts` listener states (a fresh episode run greedily for a random
+    /// number of steps) the message is set to the one sent for each goal in turn
+    /// (its first draw), passed through the channel, and the greedy action read off.
+    pub fn comm_metrics(&self, rng: &mut Rng) -> Result<CommMetrics> {
+        let bits = self.setup.bits;
+        let draws = self.cfg.metric_draws;
+        let goals: Vec<usize> = (0..3).flat_map(|g| std::iter::repeat_n(g, draws)).collect();
+        let speaker: Vec<[f32; SPEAKER_OBS]> = goals.iter().map(|&g| f32s(crate::env::LANDMARK_COLORS[g])).collect();
+        let x = self.c.net.predict(Obs::Dense(rows(&speaker)), None);
+        let msgs = self.unit.forward_eval(x.view(), rng);
+        let mut joint = Array2::zeros((3, 1 << bits));
+        for (r, &g) in goals.iter().enumerate() {
+            joint[[g, message_index(msgs.row(r).as_slice().expect("row-major"))]] += 1;
+        }
+
+        let mut env = SpeakerListener::new(self.setup.integration);
+        let mut actions = Vec::with_capacity(self.cfg.metric_contexts);
+        for _ in 0..self.cfg.metric_contexts {
+            let (mut s, mut l) = env.reset_with(rng);
+            for _ in 0..rng.random_range(0..EPISODE_STEPS) {
+                let x = self.c.net.predict(Obs::Dense(rows(&[f32s(s)])), None);
+                let m = self.unit.forward_eval(x.view(), rng);
+                let (received, _) = self.setup.channel.forward(m.view(), bits, rng);
+                let q = self.a.net.predict(Obs::Dense(rows(&[f32s(l)])), Some(received));
+                let out = env.step(greedy(q.view(), 0))?;
+                (s, l) = (out.speaker_obs, out.listener_obs);
+            }
+            let intervened = Array2::from_shape_fn((3, bits), |(g, b)| msgs[[g * draws, b]]);
+            let (received, _) = self.setup.channel.forward(intervened.view(), bits, rng);
+            let listener = rows(&[f32s(l); 3]);
+            let q = self.a.net.predict(Obs::Dense(listener), Some(received));
+            actions.push((0..3).map(|g| greedy(q.view(), g)).collect());
+        }
+        Ok(CommMetrics::from_counts_and_actions(&joint, &actions, LISTENER_ACTIONS))
+    }
+}
+
 /// What a whole run produced.
 #[derive(Debug)]
 pub struct SlRunOutcome {
@@ -408,6 +452,8 @@ pub fn run_speaker_listener(
 ) -> Result<SlRunOutcome> {
     let mut trainer = SlTrainer::new(setup.clone(), cfg.clone(), kind, seed)?;
     let mut eval_rng = rng_from_seed(derive_seed(seed, &["eval"]));
+    // Its own stream, so that measuring changes neither training nor the returns.
+    let mut metric_rng = rng_from_seed(derive_seed(seed, &["metrics"]));
     let mut points = Vec::new();
     let mut window = TrainWindow::new(ewma_alpha);
     for it in 1..=cfg.iterations {
@@ -419,7 +465,8 @@ pub fn run_speaker_listener(
         }
         if it % cfg.eval_every == 0 || it == cfg.iterations {
             let ev = trainer.evaluate(cfg.eval_episodes, &mut eval_rng, 2)?;
-            let p = window.point(it, ev.mean_return, ev.amplitude, f64::from(cfg.epsilon(it)));
+            let comm = trainer.comm_metrics(&mut metric_rng)?;
+            let p = window.point(it, ev.mean_return, ev.amplitude, f64::from(cfg.epsilon(it)), comm);
             on_eval(&p, &ev);
             points.push(p);
         }

@@ -1,0 +1,210 @@
+//! The whole paper in one command: Figs. 2-5 (response histograms), the four
+//! DIAL experiments (Figs. 6, 7, 9, 10) with the two baselines, Fig. 8 from
+//! Fig. 7's runs, Fig. 11 from Fig. 10's networks, then Table 4, every figure as
+//! a Rerun recording and a PNG in `analysis/figures/`.
+//!
+//! Resumable: every finished run is committed to `analysis/data/runs/<binary>/`
+//! with the key of its config; running the command again skips the runs that
+//! are on disk with the same key and trains only what is missing (an
+//! interrupted run loses only the runs in flight). A run on disk from another
+//! config is an error before anything is trained (`--overwrite` replaces it).
+//! `--shard I/N` runs slice I of N of every sweep, so a cluster's job array can
+//! split the work over one shared `--out-dir`; a final run without `--shard`
+//! then finds every run on disk and only writes the figures and Table 4 (the
+//! README has a Slurm example).
+//!
+//! Expect (README "Results"): about 20-25 minutes on 2 cores at the paper's
+//! budgets (5 seeds x 7 units x 4 experiments); `--quick` in about 3 minutes.
+//!
+//! `cargo run --release --bin reproduce`
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use clap::Parser;
+use disco::analysis::{table4, table4_markdown, write_atomic};
+use disco::config::TrainArgs;
+use disco::experiment::{print_outcome, run_sweep, runs_dir, SweepArgs, Task};
+use disco::figures::{comm_amplitude, confusion_matrices, ProtocolArgs};
+use disco::presets::{MatrixPreset, SlPreset};
+use disco::response::{paper_figures, run_figure, ResponseArgs};
+
+/// The paper's experiments, by the names of the result tables.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Experiment {
+    /// Fig. 6: N = 3, M = 4, 2 bits
+    #[value(name = "simple_matrix")]
+    SimpleMatrix,
+    /// Figs. 7 and 8: N = 5, M = 256, 8 bits
+    #[value(name = "complex_matrix")]
+    ComplexMatrix,
+    /// Fig. 9: MPE speaker-listener, 3 bits
+    #[value(name = "speaker_listener")]
+    SpeakerListener,
+    /// Figs. 10 and 11: N = 10, M = 2, 3 bits over a bit-flipping channel
+    #[value(name = "error_correction")]
+    ErrorCorrection,
+}
+
+impl Experiment {
+    const ALL: [Experiment; 4] = [
+        Experiment::SimpleMatrix,
+        Experiment::ComplexMatrix,
+        Experiment::SpeakerListener,
+        Experiment::ErrorCorrection,
+    ];
+}
+
+/// Reproduce the whole paper (Figs. 2-11 and Table 4) with the baselines; resumable and shardable.
+#[derive(Parser, Debug)]
+#[command(version)]
+struct Args {
+    /// Experiments to run, comma-separated (all four by default)
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = Experiment::ALL.to_vec())]
+    experiments: Vec<Experiment>,
+    /// Skip the response histograms (Figs. 2-5)
+    #[arg(long)]
+    no_responses: bool,
+    /// Folder for the recordings (one per figure)
+    #[arg(long, default_value = "recordings")]
+    recordings_dir: PathBuf,
+    #[command(flatten)]
+    sweep: SweepArgs,
+    #[command(flatten)]
+    train: TrainArgs,
+}
+
+fn run(args: Args) -> anyhow::Result<()> {
+    if args.sweep.recording.is_some() {
+        anyhow::bail!("--recording names one file; reproduce writes one recording per figure: use --recordings-dir");
+    }
+    if args.experiments.is_empty() {
+        anyhow::bail!("--experiments: name at least one experiment");
+    }
+    args.sweep.check()?;
+    let start = Instant::now();
+    let out = &args.sweep.out_dir;
+    let rec_path = |binary: &str| -> Option<PathBuf> {
+        (!args.sweep.no_recording).then(|| {
+            if args.sweep.shard.is_whole() {
+                args.recordings_dir.join(format!("{binary}.rrd"))
+            } else {
+                let s = args.sweep.shard;
+                args.recordings_dir
+                    .join(format!("{binary}.shard{}of{}.rrd", s.index, s.count))
+            }
+        })
+    };
+    let mut report = Vec::new();
+
+    // Figs. 2-5: the units' response histograms (cheap; slice 1 draws them).
+    if !args.no_responses && args.sweep.shard.index == 1 {
+        for fig in paper_figures() {
+            let binary = fig.binary;
+            let mut response = ResponseArgs::defaults();
+            // (A response figure always records: it is its only output besides the table.)
+            response.recording = Some(args.recordings_dir.join(format!("{binary}.rrd")));
+            response.out_dir = out.clone();
+            run_figure(&fig, &response).with_context(|| format!("drawing {binary}"))?;
+        }
+    }
+
+    // The four DIAL experiments at the paper's budgets (or --quick), every unit and baseline.
+    let mut complete = Vec::new();
+    for &e in &args.experiments {
+        let mut sweep = args.sweep.clone();
+        let fig = match e {
+            Experiment::SimpleMatrix | Experiment::ComplexMatrix | Experiment::ErrorCorrection => {
+                let preset = match e {
+                    Experiment::SimpleMatrix => MatrixPreset::simple_matrix(),
+                    Experiment::ComplexMatrix => MatrixPreset::complex_matrix(),
+                    _ => MatrixPreset::error_correction(),
+                };
+                let train = preset.train_config(&mut sweep, &args.train);
+                preset.figure(Task::Matrix(preset.setup.clone()), train)
+            }
+            Experiment::SpeakerListener => {
+                let preset = SlPreset::speaker_listener();
+                let train = preset.train_config(&mut sweep, &args.train);
+                preset.figure(Task::SpeakerListener(preset.setup.clone()), train)
+            }
+        };
+        sweep.recording = rec_path(fig.binary);
+        let t0 = Instant::now();
+        let outcome = run_sweep(&fig, &sweep).with_context(|| format!("running {}", fig.binary))?;
+        println!("\n== {} ({:.0} s)", fig.title, t0.elapsed().as_secs_f64());
+        print_outcome(&fig, &outcome);
+        report.push(format!(
+            "{}: {} runs, {} trained in {:.0} s",
+            fig.binary,
+            outcome.runs.len(),
+            outcome.trained,
+            outcome.seconds
+        ));
+        if outcome.table_path.is_some() {
+            complete.push(e);
+        }
+    }
+
+    // Figs. 8 and 11 from the runs of Figs. 7 and 10, once those are whole.
+    if complete.contains(&Experiment::ComplexMatrix) {
+        let table = out.join("data").join("fig7_complex_matrix.csv");
+        let rec = rec_path("fig8_comm_amplitude");
+        let md = comm_amplitude(&table, rec.as_deref(), &out.join("figures")).context("drawing Figure 8")?;
+        println!("\n== Figure 8: communication amplitude\n{md}");
+    }
+    if complete.contains(&Experiment::ErrorCorrection) {
+        let summary = confusion_matrices(&ProtocolArgs {
+            units: args.sweep.units.clone(),
+            seed_index: 0,
+            messages: 10_000,
+            base_seed: args.sweep.base_seed,
+            out_dir: out.clone(),
+            recording: rec_path("fig11_confusion_matrices"),
+            train: args.train.clone(),
+        })
+        .context("drawing Figure 11")?;
+        println!("\n== Figure 11: protocols of the error-correction game\n{summary}");
+    }
+
+    // Table 4 from every run on disk.
+    if complete.len() == args.experiments.len() {
+        let data = out.join("data");
+        let rows = table4(std::slice::from_ref(&data)).context("computing Table 4")?;
+        let md = format!(
+            "# Table 4: evaluation return over the final 10% of training iterations\n\n\
+             Generated by `cargo run --release --bin reproduce` (equivalently `table4`) from `{}`. \
+             Mean ± std pools every evaluation point of the final 10% over seeds (the paper's \
+             statistic); IQM and the 95% bootstrap CI ({} resamples) are over per-seed scores; \
+             H(m), I(obs; m) and influence are the final communication metrics in bits.\n\n{}",
+            data.display(),
+            disco::analysis::BOOTSTRAP_RESAMPLES,
+            table4_markdown(&rows)
+        );
+        let path = out.join("table4.md");
+        write_atomic(&path, md.as_bytes())?;
+        println!("\n== Table 4\n{}", table4_markdown(&rows));
+        println!("written: {}", path.display());
+    } else {
+        println!(
+            "\nslice {} done; Table 4 waits for the other slices (rerun without --shard once all are done)",
+            args.sweep.shard
+        );
+    }
+    for line in &report {
+        println!("{line}");
+    }
+    println!(
+        "whole reproduction: {:.1} s wall on {} threads; runs in {}",
+        start.elapsed().as_secs_f64(),
+        args.sweep.thread_count(),
+        runs_dir(out, "<binary>").display()
+    );
+    Ok(())
+}
+
+fn main() -> anyhow::Result<()> {
+    disco::cli::init();
+    run(Args::parse())
+}

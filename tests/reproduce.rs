@@ -1,0 +1,227 @@
+//! The `reproduce` command: resume after a kill, shards, bad input.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_reproduce");
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("disco-repro-{name}-{}", std::process::id()));
+    let _ = fs::remove_dir_all(&d);
+    d
+}
+
+/// A small sweep: two experiments, one unit and one baseline, two seeds.
+fn small(out: &Path, iterations: usize, extra: &[&str]) -> Vec<String> {
+    let mut a: Vec<String> = [
+        "--experiments=simple_matrix,error_correction",
+        "--units=ste,no-comm",
+        "--seeds=2",
+        "--eval-every=50",
+        "--eval-episodes=20",
+        "--no-recording",
+        "--no-responses",
+        "--threads=2",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    a.push(format!("--iterations={iterations}"));
+    a.push(format!("--out-dir={}", out.display()));
+    a.push(format!("--recordings-dir={}", out.join("recordings").display()));
+    a.extend(extra.iter().map(|s| s.to_string()));
+    a
+}
+
+fn run(args: &[String]) -> (bool, String, String) {
+    let out = Command::new(BIN).args(args).output().expect("reproduce runs");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn run_ok(args: &[String]) -> String {
+    let (ok, stdout, stderr) = run(args);
+    assert!(ok, "reproduce failed:\n{stdout}\n{stderr}");
+    stdout
+}
+
+/// The table rows of a table4.md (the header names the folder, which differs).
+fn table_rows(out: &Path) -> String {
+    fs::read_to_string(out.join("table4.md"))
+        .expect("table4.md written")
+        .lines()
+        .filter(|l| l.starts_with('|'))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// Every file under `dir`, with its bytes.
+fn files(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut out = Vec::new();
+    let Ok(rd) = fs::read_dir(dir) else {
+        return out;
+    };
+    for e in rd.flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            out.extend(files(&p));
+        } else {
+            let bytes = fs::read(&p).unwrap();
+            out.push((p, bytes));
+        }
+    }
+    out.sort();
+    out
+}
+
+fn records(out: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    files(&out.join("data/runs"))
+        .into_iter()
+        .filter(|(p, _)| p.extension().is_some_and(|x| x == "json"))
+        .collect()
+}
+
+#[test]
+fn union_of_shards_equals_the_whole() {
+    let (whole, shared, d1, d2) = (tmp("whole"), tmp("shared"), tmp("d1"), tmp("d2"));
+    run_ok(&small(&whole, 300, &[]));
+    let want = table_rows(&whole);
+    assert!(want.contains("| simple_matrix | ste |") && want.contains("| error_correction | no-comm |"));
+
+    // Two slices into one folder: after the first, no Table 4; the slices are disjoint.
+    let first = run_ok(&small(&shared, 300, &["--shard=1/2"]));
+    assert!(first.contains("waits for the other slices"), "{first}");
+    assert!(!shared.join("table4.md").exists());
+    let after_first: Vec<PathBuf> = records(&shared).into_iter().map(|(p, _)| p).collect();
+    assert_eq!(after_first.len(), 4, "{after_first:?}");
+    run_ok(&small(&shared, 300, &["--shard=2/2"]));
+    assert_eq!(records(&shared).len(), 8);
+    // A final run without --shard finds everything and trains nothing.
+    let last = run_ok(&small(&shared, 300, &[]));
+    assert!(last.contains("4 of 4 runs found on disk"), "{last}");
+    assert_eq!(table_rows(&shared), want);
+    // The run records are the same bytes as the whole sweep's.
+    let strip = |v: Vec<(PathBuf, Vec<u8>)>, root: &Path| -> Vec<(PathBuf, Vec<u8>)> {
+        v.into_iter()
+            .map(|(p, b)| (p.strip_prefix(root).unwrap().to_path_buf(), b))
+            .collect()
+    };
+    assert_eq!(strip(records(&shared), &shared), strip(records(&whole), &whole));
+
+    // Slices in separate folders merge in table4.
+    run_ok(&small(&d1, 300, &["--shard=1/2"]));
+    run_ok(&small(&d2, 300, &["--shard=2/2"]));
+    let md = d1.join("merged.md");
+    let out = Command::new(env!("CARGO_BIN_EXE_table4"))
+        .arg(format!("--data-dir={}", d1.join("data").display()))
+        .arg(format!("--data-dir={}", d2.join("data").display()))
+        .arg(format!("--output={}", md.display()))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let merged: String = fs::read_to_string(&md)
+        .unwrap()
+        .lines()
+        .filter(|l| l.starts_with('|'))
+        .collect::<Vec<_>>()
+        .join("\n");
+    assert_eq!(merged, want);
+    for d in [whole, shared, d1, d2] {
+        let _ = fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+fn a_killed_sweep_resumes_to_the_same_table_redoing_only_what_is_missing() {
+    let (whole, killed) = (tmp("uninterrupted"), tmp("killed"));
+    // Long enough runs that the kill lands mid-sweep.
+    let its = 20_000;
+    run_ok(&small(&whole, its, &[]));
+
+    let mut child = Command::new(BIN)
+        .args(small(&killed, its, &[]))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while records(&killed).is_empty() {
+        assert!(t0.elapsed() < Duration::from_secs(300), "no run finished");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let before = records(&killed);
+    assert!(
+        !before.is_empty() && before.len() < 8,
+        "kill landed after {} runs",
+        before.len()
+    );
+    // Every result file on disk is whole: records and tables parse.
+    for (p, bytes) in files(&killed.join("data")) {
+        let name = p.to_string_lossy().into_owned();
+        if name.contains(".tmp-") {
+            continue; // a temporary, never read as a result; the next sweep removes it
+        }
+        if name.ends_with(".json") {
+            serde_json::from_slice::<serde_json::Value>(&bytes).unwrap_or_else(|e| panic!("{name}: {e}"));
+        } else if name.ends_with(".csv") {
+            let text = String::from_utf8(bytes).unwrap();
+            let widths: Vec<usize> = text.lines().map(|l| l.split(',').count()).collect();
+            assert!(widths.len() > 1 && widths.iter().all(|&w| w == widths[0]), "{name}");
+        }
+    }
+
+    let resumed = run_ok(&small(&killed, its, &[]));
+    assert!(resumed.contains("found on disk (same config)"), "{resumed}");
+    assert_eq!(table_rows(&killed), table_rows(&whole));
+    // The runs that were on disk were not redone: same bytes, same modification time.
+    for (p, bytes) in &before {
+        assert_eq!(&fs::read(p).unwrap(), bytes, "{} changed", p.display());
+    }
+    assert_eq!(records(&killed).len(), 8);
+    assert!(files(&killed.join("data"))
+        .iter()
+        .all(|(p, _)| !p.to_string_lossy().contains(".tmp-")));
+    for d in [whole, killed] {
+        let _ = fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+fn bad_shards_unknown_experiments_and_incompatible_results_are_clear_errors() {
+    let d = tmp("bad");
+    for (flag, needle) in [
+        ("--shard=3/2", "shard"),
+        ("--shard=0/2", "shard"),
+        ("--shard=x", "shard"),
+        ("--experiments=bogus_matrix", "bogus_matrix"),
+    ] {
+        let (ok, _, stderr) = run(&small(&d, 300, &[flag]));
+        assert!(!ok, "{flag} accepted");
+        assert!(stderr.contains(needle), "{flag}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+    assert!(!d.join("data").exists(), "a rejected command wrote results");
+
+    run_ok(&small(&d, 300, &[]));
+    let before = files(&d.join("data"));
+    let table = fs::read(d.join("table4.md")).unwrap();
+    let (ok, _, stderr) = run(&small(&d, 400, &[]));
+    assert!(!ok);
+    assert!(
+        stderr.contains("incompatible") && stderr.contains("train.iterations: on disk 300, now 400"),
+        "{stderr}"
+    );
+    assert_eq!(files(&d.join("data")), before, "results were touched");
+    assert_eq!(fs::read(d.join("table4.md")).unwrap(), table);
+    // --overwrite replaces them.
+    run_ok(&small(&d, 400, &["--overwrite"]));
+    assert!(fs::read_to_string(d.join("table4.md")).unwrap().contains("| 400 |"));
+    let _ = fs::remove_dir_all(&d);
+}
