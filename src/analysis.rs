@@ -676,24 +676,28 @@ mod tests {
     }
 
     /// The bootstrap interval of the mean contains the sample mean, and shrinks
-    /// as seeds grow: for n draws of N(0, 1) its width is about 2 x 1.96 / sqrt(n)
-    /// (3.5 at n = 5, 1.1 at n = 50); we ask for a ratio above 2 (sqrt(10) = 3.2).
+    /// as seeds grow. To compare like with like, the 50-seed sample is the 5-seed
+    /// sample repeated ten times: the same empirical distribution, so the
+    /// bootstrap distribution of the mean has sd sigma_hat / sqrt(n) in both and
+    /// the widths' ratio is sqrt(10) = 3.16, up to the 5-value bootstrap's
+    /// non-normal shape and Monte Carlo error in the quantiles (a few per cent at
+    /// 10,000 resamples); we accept 2.6 to 3.8.
     #[test]
     fn bootstrap_intervals_contain_the_mean_and_shrink_with_more_seeds() {
         use rand_distr::{Distribution, StandardNormal};
         let mut draw = crate::rng::rng_from_seed(11);
-        let sample =
-            |n: usize, r: &mut crate::rng::Rng| -> Vec<f64> { (0..n).map(|_| StandardNormal.sample(r)).collect() };
+        let five: Vec<f64> = (0..5).map(|_| StandardNormal.sample(&mut draw)).collect();
+        let fifty: Vec<f64> = five.iter().cycle().take(50).copied().collect();
         let mut widths = Vec::new();
-        for n in [5usize, 50] {
-            let v = sample(n, &mut draw);
+        for v in [&five, &fifty] {
             let mut rng = crate::rng::rng_from_seed(3);
-            let (lo, hi) = stratified_bootstrap_ci(&[&v], mean_of, BOOTSTRAP_RESAMPLES, 0.95, &mut rng);
-            let m = mean_of(&v);
-            assert!(lo <= m && m <= hi, "n={n}: {m} not in [{lo}, {hi}]");
+            let (lo, hi) = stratified_bootstrap_ci(&[v], mean_of, BOOTSTRAP_RESAMPLES, 0.95, &mut rng);
+            let m = mean_of(v);
+            assert!(lo <= m && m <= hi, "n={}: {m} not in [{lo}, {hi}]", v.len());
             widths.push(hi - lo);
         }
-        assert!(widths[0] > 2.0 * widths[1], "{widths:?}");
+        let ratio = widths[0] / widths[1];
+        assert!((2.6..3.8).contains(&ratio), "{widths:?}: ratio {ratio}");
         // Stratified: resampling within strata keeps each stratum's share, so two
         // constant strata give a zero-width interval at their pooled mean.
         let (a, b) = ([1.0; 3], [5.0; 3]);

@@ -509,13 +509,13 @@ pub fn run_sweep(fig: &Figure, sweep: &SweepArgs) -> Result<SweepOutcome> {
     );
     overall.set_prefix(fig.binary);
     if !found.is_empty() {
-        overall.println(format!(
+        println!(
             "{}: {} of {} runs found on disk (same config), {} to train",
             fig.binary,
             found.len(),
             jobs.len(),
             to_run.len()
-        ));
+        );
     }
     let run_style = ProgressStyle::with_template("{prefix:>14} [{bar:30}] {pos}/{len} it, {per_sec} {msg}")
         .expect("valid template")

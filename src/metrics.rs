@@ -60,7 +60,8 @@ pub fn entropy_bits(weights: impl IntoIterator<Item = f64>) -> f64 {
     if total <= 0.0 {
         return 0.0;
     }
-    -w.iter().map(|&v| (v / total) * (v / total).log2()).sum::<f64>()
+    // `+ 0.0` turns the -0.0 of a certain outcome into 0.0.
+    -w.iter().map(|&v| (v / total) * (v / total).log2()).sum::<f64>() + 0.0
 }
 
 /// Message entropy H(m) of a protocol's counts (rows: observation, columns: message).

@@ -105,13 +105,27 @@ fn union_of_shards_equals_the_whole() {
     let last = run_ok(&small(&shared, 300, &[]));
     assert!(last.contains("4 of 4 runs found on disk"), "{last}");
     assert_eq!(table_rows(&shared), want);
-    // The run records are the same bytes as the whole sweep's.
-    let strip = |v: Vec<(PathBuf, Vec<u8>)>, root: &Path| -> Vec<(PathBuf, Vec<u8>)> {
-        v.into_iter()
-            .map(|(p, b)| (p.strip_prefix(root).unwrap().to_path_buf(), b))
+    // The run records are the whole sweep's, but for the wall time.
+    let content = |root: &Path| -> Vec<(PathBuf, serde_json::Value)> {
+        records(root)
+            .into_iter()
+            .map(|(p, b)| {
+                let mut v: serde_json::Value = serde_json::from_slice(&b).unwrap();
+                v.as_object_mut().unwrap().remove("seconds");
+                (p.strip_prefix(root).unwrap().to_path_buf(), v)
+            })
             .collect()
     };
-    assert_eq!(strip(records(&shared), &shared), strip(records(&whole), &whole));
+    let (a, b) = (content(&shared), content(&whole));
+    assert_eq!(a.len(), b.len());
+    for ((pa, va), (pb, vb)) in a.iter().zip(&b) {
+        assert_eq!(pa, pb);
+        assert!(
+            va == vb,
+            "{} differs between the sharded and the whole sweep",
+            pa.display()
+        );
+    }
 
     // Slices in separate folders merge in table4.
     run_ok(&small(&d1, 300, &["--shard=1/2"]));

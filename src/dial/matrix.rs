@@ -657,6 +657,38 @@ mod tests {
         }
     }
 
+    /// The baselines through the same trainer: no-comm cuts even a perfect channel
+    /// (no gradient back, zero causal influence: the receivers hear only zeros),
+    /// while continuous messages carry gradient and, once trained, influence.
+    /// For the optimal policy of the Simple Matrix (N = 3, M = 4), agent 1's
+    /// message changes agent 0's answer only when agents 0 and 2 share a number
+    /// (probability 1/4), and then for one of the four intervened messages:
+    /// H(1/4) = 0.81 bits, so the mean over contexts is about 0.2 bits; over 64
+    /// contexts the share of such contexts is 0.25 +- 0.054, so 0.05 is a safe floor.
+    #[test]
+    fn baselines_cut_or_carry_the_channel_and_the_metrics_see_it() {
+        let numbers = vec![0, 0, 0, 1, 2, 3, 3, 3, 3, 2, 1, 2];
+        let cfg = TrainConfig {
+            metric_contexts: 64,
+            ..TrainConfig::default()
+        };
+        let mut influence = Vec::new();
+        for unit in UnitKind::BASELINES {
+            let mut t = MatrixTrainer::new(simple(2, Channel::Identity), cfg.clone(), unit, 2).unwrap();
+            let (_, g) = t.c_net_gradient(&numbers);
+            let carries = g.iter().any(|v| v.abs() > 1e-6);
+            assert_eq!(carries, unit == UnitKind::Continuous, "{unit}");
+            for _ in 0..5000 {
+                t.train_iteration();
+            }
+            let m = t.comm_metrics(&mut rng_from_seed(5));
+            assert!(m.message_entropy <= 2.0 + 1e-9 && m.speaker_consistency <= m.message_entropy + 1e-9);
+            influence.push(m.causal_influence);
+        }
+        assert_eq!(influence[0], 0.0, "no-comm: {influence:?}");
+        assert!(influence[1] > 0.05, "continuous: {influence:?}");
+    }
+
     #[test]
     fn bad_setups_are_clear_errors() {
         let bad_bits = MatrixSetup {

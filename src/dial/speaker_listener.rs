@@ -503,10 +503,13 @@ mod tests {
             for _ in 0..100 {
                 t.train_iteration().unwrap();
             }
-            assert!(
-                t.c_net_gradient_norm() > 1e-6,
-                "{unit}: no gradient reaches the speaker"
-            );
+            let norm = t.c_net_gradient_norm();
+            if unit == UnitKind::NoComm {
+                // The no-communication baseline cuts even a perfect channel.
+                assert_eq!(norm, 0.0, "{unit}: gradient through the baseline's cut");
+            } else {
+                assert!(norm > 1e-6, "{unit}: no gradient reaches the speaker");
+            }
             let mut t = SlTrainer::new(setup(Channel::Cut), cfg(), unit, 1).unwrap();
             for _ in 0..100 {
                 t.train_iteration().unwrap();
