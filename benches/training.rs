@@ -4,8 +4,9 @@
 //! Simple and Complex Matrix, the error-correction game and the speaker-listener
 //! scenario for every unit, and
 //! the FLOPs per iteration of the Complex Matrix's matrix products against the
-//! core's peak. `cargo bench --bench training -- --fig7` also times the whole
-//! `fig7_complex_matrix` sweep at its defaults (25 runs, about 5 minutes).
+//! core's peak, and the cost of the per-evaluation communication metrics as a
+//! share of training. `cargo bench --bench training -- --fig7` also times the
+//! whole `fig7_complex_matrix` sweep at its defaults (35 runs, about 8 minutes).
 
 use std::time::Instant;
 
@@ -43,9 +44,19 @@ fn bench(name: &str, setup: &MatrixSetup, iterations: usize) {
         let dt = t0.elapsed().as_secs_f64();
         let ips = iterations as f64 / dt;
         let gflops = flops_per_iteration(setup, &cfg) * ips / 1e9;
+        // The communication metrics run once per evaluation (every eval_every iterations).
+        let mut rng = disco::rng::rng_from_seed(2);
+        let reps = 20;
+        let t1 = Instant::now();
+        for _ in 0..reps {
+            std::hint::black_box(t.comm_metrics(&mut rng));
+        }
+        let metric_s = t1.elapsed().as_secs_f64() / reps as f64;
+        let overhead = 100.0 * metric_s / (cfg.eval_every as f64 / ips);
         println!(
-            "{name:<16} {:<7} {ips:>9.0} it/s   {gflops:>6.2} GFLOP/s in products",
-            unit.label()
+            "{name:<16} {:<10} {ips:>9.0} it/s   {gflops:>6.2} GFLOP/s in products   metrics {:>6.2} ms per evaluation = {overhead:.1}% of training",
+            unit.label(),
+            metric_s * 1e3
         );
     }
 }
@@ -63,7 +74,20 @@ fn bench_speaker_listener(iterations: usize) {
             t.train_iteration().expect("steps");
         }
         let ips = iterations as f64 / t0.elapsed().as_secs_f64();
-        println!("{:<16} {:<7} {ips:>9.0} it/s", "speaker_listener", unit.label());
+        let mut rng = disco::rng::rng_from_seed(2);
+        let t1 = Instant::now();
+        for _ in 0..20 {
+            std::hint::black_box(t.comm_metrics(&mut rng).expect("steps"));
+        }
+        let metric_s = t1.elapsed().as_secs_f64() / 20.0;
+        let every = SlPreset::speaker_listener().eval_every as f64;
+        println!(
+            "{:<16} {:<10} {ips:>9.0} it/s   metrics {:>6.2} ms per evaluation = {:.1}% of training",
+            "speaker_listener",
+            unit.label(),
+            metric_s * 1e3,
+            100.0 * metric_s / (every / ips)
+        );
     }
 }
 
@@ -118,7 +142,7 @@ fn main() {
         let t0 = Instant::now();
         run_sweep(&fig, &sweep).expect("fig7 runs");
         println!(
-            "\nfig7_complex_matrix at its defaults (25 runs): {:.1} s wall",
+            "\nfig7_complex_matrix at its defaults (35 runs: five units and two baselines): {:.1} s wall",
             t0.elapsed().as_secs_f64()
         );
     }

@@ -30,7 +30,7 @@ use crate::rng::{derive_seed, rng_from_seed};
 /// The flags every sweep binary shares.
 #[derive(Debug, Clone, clap::Args)]
 pub struct SweepArgs {
-    /// Units to run, comma-separated (dru, ste, gs, st-dru, st-gs)
+    /// Units to run, comma-separated: the paper's dru, ste, gs, st-dru, st-gs and the baselines no-comm (channel cut) and continuous (no discretization)
     #[arg(long, value_enum, value_delimiter = ',', default_values_t = UnitKind::ALL.to_vec())]
     pub units: Vec<UnitKind>,
     /// Seeds per unit (the paper: 5)
@@ -275,6 +275,18 @@ fn sweep_blueprint(task: &Task, units: &[UnitKind]) -> Blueprint {
             TimeSeriesView::new("TD loss per run").with_origin("/train/loss").into(),
         ])
         .into(),
+        Horizontal::new([
+            TimeSeriesView::new("Message entropy H(m), bits, per run")
+                .with_origin("/comm/message_entropy")
+                .into(),
+            TimeSeriesView::new("Speaker consistency I(observation; m), bits, per run")
+                .with_origin("/comm/speaker_consistency")
+                .into(),
+            TimeSeriesView::new("Causal influence of a message on the action, bits, per run")
+                .with_origin("/comm/causal_influence")
+                .into(),
+        ])
+        .into(),
         Horizontal::new(bottom_row(task, units, tensor_tabs)).into(),
     ]))
     .with_auto_views(false)
@@ -324,7 +336,8 @@ fn notebook(fig: &Figure, sweep: &SweepArgs, jobs: &[Job], outcome: Option<&str>
     ));
     s.push_str("- **Communication amplitude**: mean |x| of the C-Net's output (the unit's input) during training.\n");
     s.push_str("- **Messages**: bits sent in a few evaluation episodes (one row per agent and episode), for seed 0 of each unit; scrub the timeline to watch the code form.\n");
-    s.push_str("- **Protocol**: for each input number (rows), how often each message (columns, bit 0 most significant) was sent at the end of training. The outcome table gives its message entropy H(m) and speaker consistency I(input; m) (Lowe et al. 2019), mean over seeds.\n\n");
+    s.push_str("- **Communication metrics** (Lowe et al. 2019), at every evaluation: message entropy H(m), speaker consistency I(observation; m), and the causal influence of one message on its receiver's greedy action (the message set by intervention to each observation's message in turn), all in bits.\n");
+    s.push_str("- **Protocol**: for each input number (rows), how often each message (columns, bit 0 most significant) was sent at the end of training. The outcome table gives its message entropy and speaker consistency (final protocol) and the final-10% causal influence, mean over seeds.\n- **Baselines**: `No comm.` (channel cut: the floor) and `Continuous` (sigmoid(x), no discretization: the ceiling) run through the same trainer.\n\n");
     s.push_str(&format!(
         "## Configuration (ours: the paper gives none)\n\nUnits: {}; {} seeds each; base seed {}.\n\n",
         sweep.units.iter().map(|u| u.label()).collect::<Vec<_>>().join(", "),
@@ -877,6 +890,10 @@ pub fn print_summary(experiment: &str, summary: &[(UnitKind, f64, f64)]) {
 pub fn sweep_figures(fig: &Figure, runs: &[&FinishedRun], figures_dir: &Path) -> Result<Vec<PathBuf>> {
     let mut units: Vec<UnitKind> = runs.iter().map(|r| r.job.unit).collect();
     units.dedup();
+    // Curves are smoothed over about 1% of the evaluations (the raw points are in
+    // the recording and the tables).
+    let n_points = runs.first().map_or(0, |r| r.points.len());
+    let window = (n_points / 100).max(1);
     let curves = |value: fn(&EvalPoint) -> f64| -> Vec<crate::plot::Series> {
         units
             .iter()
@@ -886,21 +903,27 @@ pub fn sweep_figures(fig: &Figure, runs: &[&FinishedRun], figures_dir: &Path) ->
                     .filter(|r| r.job.unit == u)
                     .map(|r| r.points.as_slice())
                     .collect();
+                let raw: Vec<(f64, f64, f64)> = analysis::curve_over_seeds(&of_unit, value)
+                    .into_iter()
+                    .map(|(it, m, sd)| (it as f64, m, sd))
+                    .collect();
                 crate::plot::Series {
                     label: u.label().into(),
                     color: u.color(),
-                    points: analysis::curve_over_seeds(&of_unit, value)
-                        .into_iter()
-                        .map(|(it, m, sd)| (it as f64, m, sd))
-                        .collect(),
+                    points: crate::plot::smooth(&raw, window),
                 }
             })
             .collect()
     };
-    let panel = |title: &str, y: &str, value: fn(&EvalPoint) -> f64| crate::plot::CurvePanel {
-        title: title.into(),
+    let panel = |title: &str, y: &str, log_y: bool, value: fn(&EvalPoint) -> f64| crate::plot::CurvePanel {
+        title: if window > 1 {
+            format!("{title} (moving average over {window} evaluations)")
+        } else {
+            title.into()
+        },
         x_label: "training iteration".into(),
         y_label: y.into(),
+        log_y,
         series: curves(value),
     };
     let seeds = runs.iter().map(|r| r.job.seed_index).max().map_or(0, |k| k + 1);
@@ -912,6 +935,7 @@ pub fn sweep_figures(fig: &Figure, runs: &[&FinishedRun], figures_dir: &Path) ->
         &[panel(
             "evaluation return (greedy, units in evaluation mode)",
             "return",
+            false,
             |p| p.eval_return,
         )],
         1,
@@ -922,12 +946,14 @@ pub fn sweep_figures(fig: &Figure, runs: &[&FinishedRun], figures_dir: &Path) ->
         &path,
         &format!("{}: communication (mean ± std over {seeds} seeds)", fig.title),
         &[
-            panel("amplitude mean |x|, EWMA", "amplitude", |p| p.comm_amplitude_ewma),
-            panel("message entropy H(m)", "bits", |p| p.message_entropy),
-            panel("speaker consistency I(observation; m)", "bits", |p| {
+            panel("amplitude mean |x|, EWMA (log scale)", "amplitude", true, |p| {
+                p.comm_amplitude_ewma
+            }),
+            panel("message entropy H(m)", "bits", false, |p| p.message_entropy),
+            panel("speaker consistency I(observation; m)", "bits", false, |p| {
                 p.speaker_consistency
             }),
-            panel("causal influence of a message on the action", "bits", |p| {
+            panel("causal influence of a message on the action", "bits", false, |p| {
                 p.causal_influence
             }),
         ],

@@ -100,9 +100,10 @@ pub fn comm_amplitude(table: &Path, recording: Option<&Path>, figures_dir: &Path
         &figures_dir.join("fig8_comm_amplitude.png"),
         "Figure 8: communication amplitude, Complex Matrix game (mean ± std over seeds)",
         &[CurvePanel {
-            title: "mean |x| of the C-Net output, EWMA (alpha = 5e-5)".into(),
+            title: "mean |x| of the C-Net output, EWMA (alpha = 5e-5), log scale".into(),
             x_label: "training iteration".into(),
             y_label: "communication amplitude".into(),
+            log_y: true,
             series,
         }],
         1,
@@ -121,6 +122,15 @@ pub fn comm_amplitude(table: &Path, recording: Option<&Path>, figures_dir: &Path
 
 /// The paper's description of Figure 11.
 pub const FIG11_PAPER_WORDS: &str = "This figure shows the communication protocol for each of the discretization methods before and after errors are introduced. For the Straight Through Estimator we see that for both possible input numbers the same message is generated. The Gumbel Softmax and the Straight Through Gumbel Softmax show a communication protocol where in almost all cases the same input is mapped on the same message. For the Gumbel Softmax 1% of the inputs are mapped on different output messages. This causes an overlap between the messages for both input numbers after introducing errors in 0.5% of the cases. The remaining cases result in an output message that is completely distinguishable from the other input number before and after introducing errors. For the Straight Through Gumbel Softmax 0.5% of the input numbers are mapped onto different numbers. This causes an overlap between the messages for both input numbers after introducing errors in 0.3% of the cases. The remaining cases result in an output message that is completely distinguishable from the other input number before and after introducing errors. The Discretize Regularize Unit and the Discretize Regularize Unit adapted with a Straight Through Estimator produce an communication protocol that always maps the same input number on the same message. After introducing errors, we see that the output messages do not show any overlap between the two possible input messages.";
+
+/// "before errors" for the messages as sent, "after errors" as received.
+fn stage(what: &str) -> &'static str {
+    if what == "sent" {
+        "before errors"
+    } else {
+        "after errors"
+    }
+}
 
 /// What Fig. 11 shows and where its inputs are.
 #[derive(Debug, Clone)]
@@ -157,17 +167,9 @@ pub fn confusion_matrices(args: &ProtocolArgs) -> Result<String> {
     for u in &args.units {
         for what in ["sent", "received"] {
             views.push(
-                TensorView::new(format!(
-                    "{} {}",
-                    u.label(),
-                    if what == "sent" {
-                        "before errors"
-                    } else {
-                        "after errors"
-                    }
-                ))
-                .with_origin(format!("/protocol/{what}/{u}"))
-                .into(),
+                TensorView::new(format!("{} {}", u.label(), stage(what)))
+                    .with_origin(format!("/protocol/{what}/{u}"))
+                    .into(),
             );
         }
     }
@@ -227,15 +229,7 @@ pub fn confusion_matrices(args: &ProtocolArgs) -> Result<String> {
                 true,
             )?;
             heat.push(HeatPanel {
-                title: format!(
-                    "{} {}",
-                    u.label(),
-                    if what == "sent" {
-                        "before errors"
-                    } else {
-                        "after errors"
-                    }
-                ),
+                title: format!("{} {}", u.label(), stage(what)),
                 values: m.mapv(|c| c as f64),
                 x_label: format!("message (0..{}, bit 0 most significant)", m.ncols() - 1),
                 y_label: "input number".into(),

@@ -10,14 +10,18 @@
 //!
 //! | module | owns |
 //! |---|---|
-//! | [`discretize`] | the five units (DRU, STE, GS, ST-DRU, ST-GS): train forward, surrogate backward, eval forward |
+//! | [`discretize`] | the five units (DRU, STE, GS, ST-DRU, ST-GS) and two baselines (no-comm, continuous): train forward, surrogate backward, eval forward |
 //! | [`nn`] | linear layers, one-hot gathers, the two-input network, Adam and RMSprop, target updates |
 //! | [`env`] | the environments (`MatrixGame`), PettingZoo-style parallel API |
 //! | [`channel`] | what happens to a message between sender and receiver (identity, bit flips, cut) |
 //! | [`dial`] | the DIAL trainer: one iteration, evaluation, a whole run |
 //! | [`record`] | the Rerun recording: entity paths, timelines, helpers |
-//! | [`analysis`] | result tables, Table 4, statistics |
-//! | [`experiment`] | runs in parallel, seeds, progress bars, output paths |
+//! | [`metrics`] | communication metrics: message entropy, speaker consistency, causal influence |
+//! | [`analysis`] | result tables, Table 4, IQM and bootstrap confidence intervals |
+//! | [`results`] | finished runs on disk: records, resume, shards |
+//! | [`experiment`] | runs in parallel, seeds, progress bars, output paths, figure pictures |
+//! | [`figures`] | figures made from other figures' results (Figs. 8 and 11) |
+//! | [`plot`] | PNG figures (plotters) |
 //! | [`rng`] | the one seeded RNG type and per-run seed derivation |
 
 pub mod analysis;

@@ -19,6 +19,8 @@ use crate::error::{DiscoError, Result};
 
 /// Pixels per panel.
 const PANEL: (u32, u32) = (640, 420);
+/// Narrowest figure (room for the title of a one-panel figure).
+const MIN_WIDTH: u32 = 900;
 /// Height of the figure's title strip.
 const TITLE_H: u32 = 36;
 const FONT: &str = "sans-serif";
@@ -61,21 +63,23 @@ pub struct CurvePanel {
     pub x_label: String,
     /// y-axis label.
     pub y_label: String,
+    /// A logarithmic y axis (for quantities that grow by orders of magnitude).
+    pub log_y: bool,
     /// The curves.
     pub series: Vec<Series>,
 }
 
-/// One histogram panel: bar heights over equal bins of `range`.
+/// One histogram panel: one or more histograms over the same equal bins of
+/// `range`, overlaid with transparency (as the paper's Figs. 2-5 overlay the
+/// positive and the negative input).
 #[derive(Debug, Clone)]
 pub struct BarPanel {
     /// Panel caption.
     pub title: String,
-    /// Bar heights (fractions), one per bin.
-    pub heights: Vec<f64>,
+    /// (legend label, colour, bar heights (fractions), one per bin).
+    pub bars: Vec<(String, [u8; 3], Vec<f64>)>,
     /// The bins' span.
     pub range: (f64, f64),
-    /// Bar colour.
-    pub color: [u8; 3],
     /// x-axis label.
     pub x_label: String,
 }
@@ -107,7 +111,7 @@ fn figure<T>(
     register_font()?;
     let cols = cols.clamp(1, panels.len());
     let rows = panels.len().div_ceil(cols);
-    let (w, h) = (PANEL.0 * cols as u32, PANEL.1 * rows as u32 + TITLE_H);
+    let (w, h) = ((PANEL.0 * cols as u32).max(MIN_WIDTH), PANEL.1 * rows as u32 + TITLE_H);
     let mut buf = vec![0u8; (w * h * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
@@ -144,70 +148,133 @@ fn padded(lo: f64, hi: f64) -> (f64, f64) {
 /// Curves (mean over seeds with a shaded mean ± std band), one panel per [`CurvePanel`].
 pub fn curves_png(path: &Path, title: &str, panels: &[CurvePanel], cols: usize) -> Result<()> {
     figure(path, title, panels, cols, |area, p| {
-        let pts = p.series.iter().flat_map(|s| s.points.iter());
         let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-        for &(x, m, sd) in pts {
+        for &(x, m, sd) in p.series.iter().flat_map(|s| s.points.iter()) {
             if m.is_finite() {
                 (x0, x1) = (x0.min(x), x1.max(x));
                 (y0, y1) = (y0.min(m - sd), y1.max(m + sd));
+                if p.log_y {
+                    y0 = y0.min(m);
+                }
             }
         }
         let (x0, x1) = if x0 < x1 { (x0, x1) } else { (0.0, 1.0) };
-        let (y0, y1) = padded(y0, y1);
-        let mut chart = ChartBuilder::on(area)
-            .caption(&p.title, (FONT, 17))
-            .margin(10)
-            .x_label_area_size(38)
-            .y_label_area_size(56)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(plot_err)?;
-        chart
-            .configure_mesh()
-            .x_desc(p.x_label.as_str())
-            .y_desc(p.y_label.as_str())
-            .x_label_formatter(&|x| {
-                if x.abs() >= 1000.0 {
-                    format!("{}k", x / 1000.0)
-                } else {
-                    format!("{x}")
-                }
-            })
-            .label_style((FONT, 13))
-            .light_line_style(RGBColor(235, 235, 235))
-            .draw()
-            .map_err(plot_err)?;
-        for s in &p.series {
-            let c = rgb(s.color);
-            let good: Vec<(f64, f64, f64)> = s.points.iter().copied().filter(|p| p.1.is_finite()).collect();
-            if good.iter().any(|p| p.2 > 0.0) {
-                let mut band: Vec<(f64, f64)> = good.iter().map(|&(x, m, sd)| (x, m + sd)).collect();
-                band.extend(good.iter().rev().map(|&(x, m, sd)| (x, m - sd)));
-                chart
-                    .draw_series(std::iter::once(Polygon::new(band, c.mix(0.18).filled())))
-                    .map_err(plot_err)?;
+        if p.log_y {
+            // Bands are clipped at a hundredth of the smallest mean.
+            let floor = p
+                .series
+                .iter()
+                .flat_map(|s| s.points.iter().map(|q| q.1))
+                .filter(|&m| m > 0.0)
+                .fold(f64::MAX, f64::min);
+            let floor = if floor < f64::MAX { floor / 100.0 } else { 1e-3 };
+            let y1 = y1.max(floor * 10.0) * 1.5;
+            let chart = ChartBuilder::on(area)
+                .caption(&p.title, (FONT, 17))
+                .margin(10)
+                .x_label_area_size(38)
+                .y_label_area_size(56)
+                .build_cartesian_2d(x0..x1, (floor..y1).log_scale())
+                .map_err(plot_err)?;
+            draw_curves(chart, p, floor)
+        } else {
+            let (y0, y1) = padded(y0, y1);
+            let chart = ChartBuilder::on(area)
+                .caption(&p.title, (FONT, 17))
+                .margin(10)
+                .x_label_area_size(38)
+                .y_label_area_size(56)
+                .build_cartesian_2d(x0..x1, y0..y1)
+                .map_err(plot_err)?;
+            draw_curves(chart, p, f64::MIN)
+        }
+    })
+}
+
+/// The mesh, bands, lines and legend of one curve panel; values below `floor` are clipped to it.
+fn draw_curves<'a, Y>(
+    mut chart: ChartContext<'a, BitMapBackend<'a>, Cartesian2d<plotters::coord::types::RangedCoordf64, Y>>,
+    p: &CurvePanel,
+    floor: f64,
+) -> Result<()>
+where
+    Y: Ranged<ValueType = f64> + plotters::coord::ranged1d::ValueFormatter<f64>,
+{
+    chart
+        .configure_mesh()
+        .x_desc(p.x_label.as_str())
+        .y_desc(p.y_label.as_str())
+        .x_label_formatter(&|x| {
+            if x.abs() >= 1000.0 {
+                format!("{}k", x / 1000.0)
+            } else {
+                format!("{x}")
             }
+        })
+        .label_style((FONT, 13))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(plot_err)?;
+    let clip = |v: f64| v.max(floor);
+    for s in &p.series {
+        let c = rgb(s.color);
+        let good: Vec<(f64, f64, f64)> = s.points.iter().copied().filter(|p| p.1.is_finite()).collect();
+        if good.iter().any(|p| p.2 > 0.0) {
+            let mut band: Vec<(f64, f64)> = good.iter().map(|&(x, m, sd)| (x, clip(m + sd))).collect();
+            band.extend(good.iter().rev().map(|&(x, m, sd)| (x, clip(m - sd))));
             chart
-                .draw_series(LineSeries::new(good.iter().map(|&(x, m, _)| (x, m)), c.stroke_width(2)))
-                .map_err(plot_err)?
-                .label(s.label.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(3)));
+                .draw_series(std::iter::once(Polygon::new(band, c.mix(0.18).filled())))
+                .map_err(plot_err)?;
         }
         chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .label_font((FONT, 13))
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(180, 180, 180))
-            .draw()
-            .map_err(plot_err)
-    })
+            .draw_series(LineSeries::new(
+                good.iter().map(|&(x, m, _)| (x, clip(m))),
+                c.stroke_width(2),
+            ))
+            .map_err(plot_err)?
+            .label(s.label.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(3)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .label_font((FONT, 13))
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(180, 180, 180))
+        .draw()
+        .map_err(plot_err)
+}
+
+/// A centred moving average of (x, mean, std) points over `window` points (odd
+/// or not, clipped at the ends); `window` <= 1 returns them unchanged.
+pub fn smooth(points: &[(f64, f64, f64)], window: usize) -> Vec<(f64, f64, f64)> {
+    if window <= 1 {
+        return points.to_vec();
+    }
+    let half = window / 2;
+    (0..points.len())
+        .map(|i| {
+            let lo = i.saturating_sub(half);
+            let hi = (i + half + 1).min(points.len());
+            let n = (hi - lo) as f64;
+            let (m, sd) = points[lo..hi]
+                .iter()
+                .fold((0.0, 0.0), |(a, b), &(_, m, sd)| (a + m, b + sd));
+            (points[i].0, m / n, sd / n)
+        })
+        .collect()
 }
 
 /// Histograms, one panel per [`BarPanel`].
 pub fn bars_png(path: &Path, title: &str, panels: &[BarPanel], cols: usize) -> Result<()> {
     figure(path, title, panels, cols, |area, p| {
-        let n = p.heights.len().max(1);
-        let top = p.heights.iter().copied().fold(0.0f64, f64::max).max(0.05) * 1.1;
+        let top = p
+            .bars
+            .iter()
+            .flat_map(|b| b.2.iter().copied())
+            .fold(0.0f64, f64::max)
+            .max(0.05)
+            * 1.1;
         let (lo, hi) = p.range;
         let mut chart = ChartBuilder::on(area)
             .caption(&p.title, (FONT, 17))
@@ -224,15 +291,26 @@ pub fn bars_png(path: &Path, title: &str, panels: &[BarPanel], cols: usize) -> R
             .light_line_style(RGBColor(235, 235, 235))
             .draw()
             .map_err(plot_err)?;
-        let width = (hi - lo) / n as f64;
-        let c = rgb(p.color);
+        for (label, color, heights) in &p.bars {
+            let width = (hi - lo) / heights.len().max(1) as f64;
+            let c = rgb(*color);
+            chart
+                .draw_series(heights.iter().enumerate().map(|(i, &v)| {
+                    let x = lo + i as f64 * width;
+                    Rectangle::new([(x + width * 0.06, 0.0), (x + width * 0.94, v)], c.mix(0.6).filled())
+                }))
+                .map_err(plot_err)?
+                .label(label.as_str())
+                .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], c.mix(0.6).filled()));
+        }
         chart
-            .draw_series(p.heights.iter().enumerate().map(|(i, &v)| {
-                let x = lo + i as f64 * width;
-                Rectangle::new([(x + width * 0.06, 0.0), (x + width * 0.94, v)], c.filled())
-            }))
-            .map_err(plot_err)?;
-        Ok(())
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperMiddle)
+            .label_font((FONT, 13))
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(180, 180, 180))
+            .draw()
+            .map_err(plot_err)
     })
 }
 
@@ -249,9 +327,15 @@ pub fn heatmaps_png(path: &Path, title: &str, panels: &[HeatPanel], cols: usize)
             .y_label_area_size(56)
             .build_cartesian_2d(0.0..c as f64, r as f64..0.0)
             .map_err(plot_err)?;
+        // Cell (i, j) spans [j, j + 1) x [i, i + 1): whole-number ticks mark the
+        // cells' left (top) edges.
         chart
             .configure_mesh()
             .disable_mesh()
+            .x_labels((c + 1).min(9))
+            .y_labels((r + 1).min(9))
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .y_label_formatter(&|v| format!("{v:.0}"))
             .x_desc(p.x_label.as_str())
             .y_desc(p.y_label.as_str())
             .label_style((FONT, 13))
@@ -282,6 +366,29 @@ mod tests {
         (info.width, info.height, buf)
     }
 
+    fn panel_log() -> CurvePanel {
+        CurvePanel {
+            title: "amplitude".into(),
+            x_label: "iteration".into(),
+            y_label: "mean |x|".into(),
+            log_y: true,
+            series: vec![Series {
+                label: "STE".into(),
+                color: [255, 127, 14],
+                points: (1..50).map(|i| (i as f64, (i as f64).exp2(), 2.0)).collect(),
+            }],
+        }
+    }
+
+    #[test]
+    fn smoothing_averages_a_centred_window() {
+        let pts: Vec<(f64, f64, f64)> = (0..5).map(|i| (i as f64, i as f64, 1.0)).collect();
+        let s = smooth(&pts, 3);
+        assert_eq!(s[2], (2.0, 2.0, 1.0));
+        assert_eq!(s[0], (0.0, 0.5, 1.0));
+        assert_eq!(smooth(&pts, 1), pts);
+    }
+
     #[test]
     fn figures_are_pngs_of_the_grid_size_with_the_series_colour_and_deterministic() {
         let dir = std::env::temp_dir().join(format!("disco-plot-{}", std::process::id()));
@@ -291,6 +398,7 @@ mod tests {
             title: "return".into(),
             x_label: "iteration".into(),
             y_label: "return".into(),
+            log_y: false,
             series: vec![Series {
                 label: "ST-DRU".into(),
                 color,
@@ -300,7 +408,7 @@ mod tests {
         let a = dir.join("a.png");
         curves_png(&a, "Test", &[panel.clone(), panel.clone(), panel.clone()], 2).unwrap();
         let (w, h, px) = decode(&a);
-        assert_eq!((w, h), (2 * PANEL.0, 2 * PANEL.1 + TITLE_H));
+        assert_eq!((w, h), ((2 * PANEL.0).max(MIN_WIDTH), 2 * PANEL.1 + TITLE_H));
         let has = |c: [u8; 3]| px.chunks_exact(3).any(|p| p == c);
         assert!(has(color), "the line's colour is drawn");
         assert!(px.chunks_exact(3).filter(|p| *p == [255, 255, 255]).count() > px.len() / 6);
@@ -310,16 +418,19 @@ mod tests {
 
         let bars = BarPanel {
             title: "h".into(),
-            heights: vec![0.1, 0.5, 0.4],
+            bars: vec![("x = +1".into(), [31, 119, 180], vec![0.1, 0.5, 0.4])],
             range: (0.0, 1.0),
-            color: [31, 119, 180],
             x_label: "output".into(),
         };
         bars_png(&dir.join("c.png"), "Bars", &[bars], 1).unwrap();
-        assert!(decode(&dir.join("c.png"))
-            .2
-            .chunks_exact(3)
-            .any(|p| p == [31, 119, 180]));
+        // Bars are drawn at 60% over white: 0.6 * c + 0.4 * 255.
+        let mixed = [31u8, 119, 180].map(|c| (0.6 * f64::from(c) + 0.4 * 255.0).round() as u8);
+        let px = decode(&dir.join("c.png")).2;
+        assert!(
+            px.chunks_exact(3)
+                .any(|p| p.iter().zip(mixed).all(|(&a, b)| a.abs_diff(b) <= 1)),
+            "no bar of colour {mixed:?}"
+        );
         let heat = HeatPanel {
             title: "m".into(),
             values: Array2::from_shape_fn((2, 8), |(i, j)| (i * j) as f64),
@@ -330,6 +441,8 @@ mod tests {
         // The maximum is drawn in the scale's darkest colour.
         assert!(decode(&dir.join("d.png")).2.chunks_exact(3).any(|p| p == [8, 48, 107]));
         assert!(curves_png(&dir.join("e.png"), "none", &[], 1).is_err());
+        let mut log = panel_log();
+        curves_png(&dir.join("f.png"), "Log", std::slice::from_mut(&mut log), 1).unwrap();
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -15,6 +15,27 @@ use crate::experiment::{Figure, SweepArgs, Task};
 /// EWMA weight per iteration of the smoothed amplitude (paper Fig. 8: 5e-5).
 pub const EWMA_ALPHA: f64 = 5e-5;
 
+/// A figure from its names, task, config and protocol episodes.
+fn figure(
+    binary: &'static str,
+    experiment: &'static str,
+    (title, paper_words): (&'static str, &'static str),
+    task: Task,
+    train: TrainConfig,
+    protocol_episodes: usize,
+) -> Figure {
+    Figure {
+        binary,
+        experiment,
+        title,
+        paper_words,
+        task,
+        train,
+        ewma_alpha: EWMA_ALPHA,
+        protocol_episodes,
+    }
+}
+
 /// The shared trainer defaults with a budget, `--quick`'s smaller budget (which
 /// also caps the seeds per unit), then the user's flags, in that order.
 fn resolve(base: TrainConfig, quick: (usize, usize), sweep: &mut SweepArgs, flags: &TrainArgs) -> TrainConfig {
@@ -58,18 +79,17 @@ impl MatrixPreset {
         resolve(base, (self.quick_iterations, self.quick_seeds), sweep, flags)
     }
 
-    /// The figure of this experiment with a (possibly changed) task and a resolved config.
+    /// The figure of this experiment with a (possibly changed) task and a resolved
+    /// config; the final protocol is counted over 2,000 evaluation episodes.
     pub fn figure(&self, task: Task, train: TrainConfig) -> Figure {
-        Figure {
-            binary: self.binary,
-            experiment: self.experiment,
-            title: self.title,
-            paper_words: self.paper_words,
+        figure(
+            self.binary,
+            self.experiment,
+            (self.title, self.paper_words),
             task,
             train,
-            ewma_alpha: EWMA_ALPHA,
-            protocol_episodes: 2_000,
-        }
+            2_000,
+        )
     }
 
     /// Simple Matrix (Fig. 6): N = 3, M = 4, 2 bits, about 80k iterations.
@@ -169,18 +189,17 @@ impl SlPreset {
         resolve(base, (self.quick_iterations, self.quick_seeds), sweep, flags)
     }
 
-    /// The figure of this experiment with a (possibly changed) task and a resolved config.
+    /// The figure of this experiment with a (possibly changed) task and a resolved
+    /// config; the final protocol is counted over 100 evaluation episodes.
     pub fn figure(&self, task: Task, train: TrainConfig) -> Figure {
-        Figure {
-            binary: self.binary,
-            experiment: self.experiment,
-            title: self.title,
-            paper_words: self.paper_words,
+        figure(
+            self.binary,
+            self.experiment,
+            (self.title, self.paper_words),
             task,
             train,
-            ewma_alpha: EWMA_ALPHA,
-            protocol_episodes: 100,
-        }
+            100,
+        )
     }
 
     /// Speaker-listener (Fig. 9): 3-bit messages, a perfect channel, v3 physics,

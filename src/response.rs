@@ -274,16 +274,26 @@ pub fn run_figure(fig: &ResponseFigure, args: &ResponseArgs) -> Result<Vec<Histo
     let out = args.out_dir.join(format!("{}.md", fig.binary));
     crate::analysis::write_atomic(&out, md.as_bytes())?;
     let png = args.out_dir.join("figures").join(format!("{}.png", fig.binary));
-    let panels: Vec<crate::plot::BarPanel> = hists
-        .iter()
-        .map(|h| crate::plot::BarPanel {
-            title: format!("{} mode, input x = {}", h.mode, h.x),
-            heights: h.fractions.clone(),
-            range: (0.0, 1.0),
-            color: if h.x > 0.0 { fig.unit.color() } else { [150, 150, 150] },
-            x_label: "unit output".into(),
-        })
-        .collect();
+    // The paper's layout: training mode left, evaluation right; |x| = 0.1 above,
+    // 2.0 below; the positive input in the unit's colour over the negative in grey.
+    let mut panels = Vec::new();
+    for mag in MAGNITUDES {
+        for mode in ["train", "eval"] {
+            let pick = |x: f32| hists.iter().find(|h| h.mode == mode && h.x == x);
+            let (Some(pos), Some(neg)) = (pick(mag), pick(-mag)) else {
+                continue;
+            };
+            panels.push(crate::plot::BarPanel {
+                title: format!("{mode} mode, input x = ±{mag}"),
+                bars: vec![
+                    (format!("x = -{mag}"), [120, 120, 120], neg.fractions.clone()),
+                    (format!("x = +{mag}"), fig.unit.color(), pos.fractions.clone()),
+                ],
+                range: (0.0, 1.0),
+                x_label: "unit output".into(),
+            });
+        }
+    }
     crate::plot::bars_png(
         &png,
         &format!("{}: {} outputs per bin", fig.title, fig.unit.label()),

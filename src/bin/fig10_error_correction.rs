@@ -5,7 +5,7 @@
 //! The trained networks are saved for `fig11_confusion_matrices`.
 //!
 //! The setup (`MatrixPreset::error_correction`): N = 10 agents, M = 2 numbers, 3-bit messages,
-//! each message copy corrupted with probability 1/2 by one flipped bit (in training and evaluation); 5 units x 5 seeds x 50k iterations, in parallel over the cores;
+//! each message copy corrupted with probability 1/2 by one flipped bit (in training and evaluation); (5 units + 2 baselines) x 5 seeds x 50k iterations, in parallel over the cores;
 //! `--quick` runs 10k iterations x 2 seeds in about a minute. The README's "Results" has our numbers.
 //!
 //! `cargo run --release --bin fig10_error_correction`, then `rerun recordings/fig10_error_correction.rrd`;

@@ -4,7 +4,7 @@
 //! (paper Table 4: DRU 2.924, STE 2.999, GS 2.685, ST-DRU 2.944, ST-GS 2.906).
 //!
 //! The setup (`MatrixPreset::simple_matrix`): N = 3 agents, M = 4 numbers, 2-bit messages,
-//! a perfect channel; 5 units x 5 seeds x 80k iterations, in parallel over the cores;
+//! a perfect channel; (5 units + 2 baselines) x 5 seeds x 80k iterations, in parallel over the cores;
 //! `--quick` runs 20k iterations x 2 seeds in about a minute. The README's "Results" has our numbers.
 //!
 //! `cargo run --release --bin fig6_simple_matrix`, then `rerun recordings/fig6_simple_matrix.rrd`;

@@ -6,7 +6,7 @@
 //! Fig. 8 (`fig8_comm_amplitude`) reads the amplitude columns of this figure's table.
 //!
 //! The setup (`MatrixPreset::complex_matrix`): N = 5 agents, M = 256 numbers, 8-bit messages,
-//! a perfect channel; 5 units x 5 seeds x 100k iterations, in parallel over the cores;
+//! a perfect channel; (5 units + 2 baselines) x 5 seeds x 100k iterations, in parallel over the cores;
 //! `--quick` runs 20k iterations x 2 seeds in about a minute. The README's "Results" has our numbers.
 //!
 //! `cargo run --release --bin fig7_complex_matrix`, then `rerun recordings/fig7_complex_matrix.rrd`;

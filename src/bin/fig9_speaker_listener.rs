@@ -8,7 +8,7 @@
 //!
 //! The setup (`SlPreset::speaker_listener`): 3-bit messages from the speaker's
 //! C-Net to the listener's A-Net, v3 physics, DQN with replay and soft target
-//! updates; 5 units x 5 seeds x 20k iterations (one environment step and one
+//! updates; (5 units + 2 baselines) x 5 seeds x 20k iterations (one environment step and one
 //! update each), 10 evaluation episodes every 50 iterations. The recording draws
 //! the listener's path in evaluation episodes.
 //!

@@ -661,10 +661,12 @@ mod tests {
     /// (no gradient back, zero causal influence: the receivers hear only zeros),
     /// while continuous messages carry gradient and, once trained, influence.
     /// For the optimal policy of the Simple Matrix (N = 3, M = 4), agent 1's
-    /// message changes agent 0's answer only when agents 0 and 2 share a number
-    /// (probability 1/4), and then for one of the four intervened messages:
-    /// H(1/4) = 0.81 bits, so the mean over contexts is about 0.2 bits; over 64
-    /// contexts the share of such contexts is 0.25 +- 0.054, so 0.05 is a safe floor.
+    /// message changes agent 0's answer only when agents 0 and 2 share a number,
+    /// and then for one of the four intervened messages (H(1/4) = 0.811 bits).
+    /// All numbers are equal in half the episodes and n0 = n2 in 12 of the other
+    /// 60 tuples, so P(n0 = n2) = 0.5 + 0.5 x 0.2 = 0.6 and the influence is
+    /// 0.6 x 0.811 = 0.49 bits; over 64 contexts the share is 0.6 +- 0.061, so
+    /// [0.3, 0.7] is more than 3 sigma either side.
     #[test]
     fn baselines_cut_or_carry_the_channel_and_the_metrics_see_it() {
         let numbers = vec![0, 0, 0, 1, 2, 3, 3, 3, 3, 2, 1, 2];
@@ -686,7 +688,7 @@ mod tests {
             influence.push(m.causal_influence);
         }
         assert_eq!(influence[0], 0.0, "no-comm: {influence:?}");
-        assert!(influence[1] > 0.05, "continuous: {influence:?}");
+        assert!((0.3..0.7).contains(&influence[1]), "continuous: {influence:?}");
     }
 
     #[test]
