@@ -24,7 +24,10 @@ use crate::dial::{run_matrix, run_speaker_listener, EvalPoint, MatrixSetup, SlSe
 use crate::discretize::UnitKind;
 use crate::error::{DiscoError, Result};
 use crate::record::{config_markdown, Recorder};
-use crate::results::{count_matrix, count_rows, lookup, record_path, Lookup, RunKey, RunRecord, Shard, RECORD_FORMAT};
+use crate::results::{
+    count_matrix, count_rows, lookup, message_matrix, message_rows, record_path, Lookup, RunKey, RunRecord, Shard,
+    RECORD_FORMAT,
+};
 use crate::rng::{derive_seed, rng_from_seed};
 
 /// The flags every sweep binary shares.
@@ -205,6 +208,9 @@ pub struct FinishedRun {
     pub sent_codes: ndarray::Array2<u64>,
     /// counts[number][message] as received, after the channel.
     pub received_codes: ndarray::Array2<u64>,
+    /// The messages of the first evaluation episodes at each evaluation point
+    /// (rows: episode x agent, columns: bits), as the recording shows them.
+    pub eval_messages: Vec<ndarray::Array2<u8>>,
     /// Wall time of the run (when it was trained).
     pub seconds: f64,
     /// Whether it was loaded from disk rather than trained by this sweep.
@@ -387,6 +393,11 @@ fn finished_from_record(job: &Job, rec: RunRecord, path: &Path) -> Result<Finish
         job: *job,
         sent_codes: count_matrix(&rec.sent_codes, path)?,
         received_codes: count_matrix(&rec.received_codes, path)?,
+        eval_messages: rec
+            .messages
+            .iter()
+            .map(|rows| message_matrix(rows, path))
+            .collect::<Result<_>>()?,
         points: rec.points,
         seconds: rec.seconds,
         from_disk: true,
@@ -402,6 +413,7 @@ fn commit_run(fig: &Figure, runs_dir: &Path, run: &FinishedRun) -> Result<()> {
         points: run.points.clone(),
         sent_codes: count_rows(&run.sent_codes),
         received_codes: count_rows(&run.received_codes),
+        messages: run.eval_messages.iter().map(message_rows).collect(),
         seconds: run.seconds,
     };
     let json = serde_json::to_vec(&record).map_err(|e| DiscoError::Table(e.to_string()))?;
@@ -506,10 +518,14 @@ pub fn run_sweep(fig: &Figure, sweep: &SweepArgs) -> Result<SweepOutcome> {
         }
         rec.series_style(&format!("summary/comm/amplitude_ewma/{u}"), u.label(), u.color(), 2.0)?;
     }
-    // Runs found on disk: their points go to the recording as they were measured.
+    // Runs found on disk: their points and messages go to the recording as they were measured.
     for r in &found {
-        for p in &r.points {
-            log_point_scalars(&rec, r.job.unit, r.job.seed_index, p)?;
+        let (u, k) = (r.job.unit, r.job.seed_index);
+        for (i, p) in r.points.iter().enumerate() {
+            log_point_scalars(&rec, u, k, p)?;
+            if let Some(m) = r.eval_messages.get(i) {
+                log_messages(&rec, u, k, m)?;
+            }
         }
     }
 
@@ -546,20 +562,15 @@ pub fn run_sweep(fig: &Figure, sweep: &SweepArgs) -> Result<SweepOutcome> {
             overall.inc(delta);
             bar.set_message(format!("return {:.3}", p.eval_return));
             log_point_scalars(&rec, u, k, p)?;
-            rec.matrix(
-                &format!("messages/{u}/seed{k}"),
-                messages.nrows(),
-                messages.ncols(),
-                messages.iter().map(|&b| f32::from(b)).collect(),
-                ["agent x episode", "bit"],
-                false,
-            )
+            log_messages(&rec, u, k, messages)
         };
         let mut log_err = None;
+        let mut eval_messages = Vec::new();
         let mut prng = rng_from_seed(derive_seed(job.seed, &["protocol"]));
         let (points, sent, received) = match &fig.task {
             Task::Matrix(setup) => {
                 let outcome = run_matrix(setup, &fig.train, u, job.seed, fig.ewma_alpha, |p, ev| {
+                    eval_messages.push(ev.messages.clone());
                     if let Err(e) = log_point(p, &ev.messages) {
                         log_err.get_or_insert(e);
                     }
@@ -577,6 +588,7 @@ pub fn run_sweep(fig: &Figure, sweep: &SweepArgs) -> Result<SweepOutcome> {
             }
             Task::SpeakerListener(setup) => {
                 let outcome = run_speaker_listener(setup, &fig.train, u, job.seed, fig.ewma_alpha, |p, ev| {
+                    eval_messages.push(ev.messages.clone());
                     let r = log_point(p, &ev.messages).and_then(|()| {
                         if k == 0 {
                             if let Some(scene) = ev.scenes.first() {
@@ -601,6 +613,7 @@ pub fn run_sweep(fig: &Figure, sweep: &SweepArgs) -> Result<SweepOutcome> {
             points,
             sent_codes: sent,
             received_codes: received,
+            eval_messages,
             seconds: t0.elapsed().as_secs_f64(),
             from_disk: false,
         };
@@ -743,6 +756,18 @@ pub fn run_sweep(fig: &Figure, sweep: &SweepArgs) -> Result<SweepOutcome> {
         summary,
         trained,
     })
+}
+
+/// The messages of one evaluation point (at the recorder's current iteration).
+fn log_messages(rec: &Recorder, u: UnitKind, k: usize, messages: &ndarray::Array2<u8>) -> Result<()> {
+    rec.matrix(
+        &format!("messages/{u}/seed{k}"),
+        messages.nrows(),
+        messages.ncols(),
+        messages.iter().map(|&b| f32::from(b)).collect(),
+        ["agent x episode", "bit"],
+        false,
+    )
 }
 
 /// A run's scalars at one evaluation point, under the metric names of the tables.

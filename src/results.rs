@@ -30,7 +30,7 @@ use crate::dial::EvalPoint;
 use crate::error::{DiscoError, Result};
 
 /// Format version of [`RunRecord`].
-pub const RECORD_FORMAT: u32 = 1;
+pub const RECORD_FORMAT: u32 = 2;
 
 /// Everything a run's result depends on, as JSON (compared field by field).
 pub type RunKey = serde_json::Value;
@@ -49,6 +49,9 @@ pub struct RunRecord {
     pub sent_codes: Vec<Vec<u64>>,
     /// counts[observation][message] as received.
     pub received_codes: Vec<Vec<u64>>,
+    /// At each evaluation point, the messages of its first episodes, one string
+    /// of `0`/`1` per (episode, agent) row, bit 0 first.
+    pub messages: Vec<Vec<String>>,
     /// Wall time of the run when it was trained.
     pub seconds: f64,
 }
@@ -68,6 +71,33 @@ pub fn count_matrix(rows: &[Vec<u64>], path: &Path) -> Result<Array2<u64>> {
         });
     }
     Ok(Array2::from_shape_fn((rows.len(), cols), |(i, j)| rows[i][j]))
+}
+
+/// Rows of a 0/1 message matrix as strings (`"0110"`).
+pub fn message_rows(m: &Array2<u8>) -> Vec<String> {
+    m.rows()
+        .into_iter()
+        .map(|r| r.iter().map(|&b| if b > 0 { '1' } else { '0' }).collect())
+        .collect()
+}
+
+/// A 0/1 message matrix from its row strings; anything but equal-length rows of
+/// `0` and `1` is an error naming the file.
+pub fn message_matrix(rows: &[String], path: &Path) -> Result<Array2<u8>> {
+    let cols = rows.first().map_or(0, String::len);
+    let bad = || DiscoError::Malformed {
+        path: path.to_path_buf(),
+        why: "message rows must be strings of 0 and 1 of one length".into(),
+    };
+    if rows
+        .iter()
+        .any(|r| r.len() != cols || r.chars().any(|c| c != '0' && c != '1'))
+    {
+        return Err(bad());
+    }
+    Ok(Array2::from_shape_fn((rows.len(), cols), |(i, j)| {
+        u8::from(rows[i].as_bytes()[j] == b'1')
+    }))
 }
 
 /// Where a run's record and table go.
@@ -263,6 +293,7 @@ mod tests {
             points: vec![],
             sent_codes: vec![vec![1, 2], vec![3, 4]],
             received_codes: vec![vec![1, 2], vec![3, 4]],
+            messages: vec![vec!["011".into(), "100".into()]],
             seconds: 1.0,
         };
         fs::write(&path, serde_json::to_vec(&rec).unwrap()).unwrap();
@@ -278,6 +309,18 @@ mod tests {
         assert!(!dir.join("ste-seed0.csv.tmp-123").exists());
         let m = count_matrix(&rec.sent_codes, &path).unwrap();
         assert_eq!(count_rows(&m), rec.sent_codes);
+        let bits = message_matrix(&rec.messages[0], &path).unwrap();
+        assert_eq!(bits.row(0).to_vec(), vec![0, 1, 1]);
+        assert_eq!(message_rows(&bits), rec.messages[0]);
+        assert!(message_matrix(&["01".into(), "2".into()], &path).is_err());
+        // A record of an older format is incompatible, not silently reused.
+        let mut old = rec.clone();
+        old.format = RECORD_FORMAT - 1;
+        fs::write(&path, serde_json::to_vec(&old).unwrap()).unwrap();
+        match lookup(&path, &key).unwrap() {
+            Lookup::Incompatible(why) => assert!(why.contains("format"), "{why}"),
+            other => panic!("expected incompatible, got {other:?}"),
+        }
         let _ = fs::remove_dir_all(&dir);
     }
 }
