@@ -64,6 +64,13 @@ fn response_figures_write_a_decodable_recording_and_a_table() {
         assert!(fs::read_dir(&d)
             .unwrap()
             .any(|e| e.unwrap().path().extension().is_some_and(|x| x == "md")));
+        // The figure as a PNG, where the binary says it wrote it.
+        let png = stdout
+            .lines()
+            .find_map(|l| l.strip_prefix("figure: "))
+            .unwrap_or_else(|| panic!("{bin}: no figure line in {stdout}"));
+        let bytes = fs::read(png).unwrap();
+        assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n") && bytes.len() > 10_000, "{png}");
         let _ = fs::remove_dir_all(&d);
     }
 }

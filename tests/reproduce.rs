@@ -92,6 +92,19 @@ fn union_of_shards_equals_the_whole() {
     run_ok(&small(&whole, 300, &[]));
     let want = table_rows(&whole);
     assert!(want.contains("| simple_matrix | ste |") && want.contains("| error_correction | no-comm |"));
+    // Every figure of the selected experiments, as PNGs.
+    for name in [
+        "fig6_simple_matrix",
+        "fig6_simple_matrix_comm",
+        "fig6_simple_matrix_protocols",
+        "fig10_error_correction",
+        "fig10_error_correction_comm",
+        "fig10_error_correction_protocols",
+        "fig11_confusion_matrices",
+    ] {
+        let bytes = fs::read(whole.join("figures").join(format!("{name}.png"))).unwrap();
+        assert!(bytes.starts_with(b"\x89PNG"), "{name}");
+    }
 
     // Two slices into one folder: after the first, no Table 4; the slices are disjoint.
     let first = run_ok(&small(&shared, 300, &["--shard=1/2"]));

@@ -13,8 +13,8 @@
 //! then finds every run on disk and only writes the figures and Table 4 (the
 //! README has a Slurm example).
 //!
-//! Expect (README "Results"): about 20-25 minutes on 2 cores at the paper's
-//! budgets (5 seeds x 7 units x 4 experiments); `--quick` in about 3 minutes.
+//! Expect (README "Results"): about 19 minutes on 2 cores at the paper's
+//! budgets (5 seeds x 7 units x 4 experiments); `--quick` in about 90 seconds.
 //!
 //! `cargo run --release --bin reproduce`
 
