@@ -243,6 +243,8 @@ pub struct Table4Row {
     pub ci: (f64, f64),
     /// Number of seeds.
     pub seeds: usize,
+    /// The per-seed scores, in seed order.
+    pub scores: Vec<f64>,
     /// Training iterations of the runs (their largest evaluated iteration).
     pub iterations: u64,
     /// Evaluation points pooled.
@@ -491,6 +493,7 @@ pub fn table4(dirs: &[PathBuf]) -> Result<Vec<Table4Row>> {
                 iqm: iqm(&seed_scores),
                 ci: stratified_bootstrap_ci(&[&seed_scores], mean_of, BOOTSTRAP_RESAMPLES, 0.95, &mut rng),
                 seeds: n[i] as usize,
+                scores: seed_scores.clone(),
                 iterations: it[i] as u64,
                 points: pts[i] as usize,
                 message_entropy: mean_of(&pick(&sh)),
@@ -519,6 +522,120 @@ pub fn table4(dirs: &[PathBuf]) -> Result<Vec<Table4Row>> {
     };
     rows.sort_by_key(rank);
     Ok(rows)
+}
+
+/// The best return of an experiment, the top of its normalised score: the game's
+/// maximum for the Matrix games (N agents all right), and for the
+/// speaker-listener the scripted goal-seeking listener on our environment
+/// (-12.29, `tests/speaker_listener.rs`; the reference scores -12).
+pub fn experiment_best(experiment: &str) -> Option<f64> {
+    match experiment {
+        "simple_matrix" => Some(3.0),
+        "complex_matrix" => Some(5.0),
+        "error_correction" => Some(10.0),
+        "speaker_listener" => Some(-12.29),
+        _ => None,
+    }
+}
+
+/// One unit across experiments.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AggregateRow {
+    /// Unit name.
+    pub unit: String,
+    /// IQM of the normalised per-seed scores of every experiment.
+    pub iqm: f64,
+    /// 95% stratified-bootstrap CI of that IQM (experiments are the strata).
+    pub ci: (f64, f64),
+    /// Experiments pooled.
+    pub experiments: usize,
+    /// Runs pooled.
+    pub runs: usize,
+}
+
+/// Every unit across experiments, as rliable aggregates tasks: each seed's score
+/// is normalised to (score - floor) / (best - floor), with floor the
+/// no-communication baseline's mean on that experiment and best
+/// [`experiment_best`] (0: no better than not talking; 1: the best return); the
+/// IQM of all normalised runs, with a 95% stratified-bootstrap CI (resampling
+/// seeds within each experiment). Uses the experiments that have a floor and a
+/// best, and the units present on all of them.
+pub fn aggregate(rows: &[Table4Row]) -> Vec<AggregateRow> {
+    let floors: Vec<(&str, f64, f64)> = rows
+        .iter()
+        .filter(|r| r.unit == UnitKind::NoComm.name())
+        .filter_map(|r| experiment_best(&r.experiment).map(|best| (r.experiment.as_str(), r.mean, best)))
+        .filter(|(_, floor, best)| best > floor)
+        .collect();
+    if floors.is_empty() {
+        return Vec::new();
+    }
+    let mut units: Vec<&str> = Vec::new();
+    for r in rows {
+        if !units.contains(&r.unit.as_str()) {
+            units.push(&r.unit);
+        }
+    }
+    units
+        .into_iter()
+        .filter_map(|u| {
+            let strata: Vec<Vec<f64>> = floors
+                .iter()
+                .map(|&(e, floor, best)| {
+                    rows.iter()
+                        .find(|r| r.experiment == e && r.unit == u)
+                        .map(|r| r.scores.iter().map(|s| (s - floor) / (best - floor)).collect())
+                })
+                .collect::<Option<_>>()?;
+            let pooled: Vec<f64> = strata.iter().flatten().copied().collect();
+            let refs: Vec<&[f64]> = strata.iter().map(|v| v.as_slice()).collect();
+            let mut rng = crate::rng::rng_from_seed(crate::rng::derive_seed(0, &["aggregate", u]));
+            Some(AggregateRow {
+                unit: u.to_string(),
+                iqm: iqm(&pooled),
+                ci: stratified_bootstrap_ci(&refs, iqm, BOOTSTRAP_RESAMPLES, 0.95, &mut rng),
+                experiments: strata.len(),
+                runs: pooled.len(),
+            })
+        })
+        .collect()
+}
+
+/// The aggregate table as Markdown (empty when no experiment has a no-comm floor).
+pub fn aggregate_markdown(rows: &[AggregateRow]) -> String {
+    if rows.is_empty() {
+        return String::new();
+    }
+    let mut s = String::from(
+        "\n## Across experiments\n\nEach seed's score normalised to (score - floor) / (best - floor): floor = the \
+         no-comm baseline's mean on that experiment, best = the game's maximum (3, 5, 10) or, for the \
+         speaker-listener, a scripted goal-seeking listener (-12.29). IQM over all runs, 95% stratified-bootstrap \
+         CI (seeds resampled within each experiment).\n\n| unit | normalised IQM | 95% CI | experiments | runs |\n|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "| {} | {:.3} | [{:.3}, {:.3}] | {} | {} |\n",
+            r.unit, r.iqm, r.ci.0, r.ci.1, r.experiments, r.runs
+        ));
+    }
+    s
+}
+
+/// The whole `table4.md`: what the numbers are, Table 4, and the aggregate
+/// across experiments; `sources` names the folders read.
+pub fn table4_document(rows: &[Table4Row], sources: &str) -> String {
+    format!(
+        "# Table 4: evaluation return over the final 10% of training iterations\n\n\
+         Mean ± standard deviation over every evaluation point in the final 10% of each run, \
+         pooled over seeds (the paper's statistic). A seed's score is the mean of its final 10%; \
+         IQM is the interquartile mean of the seed scores, and the 95% CI is a percentile \
+         bootstrap ({BOOTSTRAP_RESAMPLES} resamples) of their mean (Agarwal et al. 2021). H(m), I(obs; m) \
+         and influence are the final-10% message entropy, speaker consistency and causal influence \
+         in bits, mean over seeds (Lowe et al. 2019). `no-comm` and `continuous` are our baselines.\n\n\
+         Generated by `cargo run --release --bin table4` (or `reproduce`) from `{sources}`.\n\n{}{}",
+        table4_markdown(rows),
+        aggregate_markdown(&aggregate(rows))
+    )
 }
 
 /// Our Table 4 beside the paper's, as Markdown, with the statistics beyond mean ± std
@@ -665,6 +782,48 @@ mod tests {
     fn empty_or_missing_folder_is_an_error() {
         let e = table4(&[PathBuf::from("/no/such/folder")]).unwrap_err().to_string();
         assert!(e.contains("/no/such/folder"));
+    }
+
+    #[test]
+    fn the_aggregate_normalises_between_the_no_comm_floor_and_the_best_return() {
+        let row = |experiment: &str, unit: &str, scores: Vec<f64>| Table4Row {
+            experiment: experiment.into(),
+            unit: unit.into(),
+            mean: mean_of(&scores),
+            std: 0.0,
+            iqm: iqm(&scores),
+            ci: (0.0, 0.0),
+            seeds: scores.len(),
+            scores,
+            iterations: 100,
+            points: 10,
+            message_entropy: 0.0,
+            speaker_consistency: 0.0,
+            causal_influence: 0.0,
+        };
+        let rows = vec![
+            row("simple_matrix", "ste", vec![3.0, 3.0, 3.0]),
+            row("simple_matrix", "dru", vec![2.25, 2.25, 2.25]),
+            row("simple_matrix", "no-comm", vec![1.5, 1.5, 1.5]),
+            row("error_correction", "ste", vec![10.0, 10.0, 10.0]),
+            row("error_correction", "dru", vec![7.5, 7.5, 7.5]),
+            row("error_correction", "no-comm", vec![5.0, 5.0, 5.0]),
+            // A unit missing from one experiment is left out.
+            row("error_correction", "gs", vec![9.0, 9.0, 9.0]),
+        ];
+        let agg = aggregate(&rows);
+        // One row per unit, in first-seen order.
+        let names: Vec<&str> = agg.iter().map(|r| r.unit.as_str()).collect();
+        assert_eq!(names, ["ste", "dru", "no-comm"]);
+        let get = |u: &str| agg.iter().find(|r| r.unit == u).cloned();
+        let ste = get("ste").unwrap();
+        assert_eq!((ste.iqm, ste.ci, ste.experiments, ste.runs), (1.0, (1.0, 1.0), 2, 6));
+        assert_eq!(get("dru").unwrap().iqm, 0.5);
+        assert_eq!(get("no-comm").unwrap().iqm, 0.0);
+        assert!(get("gs").is_none());
+        assert!(aggregate_markdown(&agg).contains("| ste | 1.000 | [1.000, 1.000] | 2 | 6 |"));
+        // Without a floor there is nothing to normalise by.
+        assert!(aggregate(&rows[..2]).is_empty());
     }
 
     #[test]
