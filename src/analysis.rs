@@ -690,18 +690,22 @@ pub fn curve_over_seeds(points: &[&[EvalPoint]], value: impl Fn(&EvalPoint) -> f
         .collect()
 }
 
+/// The evaluation points in the final 10% of a run's iterations (iteration >
+/// 0.9 x its last): what Table 4 and every final-10% figure average.
+pub fn final_tenth_points(points: &[EvalPoint]) -> impl Iterator<Item = &EvalPoint> {
+    let cut = points.last().map_or(0.0, |p| p.iteration as f64 * 0.9);
+    points.iter().filter(move |p| p.iteration as f64 > cut)
+}
+
+/// Mean of one column over the final 10% of a run (NaN for an empty run).
+pub fn final_mean_of(points: &[EvalPoint], value: impl Fn(&EvalPoint) -> f64) -> f64 {
+    let tail: Vec<f64> = final_tenth_points(points).map(value).collect();
+    tail.iter().sum::<f64>() / tail.len() as f64
+}
+
 /// Mean of the final 10% of one run's evaluation returns.
 pub fn final_mean(points: &[EvalPoint]) -> f64 {
-    let Some(last) = points.last() else {
-        return f64::NAN;
-    };
-    let cut = last.iteration as f64 * 0.9;
-    let tail: Vec<f64> = points
-        .iter()
-        .filter(|p| p.iteration as f64 > cut)
-        .map(|p| p.eval_return)
-        .collect();
-    tail.iter().sum::<f64>() / tail.len() as f64
+    final_mean_of(points, |p| p.eval_return)
 }
 
 #[cfg(test)]

@@ -674,12 +674,7 @@ pub fn run_sweep(fig: &Figure, sweep: &SweepArgs) -> Result<SweepOutcome> {
         }
         let tail: Vec<f64> = runs
             .iter()
-            .flat_map(|r| {
-                let cut = r.last().map_or(0.0, |p| p.iteration as f64 * 0.9);
-                r.iter()
-                    .filter(move |p| p.iteration as f64 > cut)
-                    .map(|p| p.eval_return)
-            })
+            .flat_map(|r| analysis::final_tenth_points(r).map(|p| p.eval_return))
             .collect();
         let (mean, sd) = mean_std(&tail);
         summary.push((u, mean, sd));
@@ -687,7 +682,11 @@ pub fn run_sweep(fig: &Figure, sweep: &SweepArgs) -> Result<SweepOutcome> {
             .map(|(m, s)| format!("{m:.3} ± {s:.3}"))
             .unwrap_or_else(|| "–".into());
         let (h, sc) = protocol_metrics(&finished, u);
-        let ci = runs.iter().map(|r| final_influence(r)).sum::<f64>() / runs.len() as f64;
+        let ci = runs
+            .iter()
+            .map(|r| analysis::final_mean_of(r, |p| p.causal_influence))
+            .sum::<f64>()
+            / runs.len() as f64;
         outcome_md.push_str(&format!(
             "| {} | {mean:.3} ± {sd:.3} | {paper} | {h:.2} | {sc:.2} | {ci:.2} |\n",
             u.label()
@@ -784,17 +783,6 @@ fn log_point_scalars(rec: &Recorder, u: UnitKind, k: usize, p: &EvalPoint) -> Re
     rec.scalar(&format!("comm/message_entropy/{u}/seed{k}"), p.message_entropy)?;
     rec.scalar(&format!("comm/speaker_consistency/{u}/seed{k}"), p.speaker_consistency)?;
     rec.scalar(&format!("comm/causal_influence/{u}/seed{k}"), p.causal_influence)
-}
-
-/// Mean causal influence over the final 10% of a run's evaluation points.
-fn final_influence(points: &[EvalPoint]) -> f64 {
-    let cut = points.last().map_or(0.0, |p| p.iteration as f64 * 0.9);
-    let tail: Vec<f64> = points
-        .iter()
-        .filter(|p| p.iteration as f64 > cut)
-        .map(|p| p.causal_influence)
-        .collect();
-    mean_std(&tail).0
 }
 
 /// Where a figure's trained networks are saved: `<out>/data/networks/<binary>/`,
@@ -913,8 +901,12 @@ pub fn print_summary(experiment: &str, summary: &[(UnitKind, f64, f64)]) {
 /// `<binary>_protocols.png` (seed 0's final protocol per unit, as sent and, for
 /// a noisy channel, as received). Returns the paths written.
 pub fn sweep_figures(fig: &Figure, runs: &[&FinishedRun], figures_dir: &Path) -> Result<Vec<PathBuf>> {
-    let mut units: Vec<UnitKind> = runs.iter().map(|r| r.job.unit).collect();
-    units.dedup();
+    let mut units: Vec<UnitKind> = Vec::new();
+    for r in runs {
+        if !units.contains(&r.job.unit) {
+            units.push(r.job.unit);
+        }
+    }
     // Curves are smoothed over about 1% of the evaluations (the raw points are in
     // the recording and the tables).
     let n_points = runs.first().map_or(0, |r| r.points.len());

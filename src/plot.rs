@@ -137,6 +137,19 @@ fn figure<T>(
     crate::analysis::write_atomic(path, &png_bytes)
 }
 
+/// A panel's chart: caption, margin and label areas, the same in every figure.
+fn panel_builder<'a, 'b>(
+    area: &'a DrawingArea<BitMapBackend<'b>, Shift>,
+    title: &str,
+) -> ChartBuilder<'a, 'b, BitMapBackend<'b>> {
+    let mut b = ChartBuilder::on(area);
+    b.caption(title, (FONT, 17))
+        .margin(10)
+        .x_label_area_size(38)
+        .y_label_area_size(56);
+    b
+}
+
 fn padded(lo: f64, hi: f64) -> (f64, f64) {
     if !(lo.is_finite() && hi.is_finite()) {
         return (0.0, 1.0);
@@ -169,21 +182,13 @@ pub fn curves_png(path: &Path, title: &str, panels: &[CurvePanel], cols: usize) 
                 .fold(f64::MAX, f64::min);
             let floor = if floor < f64::MAX { floor / 100.0 } else { 1e-3 };
             let y1 = y1.max(floor * 10.0) * 1.5;
-            let chart = ChartBuilder::on(area)
-                .caption(&p.title, (FONT, 17))
-                .margin(10)
-                .x_label_area_size(38)
-                .y_label_area_size(56)
+            let chart = panel_builder(area, &p.title)
                 .build_cartesian_2d(x0..x1, (floor..y1).log_scale())
                 .map_err(plot_err)?;
             draw_curves(chart, p, floor)
         } else {
             let (y0, y1) = padded(y0, y1);
-            let chart = ChartBuilder::on(area)
-                .caption(&p.title, (FONT, 17))
-                .margin(10)
-                .x_label_area_size(38)
-                .y_label_area_size(56)
+            let chart = panel_builder(area, &p.title)
                 .build_cartesian_2d(x0..x1, y0..y1)
                 .map_err(plot_err)?;
             draw_curves(chart, p, f64::MIN)
@@ -276,11 +281,7 @@ pub fn bars_png(path: &Path, title: &str, panels: &[BarPanel], cols: usize) -> R
             .max(0.05)
             * 1.1;
         let (lo, hi) = p.range;
-        let mut chart = ChartBuilder::on(area)
-            .caption(&p.title, (FONT, 17))
-            .margin(10)
-            .x_label_area_size(38)
-            .y_label_area_size(56)
+        let mut chart = panel_builder(area, &p.title)
             .build_cartesian_2d(lo..hi, 0.0..top)
             .map_err(plot_err)?;
         chart
@@ -320,11 +321,7 @@ pub fn heatmaps_png(path: &Path, title: &str, panels: &[HeatPanel], cols: usize)
     figure(path, title, panels, cols, |area, p| {
         let (r, c) = p.values.dim();
         let max = p.values.iter().copied().fold(0.0f64, f64::max).max(1e-12);
-        let mut chart = ChartBuilder::on(area)
-            .caption(&p.title, (FONT, 17))
-            .margin(10)
-            .x_label_area_size(38)
-            .y_label_area_size(56)
+        let mut chart = panel_builder(area, &p.title)
             .build_cartesian_2d(0.0..c as f64, r as f64..0.0)
             .map_err(plot_err)?;
         // Cell (i, j) spans [j, j + 1) x [i, i + 1): whole-number ticks mark the
