@@ -1,20 +1,21 @@
-//! Training speed of the DIAL trainer, one thread, per experiment and unit.
+//! Training speed of the DIAL trainers, one thread, per experiment and unit.
 //!
-//! `cargo bench --bench training` prints training iterations per second for the
-//! Simple and Complex Matrix, the error-correction game and the speaker-listener
-//! scenario for every unit, and
+//! `cargo bench --bench training` prints training iterations per second for
+//! every experiment of the registry and every unit, each trainer built and
+//! driven through the trainer interface (`Task::build`, `Trainer::train_iteration`)
+//! as the sweeps drive it, so a new task is benchmarked without a change here;
 //! the FLOPs per iteration of the Complex Matrix's matrix products against the
-//! core's peak, and the cost of the per-evaluation communication metrics as a
+//! core's peak; and the cost of the per-evaluation communication metrics as a
 //! share of training. `cargo bench --bench training -- --fig7` also times the
 //! whole `fig7_complex_matrix` sweep at its defaults (35 runs, about 8 minutes).
 
 use std::time::Instant;
 
 use disco::config::TrainConfig;
-use disco::dial::{MatrixSetup, MatrixTrainer, SlTrainer};
+use disco::dial::{MatrixSetup, TrainWindow};
 use disco::discretize::UnitKind;
-use disco::experiment::{run_sweep, Figure, SweepArgs, Task};
-use disco::presets::{MatrixPreset, SlPreset};
+use disco::experiment::{run_sweep, SweepArgs};
+use disco::registry::{self, Experiment};
 
 /// Multiply-add FLOPs (2 per MAC) of one training iteration's dense products:
 /// forward, the weight gradients and the input gradients. Gathers and element-wise
@@ -30,63 +31,54 @@ fn flops_per_iteration(setup: &MatrixSetup, cfg: &TrainConfig) -> f64 {
     c + an
 }
 
-fn bench(name: &str, setup: &MatrixSetup, iterations: usize) {
-    let cfg = TrainConfig::default();
+/// Iterations timed per experiment (a few seconds each on one core).
+fn timed_iterations(e: Experiment) -> usize {
+    match e {
+        Experiment::SimpleMatrix => 20_000,
+        Experiment::SpeakerListener => 10_000,
+        _ => 5_000,
+    }
+}
+
+fn bench(e: Experiment) {
+    let mut sweep = SweepArgs::for_test(&std::env::temp_dir());
+    let fig = e
+        .figure(e.task(), &mut sweep, &Default::default())
+        .expect("the paper's experiments are valid");
+    let cfg = &fig.train;
+    let complex_flops = flops_per_iteration(&registry::COMPLEX_MATRIX, cfg);
+    let iterations = timed_iterations(e);
     for unit in UnitKind::ALL {
-        let mut t = MatrixTrainer::new(setup.clone(), cfg.clone(), unit, 1).expect("valid setup");
-        for _ in 0..200 {
-            t.train_iteration();
+        let mut t = fig.task.build(cfg, unit, 1).expect("valid setup");
+        let mut window = TrainWindow::new(fig.ewma_alpha);
+        // Warm up past the start of learning (replay) and the first allocations.
+        for _ in 0..cfg.learning_starts + 200 {
+            t.train_iteration(&mut window).expect("trains");
         }
         let t0 = Instant::now();
         for _ in 0..iterations {
-            t.train_iteration();
+            t.train_iteration(&mut window).expect("trains");
         }
-        let dt = t0.elapsed().as_secs_f64();
-        let ips = iterations as f64 / dt;
-        let gflops = flops_per_iteration(setup, &cfg) * ips / 1e9;
+        let ips = iterations as f64 / t0.elapsed().as_secs_f64();
         // The communication metrics run once per evaluation (every eval_every iterations).
         let mut rng = disco::rng::rng_from_seed(2);
         let reps = 20;
         let t1 = Instant::now();
         for _ in 0..reps {
-            std::hint::black_box(t.comm_metrics(&mut rng));
+            std::hint::black_box(t.comm_metrics(&mut rng).expect("measures"));
         }
         let metric_s = t1.elapsed().as_secs_f64() / reps as f64;
         let overhead = 100.0 * metric_s / (cfg.eval_every as f64 / ips);
+        let products = if e == Experiment::ComplexMatrix {
+            format!("   {:>6.2} GFLOP/s in products", complex_flops * ips / 1e9)
+        } else {
+            String::new()
+        };
         println!(
-            "{name:<16} {:<10} {ips:>9.0} it/s   {gflops:>6.2} GFLOP/s in products   metrics {:>6.2} ms per evaluation = {overhead:.1}% of training",
+            "{:<16} {:<10} {ips:>9.0} it/s{products}   metrics {:>6.2} ms per evaluation = {overhead:.1}% of training",
+            e.entry().name,
             unit.label(),
             metric_s * 1e3
-        );
-    }
-}
-
-/// Speaker-listener iterations (one environment step + one replayed update) per second.
-fn bench_speaker_listener(iterations: usize) {
-    let cfg = TrainConfig::default();
-    for unit in UnitKind::ALL {
-        let mut t = SlTrainer::new(SlPreset::speaker_listener().setup, cfg.clone(), unit, 1).expect("valid setup");
-        for _ in 0..cfg.learning_starts + 200 {
-            t.train_iteration().expect("steps");
-        }
-        let t0 = Instant::now();
-        for _ in 0..iterations {
-            t.train_iteration().expect("steps");
-        }
-        let ips = iterations as f64 / t0.elapsed().as_secs_f64();
-        let mut rng = disco::rng::rng_from_seed(2);
-        let t1 = Instant::now();
-        for _ in 0..20 {
-            std::hint::black_box(t.comm_metrics(&mut rng).expect("steps"));
-        }
-        let metric_s = t1.elapsed().as_secs_f64() / 20.0;
-        let every = SlPreset::speaker_listener().eval_every as f64;
-        println!(
-            "{:<16} {:<10} {ips:>9.0} it/s   metrics {:>6.2} ms per evaluation = {:.1}% of training",
-            "speaker_listener",
-            unit.label(),
-            metric_s * 1e3,
-            100.0 * metric_s / (every / ips)
         );
     }
 }
@@ -94,7 +86,7 @@ fn bench_speaker_listener(iterations: usize) {
 fn main() {
     let fig7 = std::env::args().any(|a| a == "--fig7");
     let cfg = TrainConfig::default();
-    let complex = MatrixPreset::complex_matrix().setup;
+    let complex = registry::COMPLEX_MATRIX;
     let f = flops_per_iteration(&complex, &cfg);
     println!(
         "Complex Matrix step (batch {} episodes x {} agents, C-Net 256->{}->8, A-Net 256+{}->{}->{}->2):",
@@ -107,38 +99,19 @@ fn main() {
     );
     println!("  {:.2} MFLOP per iteration in dense products", f / 1e6);
     println!("  one core's f32 peak with AVX2 FMA: 32 FLOP/cycle (about 96 GFLOP/s at 3 GHz)\n");
-    bench("simple_matrix", &MatrixPreset::simple_matrix().setup, 20_000);
-    bench("complex_matrix", &complex, 5_000);
-    bench("error_correction", &MatrixPreset::error_correction().setup, 5_000);
-    bench_speaker_listener(10_000);
+    for e in Experiment::ALL {
+        bench(e);
+    }
     if fig7 {
-        let p = MatrixPreset::complex_matrix();
-        let fig = Figure {
-            binary: p.binary,
-            experiment: p.experiment,
-            title: "bench",
-            paper_words: "",
-            task: Task::Matrix(p.setup),
-            train: TrainConfig {
-                iterations: p.iterations,
-                ..TrainConfig::default()
-            },
-            ewma_alpha: 5e-5,
-            protocol_episodes: 2_000,
-        };
         let dir = std::env::temp_dir().join("disco-bench-fig7");
-        let sweep = SweepArgs {
-            units: UnitKind::ALL.to_vec(),
-            seeds: 5,
-            base_seed: 0,
-            threads: 0,
+        let mut sweep = SweepArgs {
             recording: Some(dir.join("fig7.rrd")),
-            out_dir: dir.clone(),
-            quick: false,
             no_recording: false,
-            shard: disco::results::Shard::WHOLE,
             overwrite: true,
+            ..SweepArgs::for_test(&dir)
         };
+        let e = Experiment::ComplexMatrix;
+        let fig = e.figure(e.task(), &mut sweep, &Default::default()).expect("valid");
         let t0 = Instant::now();
         run_sweep(&fig, &sweep).expect("fig7 runs");
         println!(

@@ -1,7 +1,7 @@
 //! Result tables and their summaries.
 //!
 //! A training binary writes a tidy table, one row per evaluation point, to
-//! `analysis/data/<binary>.csv` (columns [`COLUMNS`]); every write goes to a
+//! `analysis/data/<binary>.csv` (columns [`crate::schema::columns`]); every write goes to a
 //! temporary file that is renamed into place, so a table is whole or absent.
 //! [`table4`] reads every table in the folder and computes, per experiment and
 //! unit, the mean and standard deviation of the evaluation return over the final
@@ -13,27 +13,9 @@ use std::path::{Path, PathBuf};
 use polars::prelude::*;
 use serde::Serialize;
 
-use crate::dial::EvalPoint;
 use crate::discretize::UnitKind;
 use crate::error::{DiscoError, Result};
-
-/// The columns of every result table, in order.
-pub const COLUMNS: [&str; 14] = [
-    "experiment",
-    "unit",
-    "seed",
-    "iteration",
-    "eval_return",
-    "comm_amplitude",
-    "comm_amplitude_ewma",
-    "eval_amplitude",
-    "train_loss",
-    "train_return",
-    "epsilon",
-    "message_entropy",
-    "speaker_consistency",
-    "causal_influence",
-];
+use crate::schema::{columns, EvalPoint, ITERATION, METRICS, RUN_COLUMNS};
 
 /// One run's evaluation points, labelled.
 #[derive(Debug, Clone)]
@@ -48,73 +30,66 @@ pub struct RunTable<'a> {
     pub points: &'a [EvalPoint],
 }
 
-/// Builds the tidy frame of several runs.
+/// Builds the tidy frame of several runs: the columns of [`crate::schema::columns`].
 pub fn frame(runs: &[RunTable<'_>]) -> Result<DataFrame> {
     let mut experiment = Vec::new();
     let mut unit = Vec::new();
     let mut seed = Vec::new();
     let mut iteration = Vec::new();
-    let mut cols: [Vec<f64>; 10] = Default::default();
+    let mut metrics: Vec<Vec<f64>> = vec![Vec::new(); METRICS.len()];
     for r in runs {
         for p in r.points {
             experiment.push(r.experiment.to_string());
             unit.push(r.unit.to_string());
             seed.push(r.seed as u32);
             iteration.push(p.iteration as u64);
-            for (c, v) in cols.iter_mut().zip([
-                p.eval_return,
-                p.comm_amplitude,
-                p.comm_amplitude_ewma,
-                p.eval_amplitude,
-                p.train_loss,
-                p.train_return,
-                p.epsilon,
-                p.message_entropy,
-                p.speaker_consistency,
-                p.causal_influence,
-            ]) {
-                c.push(v);
+            for (c, m) in metrics.iter_mut().zip(METRICS) {
+                c.push((m.get)(p));
             }
         }
     }
-    let [c0, c1, c2, c3, c4, c5, c6, c7, c8, c9] = cols;
-    let df = DataFrame::new_infer_height(vec![
-        Column::new("experiment".into(), experiment),
-        Column::new("unit".into(), unit),
-        Column::new("seed".into(), seed),
-        Column::new("iteration".into(), iteration),
-        Column::new("eval_return".into(), c0),
-        Column::new("comm_amplitude".into(), c1),
-        Column::new("comm_amplitude_ewma".into(), c2),
-        Column::new("eval_amplitude".into(), c3),
-        Column::new("train_loss".into(), c4),
-        Column::new("train_return".into(), c5),
-        Column::new("epsilon".into(), c6),
-        Column::new("message_entropy".into(), c7),
-        Column::new("speaker_consistency".into(), c8),
-        Column::new("causal_influence".into(), c9),
-    ])?;
-    Ok(df)
+    let mut cols = vec![
+        Column::new(RUN_COLUMNS[0].into(), experiment),
+        Column::new(RUN_COLUMNS[1].into(), unit),
+        Column::new(RUN_COLUMNS[2].into(), seed),
+        Column::new(ITERATION.into(), iteration),
+    ];
+    cols.extend(
+        METRICS
+            .iter()
+            .zip(metrics)
+            .map(|(m, v)| Column::new(m.column.into(), v)),
+    );
+    Ok(DataFrame::new_infer_height(cols)?)
 }
 
-/// `path` with `.tmp-<pid>` appended: where atomic writes go first.
-fn temp_path(path: &Path) -> PathBuf {
-    let mut s = path.as_os_str().to_owned();
-    s.push(format!(".tmp-{}", std::process::id()));
-    PathBuf::from(s)
-}
+/// The suffix of the temporary files atomic writes go through
+/// (`<name>.<random>.tmp`, beside the target): never a result.
+pub const TEMP_SUFFIX: &str = ".tmp";
 
-/// Writes `bytes` to `path` atomically (temporary file in the same folder, then rename).
+/// Writes `bytes` to `path` atomically: a temporary file in the same folder
+/// (`tempfile`), then renamed into place, so the file is whole or absent.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        fs::create_dir_all(dir).map_err(|e| DiscoError::io("create folder", dir, e))?;
-    }
-    let tmp = temp_path(path);
-    fs::write(&tmp, bytes).map_err(|e| DiscoError::io("write", &tmp, e))?;
-    fs::rename(&tmp, path).map_err(|e| {
-        let _ = fs::remove_file(&tmp);
-        DiscoError::io("move into place", path, e)
-    })
+    use std::io::Write as _;
+    let dir = match path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        Some(d) => d,
+        None => Path::new("."),
+    };
+    fs::create_dir_all(dir).map_err(|e| DiscoError::io("create folder", dir, e))?;
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let mut tmp = tempfile::Builder::new()
+        .prefix(&format!("{name}."))
+        .suffix(TEMP_SUFFIX)
+        .tempfile_in(dir)
+        .map_err(|e| DiscoError::io("create a temporary file in", dir, e))?;
+    tmp.write_all(bytes)
+        .map_err(|e| DiscoError::io("write", tmp.path().to_path_buf(), e))?;
+    tmp.persist(path)
+        .map_err(|e| DiscoError::io("move into place", path, e.error))?;
+    Ok(())
 }
 
 /// Writes a frame as CSV, atomically.
@@ -143,23 +118,16 @@ pub fn read_table(path: &Path) -> Result<DataFrame> {
         .try_into_reader_with_file_path(Some(path.to_path_buf()))
         .and_then(|r| r.finish())
         .map_err(|e| malformed(e.to_string()))?;
-    for (name, numeric) in [
-        ("experiment", false),
-        ("unit", false),
-        ("seed", true),
-        ("iteration", true),
-        ("eval_return", true),
-        ("message_entropy", true),
-        ("speaker_consistency", true),
-        ("causal_influence", true),
-    ] {
+    let expected = columns();
+    for name in &expected {
+        let numeric = !RUN_COLUMNS[..2].contains(name);
         let c = df
             .column(name)
-            .map_err(|_| malformed(format!("no `{name}` column (expected columns {COLUMNS:?})")))?;
+            .map_err(|_| malformed(format!("no `{name}` column (expected columns {expected:?})")))?;
         if numeric && !c.dtype().is_primitive_numeric() {
             return Err(malformed(format!("column `{name}` is not numeric ({})", c.dtype())));
         }
-        if c.null_count() > 0 {
+        if *name != "train_return" && c.null_count() > 0 {
             return Err(malformed(format!("column `{name}` has empty cells")));
         }
     }
@@ -187,43 +155,6 @@ pub fn table_paths(dir: &Path) -> Result<Vec<PathBuf>> {
     }
     v.sort();
     Ok(v)
-}
-
-/// The paper's Table 4: (experiment, unit) -> (mean, std).
-pub fn paper_table4(experiment: &str, unit: &str) -> Option<(f64, f64)> {
-    let row: [(f64, f64); 5] = match experiment {
-        "simple_matrix" => [
-            (2.924, 0.152),
-            (2.999, 0.005),
-            (2.685, 0.275),
-            (2.944, 0.112),
-            (2.906, 0.123),
-        ],
-        "complex_matrix" => [
-            (4.600, 0.118),
-            (4.972, 0.018),
-            (4.588, 0.048),
-            (4.672, 0.134),
-            (4.764, 0.047),
-        ],
-        "speaker_listener" => [
-            (-22.330, 4.514),
-            (-32.224, 6.833),
-            (-21.533, 4.758),
-            (-29.966, 9.430),
-            (-24.211, 5.177),
-        ],
-        "error_correction" => [
-            (9.904, 0.051),
-            (5.140, 0.413),
-            (9.892, 0.051),
-            (9.906, 0.048),
-            (9.842, 0.059),
-        ],
-        _ => return None,
-    };
-    let i = UnitKind::PAPER.iter().position(|u| u.name() == unit)?;
-    Some(row[i])
 }
 
 /// One row of our Table 4.
@@ -320,6 +251,7 @@ fn mean_of(v: &[f64]) -> f64 {
 /// last), with the run's last iteration as `last_iteration`.
 fn final_tenth(df: DataFrame) -> Result<LazyFrame> {
     let keys = [col("experiment"), col("unit"), col("seed")];
+    let df = df.lazy().select(summary_columns()).collect()?;
     let last = df
         .clone()
         .lazy()
@@ -327,16 +259,7 @@ fn final_tenth(df: DataFrame) -> Result<LazyFrame> {
         .agg([col("iteration").max().alias("last_iteration")]);
     Ok(df
         .lazy()
-        .select([
-            col("experiment").cast(DataType::String),
-            col("unit").cast(DataType::String),
-            col("seed").cast(DataType::Int64),
-            col("iteration").cast(DataType::Float64),
-            col("eval_return").cast(DataType::Float64),
-            col("message_entropy").cast(DataType::Float64),
-            col("speaker_consistency").cast(DataType::Float64),
-            col("causal_influence").cast(DataType::Float64),
-        ])
+        .with_column(col(ITERATION).cast(DataType::Float64))
         .join(
             last.select([
                 col("experiment").cast(DataType::String),
@@ -384,6 +307,11 @@ pub fn seed_scores_frame(df: DataFrame) -> Result<DataFrame> {
     Ok(out)
 }
 
+/// A string column's values (empty cells as "").
+pub fn strings_of(t: &DataFrame, name: &str) -> Result<Vec<String>> {
+    strings(t, name)
+}
+
 fn strings(t: &DataFrame, name: &str) -> Result<Vec<String>> {
     let c = t.column(name)?.str()?.clone();
     Ok((0..c.len()).map(|i| c.get(i).unwrap_or_default().to_string()).collect())
@@ -409,22 +337,29 @@ pub fn table4(dirs: &[PathBuf]) -> Result<Vec<Table4Row>> {
             why: "no run tables (runs/<binary>/*.csv) in this folder: run a figure binary or `reproduce` first".into(),
         });
     }
+    table4_rows(read_runs(&paths)?)
+}
+
+/// The columns every summary reads, cast to one type each.
+fn summary_columns() -> Vec<Expr> {
+    let mut v = vec![
+        col("experiment").cast(DataType::String),
+        col("unit").cast(DataType::String),
+        col("seed").cast(DataType::Int64),
+        col(ITERATION).cast(DataType::Int64),
+    ];
+    v.extend(METRICS.iter().map(|m| col(m.column).cast(DataType::Float64)));
+    v
+}
+
+/// Reads run tables (each checked by [`read_table`]) into one frame of the
+/// schema's columns; the same run (experiment, unit, seed) in two files is an
+/// error naming both.
+pub fn read_runs(paths: &[PathBuf]) -> Result<DataFrame> {
     let mut all: Option<DataFrame> = None;
     let mut seen: std::collections::BTreeMap<(String, String, i64), PathBuf> = Default::default();
-    for p in &paths {
-        let df = read_table(p)?
-            .lazy()
-            .select([
-                col("experiment").cast(DataType::String),
-                col("unit").cast(DataType::String),
-                col("seed").cast(DataType::Int64),
-                col("iteration").cast(DataType::Int64),
-                col("eval_return").cast(DataType::Float64),
-                col("message_entropy").cast(DataType::Float64),
-                col("speaker_consistency").cast(DataType::Float64),
-                col("causal_influence").cast(DataType::Float64),
-            ])
-            .collect()?;
+    for p in paths {
+        let df = read_table(p)?.lazy().select(summary_columns()).collect()?;
         let runs = df
             .clone()
             .lazy()
@@ -458,7 +393,13 @@ pub fn table4(dirs: &[PathBuf]) -> Result<Vec<Table4Row>> {
             }
         }
     }
-    let all = all.expect("at least one table");
+    all.ok_or_else(|| DiscoError::Table("no run tables to read".into()))
+}
+
+/// Table 4's rows of a frame of runs ([`read_runs`]): per experiment and unit,
+/// the pooled final-10% statistics, the per-seed scores with their IQM and
+/// bootstrap CI, and the final communication metrics; in the paper's order.
+pub fn table4_rows(all: DataFrame) -> Result<Vec<Table4Row>> {
     let t = table4_frame(all.clone())?;
     let scores = seed_scores_frame(all)?;
     let (se, su) = (strings(&scores, "experiment")?, strings(&scores, "unit")?);
@@ -503,38 +444,64 @@ pub fn table4(dirs: &[PathBuf]) -> Result<Vec<Table4Row>> {
         })
         .collect();
     // Paper order: experiments as in Table 4, units as in its columns, baselines after.
-    let exp_order = [
-        "simple_matrix",
-        "complex_matrix",
-        "speaker_listener",
-        "error_correction",
-    ];
-    let rank = |r: &Table4Row| {
-        let e = exp_order
-            .iter()
-            .position(|&x| x == r.experiment)
-            .unwrap_or(exp_order.len());
+    rows.sort_by_key(|r| {
         let u = UnitKind::ALL
             .iter()
             .position(|x| x.name() == r.unit)
             .unwrap_or(UnitKind::ALL.len());
-        (e, r.experiment.clone(), u, r.unit.clone())
-    };
-    rows.sort_by_key(rank);
+        (
+            crate::registry::table_rank(&r.experiment),
+            r.experiment.clone(),
+            u,
+            r.unit.clone(),
+        )
+    });
     Ok(rows)
 }
 
-/// The best return of an experiment, the top of its normalised score: the game's
-/// maximum for the Matrix games (N agents all right), and for the
-/// speaker-listener the scripted goal-seeking listener on our environment
-/// (-12.29, `tests/speaker_listener.rs`; the reference scores -12).
-pub fn experiment_best(experiment: &str) -> Option<f64> {
-    match experiment {
-        "simple_matrix" => Some(3.0),
-        "complex_matrix" => Some(5.0),
-        "error_correction" => Some(10.0),
-        "speaker_listener" => Some(-12.29),
-        _ => None,
+/// Per-unit curves over seeds of every metric: at each iteration, the mean and
+/// the standard deviation (ddof 1; 0 for one seed) over the seeds of a unit.
+#[derive(Debug, Clone)]
+pub struct Curves {
+    frame: DataFrame,
+}
+
+impl Curves {
+    /// The curves of a frame of runs ([`read_runs`]).
+    pub fn of(df: &DataFrame) -> Result<Self> {
+        let mut aggs = Vec::new();
+        for m in METRICS {
+            aggs.push(col(m.column).mean().alias(format!("{}_mean", m.column)));
+            aggs.push(
+                col(m.column)
+                    .std(1)
+                    .fill_null(lit(0.0))
+                    .alias(format!("{}_std", m.column)),
+            );
+        }
+        let frame = df
+            .clone()
+            .lazy()
+            .group_by([col("unit"), col(ITERATION)])
+            .agg(aggs)
+            .sort(["unit", ITERATION], SortMultipleOptions::default())
+            .collect()?;
+        Ok(Self { frame })
+    }
+
+    /// (iteration, mean, std) of `column` for `unit`, by iteration; empty for a unit without runs.
+    pub fn get(&self, unit: &str, column: &str) -> Vec<(usize, f64, f64)> {
+        let pick = || -> Result<Vec<(usize, f64, f64)>> {
+            let units = strings(&self.frame, "unit")?;
+            let its = floats(&self.frame, ITERATION)?;
+            let means = floats(&self.frame, &format!("{column}_mean"))?;
+            let sds = floats(&self.frame, &format!("{column}_std"))?;
+            Ok((0..units.len())
+                .filter(|&i| units[i] == unit)
+                .map(|i| (its[i] as usize, means[i], sds[i]))
+                .collect())
+        };
+        pick().unwrap_or_default()
     }
 }
 
@@ -556,7 +523,7 @@ pub struct AggregateRow {
 /// Every unit across experiments, as rliable aggregates tasks: each seed's score
 /// is normalised to (score - floor) / (best - floor), with floor the
 /// no-communication baseline's mean on that experiment and best
-/// [`experiment_best`] (0: no better than not talking; 1: the best return); the
+/// [`crate::registry::best_return`] (0: no better than not talking; 1: the best return); the
 /// IQM of all normalised runs, with a 95% stratified-bootstrap CI (resampling
 /// seeds within each experiment). Uses the experiments that have a floor and a
 /// best, and the units present on all of them.
@@ -564,7 +531,7 @@ pub fn aggregate(rows: &[Table4Row]) -> Vec<AggregateRow> {
     let floors: Vec<(&str, f64, f64)> = rows
         .iter()
         .filter(|r| r.unit == UnitKind::NoComm.name())
-        .filter_map(|r| experiment_best(&r.experiment).map(|best| (r.experiment.as_str(), r.mean, best)))
+        .filter_map(|r| crate::registry::best_return(&r.experiment).map(|best| (r.experiment.as_str(), r.mean, best)))
         .filter(|(_, floor, best)| best > floor)
         .collect();
     if floors.is_empty() {
@@ -646,7 +613,7 @@ pub fn table4_markdown(rows: &[Table4Row]) -> String {
          |---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
-        let paper = paper_table4(&r.experiment, &r.unit)
+        let paper = crate::registry::paper_cell(&r.experiment, &r.unit)
             .map(|(m, sd)| format!("{m:.3} ± {sd:.3}"))
             .unwrap_or_else(|| "–".into());
         s.push_str(&format!(
@@ -669,62 +636,14 @@ pub fn table4_markdown(rows: &[Table4Row]) -> String {
     s
 }
 
-/// Per-iteration mean and standard deviation over seeds of one column, for one unit.
-pub fn curve_over_seeds(points: &[&[EvalPoint]], value: impl Fn(&EvalPoint) -> f64) -> Vec<(usize, f64, f64)> {
-    let Some(first) = points.first() else {
-        return Vec::new();
-    };
-    (0..first.len())
-        .filter(|&i| points.iter().all(|p| p.len() > i))
-        .map(|i| {
-            let vals: Vec<f64> = points.iter().map(|p| value(&p[i])).collect();
-            let n = vals.len() as f64;
-            let mean = vals.iter().sum::<f64>() / n;
-            let var = if vals.len() > 1 {
-                vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)
-            } else {
-                0.0
-            };
-            (first[i].iteration, mean, var.sqrt())
-        })
-        .collect()
-}
-
-/// The evaluation points in the final 10% of a run's iterations (iteration >
-/// 0.9 x its last): what Table 4 and every final-10% figure average.
-pub fn final_tenth_points(points: &[EvalPoint]) -> impl Iterator<Item = &EvalPoint> {
-    let cut = points.last().map_or(0.0, |p| p.iteration as f64 * 0.9);
-    points.iter().filter(move |p| p.iteration as f64 > cut)
-}
-
-/// Mean of one column over the final 10% of a run (NaN for an empty run).
-pub fn final_mean_of(points: &[EvalPoint], value: impl Fn(&EvalPoint) -> f64) -> f64 {
-    let tail: Vec<f64> = final_tenth_points(points).map(value).collect();
-    tail.iter().sum::<f64>() / tail.len() as f64
-}
-
-/// Mean of the final 10% of one run's evaluation returns.
-pub fn final_mean(points: &[EvalPoint]) -> f64 {
-    final_mean_of(points, |p| p.eval_return)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn pt(iteration: usize, eval_return: f64) -> EvalPoint {
         EvalPoint {
-            iteration,
             eval_return,
-            comm_amplitude: 0.0,
-            comm_amplitude_ewma: 0.0,
-            eval_amplitude: 0.0,
-            train_loss: 0.0,
-            train_return: 0.0,
-            epsilon: 0.0,
-            message_entropy: 0.0,
-            speaker_consistency: 0.0,
-            causal_influence: 0.0,
+            ..EvalPoint::zero(iteration)
         }
     }
 
@@ -740,8 +659,8 @@ mod tests {
 
     #[test]
     fn table4_pools_the_final_tenth_over_seeds() {
-        let dir = std::env::temp_dir().join(format!("disco-t4-{}", std::process::id()));
-        let _ = fs::remove_dir_all(&dir);
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().to_path_buf();
         // 20 points per run; the final 10% are iterations 190 and 200.
         let a: Vec<EvalPoint> = (1..=20).map(|i| pt(i * 10, if i > 18 { 3.0 } else { 0.0 })).collect();
         let b: Vec<EvalPoint> = (1..=20).map(|i| pt(i * 10, if i > 18 { 1.0 } else { 9.0 })).collect();
@@ -779,7 +698,6 @@ mod tests {
         write_atomic(&runs.join("bad.csv"), b"experiment,unit\nx,y\n").unwrap();
         let e = table4(std::slice::from_ref(&dir)).unwrap_err().to_string();
         assert!(e.contains("bad.csv") && e.contains("seed"), "{e}");
-        fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
@@ -869,16 +787,43 @@ mod tests {
         assert_eq!((lo, hi), (3.0, 3.0));
     }
 
+    /// Curves over seeds and the final-10% statistic, both by polars from one frame.
     #[test]
     fn curves_and_final_means() {
         let a = [pt(10, 1.0), pt(20, 2.0)];
         let b = [pt(10, 3.0), pt(20, 4.0)];
-        let c = curve_over_seeds(&[&a, &b], |p| p.eval_return);
+        let df = frame(&[
+            RunTable {
+                experiment: "x",
+                unit: "ste",
+                seed: 0,
+                points: &a,
+            },
+            RunTable {
+                experiment: "x",
+                unit: "ste",
+                seed: 1,
+                points: &b,
+            },
+            RunTable {
+                experiment: "x",
+                unit: "dru",
+                seed: 0,
+                points: &a,
+            },
+        ])
+        .unwrap();
+        let curves = Curves::of(&df).unwrap();
+        let c = curves.get("ste", "eval_return");
         assert_eq!(c.len(), 2);
         assert_eq!(c[0].0, 10);
         assert!((c[0].1 - 2.0).abs() < 1e-12 && (c[0].2 - 2f64.sqrt()).abs() < 1e-12);
+        // One seed: no spread.
+        assert_eq!(curves.get("dru", "eval_return"), vec![(10, 1.0, 0.0), (20, 2.0, 0.0)]);
+        assert!(curves.get("gs", "eval_return").is_empty());
         let run: Vec<EvalPoint> = (1..=10).map(|i| pt(i * 100, i as f64)).collect();
-        assert_eq!(final_mean(&run), 10.0);
+        let rows = table4_rows(one_run("x", "ste", 0, &run)).unwrap();
+        assert_eq!((rows[0].mean, rows[0].points), (10.0, 1));
     }
 }
 

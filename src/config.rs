@@ -4,10 +4,15 @@
 //! no code), so **every default below is ours**; the README lists them. They are
 //! identical for all five units, as in the paper (section 5).
 //!
-//! A figure binary starts from [`TrainConfig::default`], applies its own budget
-//! (iterations) and then the user's flags ([`TrainArgs`]), and calls
-//! [`TrainConfig::check`] before anything runs. The resolved config is written
-//! next to the results and logged to the recording.
+//! Each hyperparameter is declared once, in the `hyperparameters!` invocation
+//! below: its doc (which is also its `--help`), its type, its default, its
+//! flag and its range check. From that one line come the field of
+//! [`TrainConfig`], its `Default`, the flag of [`TrainArgs`] (with the default
+//! in its help) and the check. A figure starts from [`TrainConfig::default`],
+//! applies its own budget, then the user's flags ([`TrainArgs::apply`]), and
+//! validates the result once into a [`Checked`] config, the only form the
+//! trainers take. The resolved config is written next to the results and
+//! logged to the recording.
 
 use serde::{Deserialize, Serialize};
 
@@ -15,76 +20,29 @@ use crate::discretize::UnitParams;
 use crate::error::{DiscoError, Result};
 use crate::nn::OptimizerKind;
 
-/// The DIAL trainer's hyperparameters.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct TrainConfig {
-    /// Training iterations; one iteration is one batch of episodes and one gradient step.
-    pub iterations: usize,
-    /// Episodes per training batch (DIAL: 32 parallel episodes).
-    pub batch: usize,
-    /// Optimizer for both networks.
-    pub optimizer: OptimizerKind,
-    /// Learning rate.
-    pub lr: f32,
-    /// Global gradient-norm clip, per network (0 disables).
-    pub grad_clip: f32,
-    /// Hidden width of the C-Net (one hidden layer).
-    pub c_hidden: usize,
-    /// Hidden width of the A-Net (two hidden layers).
-    pub a_hidden: usize,
-    /// Epsilon-greedy exploration at iteration 0.
-    pub eps_start: f32,
-    /// Epsilon after the decay.
-    pub eps_end: f32,
-    /// Iterations over which epsilon decays linearly from start to end.
-    pub eps_decay: usize,
-    /// Noise and temperature of the discretization units.
-    pub unit: UnitParams,
-    /// Evaluate every this many iterations.
-    pub eval_every: usize,
-    /// Episodes per evaluation.
-    pub eval_episodes: usize,
-    /// Discount factor (multi-step environments).
-    pub gamma: f32,
-    /// Soft target-update weight (multi-step environments; paper Eq. 3).
-    pub target_tau: f32,
-    /// Replay buffer capacity in transitions (multi-step environments).
-    pub replay: usize,
-    /// Transitions collected before the first update (multi-step environments).
-    pub learning_starts: usize,
-    /// Communication metrics at each evaluation: messages drawn per sender
-    /// observation (every observation value is enumerated) for H(m) and I(obs; m).
-    pub metric_draws: usize,
-    /// Communication metrics at each evaluation: receiver contexts (evaluation
-    /// episodes) over which the causal influence of a message is averaged.
-    pub metric_contexts: usize,
+/// A value that passed its checks: only [`TrainConfig::checked`] (and the
+/// like for other configs) makes one, so whoever holds it need not check again.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(transparent)]
+pub struct Checked<T>(T);
+
+impl<T> std::ops::Deref for Checked<T> {
+    type Target = T;
+    fn deref(&self) -> &T {
+        &self.0
+    }
 }
 
-impl Default for TrainConfig {
-    fn default() -> Self {
-        Self {
-            iterations: 100_000,
-            batch: 32,
-            optimizer: OptimizerKind::Adam,
-            lr: 1e-3,
-            grad_clip: 10.0,
-            c_hidden: 64,
-            a_hidden: 64,
-            eps_start: 1.0,
-            eps_end: 0.05,
-            eps_decay: 5_000,
-            unit: UnitParams::default(),
-            eval_every: 100,
-            eval_episodes: 100,
-            gamma: 0.95,
-            target_tau: 0.01,
-            replay: 50_000,
-            learning_starts: 1_000,
-            metric_draws: 4,
-            metric_contexts: 8,
-        }
+impl<T> Checked<T> {
+    /// The checked value, to change and check again.
+    pub fn into_inner(self) -> T {
+        self.0
     }
+}
+
+/// No range to check.
+fn any<T>(_: &'static str, _: T) -> Result<()> {
+    Ok(())
 }
 
 fn positive(name: &'static str, v: usize) -> Result<()> {
@@ -101,37 +59,126 @@ fn probability(name: &'static str, v: f32) -> Result<()> {
     Ok(())
 }
 
+fn finite_positive(name: &'static str, v: f32) -> Result<()> {
+    if !(v.is_finite() && v > 0.0) {
+        return Err(DiscoError::invalid(name, v, "must be a finite number > 0"));
+    }
+    Ok(())
+}
+
+fn non_negative(name: &'static str, v: f32) -> Result<()> {
+    if !(v.is_finite() && v >= 0.0) {
+        return Err(DiscoError::invalid(
+            name,
+            v,
+            "must be a finite number >= 0 (0 disables)",
+        ));
+    }
+    Ok(())
+}
+
+fn unit_interval(name: &'static str, v: f32) -> Result<()> {
+    if !(v.is_finite() && v > 0.0 && v <= 1.0) {
+        return Err(DiscoError::invalid(name, v, "must lie in (0, 1]"));
+    }
+    Ok(())
+}
+
+/// Declares every hyperparameter once: `doc; name: Type = default, "flag",
+/// "default as --help shows it", check;`.
+macro_rules! hyperparameters {
+    ($( $(#[doc = $doc:literal])+ $field:ident : $ty:ty = $default:expr, $flag:literal, $shown:literal, $check:path; )+) => {
+        /// The DIAL trainer's hyperparameters (each declared once, see the module doc).
+        #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+        #[serde(default, deny_unknown_fields)]
+        pub struct TrainConfig {
+            $( $(#[doc = $doc])+ pub $field: $ty, )+
+        }
+
+        impl Default for TrainConfig {
+            fn default() -> Self {
+                Self { $( $field: $default, )+ }
+            }
+        }
+
+        /// The trainer's flags; each overrides the figure's default when given.
+        #[derive(Debug, Clone, Default, clap::Args)]
+        pub struct TrainArgs {
+            $(
+                $(#[doc = $doc])+
+                #[arg(long = $flag, help = concat!($($doc),+, " [default: ", $shown, "]"))]
+                pub $field: Option<$ty>,
+            )+
+        }
+
+        impl TrainArgs {
+            /// Applies the flags that were given onto `cfg`.
+            pub fn apply(&self, cfg: &mut TrainConfig) {
+                $( if let Some(v) = self.$field.clone() { cfg.$field = v; } )+
+            }
+        }
+
+        impl TrainConfig {
+            /// Each value's own range check, naming its flag.
+            fn check_each(&self) -> Result<()> {
+                $( $check($flag, self.$field.clone())?; )+
+                Ok(())
+            }
+
+            /// Every flag name, in declaration order.
+            pub const FLAGS: &'static [&'static str] = &[$( $flag ),+];
+        }
+    };
+}
+
+hyperparameters! {
+    /// Training iterations (one batch of episodes and one gradient step each; one environment step for multi-step environments)
+    iterations: usize = 100_000, "iterations", "the figure's budget, read off the paper", positive;
+    /// Episodes per training batch (DIAL: 32 parallel episodes; replayed transitions per update in multi-step environments)
+    batch: usize = 32, "batch", "32", positive;
+    /// Optimizer for both networks
+    optimizer: OptimizerKind = OptimizerKind::Adam, "optimizer", "adam", any;
+    /// Learning rate
+    lr: f32 = 1e-3, "lr", "1e-3", finite_positive;
+    /// Global gradient-norm clip per network, 0 disables
+    grad_clip: f32 = 10.0, "grad-clip", "10", non_negative;
+    /// Hidden width of the C-Net (one hidden layer)
+    c_hidden: usize = 64, "c-hidden", "64", positive;
+    /// Hidden width of the A-Net's two hidden layers
+    a_hidden: usize = 64, "a-hidden", "64", positive;
+    /// Exploration epsilon at iteration 0
+    eps_start: f32 = 1.0, "eps-start", "1.0", probability;
+    /// Exploration epsilon after the decay
+    eps_end: f32 = 0.05, "eps-end", "0.05", probability;
+    /// Iterations over which epsilon decays linearly from start to end
+    eps_decay: usize = 5_000, "eps-decay", "5000", any;
+    /// Standard deviation of the DRU / ST-DRU noise
+    sigma: f32 = 2.0, "sigma", "2", finite_positive;
+    /// Gumbel-Softmax temperature for GS / ST-GS
+    tau: f32 = 1.0, "tau", "1", finite_positive;
+    /// Evaluate every this many iterations
+    eval_every: usize = 100, "eval-every", "the paper's protocol", positive;
+    /// Episodes per evaluation
+    eval_episodes: usize = 100, "eval-episodes", "the paper's protocol", positive;
+    /// Discount factor, multi-step environments
+    gamma: f32 = 0.95, "gamma", "0.95", probability;
+    /// Soft target-update weight tau (paper Eq. 3), multi-step environments
+    target_tau: f32 = 0.01, "target-tau", "0.01", unit_interval;
+    /// Replay buffer capacity in transitions, multi-step environments
+    replay: usize = 50_000, "replay", "50000", positive;
+    /// Transitions collected before the first update, multi-step environments (at most --replay)
+    learning_starts: usize = 1_000, "learning-starts", "1000", any;
+    /// Messages drawn per sender observation for the message entropy and speaker consistency at each evaluation
+    metric_draws: usize = 4, "metric-draws", "4", positive;
+    /// Receiver contexts averaged for the causal influence at each evaluation
+    metric_contexts: usize = 8, "metric-contexts", "8", positive;
+}
+
 impl TrainConfig {
-    /// Turns every out-of-range value into a clear error naming it.
+    /// Turns every out-of-range value, and every pair of values that cannot
+    /// work together, into a clear error naming the flag.
     pub fn check(&self) -> Result<()> {
-        positive("iterations", self.iterations)?;
-        positive("batch", self.batch)?;
-        positive("c-hidden", self.c_hidden)?;
-        positive("a-hidden", self.a_hidden)?;
-        positive("eval-every", self.eval_every)?;
-        positive("eval-episodes", self.eval_episodes)?;
-        positive("metric-draws", self.metric_draws)?;
-        positive("metric-contexts", self.metric_contexts)?;
-        if !(self.lr.is_finite() && self.lr > 0.0) {
-            return Err(DiscoError::invalid(
-                "lr",
-                self.lr,
-                "the learning rate must be a finite number > 0",
-            ));
-        }
-        if !(self.grad_clip.is_finite() && self.grad_clip >= 0.0) {
-            return Err(DiscoError::invalid(
-                "grad-clip",
-                self.grad_clip,
-                "must be >= 0 (0 disables)",
-            ));
-        }
-        probability("eps-start", self.eps_start)?;
-        probability("eps-end", self.eps_end)?;
-        probability("gamma", self.gamma)?;
-        if !(self.target_tau.is_finite() && self.target_tau > 0.0 && self.target_tau <= 1.0) {
-            return Err(DiscoError::invalid("target-tau", self.target_tau, "must lie in (0, 1]"));
-        }
+        self.check_each()?;
         if self.replay < self.batch {
             return Err(DiscoError::invalid(
                 "replay",
@@ -142,7 +189,31 @@ impl TrainConfig {
                 ),
             ));
         }
-        self.unit.check()
+        if self.learning_starts > self.replay {
+            return Err(DiscoError::invalid(
+                "learning-starts",
+                self.learning_starts,
+                format!(
+                    "learning would start after more transitions than the replay buffer holds ({}), so it never would",
+                    self.replay
+                ),
+            ));
+        }
+        self.unit_params().check()
+    }
+
+    /// Validates the config into the form trainers take.
+    pub fn checked(self) -> Result<Checked<TrainConfig>> {
+        self.check()?;
+        Ok(Checked(self))
+    }
+
+    /// The discretization units' parameters.
+    pub fn unit_params(&self) -> UnitParams {
+        UnitParams {
+            sigma: self.sigma,
+            tau: self.tau,
+        }
     }
 
     /// Epsilon at an iteration: linear from `eps_start` to `eps_end` over `eps_decay`.
@@ -152,107 +223,6 @@ impl TrainConfig {
         }
         let f = iteration as f32 / self.eps_decay as f32;
         self.eps_start + (self.eps_end - self.eps_start) * f
-    }
-}
-
-/// The trainer's flags; each overrides the figure's default when given.
-#[derive(Debug, Clone, Default, clap::Args)]
-pub struct TrainArgs {
-    /// Training iterations (one batch of episodes and one gradient step each)
-    /// [default: the figure's budget, read off the paper]
-    #[arg(long)]
-    pub iterations: Option<usize>,
-    /// Episodes per training batch [default: 32]
-    #[arg(long)]
-    pub batch: Option<usize>,
-    /// Optimizer for both networks [default: adam]
-    #[arg(long, value_enum)]
-    pub optimizer: Option<OptimizerKind>,
-    /// Learning rate [default: 1e-3]
-    #[arg(long)]
-    pub lr: Option<f32>,
-    /// Gradient-norm clip per network, 0 disables [default: 10]
-    #[arg(long)]
-    pub grad_clip: Option<f32>,
-    /// Hidden width of the C-Net [default: 64]
-    #[arg(long)]
-    pub c_hidden: Option<usize>,
-    /// Hidden width of the A-Net's two hidden layers [default: 64]
-    #[arg(long)]
-    pub a_hidden: Option<usize>,
-    /// Exploration epsilon at the start [default: 1.0]
-    #[arg(long)]
-    pub eps_start: Option<f32>,
-    /// Exploration epsilon after the decay [default: 0.05]
-    #[arg(long)]
-    pub eps_end: Option<f32>,
-    /// Iterations of linear epsilon decay [default: 5000]
-    #[arg(long)]
-    pub eps_decay: Option<usize>,
-    /// Standard deviation of the DRU / ST-DRU noise [default: 2]
-    #[arg(long)]
-    pub sigma: Option<f32>,
-    /// Gumbel-Softmax temperature for GS / ST-GS [default: 1]
-    #[arg(long)]
-    pub tau: Option<f32>,
-    /// Evaluate every this many iterations [default: the paper's protocol]
-    #[arg(long)]
-    pub eval_every: Option<usize>,
-    /// Episodes per evaluation [default: the paper's protocol]
-    #[arg(long)]
-    pub eval_episodes: Option<usize>,
-    /// Discount factor, multi-step environments [default: 0.95]
-    #[arg(long)]
-    pub gamma: Option<f32>,
-    /// Soft target-update weight tau, multi-step environments [default: 0.01]
-    #[arg(long)]
-    pub target_tau: Option<f32>,
-    /// Replay buffer capacity in transitions, multi-step environments [default: 50000]
-    #[arg(long)]
-    pub replay: Option<usize>,
-    /// Transitions collected before the first update, multi-step environments [default: 1000]
-    #[arg(long)]
-    pub learning_starts: Option<usize>,
-    /// Messages drawn per sender observation for the message entropy and speaker consistency at each evaluation [default: 4]
-    #[arg(long)]
-    pub metric_draws: Option<usize>,
-    /// Receiver contexts averaged for the causal influence at each evaluation [default: 8]
-    #[arg(long)]
-    pub metric_contexts: Option<usize>,
-}
-
-impl TrainArgs {
-    /// Applies the flags that were given onto `cfg`.
-    pub fn apply(&self, cfg: &mut TrainConfig) {
-        macro_rules! set {
-            ($($f:ident),*) => { $( if let Some(v) = self.$f { cfg.$f = v; } )* };
-        }
-        set!(
-            iterations,
-            batch,
-            optimizer,
-            lr,
-            grad_clip,
-            c_hidden,
-            a_hidden,
-            eps_start,
-            eps_end,
-            eps_decay,
-            eval_every,
-            eval_episodes,
-            gamma,
-            target_tau,
-            replay,
-            learning_starts,
-            metric_draws,
-            metric_contexts
-        );
-        if let Some(s) = self.sigma {
-            cfg.unit.sigma = s;
-        }
-        if let Some(t) = self.tau {
-            cfg.unit.tau = t;
-        }
     }
 }
 
@@ -269,8 +239,11 @@ mod tests {
             (Box::new(|c| c.lr = -1.0), "lr"),
             (Box::new(|c| c.lr = f32::NAN), "lr"),
             (Box::new(|c| c.eps_end = 1.5), "eps-end"),
-            (Box::new(|c| c.unit.sigma = 0.0), "sigma"),
-            (Box::new(|c| c.unit.tau = -2.0), "tau"),
+            (Box::new(|c| c.sigma = 0.0), "sigma"),
+            (Box::new(|c| c.tau = -2.0), "tau"),
+            (Box::new(|c| c.grad_clip = f32::INFINITY), "grad-clip"),
+            (Box::new(|c| c.target_tau = 0.0), "target-tau"),
+            (Box::new(|c| c.learning_starts = 50_001), "learning-starts"),
             (Box::new(|c| c.batch = 0), "batch"),
             (Box::new(|c| c.replay = 8), "replay"),
             (Box::new(|c| c.metric_draws = 0), "metric-draws"),
@@ -281,6 +254,30 @@ mod tests {
             f(&mut c);
             let e = c.check().unwrap_err().to_string();
             assert!(e.contains(name), "{e} should name {name}");
+        }
+        // Learning may start exactly when the buffer is full, not later.
+        let edge = TrainConfig {
+            learning_starts: 50_000,
+            ..TrainConfig::default()
+        };
+        assert!(edge.checked().is_ok());
+    }
+
+    /// Every declared hyperparameter is a flag of its own, with its default in its help.
+    #[test]
+    fn every_hyperparameter_is_a_documented_flag() {
+        use clap::CommandFactory;
+        #[derive(clap::Parser)]
+        struct Cli {
+            #[command(flatten)]
+            train: TrainArgs,
+        }
+        let cmd = Cli::command();
+        let longs: Vec<&str> = cmd.get_arguments().filter_map(|a| a.get_long()).collect();
+        assert_eq!(longs, TrainConfig::FLAGS);
+        for a in cmd.get_arguments() {
+            let help = a.get_help().map(|h| h.to_string()).unwrap_or_default();
+            assert!(help.contains("[default: "), "--{:?}: {help}", a.get_long());
         }
     }
 
@@ -330,7 +327,8 @@ mod tests {
             eps_start: 0.9,
             eps_end: 0.2,
             eps_decay: 11,
-            unit: UnitParams { sigma: 1.5, tau: 0.5 },
+            sigma: 1.5,
+            tau: 0.5,
             eval_every: 13,
             eval_episodes: 17,
             gamma: 0.5,

@@ -1,5 +1,12 @@
-//! Running a figure's sweep: jobs (unit x seed) in parallel, seeds derived from one
-//! base seed, progress bars, recording and result tables.
+//! Running a figure's sweep: jobs (unit x seed) in parallel, seeds derived
+//! from one base seed, progress bars, recording and result tables.
+//!
+//! [`run_sweep`] reads as its stages: plan the jobs, look them up on disk,
+//! open the recording and log what was found, train what is missing (each
+//! run committed at once), then summarise with polars and write the figure's
+//! table and pictures once every run is on disk. It drives any
+//! [`crate::task::Task`] through the trainer interface and never asks which
+//! task it is.
 //!
 //! A run's result depends only on its seed, never on the thread count or the
 //! order in which runs finish: each run owns its RNGs, and results are sorted
@@ -9,26 +16,30 @@
 //! them; the figure's whole table is written when every run is on disk.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use rayon::prelude::*;
-use rerun::blueprint::{
-    Blueprint, ContainerLike, Horizontal, Spatial2DView, Tabs, TensorView, TextDocumentView, TimeSeriesView, Vertical,
-};
+use serde::ser::SerializeStruct;
 use serde::Serialize;
 
-use crate::analysis::{self, RunTable};
-use crate::config::TrainConfig;
-use crate::dial::{run_matrix, run_speaker_listener, EvalPoint, MatrixSetup, SlSetup};
+use crate::analysis::{self, Table4Row};
+use crate::config::{Checked, TrainConfig};
 use crate::discretize::UnitKind;
 use crate::error::{DiscoError, Result};
-use crate::record::{config_markdown, Recorder};
 use crate::results::{
     count_matrix, count_rows, lookup, message_matrix, message_rows, record_path, Lookup, RunKey, RunRecord, Shard,
     RECORD_FORMAT,
 };
 use crate::rng::{derive_seed, rng_from_seed};
+use crate::runlog::RunLog;
+use crate::schema::EvalPoint;
+use crate::task::{train_run, Task};
+
+/// Most worker threads a sweep accepts (a typo like `--threads 100000` would
+/// otherwise start that many threads).
+pub const MAX_THREADS: usize = 256;
 
 /// The flags every sweep binary shares.
 #[derive(Debug, Clone, clap::Args)]
@@ -42,7 +53,7 @@ pub struct SweepArgs {
     /// Base seed; every run's seed derives from it, the experiment, the unit and the seed index
     #[arg(long, default_value_t = 0)]
     pub base_seed: u64,
-    /// Worker threads (runs go in parallel; 0 = one per core)
+    /// Worker threads (runs go in parallel; 0 = one per core; at most the number of runs and 256)
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
     /// Where to write the recording [default: recordings/<binary>.rrd]
@@ -70,13 +81,39 @@ fn parse_shard(s: &str) -> std::result::Result<Shard, String> {
 }
 
 impl SweepArgs {
-    /// Checks the values that clap cannot.
+    /// The defaults of every flag with results under `out_dir`, no recording
+    /// (tests, benchmarks and programs that build a sweep themselves).
+    pub fn for_test(out_dir: &Path) -> Self {
+        Self {
+            units: UnitKind::ALL.to_vec(),
+            seeds: 5,
+            base_seed: 0,
+            threads: 0,
+            recording: None,
+            out_dir: out_dir.to_path_buf(),
+            quick: false,
+            no_recording: true,
+            shard: Shard::WHOLE,
+            overwrite: false,
+        }
+    }
+
+    /// Checks the values that clap cannot: at least one unit and seed, and a
+    /// thread count no larger than the runs of the sweep (or [`MAX_THREADS`]).
     pub fn check(&self) -> Result<()> {
         if self.seeds == 0 {
             return Err(DiscoError::invalid("seeds", 0, "must be at least 1"));
         }
         if self.units.is_empty() {
             return Err(DiscoError::invalid("units", "(none)", "name at least one unit"));
+        }
+        let runs = self.units.len() * self.seeds;
+        if self.threads > runs.min(MAX_THREADS) {
+            return Err(DiscoError::invalid(
+                "threads",
+                self.threads,
+                format!("more threads than the {runs} runs of the sweep (or {MAX_THREADS}) would only idle"),
+            ));
         }
         Ok(())
     }
@@ -102,6 +139,11 @@ pub struct Job {
     pub seed: u64,
 }
 
+/// The seed of run `seed_index` of `unit` in `experiment`'s sweep from `base_seed`.
+pub fn job_seed(experiment: &str, base_seed: u64, unit: UnitKind, seed_index: usize) -> u64 {
+    derive_seed(base_seed, &[experiment, unit.name(), &seed_index.to_string()])
+}
+
 /// The jobs of a sweep, units outer, seeds inner.
 pub fn jobs(experiment: &str, base_seed: u64, units: &[UnitKind], seeds: usize) -> Vec<Job> {
     units
@@ -110,7 +152,7 @@ pub fn jobs(experiment: &str, base_seed: u64, units: &[UnitKind], seeds: usize) 
             (0..seeds).map(move |k| Job {
                 unit,
                 seed_index: k,
-                seed: derive_seed(base_seed, &[experiment, unit.name(), &k.to_string()]),
+                seed: job_seed(experiment, base_seed, unit, k),
             })
         })
         .collect()
@@ -129,8 +171,8 @@ pub fn run_parallel<T: Send>(
     pool.install(|| jobs.par_iter().map(&f).collect())
 }
 
-/// Everything that defines a Matrix figure.
-#[derive(Debug, Clone, Serialize)]
+/// Everything that defines a figure's sweep.
+#[derive(Debug, Clone)]
 pub struct Figure {
     /// Binary name (`fig7_complex_matrix`): recording and table file names.
     pub binary: &'static str,
@@ -140,60 +182,69 @@ pub struct Figure {
     pub title: &'static str,
     /// The paper's words for the figure (its description).
     pub paper_words: &'static str,
-    /// The environment, message size and channel.
-    pub task: Task,
-    /// The trainer's hyperparameters, resolved.
-    pub train: TrainConfig,
-    /// EWMA weight for the smoothed amplitude (paper Fig. 8: 5e-5 per iteration).
+    /// What it trains on.
+    pub task: Arc<dyn Task>,
+    /// The trainer's hyperparameters, resolved and checked.
+    pub train: Checked<TrainConfig>,
+    /// EWMA weight for the smoothed amplitude (paper Fig. 8: 5e-5).
     pub ewma_alpha: f64,
-    /// Episodes for the final protocol (number x message) counts.
+    /// Episodes for the final protocol (observation x message) counts.
     pub protocol_episodes: usize,
 }
 
-/// What a figure trains on.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Task {
-    /// The Matrix game (one-step, shared parameters).
-    Matrix(MatrixSetup),
-    /// The speaker-listener scenario (25 steps, replay, target networks).
-    SpeakerListener(SlSetup),
+impl Figure {
+    /// A figure of `task` with `train` checked once (a bad task or value is an
+    /// error before anything is written).
+    pub fn new(
+        binary: &'static str,
+        experiment: &'static str,
+        (title, paper_words): (&'static str, &'static str),
+        task: Arc<dyn Task>,
+        train: TrainConfig,
+        protocol_episodes: usize,
+    ) -> Result<Self> {
+        task.check()?;
+        Ok(Self {
+            binary,
+            experiment,
+            title,
+            paper_words,
+            task,
+            train: train.checked()?,
+            ewma_alpha: crate::registry::EWMA_ALPHA,
+            protocol_episodes,
+        })
+    }
+
+    /// Everything a run's result depends on: the key of its record on disk
+    /// ([`crate::results`]). A run with the same key is never trained twice.
+    pub fn run_key(&self, job: &Job) -> RunKey {
+        serde_json::json!({
+            "binary": self.binary,
+            "experiment": self.experiment,
+            "unit": job.unit,
+            "seed_index": job.seed_index,
+            "seed": job.seed,
+            "task": self.task.to_json(),
+            "train": *self.train,
+            "ewma_alpha": self.ewma_alpha,
+            "protocol_episodes": self.protocol_episodes,
+        })
+    }
 }
 
-impl Task {
-    /// Validates the task.
-    pub fn check(&self) -> Result<()> {
-        match self {
-            Task::Matrix(s) => s.check(),
-            Task::SpeakerListener(s) => s.check(),
-        }
-    }
-
-    /// One line for the notebook.
-    pub fn describe(&self) -> String {
-        match self {
-            Task::Matrix(s) => format!(
-                "Matrix game N = {}, M = {}, {} bits, channel {}",
-                s.agents,
-                s.numbers,
-                s.bits,
-                s.channel.label()
-            ),
-            Task::SpeakerListener(s) => format!(
-                "speaker-listener ({:?} integration), {} bits, channel {}",
-                s.integration,
-                s.bits,
-                s.channel.label()
-            ),
-        }
-    }
-
-    /// Axis names of the protocol matrices.
-    fn protocol_axes(&self) -> [&'static str; 2] {
-        match self {
-            Task::Matrix(_) => ["input number", "message"],
-            Task::SpeakerListener(_) => ["goal landmark", "message"],
-        }
+impl Serialize for Figure {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        let mut st = s.serialize_struct("Figure", 8)?;
+        st.serialize_field("binary", self.binary)?;
+        st.serialize_field("experiment", self.experiment)?;
+        st.serialize_field("title", self.title)?;
+        st.serialize_field("paper_words", self.paper_words)?;
+        st.serialize_field("task", &self.task.to_json())?;
+        st.serialize_field("train", &*self.train)?;
+        st.serialize_field("ewma_alpha", &self.ewma_alpha)?;
+        st.serialize_field("protocol_episodes", &self.protocol_episodes)?;
+        st.end()
     }
 }
 
@@ -204,9 +255,9 @@ pub struct FinishedRun {
     pub job: Job,
     /// Its evaluation points.
     pub points: Vec<EvalPoint>,
-    /// counts[number][message] as sent, from `protocol_episodes` evaluation episodes.
+    /// counts[observation][message] as sent, from `protocol_episodes` evaluation episodes.
     pub sent_codes: ndarray::Array2<u64>,
-    /// counts[number][message] as received, after the channel.
+    /// counts[observation][message] as received, after the channel.
     pub received_codes: ndarray::Array2<u64>,
     /// The messages of the first evaluation episodes at each evaluation point
     /// (rows: episode x agent, columns: bits), as the recording shows them.
@@ -217,7 +268,7 @@ pub struct FinishedRun {
     pub from_disk: bool,
 }
 
-/// What a Matrix figure produced.
+/// What a figure's sweep produced.
 #[derive(Debug)]
 pub struct SweepOutcome {
     /// Every run, in job order.
@@ -228,8 +279,8 @@ pub struct SweepOutcome {
     pub recording_path: Option<PathBuf>,
     /// Wall time of the sweep.
     pub seconds: f64,
-    /// Per-unit final-10% mean and std (pooled over seeds), in unit order.
-    pub summary: Vec<(UnitKind, f64, f64)>,
+    /// Per-unit summary of this sweep's runs (the same computation as Table 4), in unit order.
+    pub summary: Vec<Table4Row>,
     /// Runs trained by this sweep (the others were found on disk).
     pub trained: usize,
 }
@@ -239,7 +290,7 @@ pub struct SweepOutcome {
 pub struct ResolvedConfig<'a> {
     /// The figure.
     pub figure: &'a Figure,
-    /// Units, seeds, base seed, threads.
+    /// Units.
     pub units: Vec<&'static str>,
     /// Seeds per unit.
     pub seeds: usize,
@@ -247,135 +298,6 @@ pub struct ResolvedConfig<'a> {
     pub base_seed: u64,
     /// Every run's seed.
     pub jobs: &'a [Job],
-}
-
-fn sweep_blueprint(task: &Task, units: &[UnitKind]) -> Blueprint {
-    let tensor_tabs = |what: &str, title: &str| {
-        Tabs::new(
-            units
-                .iter()
-                .map(|u| {
-                    TensorView::new(format!("{title}: {}", u.label()))
-                        .with_origin(format!("/{what}/{}/seed0", u.name()))
-                        .into()
-                })
-                .collect::<Vec<_>>(),
-        )
-    };
-    Blueprint::new(Vertical::new([
-        Horizontal::new([
-            TextDocumentView::new("Notebook").with_origin("/notebook").into(),
-            TimeSeriesView::new("Evaluation return, mean ± std over seeds")
-                .with_origin("/summary/eval/return")
-                .into(),
-        ])
-        .with_column_shares([1.0, 1.4])
-        .into(),
-        Horizontal::new([
-            TimeSeriesView::new("Evaluation return per run")
-                .with_origin("/eval/return")
-                .into(),
-            TimeSeriesView::new("Communication amplitude mean |x| (EWMA), mean over seeds")
-                .with_origin("/summary/comm/amplitude_ewma")
-                .into(),
-            TimeSeriesView::new("TD loss per run").with_origin("/train/loss").into(),
-        ])
-        .into(),
-        Horizontal::new([
-            TimeSeriesView::new("Message entropy H(m), bits, per run")
-                .with_origin("/comm/message_entropy")
-                .into(),
-            TimeSeriesView::new("Speaker consistency I(observation; m), bits, per run")
-                .with_origin("/comm/speaker_consistency")
-                .into(),
-            TimeSeriesView::new("Causal influence of a message on the action, bits, per run")
-                .with_origin("/comm/causal_influence")
-                .into(),
-        ])
-        .into(),
-        Horizontal::new(bottom_row(task, units, tensor_tabs)).into(),
-    ]))
-    .with_auto_views(false)
-}
-
-fn bottom_row(task: &Task, units: &[UnitKind], tensor_tabs: impl Fn(&str, &str) -> Tabs) -> Vec<ContainerLike> {
-    let mut row: Vec<ContainerLike> = vec![
-        tensor_tabs("messages", "Evaluation messages (rows: agent x episode, cols: bits)").into(),
-        tensor_tabs("protocol/sent", "Protocol, input x message").into(),
-    ];
-    if let Task::SpeakerListener(_) = task {
-        row.push(
-            Tabs::new(
-                units
-                    .iter()
-                    .map(|u| {
-                        Spatial2DView::new(format!("Listener's path: {}", u.label()))
-                            .with_origin(format!("/scene/{}/seed0", u.name()))
-                            .into()
-                    })
-                    .collect::<Vec<_>>(),
-            )
-            .into(),
-        );
-    }
-    row
-}
-
-/// Renders the figure's notebook page.
-fn notebook(fig: &Figure, sweep: &SweepArgs, jobs: &[Job], outcome: Option<&str>) -> String {
-    let mut s = format!(
-        "# {}\n\n**Binary** `{}` · **experiment** `{}` · {}\n\n",
-        fig.title,
-        fig.binary,
-        fig.experiment,
-        fig.task.describe()
-    );
-    s.push_str(&format!("## The paper's words\n\n*“{}”*\n\n", fig.paper_words));
-    s.push_str("## Outcome\n\n");
-    s.push_str(outcome.unwrap_or("*Running…* (this page is rewritten when the sweep finishes)\n"));
-    s.push_str(
-        "\n## How to read this recording\n\n- **Evaluation return**: greedy actions, units in evaluation mode, every ",
-    );
-    s.push_str(&format!(
-        "{} iterations over {} episodes. The top-right view is the mean over seeds (thick) with mean ± std (thin).\n",
-        fig.train.eval_every, fig.train.eval_episodes
-    ));
-    s.push_str("- **Communication amplitude**: mean |x| of the C-Net's output (the unit's input) during training.\n");
-    s.push_str("- **Messages**: bits sent in a few evaluation episodes (one row per agent and episode), for seed 0 of each unit; scrub the timeline to watch the code form.\n");
-    s.push_str("- **Communication metrics** (Lowe et al. 2019), at every evaluation: message entropy H(m), speaker consistency I(observation; m), and the causal influence of one message on its receiver's greedy action (the message set by intervention to each observation's message in turn), all in bits.\n");
-    s.push_str("- **Protocol**: for each input number (rows), how often each message (columns, bit 0 most significant) was sent at the end of training. The outcome table gives its message entropy and speaker consistency (final protocol) and the final-10% causal influence, mean over seeds.\n- **Baselines**: `No comm.` (channel cut: the floor) and `Continuous` (sigmoid(x), no discretization: the ceiling) run through the same trainer.\n\n");
-    s.push_str(&format!(
-        "## Configuration (ours: the paper gives none)\n\nUnits: {}; {} seeds each; base seed {}.\n\n",
-        sweep.units.iter().map(|u| u.label()).collect::<Vec<_>>().join(", "),
-        sweep.seeds,
-        sweep.base_seed
-    ));
-    s.push_str(&config_markdown("Trainer", &fig.train));
-    s.push_str(&config_markdown("Environment", &fig.task));
-    s.push_str(&format!(
-        "\nRun seeds: {}\n",
-        jobs.iter()
-            .map(|j| format!("{}#{}={}", j.unit, j.seed_index, j.seed))
-            .collect::<Vec<_>>()
-            .join(", ")
-    ));
-    s
-}
-
-/// Everything a run's result depends on: the key of its record on disk
-/// ([`crate::results`]). A run with the same key is never trained twice.
-pub fn run_key(fig: &Figure, job: &Job) -> RunKey {
-    serde_json::json!({
-        "binary": fig.binary,
-        "experiment": fig.experiment,
-        "unit": job.unit,
-        "seed_index": job.seed_index,
-        "seed": job.seed,
-        "task": fig.task,
-        "train": fig.train,
-        "ewma_alpha": fig.ewma_alpha,
-        "protocol_episodes": fig.protocol_episodes,
-    })
 }
 
 /// The file stem of a run's outputs (`st-dru-seed3`).
@@ -386,6 +308,115 @@ pub fn run_stem(job: &Job) -> String {
 /// Where a figure's per-run records and tables go: `<out>/data/runs/<binary>/`.
 pub fn runs_dir(out_dir: &Path, binary: &str) -> PathBuf {
     out_dir.join("data").join("runs").join(binary)
+}
+
+/// Where a figure's trained networks are saved: `<out>/data/networks/<binary>/`,
+/// one `<unit>-seed<k>.json` per run ([`crate::task::Trainer::save`]).
+pub fn networks_dir(out_dir: &Path, binary: &str) -> PathBuf {
+    out_dir.join("data").join("networks").join(binary)
+}
+
+/// Stage 1: the sweep's jobs and where their results go.
+struct Plan<'a> {
+    fig: &'a Figure,
+    /// Every job of the sweep (all slices), in order.
+    all_jobs: Vec<Job>,
+    /// This slice's jobs.
+    jobs: Vec<Job>,
+    data_dir: PathBuf,
+    runs_dir: PathBuf,
+    nets_dir: PathBuf,
+}
+
+impl<'a> Plan<'a> {
+    fn new(fig: &'a Figure, sweep: &SweepArgs) -> Self {
+        let all_jobs = jobs(fig.experiment, sweep.base_seed, &sweep.units, sweep.seeds);
+        let jobs = all_jobs
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| sweep.shard.contains(*i))
+            .map(|(_, j)| *j)
+            .collect();
+        Self {
+            fig,
+            all_jobs,
+            jobs,
+            data_dir: sweep.out_dir.join("data"),
+            runs_dir: runs_dir(&sweep.out_dir, fig.binary),
+            nets_dir: networks_dir(&sweep.out_dir, fig.binary),
+        }
+    }
+
+    /// Stage 2: looks jobs up on disk: (finished runs found, jobs to train).
+    /// An incompatible record is an error unless `overwrite`. Writes nothing.
+    fn look_up(&self, jobs: &[Job], overwrite: bool) -> Result<(Vec<FinishedRun>, Vec<Job>)> {
+        let mut found = Vec::new();
+        let mut missing = Vec::new();
+        for job in jobs {
+            let path = record_path(&self.runs_dir, &run_stem(job));
+            match lookup(&path, &self.fig.run_key(job))? {
+                Lookup::Found(rec) if !overwrite => found.push(finished_from_record(job, *rec, &path)?),
+                Lookup::Incompatible(why) if !overwrite => return Err(DiscoError::Incompatible { path, why }),
+                _ => missing.push(*job),
+            }
+        }
+        Ok((found, missing))
+    }
+
+    /// Creates the runs folder and removes what a killed process left there.
+    fn prepare(&self) -> Result<()> {
+        std::fs::create_dir_all(&self.runs_dir).map_err(|e| DiscoError::io("create folder", &self.runs_dir, e))?;
+        crate::results::remove_stale_temporaries(&self.runs_dir)?;
+        Ok(())
+    }
+
+    /// Commits a finished run: its record (the commit marker), then its table.
+    fn commit(&self, run: &FinishedRun) -> Result<()> {
+        let record = RunRecord {
+            format: RECORD_FORMAT,
+            key: self.fig.run_key(&run.job),
+            points: run.points.clone(),
+            sent_codes: count_rows(&run.sent_codes),
+            received_codes: count_rows(&run.received_codes),
+            messages: run.eval_messages.iter().map(message_rows).collect(),
+            seconds: run.seconds,
+        };
+        let json = serde_json::to_vec(&record).map_err(|e| DiscoError::Table(e.to_string()))?;
+        analysis::write_atomic(&record_path(&self.runs_dir, &run_stem(&run.job)), &json)?;
+        self.write_run_table(run)
+    }
+
+    fn table_path(&self, job: &Job) -> PathBuf {
+        self.runs_dir.join(format!("{}.csv", run_stem(job)))
+    }
+
+    fn write_run_table(&self, run: &FinishedRun) -> Result<()> {
+        let mut df = analysis::frame(&[self.labelled(run)])?;
+        analysis::write_csv(&self.table_path(&run.job), &mut df)
+    }
+
+    fn labelled<'r>(&self, run: &'r FinishedRun) -> analysis::RunTable<'r> {
+        analysis::RunTable {
+            experiment: self.fig.experiment,
+            unit: run.job.unit.name(),
+            seed: run.job.seed_index,
+            points: &run.points,
+        }
+    }
+
+    /// Every selected run in job order; a committed record whose (derived)
+    /// table went missing gets its table again.
+    fn in_job_order(&self, found: Vec<FinishedRun>, trained: Vec<FinishedRun>) -> Result<Vec<FinishedRun>> {
+        let mut runs: Vec<FinishedRun> = found.into_iter().chain(trained).collect();
+        let order = |j: &Job| self.all_jobs.iter().position(|x| x == j).unwrap_or(usize::MAX);
+        runs.sort_by_key(|r| order(&r.job));
+        for r in runs.iter().filter(|r| r.from_disk) {
+            if !self.table_path(&r.job).exists() {
+                self.write_run_table(r)?;
+            }
+        }
+        Ok(runs)
+    }
 }
 
 fn finished_from_record(job: &Job, rec: RunRecord, path: &Path) -> Result<FinishedRun> {
@@ -404,441 +435,208 @@ fn finished_from_record(job: &Job, rec: RunRecord, path: &Path) -> Result<Finish
     })
 }
 
-/// Commits a finished run: its record (the commit marker), then its table.
-fn commit_run(fig: &Figure, runs_dir: &Path, run: &FinishedRun) -> Result<()> {
-    let stem = run_stem(&run.job);
-    let record = RunRecord {
-        format: RECORD_FORMAT,
-        key: run_key(fig, &run.job),
-        points: run.points.clone(),
-        sent_codes: count_rows(&run.sent_codes),
-        received_codes: count_rows(&run.received_codes),
-        messages: run.eval_messages.iter().map(message_rows).collect(),
-        seconds: run.seconds,
-    };
-    let json = serde_json::to_vec(&record).map_err(|e| DiscoError::Table(e.to_string()))?;
-    analysis::write_atomic(&record_path(runs_dir, &stem), &json)?;
-    write_run_table(fig, runs_dir, run)
-}
-
-fn write_run_table(fig: &Figure, runs_dir: &Path, run: &FinishedRun) -> Result<()> {
-    let mut df = analysis::frame(&[RunTable {
-        experiment: fig.experiment,
-        unit: run.job.unit.name(),
-        seed: run.job.seed_index,
-        points: &run.points,
-    }])?;
-    analysis::write_csv(&runs_dir.join(format!("{}.csv", run_stem(&run.job))), &mut df)
-}
-
-/// Looks every job up on disk: (finished runs found, jobs to train). An
-/// incompatible record is an error unless `overwrite`.
-fn look_up_jobs(fig: &Figure, runs_dir: &Path, jobs: &[Job], overwrite: bool) -> Result<(Vec<FinishedRun>, Vec<Job>)> {
-    let mut found = Vec::new();
-    let mut missing = Vec::new();
-    for job in jobs {
-        let path = record_path(runs_dir, &run_stem(job));
-        match lookup(&path, &run_key(fig, job))? {
-            Lookup::Found(rec) if !overwrite => found.push(finished_from_record(job, *rec, &path)?),
-            Lookup::Incompatible(why) if !overwrite => return Err(DiscoError::Incompatible { path, why }),
-            _ => missing.push(*job),
-        }
-    }
-    Ok((found, missing))
-}
-
 /// Runs a figure's sweep: every selected (unit, seed) that is not already on
 /// disk, in parallel; recorded and tabled. Runs found on disk with the same key
 /// are loaded instead (resume); `--shard I/N` takes one slice of the jobs.
 pub fn run_sweep(fig: &Figure, sweep: &SweepArgs) -> Result<SweepOutcome> {
     sweep.check()?;
-    fig.task.check()?;
-    fig.train.check()?;
     let start = Instant::now();
-    let all_jobs = jobs(fig.experiment, sweep.base_seed, &sweep.units, sweep.seeds);
-    let jobs: Vec<Job> = all_jobs
-        .iter()
-        .enumerate()
-        .filter(|(i, _)| sweep.shard.contains(*i))
-        .map(|(_, j)| *j)
-        .collect();
-    let data_dir = sweep.out_dir.join("data");
-    let runs_dir = runs_dir(&sweep.out_dir, fig.binary);
-    let nets_dir = networks_dir(&sweep.out_dir, fig.binary);
+    let plan = Plan::new(fig, sweep);
     // Every run is looked up before anything is trained or written.
-    let (found, to_run) = look_up_jobs(fig, &runs_dir, &jobs, sweep.overwrite)?;
-    std::fs::create_dir_all(&runs_dir).map_err(|e| DiscoError::io("create folder", &runs_dir, e))?;
-    crate::results::remove_stale_temporaries(&runs_dir)?;
-
-    let rec = if sweep.no_recording {
-        Recorder::disabled()
-    } else {
-        let path = sweep.recording.clone().unwrap_or_else(|| {
-            if sweep.shard.is_whole() {
-                crate::record::default_path(fig.binary)
-            } else {
-                let name = format!("{}.shard{}of{}", fig.binary, sweep.shard.index, sweep.shard.count);
-                crate::record::default_path(&name)
-            }
-        });
-        Recorder::create(fig.binary, &path, sweep_blueprint(&fig.task, &sweep.units))?
-    };
-    rec.markdown("notebook", &notebook(fig, sweep, &jobs, None))?;
-    for &u in &sweep.units {
-        for k in 0..sweep.seeds {
-            for what in [
-                "eval/return",
-                "train/loss",
-                "comm/amplitude",
-                "comm/message_entropy",
-                "comm/speaker_consistency",
-                "comm/causal_influence",
-            ] {
-                rec.series_style(
-                    &format!("{what}/{u}/seed{k}"),
-                    &format!("{} seed {k}", u.label()),
-                    u.color(),
-                    1.0,
-                )?;
-            }
-        }
-        rec.series_style(
-            &format!("summary/eval/return/{u}/mean"),
-            &format!("{} mean", u.label()),
-            u.color(),
-            3.0,
-        )?;
-        for side in ["plus_std", "minus_std"] {
-            rec.series_style(
-                &format!("summary/eval/return/{u}/{side}"),
-                &format!("{} {side}", u.label()),
-                u.color(),
-                0.7,
-            )?;
-        }
-        rec.series_style(&format!("summary/comm/amplitude_ewma/{u}"), u.label(), u.color(), 2.0)?;
-    }
-    // Runs found on disk: their points and messages go to the recording as they were measured.
+    let (found, to_train) = plan.look_up(&plan.jobs, sweep.overwrite)?;
+    plan.prepare()?;
+    let log = RunLog::open(fig, sweep, &plan.jobs)?;
     for r in &found {
-        let (u, k) = (r.job.unit, r.job.seed_index);
-        for (i, p) in r.points.iter().enumerate() {
-            log_point_scalars(&rec, u, k, p)?;
-            if let Some(m) = r.eval_messages.get(i) {
-                log_messages(&rec, u, k, m)?;
-            }
-        }
+        log.loaded_run(r)?;
     }
-
-    let multi = MultiProgress::new();
-    let overall = multi.add(ProgressBar::new((to_run.len() * fig.train.iterations) as u64));
-    overall.set_style(
-        ProgressStyle::with_template("{prefix:>14} [{bar:40}] {percent:>3}% {elapsed_precise} eta {eta}")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
-    overall.set_prefix(fig.binary);
     if !found.is_empty() {
         println!(
             "{}: {} of {} runs found on disk (same config), {} to train",
             fig.binary,
             found.len(),
-            jobs.len(),
-            to_run.len()
+            plan.jobs.len(),
+            to_train.len()
         );
     }
-    let run_style = ProgressStyle::with_template("{prefix:>14} [{bar:30}] {pos}/{len} it, {per_sec} {msg}")
-        .expect("valid template")
-        .progress_chars("=> ");
-
-    let ran = run_parallel(&to_run, sweep.thread_count(), |job| {
-        let t0 = Instant::now();
-        let bar = multi.add(ProgressBar::new(fig.train.iterations as u64));
-        bar.set_style(run_style.clone());
-        bar.set_prefix(format!("{}#{}", job.unit, job.seed_index));
-        let (u, k) = (job.unit, job.seed_index);
-        let log_point = |p: &EvalPoint, messages: &ndarray::Array2<u8>| -> Result<()> {
-            let delta = (p.iteration as u64).saturating_sub(bar.position());
-            bar.inc(delta);
-            overall.inc(delta);
-            bar.set_message(format!("return {:.3}", p.eval_return));
-            log_point_scalars(&rec, u, k, p)?;
-            log_messages(&rec, u, k, messages)
-        };
-        let mut log_err = None;
-        let mut eval_messages = Vec::new();
-        let mut prng = rng_from_seed(derive_seed(job.seed, &["protocol"]));
-        let (points, sent, received) = match &fig.task {
-            Task::Matrix(setup) => {
-                let outcome = run_matrix(setup, &fig.train, u, job.seed, fig.ewma_alpha, |p, ev| {
-                    eval_messages.push(ev.messages.clone());
-                    if let Err(e) = log_point(p, &ev.messages) {
-                        log_err.get_or_insert(e);
-                    }
-                })?;
-                let proto = outcome.trainer.evaluate(fig.protocol_episodes, &mut prng, 0, true);
-                outcome
-                    .trainer
-                    .save(job.seed, &nets_dir.join(format!("{}.json", run_stem(job))))?;
-                let codes = (proto.sent_codes, proto.received_codes);
-                (
-                    outcome.points,
-                    codes.0.expect("asked for codes"),
-                    codes.1.expect("asked for codes"),
-                )
-            }
-            Task::SpeakerListener(setup) => {
-                let outcome = run_speaker_listener(setup, &fig.train, u, job.seed, fig.ewma_alpha, |p, ev| {
-                    eval_messages.push(ev.messages.clone());
-                    let r = log_point(p, &ev.messages).and_then(|()| {
-                        if k == 0 {
-                            if let Some(scene) = ev.scenes.first() {
-                                log_scene(&rec, &format!("scene/{u}/seed{k}"), scene)?;
-                            }
-                        }
-                        Ok(())
-                    });
-                    if let Err(e) = r {
-                        log_err.get_or_insert(e);
-                    }
-                })?;
-                let proto = outcome.trainer.evaluate(fig.protocol_episodes, &mut prng, 0)?;
-                (outcome.points, proto.sent_codes, proto.received_codes)
-            }
-        };
-        if let Some(e) = log_err {
-            return Err(e);
-        }
-        let run = FinishedRun {
-            job: *job,
-            points,
-            sent_codes: sent,
-            received_codes: received,
-            eval_messages,
-            seconds: t0.elapsed().as_secs_f64(),
-            from_disk: false,
-        };
-        commit_run(fig, &runs_dir, &run)?;
-        bar.finish_and_clear();
-        Ok(run)
-    })?;
-    overall.finish_and_clear();
-
-    // Every selected run, in job order.
-    let trained = ran.len();
-    let mut finished: Vec<FinishedRun> = found.into_iter().chain(ran).collect();
-    let order = |j: &Job| all_jobs.iter().position(|x| x == j).unwrap_or(usize::MAX);
-    finished.sort_by_key(|r| order(&r.job));
-    for r in &finished {
-        // A committed record whose table went missing: the table is derived, write it again.
-        if r.from_disk && !runs_dir.join(format!("{}.csv", run_stem(&r.job))).exists() {
-            write_run_table(fig, &runs_dir, r)?;
-        }
-        let (u, k) = (r.job.unit, r.job.seed_index);
-        rec.set_iteration(fig.train.iterations);
-        for (what, m) in [("sent", &r.sent_codes), ("received", &r.received_codes)] {
-            rec.matrix(
-                &format!("protocol/{what}/{u}/seed{k}"),
-                m.nrows(),
-                m.ncols(),
-                m.iter().map(|&c| c as f32).collect(),
-                fig.task.protocol_axes(),
-                true,
-            )?;
-        }
-    }
-
-    // Per-unit curves over seeds, and the final-10% summary.
-    let mut summary = Vec::new();
-    let mut outcome_md = String::from(
-        "| unit | final 10%: mean ± std (ours) | paper Table 4 | message entropy (bits) | speaker consistency (bits) | causal influence (bits) |\n\
-         |---|---|---|---|---|---|\n",
-    );
-    for &u in &sweep.units {
-        let runs: Vec<&[EvalPoint]> = finished
-            .iter()
-            .filter(|r| r.job.unit == u)
-            .map(|r| r.points.as_slice())
-            .collect();
-        if runs.is_empty() {
-            continue;
-        }
-        for (it, mean, sd) in analysis::curve_over_seeds(&runs, |p| p.eval_return) {
-            rec.set_iteration(it);
-            rec.scalar(&format!("summary/eval/return/{u}/mean"), mean)?;
-            rec.scalar(&format!("summary/eval/return/{u}/plus_std"), mean + sd)?;
-            rec.scalar(&format!("summary/eval/return/{u}/minus_std"), mean - sd)?;
-        }
-        for (it, mean, _) in analysis::curve_over_seeds(&runs, |p| p.comm_amplitude_ewma) {
-            rec.set_iteration(it);
-            rec.scalar(&format!("summary/comm/amplitude_ewma/{u}"), mean)?;
-        }
-        let tail: Vec<f64> = runs
-            .iter()
-            .flat_map(|r| analysis::final_tenth_points(r).map(|p| p.eval_return))
-            .collect();
-        let (mean, sd) = mean_std(&tail);
-        summary.push((u, mean, sd));
-        let paper = analysis::paper_table4(fig.experiment, u.name())
-            .map(|(m, s)| format!("{m:.3} ± {s:.3}"))
-            .unwrap_or_else(|| "–".into());
-        let (h, sc) = protocol_metrics(&finished, u);
-        let ci = runs
-            .iter()
-            .map(|r| analysis::final_mean_of(r, |p| p.causal_influence))
-            .sum::<f64>()
-            / runs.len() as f64;
-        outcome_md.push_str(&format!(
-            "| {} | {mean:.3} ± {sd:.3} | {paper} | {h:.2} | {sc:.2} | {ci:.2} |\n",
-            u.label()
-        ));
-    }
+    let trained = train_missing(&plan, &to_train, sweep.thread_count(), &log)?;
+    let n_trained = trained.len();
+    let runs = plan.in_job_order(found, trained)?;
+    let summary = summarise(&plan, &runs, &sweep.units, &log)?;
     let seconds = start.elapsed().as_secs_f64();
-    outcome_md.push_str(&format!(
-        "\n{} runs of {} iterations ({} trained now in {:.1} s on {} threads, {} found on disk).\n",
-        finished.len(),
-        fig.train.iterations,
-        trained,
-        seconds,
-        sweep.thread_count(),
-        finished.len() - trained
-    ));
-    rec.markdown("notebook", &notebook(fig, sweep, &jobs, Some(&outcome_md)))?;
-
-    // The figure's table and pictures: once every run of the sweep is on disk
-    // (a slice looks up the other slices' records; the last one to finish writes them).
-    let whole = if sweep.shard.is_whole() {
-        Some(finished.iter().collect::<Vec<_>>())
-    } else {
-        None
-    };
-    let others = match whole {
-        Some(_) => None,
-        None => {
-            let (all_found, missing) = look_up_jobs(fig, &runs_dir, &all_jobs, false)?;
-            missing.is_empty().then_some(all_found)
-        }
-    };
-    let complete: Option<Vec<&FinishedRun>> = whole.or_else(|| others.as_ref().map(|v| v.iter().collect()));
-    let mut table_path = None;
-    if let Some(all) = &complete {
-        let tables: Vec<RunTable<'_>> = all
-            .iter()
-            .map(|r| RunTable {
-                experiment: fig.experiment,
-                unit: r.job.unit.name(),
-                seed: r.job.seed_index,
-                points: &r.points,
-            })
-            .collect();
-        let mut df = analysis::frame(&tables)?;
-        let path = data_dir.join(format!("{}.csv", fig.binary));
-        analysis::write_csv(&path, &mut df)?;
-        analysis::write_json(
-            &data_dir.join(format!("{}.config.json", fig.binary)),
-            &ResolvedConfig {
-                figure: fig,
-                units: sweep.units.iter().map(|u| u.name()).collect(),
-                seeds: sweep.seeds,
-                base_seed: sweep.base_seed,
-                jobs: &all_jobs,
-            },
-        )?;
-        table_path = Some(path);
-        sweep_figures(fig, all, &sweep.out_dir.join("figures"))?;
-    }
-    let recording_path = rec.finish()?;
+    let outcome = outcome_markdown(fig, &summary, &runs, n_trained, seconds, sweep.thread_count());
+    log.notebook(fig, sweep, &plan.jobs, Some(&outcome))?;
+    let table_path = write_whole_figure(&plan, sweep, &runs)?;
+    let recording_path = log.finish()?;
     Ok(SweepOutcome {
-        runs: finished,
+        runs,
         table_path,
         recording_path,
         seconds,
         summary,
-        trained,
+        trained: n_trained,
     })
 }
 
-/// The messages of one evaluation point (at the recorder's current iteration).
-fn log_messages(rec: &Recorder, u: UnitKind, k: usize, messages: &ndarray::Array2<u8>) -> Result<()> {
-    rec.matrix(
-        &format!("messages/{u}/seed{k}"),
-        messages.nrows(),
-        messages.ncols(),
-        messages.iter().map(|&b| f32::from(b)).collect(),
-        ["agent x episode", "bit"],
-        false,
-    )
+/// Stage 3: trains the missing jobs in parallel, with progress bars, each run
+/// logged as it goes and committed as soon as it finishes.
+fn train_missing(plan: &Plan<'_>, to_train: &[Job], threads: usize, log: &RunLog) -> Result<Vec<FinishedRun>> {
+    let iterations = plan.fig.train.iterations;
+    let multi = MultiProgress::new();
+    let overall = multi.add(ProgressBar::new((to_train.len() * iterations) as u64));
+    overall.set_style(
+        ProgressStyle::with_template("{prefix:>14} [{bar:40}] {percent:>3}% {elapsed_precise} eta {eta}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    overall.set_prefix(plan.fig.binary);
+    let run_style = ProgressStyle::with_template("{prefix:>14} [{bar:30}] {pos}/{len} it, {per_sec} {msg}")
+        .expect("valid template")
+        .progress_chars("=> ");
+    let ran = run_parallel(to_train, threads, |job| {
+        let bar = multi.add(ProgressBar::new(iterations as u64));
+        bar.set_style(run_style.clone());
+        bar.set_prefix(format!("{}#{}", job.unit, job.seed_index));
+        let run = train_one(plan, job, log, |it, ret| {
+            let delta = (it as u64).saturating_sub(bar.position());
+            bar.inc(delta);
+            overall.inc(delta);
+            bar.set_message(format!("return {ret:.3}"));
+        })?;
+        plan.commit(&run)?;
+        bar.finish_and_clear();
+        Ok(run)
+    })?;
+    overall.finish_and_clear();
+    Ok(ran)
 }
 
-/// A run's scalars at one evaluation point, under the metric names of the tables.
-fn log_point_scalars(rec: &Recorder, u: UnitKind, k: usize, p: &EvalPoint) -> Result<()> {
-    rec.set_iteration(p.iteration);
-    rec.scalar(&format!("eval/return/{u}/seed{k}"), p.eval_return)?;
-    rec.scalar(&format!("train/loss/{u}/seed{k}"), p.train_loss)?;
-    rec.scalar(&format!("train/epsilon/{u}/seed{k}"), p.epsilon)?;
-    if p.train_return.is_finite() {
-        rec.scalar(&format!("train/return/{u}/seed{k}"), p.train_return)?;
+/// Trains one job: logs every evaluation (and seed 0's scenes), counts the
+/// final protocol and saves the networks.
+fn train_one(plan: &Plan<'_>, job: &Job, log: &RunLog, progress: impl Fn(usize, f64)) -> Result<FinishedRun> {
+    let fig = plan.fig;
+    let t0 = Instant::now();
+    let mut eval_messages = Vec::new();
+    let (points, trainer) = train_run(&*fig.task, &fig.train, job.unit, job.seed, fig.ewma_alpha, |p, ev| {
+        progress(p.iteration, p.eval_return);
+        eval_messages.push(ev.messages.clone());
+        log.point(job, p, &ev.messages)?;
+        match ev.scenes.first() {
+            Some(scene) if job.seed_index == 0 => log.scene(job, scene),
+            _ => Ok(()),
+        }
+    })?;
+    let mut prng = rng_from_seed(derive_seed(job.seed, &["protocol"]));
+    let proto = trainer.protocol(fig.protocol_episodes, &mut prng)?;
+    trainer.save(&plan.nets_dir.join(format!("{}.json", run_stem(job))))?;
+    Ok(FinishedRun {
+        job: *job,
+        points,
+        sent_codes: proto.sent,
+        received_codes: proto.received,
+        eval_messages,
+        seconds: t0.elapsed().as_secs_f64(),
+        from_disk: false,
+    })
+}
+
+/// Stage 4: the protocols and per-unit curves to the recording, and the
+/// per-unit summary of this sweep's runs, read back from their tables with
+/// the very computation of Table 4 (so the two cannot disagree).
+fn summarise(plan: &Plan<'_>, runs: &[FinishedRun], units: &[UnitKind], log: &RunLog) -> Result<Vec<Table4Row>> {
+    let axes = plan.fig.task.protocol_axes();
+    for r in runs {
+        log.protocol(r, plan.fig.train.iterations, axes)?;
     }
-    rec.scalar(&format!("comm/amplitude/{u}/seed{k}"), p.comm_amplitude)?;
-    rec.scalar(&format!("comm/amplitude_ewma/{u}/seed{k}"), p.comm_amplitude_ewma)?;
-    rec.scalar(&format!("comm/message_entropy/{u}/seed{k}"), p.message_entropy)?;
-    rec.scalar(&format!("comm/speaker_consistency/{u}/seed{k}"), p.speaker_consistency)?;
-    rec.scalar(&format!("comm/causal_influence/{u}/seed{k}"), p.causal_influence)
-}
-
-/// Where a figure's trained networks are saved: `<out>/data/networks/<binary>/`,
-/// one `<unit>-seed<k>.json` per run ([`crate::dial::SavedMatrixRun`]).
-pub fn networks_dir(out_dir: &Path, binary: &str) -> PathBuf {
-    out_dir.join("data").join("networks").join(binary)
-}
-
-/// Draws a speaker-listener scene: landmarks (the goal larger), the listener's path.
-pub fn log_scene(rec: &Recorder, path: &str, scene: &crate::dial::Scene) -> Result<()> {
-    let colors: Vec<rerun::Color> = crate::env::LANDMARK_COLORS
+    let paths: Vec<PathBuf> = runs.iter().map(|r| plan.table_path(&r.job)).collect();
+    let df = analysis::read_runs(&paths)?;
+    let curves = analysis::Curves::of(&df)?;
+    for &u in units {
+        log.return_curve(u, &curves.get(u.name(), "eval_return"))?;
+        log.amplitude_curve(u, &curves.get(u.name(), "comm_amplitude_ewma"))?;
+    }
+    let rows = analysis::table4_rows(df)?;
+    Ok(units
         .iter()
-        .map(|c| rerun::Color::from_rgb((c[0] * 255.0) as u8, (c[1] * 255.0) as u8, (c[2] * 255.0) as u8))
-        .collect();
-    let radii: Vec<f32> = (0..3).map(|i| if i == scene.goal { 0.08 } else { 0.04 }).collect();
-    rec.stream()
-        .log(
-            format!("{path}/landmarks"),
-            &rerun::Points2D::new(scene.landmarks.iter().map(|p| (p[0], p[1])))
-                .with_colors(colors)
-                .with_radii(radii),
-        )
-        .map_err(|e| DiscoError::Recording(e.to_string()))?;
-    rec.stream()
-        .log(
-            format!("{path}/listener_path"),
-            &rerun::LineStrips2D::new([scene.path.iter().map(|p| (p[0], p[1])).collect::<Vec<_>>()])
-                .with_colors([rerun::Color::from_rgb(60, 60, 60)]),
-        )
-        .map_err(|e| DiscoError::Recording(e.to_string()))?;
-    if let Some(end) = scene.path.last() {
-        rec.stream()
-            .log(
-                format!("{path}/listener"),
-                &rerun::Points2D::new([(end[0], end[1])])
-                    .with_radii([0.075])
-                    .with_colors([rerun::Color::from_rgb(64, 64, 64)]),
-            )
-            .map_err(|e| DiscoError::Recording(e.to_string()))?;
-    }
-    Ok(())
+        .filter_map(|u| rows.iter().find(|r| r.unit == u.name()).cloned())
+        .collect())
 }
 
-/// Mean and sample standard deviation (0 for fewer than two values).
-pub fn mean_std(v: &[f64]) -> (f64, f64) {
-    if v.is_empty() {
-        return (f64::NAN, f64::NAN);
+/// The notebook's outcome: the summary beside the paper, the final protocols'
+/// metrics and the wall time.
+fn outcome_markdown(
+    fig: &Figure,
+    summary: &[Table4Row],
+    runs: &[FinishedRun],
+    trained: usize,
+    seconds: f64,
+    threads: usize,
+) -> String {
+    let mut md = String::from(
+        "| unit | final 10%: mean ± std (ours) | paper Table 4 | message entropy (bits) | speaker consistency (bits) | causal influence (bits) |\n\
+         |---|---|---|---|---|---|\n",
+    );
+    for row in summary {
+        let u = UnitKind::from_name(&row.unit).expect("a sweep's unit");
+        let (h, sc) = protocol_metrics(runs, u);
+        md.push_str(&format!(
+            "| {} | {:.3} ± {:.3} | {} | {h:.2} | {sc:.2} | {:.2} |\n",
+            u.label(),
+            row.mean,
+            row.std,
+            paper_text(fig.experiment, u),
+            row.causal_influence
+        ));
     }
-    let n = v.len() as f64;
-    let mean = v.iter().sum::<f64>() / n;
-    let sd = if v.len() > 1 {
-        (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+    md.push_str(&format!(
+        "\n{} runs of {} iterations ({} trained now in {:.1} s on {} threads, {} found on disk).\n",
+        runs.len(),
+        fig.train.iterations,
+        trained,
+        seconds,
+        threads,
+        runs.len() - trained
+    ));
+    md
+}
+
+fn paper_text(experiment: &str, u: UnitKind) -> String {
+    crate::registry::paper_cell(experiment, u.name())
+        .map(|(m, s)| format!("{m:.3} ± {s:.3}"))
+        .unwrap_or_else(|| "–".into())
+}
+
+/// Stage 5: once every run of the sweep is on disk (a slice looks up the other
+/// slices' records; the last one to finish writes them), the figure's whole
+/// table, its resolved config and its pictures. Returns the table's path.
+fn write_whole_figure(plan: &Plan<'_>, sweep: &SweepArgs, runs: &[FinishedRun]) -> Result<Option<PathBuf>> {
+    let others;
+    let all: Vec<&FinishedRun> = if sweep.shard.is_whole() {
+        runs.iter().collect()
     } else {
-        0.0
+        let (found, missing) = plan.look_up(&plan.all_jobs, false)?;
+        if !missing.is_empty() {
+            return Ok(None);
+        }
+        others = found;
+        others.iter().collect()
     };
-    (mean, sd)
+    let fig = plan.fig;
+    let tables: Vec<analysis::RunTable<'_>> = all.iter().map(|r| plan.labelled(r)).collect();
+    let mut df = analysis::frame(&tables)?;
+    let path = plan.data_dir.join(format!("{}.csv", fig.binary));
+    analysis::write_csv(&path, &mut df)?;
+    analysis::write_json(
+        &plan.data_dir.join(format!("{}.config.json", fig.binary)),
+        &ResolvedConfig {
+            figure: fig,
+            units: sweep.units.iter().map(|u| u.name()).collect(),
+            seeds: sweep.seeds,
+            base_seed: sweep.base_seed,
+            jobs: &plan.all_jobs,
+        },
+    )?;
+    crate::figures::sweep_figures(fig, &all, df, &sweep.out_dir.join("figures"))?;
+    Ok(Some(path))
 }
 
 /// Message entropy and speaker consistency (bits) of a unit's final protocols
@@ -864,7 +662,8 @@ pub fn protocol_metrics(runs: &[FinishedRun], unit: UnitKind) -> (f64, f64) {
 pub fn print_outcome(fig: &Figure, out: &SweepOutcome) {
     print_summary(fig.experiment, &out.summary);
     println!("final protocols, mean over seeds: message entropy H(m) / speaker consistency I(input; m), bits");
-    for &(u, _, _) in &out.summary {
+    for row in &out.summary {
+        let u = UnitKind::from_name(&row.unit).expect("a sweep's unit");
         let (h, sc) = protocol_metrics(&out.runs, u);
         println!("{:<8} {h:>6.2} / {sc:.2}", u.label());
     }
@@ -885,123 +684,18 @@ pub fn print_outcome(fig: &Figure, out: &SweepOutcome) {
 }
 
 /// Prints a per-unit summary table to stdout.
-pub fn print_summary(experiment: &str, summary: &[(UnitKind, f64, f64)]) {
+pub fn print_summary(experiment: &str, summary: &[Table4Row]) {
     println!("{:<8} {:>22} {:>22}", "unit", "final 10% (ours)", "paper Table 4");
-    for &(u, m, s) in summary {
-        let paper = analysis::paper_table4(experiment, u.name())
+    for r in summary {
+        let u = UnitKind::from_name(&r.unit).expect("a sweep's unit");
+        let paper = crate::registry::paper_cell(experiment, &r.unit)
             .map(|(pm, ps)| format!("{pm:.3} ± {ps:.3}"))
             .unwrap_or_else(|| "-".into());
-        println!("{:<8} {:>22} {:>22}", u.label(), format!("{m:.3} ± {s:.3}"), paper);
+        println!(
+            "{:<8} {:>22} {:>22}",
+            u.label(),
+            format!("{:.3} ± {:.3}", r.mean, r.std),
+            paper
+        );
     }
-}
-
-/// The figure's pictures from its whole sweep, in `figures_dir`:
-/// `<binary>.png` (evaluation return, mean ± std over seeds per unit),
-/// `<binary>_comm.png` (amplitude EWMA and the three communication metrics) and
-/// `<binary>_protocols.png` (seed 0's final protocol per unit, as sent and, for
-/// a noisy channel, as received). Returns the paths written.
-pub fn sweep_figures(fig: &Figure, runs: &[&FinishedRun], figures_dir: &Path) -> Result<Vec<PathBuf>> {
-    let mut units: Vec<UnitKind> = Vec::new();
-    for r in runs {
-        if !units.contains(&r.job.unit) {
-            units.push(r.job.unit);
-        }
-    }
-    // Curves are smoothed over about 1% of the evaluations (the raw points are in
-    // the recording and the tables).
-    let n_points = runs.first().map_or(0, |r| r.points.len());
-    let window = (n_points / 100).max(1);
-    let curves = |value: fn(&EvalPoint) -> f64| -> Vec<crate::plot::Series> {
-        units
-            .iter()
-            .map(|&u| {
-                let of_unit: Vec<&[EvalPoint]> = runs
-                    .iter()
-                    .filter(|r| r.job.unit == u)
-                    .map(|r| r.points.as_slice())
-                    .collect();
-                let raw: Vec<(f64, f64, f64)> = analysis::curve_over_seeds(&of_unit, value)
-                    .into_iter()
-                    .map(|(it, m, sd)| (it as f64, m, sd))
-                    .collect();
-                crate::plot::Series {
-                    label: u.label().into(),
-                    color: u.color(),
-                    points: crate::plot::smooth(&raw, window),
-                }
-            })
-            .collect()
-    };
-    let panel = |title: &str, y: &str, log_y: bool, value: fn(&EvalPoint) -> f64| crate::plot::CurvePanel {
-        title: if window > 1 {
-            format!("{title} (moving average over {window} evaluations)")
-        } else {
-            title.into()
-        },
-        x_label: "training iteration".into(),
-        y_label: y.into(),
-        log_y,
-        series: curves(value),
-    };
-    let seeds = runs.iter().map(|r| r.job.seed_index).max().map_or(0, |k| k + 1);
-    let mut written = Vec::new();
-    let path = figures_dir.join(format!("{}.png", fig.binary));
-    crate::plot::curves_png(
-        &path,
-        &format!("{} (mean ± std over {seeds} seeds)", fig.title),
-        &[panel(
-            "evaluation return (greedy, units in evaluation mode)",
-            "return",
-            false,
-            |p| p.eval_return,
-        )],
-        1,
-    )?;
-    written.push(path);
-    let path = figures_dir.join(format!("{}_comm.png", fig.binary));
-    crate::plot::curves_png(
-        &path,
-        &format!("{}: communication (mean ± std over {seeds} seeds)", fig.title),
-        &[
-            panel("amplitude mean |x|, EWMA (log scale)", "amplitude", true, |p| {
-                p.comm_amplitude_ewma
-            }),
-            panel("message entropy H(m)", "bits", false, |p| p.message_entropy),
-            panel("speaker consistency I(observation; m)", "bits", false, |p| {
-                p.speaker_consistency
-            }),
-            panel("causal influence of a message on the action", "bits", false, |p| {
-                p.causal_influence
-            }),
-        ],
-        2,
-    )?;
-    written.push(path);
-    let noisy = match &fig.task {
-        Task::Matrix(s) => s.channel != crate::channel::Channel::Identity,
-        Task::SpeakerListener(s) => s.channel != crate::channel::Channel::Identity,
-    };
-    let [rows_label, _] = fig.task.protocol_axes();
-    let mut heat = Vec::new();
-    for r in runs.iter().filter(|r| r.job.seed_index == 0) {
-        let mut both = vec![("sent", &r.sent_codes)];
-        if noisy {
-            both.push(("received", &r.received_codes));
-        }
-        for (what, m) in both {
-            heat.push(crate::plot::HeatPanel {
-                title: format!("{} ({what})", r.job.unit.label()),
-                values: m.mapv(|c| c as f64),
-                x_label: format!("message (0..{})", m.ncols().saturating_sub(1)),
-                y_label: rows_label.into(),
-            });
-        }
-    }
-    if !heat.is_empty() {
-        let path = figures_dir.join(format!("{}_protocols.png", fig.binary));
-        let cols = if noisy { 2 } else { 4 };
-        crate::plot::heatmaps_png(&path, &format!("{}: final protocols of seed 0", fig.title), &heat, cols)?;
-        written.push(path);
-    }
-    Ok(written)
 }

@@ -1,23 +1,24 @@
-//! Figures that are made from other figures' results: Fig. 8 (the amplitude
-//! columns of Fig. 7's table) and Fig. 11 (the networks Fig. 10 saved). Their
-//! binaries and `reproduce` call these.
+//! The pictures of figures: every sweep's curves and protocols
+//! ([`sweep_figures`]), and the figures made from other figures' results:
+//! Fig. 8 (the amplitude columns of Fig. 7's table) and Fig. 11 (the networks
+//! Fig. 10 saved). Their binaries and `reproduce` call these.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use polars::prelude::*;
+use polars::prelude::DataFrame;
 use rerun::blueprint::{Blueprint, Grid, Horizontal, TensorView, TextDocumentView, TimeSeriesView};
 
-use crate::analysis::{confusable_share, overlap_share, protocol_markdown, read_table, stray_share, write_atomic};
-use crate::config::{TrainArgs, TrainConfig};
-use crate::dial::{run_matrix, MatrixTrainer};
+use crate::analysis::{confusable_share, overlap_share, protocol_markdown, stray_share, write_atomic, Curves};
+use crate::config::TrainArgs;
 use crate::discretize::UnitKind;
 use crate::error::{DiscoError, Result};
-use crate::experiment::networks_dir;
+use crate::experiment::{networks_dir, Figure, FinishedRun, SweepArgs};
 use crate::plot::{curves_png, heatmaps_png, CurvePanel, HeatPanel, Series};
-use crate::presets::MatrixPreset;
 use crate::record::Recorder;
+use crate::registry::Experiment;
 use crate::rng::{derive_seed, rng_from_seed};
+use crate::runlog::Entities;
+use crate::task::train_run;
 
 /// The paper's description of Figure 8.
 pub const FIG8_PAPER_WORDS: &str = "This figure shows the evolution of the communication amplitude through training. We see that the curve of the Straight Through Estimator rises slowly throughout training, reaching a maximum value of around 0.4. The curves of the other methods starts rising quickly at around 15k training iterations. The Discretize Regularize Unit and the Gumbel Softmax reach a maximum value of around 1.8. The Discretize Regularize Unit adapted with a Straight Through Estimator and the Gumbel Softmax Straight Through Estimator reach a maximum value of around 2.1.";
@@ -36,29 +37,14 @@ pub fn fig8_paper_reading(u: UnitKind) -> &'static str {
 /// recording at `recording` (if any) and `figures_dir/fig8_comm_amplitude.png`.
 /// Returns the outcome table (Markdown).
 pub fn comm_amplitude(table: &Path, recording: Option<&Path>, figures_dir: &Path) -> Result<String> {
-    // Read the amplitude column: unit -> iteration -> values over seeds.
-    let df = read_table(table)?;
-    let malformed = |why: String| DiscoError::Malformed {
-        path: table.to_path_buf(),
-        why,
-    };
-    let units = df.column("unit")?.str()?.clone();
-    let its = df.column("iteration")?.cast(&DataType::UInt64)?;
-    let its = its.u64()?;
-    let amp = df
-        .column("comm_amplitude_ewma")
-        .map_err(|_| malformed("no comm_amplitude_ewma column".into()))?
-        .cast(&DataType::Float64)?;
-    let amp = amp.f64()?;
-    let mut curves: BTreeMap<UnitKind, BTreeMap<u64, Vec<f64>>> = BTreeMap::new();
-    for i in 0..df.height() {
-        let (Some(u), Some(it), Some(a)) = (units.get(i), its.get(i), amp.get(i)) else {
-            return Err(malformed(format!("empty cell in row {i}")));
-        };
-        let u = UnitKind::from_name(u)?;
-        curves.entry(u).or_default().entry(it).or_default().push(a);
-    }
-
+    let df = crate::analysis::read_runs(&[table.to_path_buf()])?;
+    let curves = Curves::of(&df)?;
+    let mut units: Vec<UnitKind> = crate::analysis::strings_of(&df, "unit")?
+        .iter()
+        .map(|u| UnitKind::from_name(u))
+        .collect::<Result<_>>()?;
+    units.sort();
+    units.dedup();
     let blueprint = Blueprint::new(Horizontal::new([
         TextDocumentView::new("Notebook").with_origin("/notebook").into(),
         TimeSeriesView::new("Communication amplitude (EWMA, alpha = 5e-5), mean over seeds")
@@ -72,15 +58,15 @@ pub fn comm_amplitude(table: &Path, recording: Option<&Path>, figures_dir: &Path
     };
     let mut outcome = String::from("| unit | max (ours) | final (ours) | paper |\n|---|---|---|---|\n");
     let mut series = Vec::new();
-    for (u, by_it) in &curves {
-        rec.series_style(&format!("comm/amplitude_ewma/{u}"), u.label(), u.color(), 2.0)?;
+    for u in &units {
+        let path = Entities::unit_metric("comm_amplitude_ewma", *u);
+        rec.series_style(&path, u.label(), u.color(), 2.0)?;
         let mut max = f64::MIN;
         let mut last = f64::NAN;
         let mut points = Vec::new();
-        for (&it, vals) in by_it {
-            let (m, sd) = crate::experiment::mean_std(vals);
-            rec.set_iteration(it as usize);
-            rec.scalar(&format!("comm/amplitude_ewma/{u}"), m)?;
+        for (it, m, sd) in curves.get(u.name(), "comm_amplitude_ewma") {
+            rec.set_iteration(it);
+            rec.scalar(&path, m)?;
             max = max.max(m);
             last = m;
             points.push((it as f64, m, sd));
@@ -115,7 +101,7 @@ pub fn comm_amplitude(table: &Path, recording: Option<&Path>, figures_dir: &Path
          of mean |x| during training.\n\n{outcome}",
         table.display()
     );
-    rec.markdown("notebook", &md)?;
+    rec.markdown(Entities::NOTEBOOK, &md)?;
     rec.finish()?;
     Ok(outcome)
 }
@@ -156,72 +142,26 @@ pub struct ProtocolArgs {
 /// seeds); a recording, `fig11_protocols.md` and `figures/fig11_confusion_matrices.png`.
 /// Returns the summary table (Markdown).
 pub fn confusion_matrices(args: &ProtocolArgs) -> Result<String> {
-    let preset = MatrixPreset::error_correction();
     if args.messages == 0 {
         return Err(DiscoError::invalid("messages", 0, "must be at least 1"));
     }
-    let episodes = args.messages.div_ceil(preset.setup.agents);
-    let nets = networks_dir(&args.out_dir, preset.binary);
-
-    let mut views = Vec::new();
-    for u in &args.units {
-        for what in ["sent", "received"] {
-            views.push(
-                TensorView::new(format!("{} {}", u.label(), stage(what)))
-                    .with_origin(format!("/protocol/{what}/{u}"))
-                    .into(),
-            );
-        }
-    }
-    let blueprint = Blueprint::new(Horizontal::new([
-        TextDocumentView::new("Notebook").with_origin("/notebook").into(),
-        Grid::new(views).with_grid_columns(2).into(),
-    ]))
-    .with_auto_views(false);
-    let rec = match &args.recording {
-        Some(p) => Recorder::create("fig11_confusion_matrices", p, blueprint)?,
-        None => Recorder::disabled(),
-    };
+    let setup = crate::registry::ERROR_CORRECTION;
+    let episodes = args.messages.div_ceil(setup.agents);
+    let rec = fig11_recording(args)?;
     let mut heat = Vec::new();
-
     let mut md = String::new();
     let mut summary = String::from("| unit | eval return | stray sent messages | overlap after errors | read wrong by a majority decoder | source |\n|---|---|---|---|---|---|\n");
     for &u in &args.units {
-        // Networks: fig10's saved run, or a run trained here with fig10's seed.
-        let file = nets.join(format!("{u}-seed{}.json", args.seed_index));
-        let seed = derive_seed(
-            args.base_seed,
-            &[preset.experiment, u.name(), &args.seed_index.to_string()],
-        );
-        let (trainer, source) = if file.exists() {
-            (MatrixTrainer::load(&file)?, format!("`{}`", file.display()))
-        } else {
-            let mut train = TrainConfig {
-                iterations: preset.iterations,
-                ..TrainConfig::default()
-            };
-            args.train.apply(&mut train);
-            println!(
-                "{}: no {}, training {} iterations",
-                u.label(),
-                file.display(),
-                train.iterations
-            );
-            let out = run_matrix(&preset.setup, &train, u, seed, 5e-5, |_, _| {})?;
-            out.trainer.save(seed, &file)?;
-            (out.trainer, format!("trained here ({} iterations)", train.iterations))
-        };
-        let bits = trainer.setup().bits;
+        let (trainer, seed, source) = fig10_run(args, u)?;
         let mut rng = rng_from_seed(derive_seed(seed, &["fig11"]));
-        let ev = trainer.evaluate(episodes, &mut rng, 0, true);
-        let sent = ev.sent_codes.expect("asked for codes");
-        let received = ev.received_codes.expect("asked for codes");
+        let proto = trainer.protocol(episodes, &mut rng)?;
+        let (sent, received) = (proto.sent, proto.received);
         let overlap = overlap_share(&received);
         let stray = stray_share(&sent);
         let confusable = confusable_share(&received);
         for (what, m) in [("sent", &sent), ("received", &received)] {
             rec.matrix(
-                &format!("protocol/{what}/{u}"),
+                &Entities::unit_protocol(what, u),
                 m.nrows(),
                 m.ncols(),
                 m.iter().map(|&c| c as f32).collect(),
@@ -238,7 +178,7 @@ pub fn confusion_matrices(args: &ProtocolArgs) -> Result<String> {
         summary.push_str(&format!(
             "| {} | {:.3} | {:.2}% | {:.2}% | {:.2}% | {source} |\n",
             u.label(),
-            ev.mean_return,
+            proto.mean_return,
             100.0 * stray,
             100.0 * overlap,
             100.0 * confusable
@@ -246,8 +186,8 @@ pub fn confusion_matrices(args: &ProtocolArgs) -> Result<String> {
         md.push_str(&format!(
             "### {}\n\nBefore errors (as sent):\n\n{}\nAfter errors (as received):\n\n{}\n",
             u.label(),
-            protocol_markdown(&sent, bits),
-            protocol_markdown(&received, bits)
+            protocol_markdown(&sent, setup.bits),
+            protocol_markdown(&received, setup.bits)
         ));
     }
     let page = format!(
@@ -257,11 +197,11 @@ pub fn confusion_matrices(args: &ProtocolArgs) -> Result<String> {
          message, bit 0 most significant. *Overlap*: the share of received messages that \
          occur for both inputs; *read wrong*: the received messages a majority decoder (each \
          message read as the input that sends it most often) gets wrong.\n\n## The paper's words\n\n*“{FIG11_PAPER_WORDS}”*\n\n## Outcome\n\n{summary}\n{md}",
-        episodes * preset.setup.agents,
+        episodes * setup.agents,
         episodes,
         args.seed_index
     );
-    rec.markdown("notebook", &page)?;
+    rec.markdown(Entities::NOTEBOOK, &page)?;
     write_atomic(&args.out_dir.join("fig11_protocols.md"), page.as_bytes())?;
     heatmaps_png(
         &args.out_dir.join("figures").join("fig11_confusion_matrices.png"),
@@ -274,4 +214,173 @@ pub fn confusion_matrices(args: &ProtocolArgs) -> Result<String> {
     )?;
     rec.finish()?;
     Ok(summary)
+}
+
+/// Fig. 11's recording: the notebook beside each unit's protocols.
+fn fig11_recording(args: &ProtocolArgs) -> Result<Recorder> {
+    let mut views = Vec::new();
+    for u in &args.units {
+        for what in ["sent", "received"] {
+            views.push(
+                TensorView::new(format!("{} {}", u.label(), stage(what)))
+                    .with_origin(format!("/{}", Entities::unit_protocol(what, *u)))
+                    .into(),
+            );
+        }
+    }
+    let blueprint = Blueprint::new(Horizontal::new([
+        TextDocumentView::new("Notebook").with_origin("/notebook").into(),
+        Grid::new(views).with_grid_columns(2).into(),
+    ]))
+    .with_auto_views(false);
+    match &args.recording {
+        Some(p) => Recorder::create("fig11_confusion_matrices", p, blueprint),
+        None => Ok(Recorder::disabled()),
+    }
+}
+
+/// The error-correction run of `unit` at Fig. 11's seed index: the networks
+/// fig10 saved, or, when there are none, a run trained here with the seed and
+/// config fig10's sweep gives it (the registry's). Returns the trainer, its
+/// seed and where it came from.
+fn fig10_run(args: &ProtocolArgs, unit: UnitKind) -> Result<(Box<dyn crate::task::Trainer>, u64, String)> {
+    let experiment = Experiment::ErrorCorrection;
+    let task = experiment.task();
+    let seed = experiment.run_seed(args.base_seed, unit, args.seed_index);
+    let file =
+        networks_dir(&args.out_dir, experiment.entry().binary).join(format!("{unit}-seed{}.json", args.seed_index));
+    if file.exists() {
+        return Ok((task.load(&file)?, seed, format!("`{}`", file.display())));
+    }
+    let mut sweep = SweepArgs::for_test(&args.out_dir);
+    let fig: Figure = experiment.figure(task, &mut sweep, &args.train)?;
+    let iterations = fig.train.iterations;
+    println!(
+        "{}: no {}, training {iterations} iterations",
+        unit.label(),
+        file.display()
+    );
+    let (_, trainer) = train_run(&*fig.task, &fig.train, unit, seed, fig.ewma_alpha, |_, _| Ok(()))?;
+    trainer.save(&file)?;
+    Ok((trainer, seed, format!("trained here ({iterations} iterations)")))
+}
+
+/// A figure's pictures from its whole sweep, in `figures_dir`:
+/// `<binary>.png` (evaluation return, mean ± std over seeds per unit),
+/// `<binary>_comm.png` (amplitude EWMA and the three communication metrics) and
+/// `<binary>_protocols.png` (seed 0's final protocol per unit, as sent and, for
+/// a noisy channel, as received). `df` is the figure's table; the curves come
+/// from it by polars ([`Curves`]). Returns the paths written.
+pub fn sweep_figures(fig: &Figure, runs: &[&FinishedRun], df: DataFrame, figures_dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut units: Vec<UnitKind> = Vec::new();
+    for r in runs {
+        if !units.contains(&r.job.unit) {
+            units.push(r.job.unit);
+        }
+    }
+    let curves = Curves::of(&df)?;
+    // Curves are smoothed over about 1% of the evaluations (the raw points are in
+    // the recording and the tables).
+    let n_points = runs.first().map_or(0, |r| r.points.len());
+    let window = (n_points / 100).max(1);
+    let panel = |title: &str, y: &str, log_y: bool, column: &str| CurvePanel {
+        title: if window > 1 {
+            format!("{title} (moving average over {window} evaluations)")
+        } else {
+            title.into()
+        },
+        x_label: "training iteration".into(),
+        y_label: y.into(),
+        log_y,
+        series: units
+            .iter()
+            .map(|&u| {
+                let raw: Vec<(f64, f64, f64)> = curves
+                    .get(u.name(), column)
+                    .into_iter()
+                    .map(|(it, m, sd)| (it as f64, m, sd))
+                    .collect();
+                Series {
+                    label: u.label().into(),
+                    color: u.color(),
+                    points: crate::plot::smooth(&raw, window),
+                }
+            })
+            .collect(),
+    };
+    let seeds = runs.iter().map(|r| r.job.seed_index).max().map_or(0, |k| k + 1);
+    let mut written = Vec::new();
+    let path = figures_dir.join(format!("{}.png", fig.binary));
+    curves_png(
+        &path,
+        &format!("{} (mean ± std over {seeds} seeds)", fig.title),
+        &[panel(
+            "evaluation return (greedy, units in evaluation mode)",
+            "return",
+            false,
+            "eval_return",
+        )],
+        1,
+    )?;
+    written.push(path);
+    let path = figures_dir.join(format!("{}_comm.png", fig.binary));
+    curves_png(
+        &path,
+        &format!("{}: communication (mean ± std over {seeds} seeds)", fig.title),
+        &[
+            panel(
+                "amplitude mean |x|, EWMA (log scale)",
+                "amplitude",
+                true,
+                "comm_amplitude_ewma",
+            ),
+            panel("message entropy H(m)", "bits", false, "message_entropy"),
+            panel(
+                "speaker consistency I(observation; m)",
+                "bits",
+                false,
+                "speaker_consistency",
+            ),
+            panel(
+                "causal influence of a message on the action",
+                "bits",
+                false,
+                "causal_influence",
+            ),
+        ],
+        2,
+    )?;
+    written.push(path);
+    if let Some(path) = protocol_figure(fig, runs, figures_dir)? {
+        written.push(path);
+    }
+    Ok(written)
+}
+
+/// Seed 0's final protocols, one heat map per unit (and per stage on a noisy channel).
+fn protocol_figure(fig: &Figure, runs: &[&FinishedRun], figures_dir: &Path) -> Result<Option<PathBuf>> {
+    let noisy = fig.task.noisy_channel();
+    let [rows_label, _] = fig.task.protocol_axes();
+    let mut heat = Vec::new();
+    for r in runs.iter().filter(|r| r.job.seed_index == 0) {
+        let mut both = vec![("sent", &r.sent_codes)];
+        if noisy {
+            both.push(("received", &r.received_codes));
+        }
+        for (what, m) in both {
+            heat.push(HeatPanel {
+                title: format!("{} ({what})", r.job.unit.label()),
+                values: m.mapv(|c| c as f64),
+                x_label: format!("message (0..{})", m.ncols().saturating_sub(1)),
+                y_label: rows_label.into(),
+            });
+        }
+    }
+    if heat.is_empty() {
+        return Ok(None);
+    }
+    let path = figures_dir.join(format!("{}_protocols.png", fig.binary));
+    let cols = if noisy { 2 } else { 4 };
+    heatmaps_png(&path, &format!("{}: final protocols of seed 0", fig.title), &heat, cols)?;
+    Ok(Some(path))
 }

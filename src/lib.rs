@@ -12,17 +12,29 @@
 //! |---|---|
 //! | [`discretize`] | the five units (DRU, STE, GS, ST-DRU, ST-GS) and two baselines (no-comm, continuous): train forward, surrogate backward, eval forward |
 //! | [`nn`] | linear layers, one-hot gathers, the two-input network, Adam and RMSprop, target updates |
-//! | [`env`] | the environments (`MatrixGame`), PettingZoo-style parallel API |
+//! | [`env`] | the environments (`MatrixGame`, `SpeakerListener`), PettingZoo-style parallel API |
 //! | [`channel`] | what happens to a message between sender and receiver (identity, bit flips, cut) |
-//! | [`dial`] | the DIAL trainer: one iteration, evaluation, a whole run |
-//! | [`record`] | the Rerun recording: entity paths, timelines, helpers |
-//! | [`metrics`] | communication metrics: message entropy, speaker consistency, causal influence |
-//! | [`analysis`] | result tables, Table 4, IQM and bootstrap confidence intervals |
+//! | [`task`] | the trainer interface (`Task`, `Trainer`) and the one training loop |
+//! | [`dial`] | the DIAL trainers behind that interface: the Matrix and speaker-listener episode shapes over one message path |
+//! | [`schema`] | the result row (`EvalPoint`) and its one column list (tables, records, entity paths) |
+//! | [`config`] | every hyperparameter, declared once (doc, default, flag, check), and the checked config |
+//! | [`registry`] | the paper's experiments as data: task, budget, Table 4 row, best return, the paper's words |
+//! | [`experiment`] | a figure's sweep in stages: plan, look up, train what is missing, commit, log, summarise |
 //! | [`results`] | finished runs on disk: records, resume, shards |
-//! | [`experiment`] | runs in parallel, seeds, progress bars, output paths, figure pictures |
-//! | [`figures`] | figures made from other figures' results (Figs. 8 and 11) |
+//! | [`runlog`] | every Rerun entity path, the sweep's blueprint, notebook and logging |
+//! | [`record`] | the Rerun recording file: timelines, helpers |
+//! | [`metrics`] | communication metrics: message entropy, speaker consistency, causal influence |
+//! | [`analysis`] | result tables, Table 4, curves over seeds (polars), IQM and bootstrap confidence intervals |
+//! | [`figures`] | the figures' pictures, and figures made from other figures' results (Figs. 8 and 11) |
 //! | [`plot`] | PNG figures (plotters) |
+//! | [`response`] | the units' response histograms (Figs. 2-5) |
 //! | [`rng`] | the one seeded RNG type and per-run seed derivation |
+//! | [`cli`] | what every binary does before its work |
+//! | [`error`] | the typed errors |
+//!
+//! A new environment is one module with a [`task::Task`] and a
+//! [`task::Trainer`] implementation and one [`registry`] entry; every sweep,
+//! table, figure, resume, shard and benchmark picks it up.
 
 pub mod analysis;
 pub mod channel;
@@ -37,10 +49,13 @@ pub mod figures;
 pub mod metrics;
 pub mod nn;
 pub mod plot;
-pub mod presets;
 pub mod record;
+pub mod registry;
 pub mod response;
 pub mod results;
 pub mod rng;
+pub mod runlog;
+pub mod schema;
+pub mod task;
 
 pub use error::{DiscoError, Result};

@@ -12,8 +12,9 @@
 //! input; the A-Net has one.
 
 use ndarray::linalg::general_mat_mul;
-use ndarray::{Array2, ArrayView2, ArrayViewMut2};
-use rand::Rng as _;
+use ndarray::{Array1, Array2, ArrayView2, ArrayViewMut2};
+use ndarray_rand::rand_distr::Uniform;
+use ndarray_rand::RandomExt;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{DiscoError, Result};
@@ -103,16 +104,24 @@ impl Linear {
 
     /// Initialises W and b uniformly in +-1/sqrt(fan_in) (PyTorch's default).
     fn init(&self, p: &mut [f32], fan_in: usize, rng: &mut Rng) {
-        let bound = 1.0 / (fan_in as f32).sqrt();
-        for v in &mut p[self.w..self.w + self.n_in * self.n_out] {
-            *v = rng.random_range(-bound..bound);
-        }
+        let w = Array2::random_using((self.n_in, self.n_out), init_distribution(fan_in), rng);
+        p[self.w..self.w + self.n_in * self.n_out].copy_from_slice(w.as_slice().expect("a fresh array is contiguous"));
         if let Some(b) = self.b {
-            for v in &mut p[b..b + self.n_out] {
-                *v = rng.random_range(-bound..bound);
-            }
+            fill_uniform(&mut p[b..b + self.n_out], fan_in, rng);
         }
     }
+}
+
+/// U(-1/sqrt(fan_in), 1/sqrt(fan_in)), PyTorch's default initialisation of a linear layer.
+fn init_distribution(fan_in: usize) -> Uniform<f32> {
+    let bound = 1.0 / (fan_in.max(1) as f32).sqrt();
+    Uniform::new(-bound, bound).expect("a finite bound > 0 gives a valid range")
+}
+
+/// Fills `p` from [`init_distribution`] with `ndarray-rand`, in order.
+fn fill_uniform(p: &mut [f32], fan_in: usize, rng: &mut Rng) {
+    let v = Array1::random_using(p.len(), init_distribution(fan_in), rng);
+    p.copy_from_slice(v.as_slice().expect("a fresh array is contiguous"));
 }
 
 /// A one-hot encoder: row `i` of an `n x dim` table (the product of a one-hot
@@ -156,10 +165,8 @@ impl Embedding {
     }
 
     fn init(&self, p: &mut [f32], fan_in: usize, rng: &mut Rng) {
-        let bound = 1.0 / (fan_in as f32).sqrt();
-        for v in &mut p[self.w..self.w + self.n * self.dim] {
-            *v = rng.random_range(-bound..bound);
-        }
+        let w = Array2::random_using((self.n, self.dim), init_distribution(fan_in), rng);
+        p[self.w..self.w + self.n * self.dim].copy_from_slice(w.as_slice().expect("a fresh array is contiguous"));
     }
 }
 
@@ -302,10 +309,7 @@ impl Net {
         if let Some(m) = &self.msg {
             m.init(p, fan0, rng);
         }
-        let bound = 1.0 / (fan0 as f32).sqrt();
-        for v in &mut p[self.b0..self.b0 + self.spec.hidden[0]] {
-            *v = rng.random_range(-bound..bound);
-        }
+        fill_uniform(&mut p[self.b0..self.b0 + self.spec.hidden[0]], fan0, rng);
         for l in &self.trunk {
             l.init(p, l.n_in, rng);
         }
@@ -595,10 +599,13 @@ fn rmsprop_kernel(lr: f32, params: &mut [f32], g: &[f32], v: &mut [f32]) {
     }
 }
 
-/// Runs an element-wise kernel compiled for AVX2 + FMA when the CPU has them (the
-/// same arithmetic, 8 lanes wide instead of SSE2's 4), else the portable build.
-/// Every lane does the same IEEE operations in the same order, so results do not
-/// depend on which path ran.
+/// Runs an element-wise kernel compiled for AVX2 when the CPU has it (the same
+/// arithmetic, 8 lanes wide instead of SSE2's 4), else the portable build.
+/// FMA is deliberately not enabled: Rust never contracts `a * b + c` into a
+/// fused multiply-add by itself, so it would buy nothing here, and a fused
+/// operation rounds once where the portable path rounds twice. Every lane does
+/// the same IEEE operations in the same order, so results do not depend on
+/// which path ran (tested: `simd_and_portable_kernels_agree_bit_for_bit`).
 #[inline(always)]
 fn dispatch_simd(f: impl FnOnce()) {
     #[cfg(target_arch = "x86_64")]
@@ -620,6 +627,67 @@ fn dispatch_simd(f: impl FnOnce()) {
 mod tests {
     use super::*;
     use crate::rng::rng_from_seed;
+    use rand::Rng as _;
+
+    /// The parameter count a spec needs, from its shape alone: the encoder
+    /// (a table or a matrix of input x hidden[0]), the message matrix, the
+    /// first bias, then each trunk layer's weight and bias.
+    fn params_of(spec: &NetSpec) -> usize {
+        let h0 = spec.hidden[0];
+        let mut widths = spec.hidden.clone();
+        widths.push(spec.out);
+        spec.input.width() * h0 + spec.msg_in * h0 + h0 + widths.windows(2).map(|w| w[0] * w[1] + w[1]).sum::<usize>()
+    }
+
+    /// The AVX2 build of each element-wise kernel (taken when this CPU has
+    /// AVX2) and the portable build give the same bits, on values that cross
+    /// the flush threshold, zeros and large magnitudes.
+    #[test]
+    fn simd_and_portable_kernels_agree_bit_for_bit() {
+        let mut rng = rng_from_seed(17);
+        let n = 1027;
+        let mut draw = |scale: f32| -> Vec<f32> {
+            (0..n)
+                .map(|i| match i % 7 {
+                    0 => 0.0,
+                    1 => rng.random_range(-1e-29f32..1e-29),
+                    _ => rng.random_range(-scale..scale),
+                })
+                .collect()
+        };
+        let (p0, g, m0, v0) = (
+            draw(3.0),
+            draw(50.0),
+            draw(1.0),
+            draw(1.0).iter().map(|x| x.abs()).collect::<Vec<_>>(),
+        );
+        let k = AdamStep {
+            b1: 0.9,
+            b2: 0.999,
+            step: 1e-3 / (1.0 - 0.9f32.powi(3)),
+            inv_c2s: 1.0 / (1.0 - 0.999f32.powi(3)).sqrt(),
+        };
+        let (mut pa, mut ma, mut va) = (p0.clone(), m0.clone(), v0.clone());
+        adam_kernel(&k, &mut pa, &g, &mut ma, &mut va);
+        let (mut pb, mut mb, mut vb) = (p0.clone(), m0.clone(), v0.clone());
+        dispatch_simd(|| adam_kernel(&k, &mut pb, &g, &mut mb, &mut vb));
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!((bits(&pa), bits(&ma), bits(&va)), (bits(&pb), bits(&mb), bits(&vb)));
+        assert_ne!(bits(&pa), bits(&p0), "the kernel moved the parameters");
+        let (mut pa, mut va) = (p0.clone(), v0.clone());
+        rmsprop_kernel(1e-3, &mut pa, &g, &mut va);
+        let (mut pb, mut vb) = (p0.clone(), v0.clone());
+        dispatch_simd(|| rmsprop_kernel(1e-3, &mut pb, &g, &mut vb));
+        assert_eq!((bits(&pa), bits(&va)), (bits(&pb), bits(&vb)));
+        let x = Array2::from_shape_vec((n, 1), p0.clone()).unwrap();
+        let mut da = Array2::from_shape_vec((n, 1), g.clone()).unwrap();
+        let mut db = da.clone();
+        for (d, &xv) in da.iter_mut().zip(x.iter()) {
+            *d = if xv > 0.0 { *d } else { 0.0 };
+        }
+        relu_backward(&mut db, &x);
+        assert_eq!(bits(da.as_slice().unwrap()), bits(db.as_slice().unwrap()));
+    }
 
     /// A scalar loss of the network output with a known gradient: L = sum(out * c).
     fn loss_and_grad(net: &Net, obs: &Obs, msg: &Option<Array2<f32>>, c: &Array2<f32>) -> f64 {
@@ -679,7 +747,8 @@ mod tests {
             "{skipped} of {} parameters sit on a kink",
             net.n_params()
         );
-        assert_eq!(checked + skipped, net.n_params());
+        assert!(checked > 0);
+        assert_eq!(net.n_params(), params_of(&spec), "{spec:?}");
         if let Some(m) = msg {
             let dmsg = dmsg.expect("message gradient");
             let mut mm = m.clone();

@@ -76,7 +76,7 @@ pub fn histograms(unit: UnitKind, params: UnitParams, draws: usize, base_seed: u
 /// The entity path of a histogram.
 pub fn hist_path(h: &Histogram) -> String {
     let sign = if h.x > 0.0 { "positive" } else { "negative" };
-    format!("hist/{}/x_{}/{sign}", h.mode, h.x.abs())
+    crate::runlog::Entities::histogram(h.mode, h.x.abs(), sign)
 }
 
 /// A plain-text table of the histograms: one line per histogram, one column per bin.
@@ -126,7 +126,7 @@ pub fn blueprint() -> Blueprint {
         for mode in ["train", "eval"] {
             views.push(
                 BarChartView::new(format!("{mode} mode, x = ±{mag}"))
-                    .with_origin(format!("/hist/{mode}/x_{mag}"))
+                    .with_origin(crate::runlog::Entities::histogram_root(mode, mag))
                     .into(),
             );
         }

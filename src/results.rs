@@ -12,7 +12,7 @@
 //! key is loaded instead of trained; a record with a different key is an
 //! [`DiscoError::Incompatible`] error before anything is trained or written
 //! (unless the user asks to overwrite). A run killed in flight leaves at most a
-//! `*.tmp-<pid>` file (removed by the next sweep: [`remove_stale_temporaries`]),
+//! `*.tmp` file (removed by the next sweep: [`remove_stale_temporaries`]),
 //! never a partial result file.
 //!
 //! [`Shard`] cuts a sweep into N disjoint slices (job index mod N), so a job
@@ -26,8 +26,8 @@ use std::str::FromStr;
 use ndarray::Array2;
 use serde::{Deserialize, Serialize};
 
-use crate::dial::EvalPoint;
 use crate::error::{DiscoError, Result};
+use crate::schema::EvalPoint;
 
 /// Format version of [`RunRecord`].
 pub const RECORD_FORMAT: u32 = 2;
@@ -178,7 +178,7 @@ fn diff_into(prefix: &str, a: &serde_json::Value, b: &serde_json::Value, out: &m
     }
 }
 
-/// Removes `*.tmp-<pid>` files that a killed process left in `dir` (none is a result).
+/// Removes the temporary files (`*.tmp`) that a killed process left in `dir` (none is a result).
 pub fn remove_stale_temporaries(dir: &Path) -> Result<usize> {
     let Ok(rd) = fs::read_dir(dir) else {
         return Ok(0);
@@ -189,7 +189,7 @@ pub fn remove_stale_temporaries(dir: &Path) -> Result<usize> {
         let stale = p
             .extension()
             .and_then(|x| x.to_str())
-            .is_some_and(|x| x.starts_with("tmp-"));
+            .is_some_and(|x| format!(".{x}") == crate::analysis::TEMP_SUFFIX);
         if stale && p.is_file() {
             fs::remove_file(&p).map_err(|err| DiscoError::io("remove", &p, err))?;
             n += 1;
@@ -304,9 +304,9 @@ mod tests {
         }
         fs::write(&path, b"{\"format\": 1, \"key\"").unwrap();
         assert!(lookup(&path, &key).unwrap_err().to_string().contains("ste-seed0.json"));
-        fs::write(dir.join("ste-seed0.csv.tmp-123"), b"half").unwrap();
+        fs::write(dir.join("ste-seed0.csv.a1b2c3.tmp"), b"half").unwrap();
         assert_eq!(remove_stale_temporaries(&dir).unwrap(), 1);
-        assert!(!dir.join("ste-seed0.csv.tmp-123").exists());
+        assert!(!dir.join("ste-seed0.csv.a1b2c3.tmp").exists());
         let m = count_matrix(&rec.sent_codes, &path).unwrap();
         assert_eq!(count_rows(&m), rec.sent_codes);
         let bits = message_matrix(&rec.messages[0], &path).unwrap();

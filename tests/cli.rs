@@ -134,6 +134,9 @@ fn matrix_figure_rejects_bad_budgets_and_bit_counts() {
             (&["--bits", "7"], "bits"),
             (&["--seeds", "0"], "seeds"),
             (&["--lr=-1"], "lr"),
+            (&["--threads", "100000"], "threads"),
+            // 1 unit x 2 seeds: a third thread would never get a run.
+            (&["--units", "ste", "--seeds", "2", "--threads", "3"], "threads"),
         ],
     );
 }
@@ -168,6 +171,7 @@ fn speaker_listener_rejects_bad_message_sizes_replay_and_integration() {
         &[
             (&["--bits=0"], "bits"),
             (&["--replay=8"], "replay"),
+            (&["--replay=500", "--learning-starts=501"], "learning-starts"),
             (&["--integration=v5"], "v5"),
         ],
     );

@@ -1,18 +1,38 @@
 //! End-to-end checks of the DIAL trainer on the Matrix game.
 
-use disco::analysis::final_mean;
+use disco::analysis::{frame, table4_rows, RunTable};
 use disco::channel::Channel;
-use disco::config::TrainConfig;
-use disco::dial::{run_matrix, MatrixSetup};
+use disco::config::{Checked, TrainConfig};
+use disco::dial::MatrixSetup;
 use disco::discretize::UnitKind;
-use disco::presets::MatrixPreset;
+use disco::registry;
+use disco::schema::EvalPoint;
+use disco::task::train_run;
 
-fn simple_cfg(iterations: usize) -> TrainConfig {
+fn simple_cfg(iterations: usize) -> Checked<TrainConfig> {
     TrainConfig {
         iterations,
         eps_decay: iterations / 2,
         ..TrainConfig::default()
     }
+    .checked()
+    .unwrap()
+}
+
+fn points(setup: &MatrixSetup, cfg: &Checked<TrainConfig>, unit: UnitKind, seed: u64) -> Vec<EvalPoint> {
+    train_run(setup, cfg, unit, seed, 5e-5, |_, _| Ok(())).unwrap().0
+}
+
+/// The final-10% mean of a run, as Table 4 computes it.
+fn final_mean(points: &[EvalPoint]) -> f64 {
+    let df = frame(&[RunTable {
+        experiment: "test",
+        unit: "ste",
+        seed: 0,
+        points,
+    }])
+    .unwrap();
+    table4_rows(df).unwrap()[0].mean
 }
 
 /// Without communication the best an agent can do is a coin flip: N/2 = 1.5 for
@@ -20,9 +40,7 @@ fn simple_cfg(iterations: usize) -> TrainConfig {
 /// gradient path (no inter-agent gradient) stays at 1.5.
 #[test]
 fn ste_learns_to_communicate_on_the_simple_matrix() {
-    let setup = MatrixPreset::simple_matrix().setup;
-    let out = run_matrix(&setup, &simple_cfg(4_000), UnitKind::Ste, 7, 5e-5, |_, _| {}).unwrap();
-    let r = final_mean(&out.points);
+    let r = final_mean(&points(&registry::SIMPLE_MATRIX, &simple_cfg(4_000), UnitKind::Ste, 7));
     assert!(r > 2.6, "STE ends at {r}, not well above the no-communication 1.5");
 }
 
@@ -34,10 +52,9 @@ fn ste_learns_to_communicate_on_the_simple_matrix() {
 fn a_cut_channel_stays_at_the_no_communication_return() {
     let setup = MatrixSetup {
         channel: Channel::Cut,
-        ..MatrixPreset::simple_matrix().setup
+        ..registry::SIMPLE_MATRIX
     };
-    let out = run_matrix(&setup, &simple_cfg(4_000), UnitKind::Ste, 7, 5e-5, |_, _| {}).unwrap();
-    let r = final_mean(&out.points);
+    let r = final_mean(&points(&setup, &simple_cfg(4_000), UnitKind::Ste, 7));
     assert!((r - 1.5).abs() < 0.25, "cut channel ends at {r}");
 }
 
@@ -45,16 +62,18 @@ fn a_cut_channel_stays_at_the_no_communication_return() {
 /// seed, other points.
 #[test]
 fn runs_are_reproducible_from_their_seed() {
-    let setup = MatrixPreset::error_correction().setup;
+    let setup = registry::ERROR_CORRECTION;
     let cfg = TrainConfig {
         iterations: 300,
         eval_every: 100,
         ..TrainConfig::default()
-    };
+    }
+    .checked()
+    .unwrap();
     for unit in UnitKind::ALL {
-        let a = run_matrix(&setup, &cfg, unit, 11, 5e-5, |_, _| {}).unwrap().points;
-        let b = run_matrix(&setup, &cfg, unit, 11, 5e-5, |_, _| {}).unwrap().points;
-        let c = run_matrix(&setup, &cfg, unit, 12, 5e-5, |_, _| {}).unwrap().points;
+        let a = points(&setup, &cfg, unit, 11);
+        let b = points(&setup, &cfg, unit, 11);
+        let c = points(&setup, &cfg, unit, 12);
         assert_eq!(a, b, "{unit}");
         assert_ne!(a, c, "{unit}");
     }

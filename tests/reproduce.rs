@@ -192,7 +192,7 @@ fn a_killed_sweep_resumes_to_the_same_table_redoing_only_what_is_missing() {
     // Every result file on disk is whole: records and tables parse.
     for (p, bytes) in files(&killed.join("data")) {
         let name = p.to_string_lossy().into_owned();
-        if name.contains(".tmp-") {
+        if name.ends_with(".tmp") {
             continue; // a temporary, never read as a result; the next sweep removes it
         }
         if name.ends_with(".json") {
@@ -214,7 +214,7 @@ fn a_killed_sweep_resumes_to_the_same_table_redoing_only_what_is_missing() {
     assert_eq!(records(&killed).len(), 8);
     assert!(files(&killed.join("data"))
         .iter()
-        .all(|(p, _)| !p.to_string_lossy().contains(".tmp-")));
+        .all(|(p, _)| !p.to_string_lossy().ends_with(".tmp")));
     for d in [whole, killed] {
         let _ = fs::remove_dir_all(d);
     }

@@ -2,36 +2,22 @@
 
 use std::fs;
 use std::io::BufReader;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use disco::config::TrainConfig;
 use disco::discretize::UnitKind;
-use disco::experiment::{run_sweep, Figure, SweepArgs, Task};
-use disco::presets::MatrixPreset;
+use disco::experiment::{run_sweep, Figure, SweepArgs};
+use disco::registry::Experiment;
 use rerun::external::re_log_encoding::Decoder;
 use rerun::external::re_log_types::LogMsg;
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("disco-test-{name}-{}", std::process::id()));
-    let _ = fs::remove_dir_all(&d);
-    d
-}
-
 fn figure(iterations: usize) -> Figure {
-    let p = MatrixPreset::simple_matrix();
-    Figure {
-        binary: p.binary,
-        experiment: p.experiment,
-        title: "test",
-        paper_words: "test",
-        task: Task::Matrix(p.setup),
-        train: TrainConfig {
-            iterations,
-            ..TrainConfig::default()
-        },
-        ewma_alpha: 5e-5,
-        protocol_episodes: 200,
-    }
+    let e = Experiment::SimpleMatrix;
+    let train = TrainConfig {
+        iterations,
+        ..TrainConfig::default()
+    };
+    Figure::new(e.entry().binary, e.entry().name, ("test", "test"), e.task(), train, 200).unwrap()
 }
 
 fn sweep(dir: &Path, threads: usize, record: bool) -> SweepArgs {
@@ -66,14 +52,15 @@ pub fn decode_rrd(path: &Path) -> usize {
 /// The table does not depend on the thread count.
 #[test]
 fn same_seed_same_table_with_one_and_two_threads() {
-    let (d1, d2) = (tmp("t1"), tmp("t2"));
+    let (t1, t2) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let (d1, d2) = (t1.path().to_path_buf(), t2.path().to_path_buf());
     let fig = figure(400);
     run_sweep(&fig, &sweep(&d1, 1, false)).unwrap();
     run_sweep(&fig, &sweep(&d2, 2, false)).unwrap();
-    let t1 = fs::read(d1.join("data/fig6_simple_matrix.csv")).unwrap();
-    let t2 = fs::read(d2.join("data/fig6_simple_matrix.csv")).unwrap();
-    assert!(t1.len() > 100);
-    assert_eq!(t1, t2, "tables differ between 1 and 2 threads");
+    let a = fs::read(d1.join("data/fig6_simple_matrix.csv")).unwrap();
+    let b = fs::read(d2.join("data/fig6_simple_matrix.csv")).unwrap();
+    assert!(a.len() > 100);
+    assert_eq!(a, b, "tables differ between 1 and 2 threads");
     // One record and one table per (unit, seed), written as each run finished.
     let names: Vec<String> = fs::read_dir(d1.join("data/runs/fig6_simple_matrix"))
         .unwrap()
@@ -84,17 +71,15 @@ fn same_seed_same_table_with_one_and_two_threads() {
     // The resolved config is saved next to the results.
     let cfg = fs::read_to_string(d1.join("data/fig6_simple_matrix.config.json")).unwrap();
     assert!(cfg.contains("\"iterations\": 400"), "{cfg}");
-    let _ = fs::remove_dir_all(&d1);
-    let _ = fs::remove_dir_all(&d2);
 }
 
 /// A sweep's recording decodes with rerun's decoder and holds data; no partial file stays.
 #[test]
 fn sweep_recording_decodes() {
-    let d = tmp("rec");
-    run_sweep(&figure(200), &sweep(&d, 2, true)).unwrap();
+    let t = tempfile::tempdir().unwrap();
+    let d = t.path();
+    run_sweep(&figure(200), &sweep(d, 2, true)).unwrap();
     let n = decode_rrd(&d.join("rec.rrd"));
     assert!(n > 10, "only {n} data messages");
     assert!(!d.join("rec.rrd.partial").exists());
-    let _ = fs::remove_dir_all(&d);
 }

@@ -4,7 +4,7 @@
 //! (paper Table 4: DRU 9.904, STE 5.140, GS 9.892, ST-DRU 9.906, ST-GS 9.842).
 //! The trained networks are saved for `fig11_confusion_matrices`.
 //!
-//! The setup (`MatrixPreset::error_correction`): N = 10 agents, M = 2 numbers, 3-bit messages,
+//! The setup (`registry::ERROR_CORRECTION`): N = 10 agents, M = 2 numbers, 3-bit messages,
 //! each message copy corrupted with probability 1/2 by one flipped bit (in training and evaluation); (5 units + 2 baselines) x 5 seeds x 50k iterations, in parallel over the cores;
 //! `--quick` runs 10k iterations x 2 seeds in about a minute. The README's "Results" has our numbers.
 //!
@@ -14,8 +14,10 @@
 use clap::Parser;
 use disco::channel::Channel;
 use disco::config::TrainArgs;
-use disco::experiment::{print_outcome, run_sweep, SweepArgs, Task};
-use disco::presets::MatrixPreset;
+use std::sync::Arc;
+
+use disco::experiment::{print_outcome, run_sweep, SweepArgs};
+use disco::registry::{self, Experiment};
 
 /// error correction over a noisy channel (paper Figure 10): DIAL with each discretization unit on the Matrix game
 /// (N = 10, M = 2, 3-bit messages, half the copies with one bit flipped). Writes a Rerun recording and a result
@@ -42,10 +44,8 @@ struct Args {
 fn run(args: Args) -> anyhow::Result<()> {
     // Config: the experiment, the shared trainer defaults with this figure's
     // budget, then the user's flags.
-    let preset = MatrixPreset::error_correction();
     let mut sweep = args.sweep.clone();
-    let train = preset.train_config(&mut sweep, &args.train);
-    let mut setup = preset.setup.clone();
+    let mut setup = registry::ERROR_CORRECTION;
     if let Some(b) = args.bits {
         setup.bits = b;
     }
@@ -53,7 +53,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         *p = args.flip_prob.unwrap_or(*p);
         *k = args.flip_bits.unwrap_or(*k);
     }
-    let fig = preset.figure(Task::Matrix(setup), train);
+    let fig = Experiment::ErrorCorrection.figure(Arc::new(setup), &mut sweep, &args.train)?;
 
     // Training, recording and tables: every (unit, seed) run in parallel.
     let out = run_sweep(&fig, &sweep)?;

@@ -3,7 +3,7 @@
 //! Claim 1 of the spec: every unit but GS ends near the maximum return of 3; GS is lowest
 //! (paper Table 4: DRU 2.924, STE 2.999, GS 2.685, ST-DRU 2.944, ST-GS 2.906).
 //!
-//! The setup (`MatrixPreset::simple_matrix`): N = 3 agents, M = 4 numbers, 2-bit messages,
+//! The setup (`registry::SIMPLE_MATRIX`): N = 3 agents, M = 4 numbers, 2-bit messages,
 //! a perfect channel; (5 units + 2 baselines) x 5 seeds x 80k iterations, in parallel over the cores;
 //! `--quick` runs 20k iterations x 2 seeds in about a minute. The README's "Results" has our numbers.
 //!
@@ -12,8 +12,10 @@
 
 use clap::Parser;
 use disco::config::TrainArgs;
-use disco::experiment::{print_outcome, run_sweep, SweepArgs, Task};
-use disco::presets::MatrixPreset;
+use std::sync::Arc;
+
+use disco::experiment::{print_outcome, run_sweep, SweepArgs};
+use disco::registry::{self, Experiment};
 
 /// DIAL on the Simple Matrix game (paper Figure 6): DIAL with each discretization unit on the Matrix game
 /// (N = 3, M = 4, 2-bit messages). Writes a Rerun recording and a result
@@ -34,14 +36,12 @@ struct Args {
 fn run(args: Args) -> anyhow::Result<()> {
     // Config: the experiment, the shared trainer defaults with this figure's
     // budget, then the user's flags.
-    let preset = MatrixPreset::simple_matrix();
     let mut sweep = args.sweep.clone();
-    let train = preset.train_config(&mut sweep, &args.train);
-    let mut setup = preset.setup.clone();
+    let mut setup = registry::SIMPLE_MATRIX;
     if let Some(b) = args.bits {
         setup.bits = b;
     }
-    let fig = preset.figure(Task::Matrix(setup), train);
+    let fig = Experiment::SimpleMatrix.figure(Arc::new(setup), &mut sweep, &args.train)?;
 
     // Training, recording and tables: every (unit, seed) run in parallel.
     let out = run_sweep(&fig, &sweep)?;

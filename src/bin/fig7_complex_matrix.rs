@@ -5,7 +5,7 @@
 //! (paper Table 4: DRU 4.600, STE 4.972, GS 4.588, ST-DRU 4.672, ST-GS 4.764).
 //! Fig. 8 (`fig8_comm_amplitude`) reads the amplitude columns of this figure's table.
 //!
-//! The setup (`MatrixPreset::complex_matrix`): N = 5 agents, M = 256 numbers, 8-bit messages,
+//! The setup (`registry::COMPLEX_MATRIX`): N = 5 agents, M = 256 numbers, 8-bit messages,
 //! a perfect channel; (5 units + 2 baselines) x 5 seeds x 100k iterations, in parallel over the cores;
 //! `--quick` runs 20k iterations x 2 seeds in about a minute. The README's "Results" has our numbers.
 //!
@@ -14,8 +14,10 @@
 
 use clap::Parser;
 use disco::config::TrainArgs;
-use disco::experiment::{print_outcome, run_sweep, SweepArgs, Task};
-use disco::presets::MatrixPreset;
+use std::sync::Arc;
+
+use disco::experiment::{print_outcome, run_sweep, SweepArgs};
+use disco::registry::{self, Experiment};
 
 /// DIAL on the Complex Matrix game (paper Figure 7): DIAL with each discretization unit on the Matrix game
 /// (N = 5, M = 256, 8-bit messages). Writes a Rerun recording and a result
@@ -36,14 +38,12 @@ struct Args {
 fn run(args: Args) -> anyhow::Result<()> {
     // Config: the experiment, the shared trainer defaults with this figure's
     // budget, then the user's flags.
-    let preset = MatrixPreset::complex_matrix();
     let mut sweep = args.sweep.clone();
-    let train = preset.train_config(&mut sweep, &args.train);
-    let mut setup = preset.setup.clone();
+    let mut setup = registry::COMPLEX_MATRIX;
     if let Some(b) = args.bits {
         setup.bits = b;
     }
-    let fig = preset.figure(Task::Matrix(setup), train);
+    let fig = Experiment::ComplexMatrix.figure(Arc::new(setup), &mut sweep, &args.train)?;
 
     // Training, recording and tables: every (unit, seed) run in parallel.
     let out = run_sweep(&fig, &sweep)?;

@@ -13,9 +13,9 @@
 
 use clap::Parser;
 use disco::config::TrainArgs;
-use disco::experiment::{run_sweep, SweepArgs, Task};
+use disco::experiment::{run_sweep, SweepArgs};
 use disco::figures::comm_amplitude;
-use disco::presets::MatrixPreset;
+use disco::registry::Experiment;
 
 /// Communication amplitude in the Complex Matrix game (paper Figure 8): mean |x| of
 /// the C-Net's output over training, EWMA-smoothed, mean over seeds per unit.
@@ -32,15 +32,18 @@ struct Args {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let preset = MatrixPreset::complex_matrix();
-    let table = args.sweep.out_dir.join("data").join(format!("{}.csv", preset.binary));
+    let experiment = Experiment::ComplexMatrix;
+    let table = args
+        .sweep
+        .out_dir
+        .join("data")
+        .join(format!("{}.csv", experiment.entry().binary));
     if args.rerun || !table.exists() {
         println!("no {} yet: running the Complex Matrix sweep first", table.display());
         let mut sweep = args.sweep.clone();
-        let train = preset.train_config(&mut sweep, &args.train);
         // The sweep's own recording goes where fig7's would.
         sweep.recording = None;
-        let fig = preset.figure(Task::Matrix(preset.setup.clone()), train);
+        let fig = experiment.figure(experiment.task(), &mut sweep, &args.train)?;
         run_sweep(&fig, &sweep)?;
     }
 

@@ -6,7 +6,7 @@
 //! listener heading for the goal scores about -12, one parking at the landmarks'
 //! centroid about -29.
 //!
-//! The setup (`SlPreset::speaker_listener`): 3-bit messages from the speaker's
+//! The setup (`registry::SPEAKER_LISTENER`): 3-bit messages from the speaker's
 //! C-Net to the listener's A-Net, v3 physics, DQN with replay and soft target
 //! updates; (5 units + 2 baselines) x 5 seeds x 20k iterations (one environment step and one
 //! update each), 10 evaluation episodes every 50 iterations. The recording draws
@@ -18,8 +18,10 @@
 use clap::Parser;
 use disco::config::TrainArgs;
 use disco::env::Integration;
-use disco::experiment::{print_outcome, run_sweep, SweepArgs, Task};
-use disco::presets::SlPreset;
+use std::sync::Arc;
+
+use disco::experiment::{print_outcome, run_sweep, SweepArgs};
+use disco::registry::{self, Experiment};
 
 /// DIAL on the speaker-listener scenario (paper Figure 9): the speaker tells the
 /// listener which landmark is the goal through a 3-bit discrete channel. Writes a
@@ -43,17 +45,15 @@ struct Args {
 fn run(args: Args) -> anyhow::Result<()> {
     // Config: the experiment, the shared trainer defaults with this figure's
     // budget and evaluation protocol, then the user's flags.
-    let preset = SlPreset::speaker_listener();
     let mut sweep = args.sweep.clone();
-    let train = preset.train_config(&mut sweep, &args.train);
-    let mut setup = preset.setup.clone();
+    let mut setup = registry::SPEAKER_LISTENER;
     if let Some(b) = args.bits {
         setup.bits = b;
     }
     if let Some(i) = args.integration {
         setup.integration = i;
     }
-    let fig = preset.figure(Task::SpeakerListener(setup), train);
+    let fig = Experiment::SpeakerListener.figure(Arc::new(setup), &mut sweep, &args.train)?;
 
     // Training, recording and tables: every (unit, seed) run in parallel.
     let out = run_sweep(&fig, &sweep)?;

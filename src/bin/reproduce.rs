@@ -25,36 +25,10 @@ use anyhow::Context;
 use clap::Parser;
 use disco::analysis::{table4, table4_document, table4_markdown, write_atomic};
 use disco::config::TrainArgs;
-use disco::experiment::{print_outcome, run_sweep, runs_dir, SweepArgs, Task};
+use disco::experiment::{print_outcome, run_sweep, runs_dir, SweepArgs};
 use disco::figures::{comm_amplitude, confusion_matrices, ProtocolArgs};
-use disco::presets::{MatrixPreset, SlPreset};
+use disco::registry::Experiment;
 use disco::response::{paper_figures, run_figure, ResponseArgs};
-
-/// The paper's experiments, by the names of the result tables.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum Experiment {
-    /// Fig. 6: N = 3, M = 4, 2 bits
-    #[value(name = "simple_matrix")]
-    SimpleMatrix,
-    /// Figs. 7 and 8: N = 5, M = 256, 8 bits
-    #[value(name = "complex_matrix")]
-    ComplexMatrix,
-    /// Fig. 9: MPE speaker-listener, 3 bits
-    #[value(name = "speaker_listener")]
-    SpeakerListener,
-    /// Figs. 10 and 11: N = 10, M = 2, 3 bits over a bit-flipping channel
-    #[value(name = "error_correction")]
-    ErrorCorrection,
-}
-
-impl Experiment {
-    const ALL: [Experiment; 4] = [
-        Experiment::SimpleMatrix,
-        Experiment::ComplexMatrix,
-        Experiment::SpeakerListener,
-        Experiment::ErrorCorrection,
-    ];
-}
 
 /// Reproduce the whole paper (Figs. 2-11 and Table 4) with the baselines; resumable and shardable.
 #[derive(Parser, Debug)]
@@ -114,22 +88,9 @@ fn run(args: Args) -> anyhow::Result<()> {
     let mut complete = Vec::new();
     for &e in &args.experiments {
         let mut sweep = args.sweep.clone();
-        let fig = match e {
-            Experiment::SimpleMatrix | Experiment::ComplexMatrix | Experiment::ErrorCorrection => {
-                let preset = match e {
-                    Experiment::SimpleMatrix => MatrixPreset::simple_matrix(),
-                    Experiment::ComplexMatrix => MatrixPreset::complex_matrix(),
-                    _ => MatrixPreset::error_correction(),
-                };
-                let train = preset.train_config(&mut sweep, &args.train);
-                preset.figure(Task::Matrix(preset.setup.clone()), train)
-            }
-            Experiment::SpeakerListener => {
-                let preset = SlPreset::speaker_listener();
-                let train = preset.train_config(&mut sweep, &args.train);
-                preset.figure(Task::SpeakerListener(preset.setup.clone()), train)
-            }
-        };
+        let fig = e
+            .figure(e.task(), &mut sweep, &args.train)
+            .with_context(|| format!("configuring {}", e.entry().binary))?;
         sweep.recording = rec_path(fig.binary);
         let t0 = Instant::now();
         let outcome = run_sweep(&fig, &sweep).with_context(|| format!("running {}", fig.binary))?;

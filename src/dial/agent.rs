@@ -103,7 +103,7 @@ pub fn greedy(q: ArrayView2<f32>, r: usize) -> usize {
 
 /// What training measured between two evaluations, and the per-update EWMA of the
 /// amplitude (bias-corrected, as pandas' `adjust=True`): the training columns of
-/// an [`super::EvalPoint`].
+/// an [`crate::schema::EvalPoint`].
 #[derive(Debug, Clone)]
 pub struct TrainWindow {
     alpha: f64,
@@ -154,9 +154,9 @@ impl TrainWindow {
         eval_amplitude: f64,
         epsilon: f64,
         comm: crate::metrics::CommMetrics,
-    ) -> super::EvalPoint {
+    ) -> crate::schema::EvalPoint {
         let c = self.updates.max(1) as f64;
-        let p = super::EvalPoint {
+        let p = crate::schema::EvalPoint {
             iteration,
             eval_return,
             comm_amplitude: self.amp / c,

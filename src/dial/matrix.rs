@@ -6,12 +6,13 @@ use rand::Rng as _;
 use serde::{Deserialize, Serialize};
 
 use crate::channel::Channel;
-use crate::config::TrainConfig;
+use crate::config::{Checked, TrainConfig};
 use crate::discretize::{DiscretizationUnit, UnitKind};
 use crate::env::MatrixGame;
 use crate::error::{DiscoError, Result};
 use crate::metrics::CommMetrics;
 use crate::nn::{InputSpec, Net, NetSpec, Obs};
+use crate::task::{Evaluation, Protocol, Task, Trainer};
 
 use super::agent::{amplitude, greedy, send_backward, send_train, Learner, TrainWindow};
 use crate::rng::{derive_seed, rng_from_seed, Rng};
@@ -70,56 +71,55 @@ pub fn message_index(bits: &[f32]) -> usize {
     bits.iter().fold(0, |acc, &b| (acc << 1) | usize::from(b > 0.5))
 }
 
-/// One evaluation's outcome.
+/// The raw outcome of greedy evaluation episodes: what [`MatrixTrainer::play`]
+/// returns, from which the evaluation and the protocol counts are read.
 #[derive(Debug, Clone)]
-pub struct EvalOutcome {
+pub struct Played {
     /// Mean episode return (number of right answers).
     pub mean_return: f64,
     /// Mean |x| over all bits of all messages sent.
     pub amplitude: f64,
-    /// The messages sent, one row per (episode, agent), bits as 0/1, at most
-    /// `keep_messages` episodes.
-    pub messages: Array2<u8>,
-    /// The numbers behind `messages`, same rows.
-    pub message_numbers: Vec<usize>,
-    /// counts[number][message] of messages as sent, when asked for.
-    pub sent_codes: Option<Array2<u64>>,
-    /// counts[sender's number][message] of message copies as received (after the channel).
-    pub received_codes: Option<Array2<u64>>,
+    /// The numbers, one per (episode, agent) row.
+    pub numbers: Vec<usize>,
+    /// The messages sent, one row per (episode, agent), bits as 0/1.
+    pub sent: Array2<f32>,
+    /// The messages received, one row per (episode, receiver): its N - 1 slots.
+    pub received: Array2<f32>,
 }
 
-/// One row of a run's result table.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct EvalPoint {
-    /// Training iterations done.
-    pub iteration: usize,
-    /// Mean evaluation return.
-    pub eval_return: f64,
-    /// Mean |x| in training over the iterations since the last evaluation.
-    pub comm_amplitude: f64,
-    /// The training amplitude smoothed per iteration by an EWMA (alpha as configured).
-    pub comm_amplitude_ewma: f64,
-    /// Mean |x| in the evaluation episodes.
-    pub eval_amplitude: f64,
-    /// Mean TD loss since the last evaluation.
-    pub train_loss: f64,
-    /// Mean training return (with exploration) since the last evaluation.
-    pub train_return: f64,
-    /// Exploration epsilon at this iteration.
-    pub epsilon: f64,
-    /// Message entropy H(m), bits (evaluation mode, every sender observation).
-    pub message_entropy: f64,
-    /// Speaker consistency I(observation; m), bits.
-    pub speaker_consistency: f64,
-    /// One-step causal influence of a message on the receiver's action, bits.
-    pub causal_influence: f64,
+impl Played {
+    /// The sent bits of the first `episodes` episodes (rows: episode x agent).
+    pub fn messages(&self, episodes: usize, agents: usize) -> Array2<u8> {
+        let keep = (episodes * agents).min(self.sent.nrows());
+        Array2::from_shape_fn((keep, self.sent.ncols()), |(r, b)| u8::from(self.sent[[r, b]] > 0.5))
+    }
+
+    /// counts[number][message] as sent and as received (after the channel).
+    pub fn codes(&self, numbers: usize, agents: usize) -> (Array2<u64>, Array2<u64>) {
+        let bits = self.sent.ncols();
+        let mut s = Array2::zeros((numbers, 1 << bits));
+        for (r, row) in self.sent.rows().into_iter().enumerate() {
+            s[[self.numbers[r], message_index(row.as_slice().expect("row-major"))]] += 1;
+        }
+        let table = receive_table(self.numbers.len() / agents, agents);
+        let mut rc = Array2::zeros((numbers, 1 << bits));
+        for (r, srcs) in table.chunks_exact(agents - 1).enumerate() {
+            let row = self.received.row(r);
+            let row = row.as_slice().expect("row-major");
+            for (slot, &src) in srcs.iter().enumerate() {
+                rc[[self.numbers[src], message_index(&row[slot * bits..(slot + 1) * bits])]] += 1;
+            }
+        }
+        (s, rc)
+    }
 }
 
 /// DIAL for the Matrix game, one run.
 #[derive(Debug)]
 pub struct MatrixTrainer {
     setup: MatrixSetup,
-    cfg: TrainConfig,
+    cfg: Checked<TrainConfig>,
+    seed: u64,
     unit: DiscretizationUnit,
     /// The shared C-Net (number -> one logit per bit).
     pub c: Learner,
@@ -192,10 +192,9 @@ fn scatter_received(d: ArrayView2<f32>, table: &[usize], slots: usize, senders: 
 
 impl MatrixTrainer {
     /// A fresh trainer: networks initialised from `seed`, and the unit of `kind`.
-    pub fn new(mut setup: MatrixSetup, cfg: TrainConfig, kind: UnitKind, seed: u64) -> Result<Self> {
+    pub fn new(mut setup: MatrixSetup, cfg: Checked<TrainConfig>, kind: UnitKind, seed: u64) -> Result<Self> {
         setup.check()?;
-        cfg.check()?;
-        let unit = kind.build(cfg.unit)?;
+        let unit = kind.build(cfg.unit_params())?;
         // The no-communication baseline cuts whatever channel the experiment has.
         setup.channel = kind.channel(setup.channel);
         let mut init_rng = rng_from_seed(derive_seed(seed, &["init"]));
@@ -224,6 +223,7 @@ impl MatrixTrainer {
             rng: rng_from_seed(derive_seed(seed, &["train"])),
             setup,
             cfg,
+            seed,
             unit,
             c,
             a,
@@ -312,7 +312,7 @@ impl MatrixTrainer {
     }
 
     /// One training iteration: a batch of episodes, one gradient step on both nets.
-    pub fn train_iteration(&mut self) -> IterStats {
+    pub fn train_step(&mut self) -> IterStats {
         let n = self.setup.agents;
         let mut numbers = vec![0usize; self.cfg.batch * n];
         for ep in numbers.chunks_exact_mut(n) {
@@ -326,10 +326,8 @@ impl MatrixTrainer {
         stats
     }
 
-    /// Greedy evaluation with the units in evaluation mode and the same channel.
-    /// Keeps the messages of the first `keep_messages` episodes; counts codes when
-    /// `count_codes` (needs 2^bits * M counters).
-    pub fn evaluate(&self, episodes: usize, rng: &mut Rng, keep_messages: usize, count_codes: bool) -> EvalOutcome {
+    /// Greedy episodes with the units in evaluation mode and the same channel.
+    pub fn play(&self, episodes: usize, rng: &mut Rng) -> Played {
         let n = self.setup.agents;
         let bits = self.setup.bits;
         let rows = episodes * n;
@@ -352,33 +350,12 @@ impl MatrixTrainer {
             MatrixGame::rewards_into(&numbers[range.clone()], &actions[range], &mut rewards);
             total += f64::from(rewards.iter().sum::<f32>());
         }
-        let keep = keep_messages.min(episodes) * n;
-        let messages = Array2::from_shape_fn((keep, bits), |(r, b)| u8::from(m[[r, b]] > 0.5));
-        let (sent_codes, received_codes) = if count_codes {
-            let mut s = Array2::zeros((self.setup.numbers, 1 << bits));
-            for r in 0..rows {
-                let row = m.row(r);
-                s[[numbers[r], message_index(row.as_slice().expect("row-major"))]] += 1;
-            }
-            let mut rc = Array2::zeros((self.setup.numbers, 1 << bits));
-            for (r, srcs) in table.chunks_exact(n - 1).enumerate() {
-                let row = received.row(r);
-                let row = row.as_slice().expect("row-major");
-                for (slot, &src) in srcs.iter().enumerate() {
-                    rc[[numbers[src], message_index(&row[slot * bits..(slot + 1) * bits])]] += 1;
-                }
-            }
-            (Some(s), Some(rc))
-        } else {
-            (None, None)
-        };
-        EvalOutcome {
+        Played {
             mean_return: total / episodes as f64,
             amplitude: amp,
-            messages,
-            message_numbers: numbers[..keep].to_vec(),
-            sent_codes,
-            received_codes,
+            numbers,
+            sent: m,
+            received,
         }
     }
 
@@ -389,7 +366,7 @@ impl MatrixTrainer {
     /// episodes agent 1's message to agent 0 is set to the message sent for each
     /// number in turn (its first draw: a sample of the speaker's marginal p(m)),
     /// passed through the channel, and agent 0's greedy action read off.
-    pub fn comm_metrics(&self, rng: &mut Rng) -> CommMetrics {
+    pub fn measure_comm(&self, rng: &mut Rng) -> CommMetrics {
         let (n, bits, numbers) = (self.setup.agents, self.setup.bits, self.setup.numbers);
         let draws = self.cfg.metric_draws;
         let obs: Vec<usize> = (0..numbers).flat_map(|v| std::iter::repeat_n(v, draws)).collect();
@@ -471,13 +448,13 @@ pub struct SavedMatrixRun {
 
 impl MatrixTrainer {
     /// The run's saved form.
-    pub fn to_saved(&self, seed: u64) -> SavedMatrixRun {
+    pub fn to_saved(&self) -> SavedMatrixRun {
         SavedMatrixRun {
             format: 1,
             setup: self.setup.clone(),
-            train: self.cfg.clone(),
+            train: (*self.cfg).clone(),
             unit: self.unit.kind(),
-            seed,
+            seed: self.seed,
             iterations: self.iteration,
             cnet: self.c.net.to_saved(),
             anet: self.a.net.to_saved(),
@@ -493,7 +470,7 @@ impl MatrixTrainer {
                 "this version reads format 1",
             ));
         }
-        let mut t = MatrixTrainer::new(saved.setup, saved.train, saved.unit, saved.seed)?;
+        let mut t = MatrixTrainer::new(saved.setup, saved.train.checked()?, saved.unit, saved.seed)?;
         let cnet = Net::from_saved(saved.cnet)?;
         let anet = Net::from_saved(saved.anet)?;
         if cnet.spec() != t.c.net.spec() || anet.spec() != t.a.net.spec() {
@@ -507,11 +484,6 @@ impl MatrixTrainer {
         t.a.net = anet;
         t.iteration = saved.iterations;
         Ok(t)
-    }
-
-    /// Writes the run to `path` as JSON (atomically).
-    pub fn save(&self, seed: u64, path: &std::path::Path) -> Result<()> {
-        crate::analysis::write_json(path, &self.to_saved(seed))
     }
 
     /// Loads a run saved by [`Self::save`]; a missing or corrupt file is a clear error.
@@ -528,45 +500,92 @@ impl MatrixTrainer {
     }
 }
 
-/// What a whole run produced.
-#[derive(Debug)]
-pub struct RunOutcome {
-    /// One row per evaluation.
-    pub points: Vec<EvalPoint>,
-    /// The trained trainer (networks), for analysis after the run.
-    pub trainer: MatrixTrainer,
-}
-
-/// Trains one run, evaluating every `cfg.eval_every` iterations and calling
-/// `on_eval` with each point and its evaluation (for progress and recording).
-/// `ewma_alpha` smooths the training amplitude per iteration (paper Fig. 8: 5e-5).
-pub fn run_matrix(
-    setup: &MatrixSetup,
-    cfg: &TrainConfig,
-    kind: UnitKind,
-    seed: u64,
-    ewma_alpha: f64,
-    mut on_eval: impl FnMut(&EvalPoint, &EvalOutcome),
-) -> Result<RunOutcome> {
-    let mut trainer = MatrixTrainer::new(setup.clone(), cfg.clone(), kind, seed)?;
-    let mut eval_rng = rng_from_seed(derive_seed(seed, &["eval"]));
-    // Its own stream, so that measuring changes neither training nor the returns.
-    let mut metric_rng = rng_from_seed(derive_seed(seed, &["metrics"]));
-    let mut points = Vec::with_capacity(cfg.iterations / cfg.eval_every + 1);
-    let mut window = TrainWindow::new(ewma_alpha);
-    for it in 1..=cfg.iterations {
-        let s = trainer.train_iteration();
+impl Trainer for MatrixTrainer {
+    fn train_iteration(&mut self, window: &mut TrainWindow) -> Result<()> {
+        let s = self.train_step();
         window.update(s.loss, s.amplitude);
         window.training_return(s.mean_return);
-        if it % cfg.eval_every == 0 || it == cfg.iterations {
-            let ev = trainer.evaluate(cfg.eval_episodes, &mut eval_rng, 4, false);
-            let comm = trainer.comm_metrics(&mut metric_rng);
-            let p = window.point(it, ev.mean_return, ev.amplitude, f64::from(cfg.epsilon(it)), comm);
-            on_eval(&p, &ev);
-            points.push(p);
-        }
+        Ok(())
     }
-    Ok(RunOutcome { points, trainer })
+
+    /// Keeps the messages of the first 4 episodes.
+    fn evaluate(&self, episodes: usize, rng: &mut Rng) -> Result<Evaluation> {
+        let played = self.play(episodes, rng);
+        Ok(Evaluation {
+            mean_return: played.mean_return,
+            amplitude: played.amplitude,
+            messages: played.messages(4, self.setup.agents),
+            scenes: Vec::new(),
+        })
+    }
+
+    fn comm_metrics(&self, rng: &mut Rng) -> Result<CommMetrics> {
+        Ok(self.measure_comm(rng))
+    }
+
+    fn protocol(&self, episodes: usize, rng: &mut Rng) -> Result<Protocol> {
+        let played = self.play(episodes, rng);
+        let (sent, received) = played.codes(self.setup.numbers, self.setup.agents);
+        Ok(Protocol {
+            mean_return: played.mean_return,
+            sent,
+            received,
+        })
+    }
+
+    fn save(&self, path: &std::path::Path) -> Result<()> {
+        crate::analysis::write_json(path, &self.to_saved())
+    }
+
+    fn config(&self) -> &TrainConfig {
+        &self.cfg
+    }
+}
+
+impl Task for MatrixSetup {
+    fn describe(&self) -> String {
+        format!(
+            "Matrix game N = {}, M = {}, {} bits, channel {}",
+            self.agents,
+            self.numbers,
+            self.bits,
+            self.channel.label()
+        )
+    }
+
+    fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({ "matrix": self })
+    }
+
+    fn check(&self) -> Result<()> {
+        MatrixSetup::check(self)
+    }
+
+    fn protocol_axes(&self) -> [&'static str; 2] {
+        ["input number", "message"]
+    }
+
+    fn noisy_channel(&self) -> bool {
+        self.channel != Channel::Identity
+    }
+
+    fn build(&self, train: &Checked<TrainConfig>, unit: UnitKind, seed: u64) -> Result<Box<dyn Trainer>> {
+        Ok(Box::new(MatrixTrainer::new(self.clone(), train.clone(), unit, seed)?))
+    }
+
+    /// Loads a saved run and checks that it is of this setup.
+    fn load(&self, path: &std::path::Path) -> Result<Box<dyn Trainer>> {
+        let t = MatrixTrainer::load(path)?;
+        let mut want = self.clone();
+        want.channel = t.unit.kind().channel(want.channel);
+        if t.setup != want {
+            return Err(DiscoError::Malformed {
+                path: path.to_path_buf(),
+                why: format!("a run of {}, not of {}", t.setup.describe(), self.describe()),
+            });
+        }
+        Ok(Box::new(t))
+    }
 }
 
 #[cfg(test)]
@@ -582,13 +601,15 @@ mod tests {
         }
     }
 
-    fn small_cfg() -> TrainConfig {
+    fn small_cfg() -> Checked<TrainConfig> {
         TrainConfig {
             c_hidden: 8,
             a_hidden: 8,
             batch: 4,
             ..TrainConfig::default()
         }
+        .checked()
+        .unwrap()
     }
 
     #[test]
@@ -673,7 +694,9 @@ mod tests {
         let cfg = TrainConfig {
             metric_contexts: 64,
             ..TrainConfig::default()
-        };
+        }
+        .checked()
+        .unwrap();
         let mut influence = Vec::new();
         for unit in UnitKind::BASELINES {
             let mut t = MatrixTrainer::new(simple(2, Channel::Identity), cfg.clone(), unit, 2).unwrap();
@@ -681,10 +704,15 @@ mod tests {
             let carries = g.iter().any(|v| v.abs() > 1e-6);
             assert_eq!(carries, unit == UnitKind::Continuous, "{unit}");
             for _ in 0..5000 {
-                t.train_iteration();
+                t.train_step();
             }
-            let m = t.comm_metrics(&mut rng_from_seed(5));
-            assert!(m.message_entropy <= 2.0 + 1e-9 && m.speaker_consistency <= m.message_entropy + 1e-9);
+            let m = t.measure_comm(&mut rng_from_seed(5));
+            // Evaluation-mode messages are a function of the number, so H(m | number) = 0
+            // and the speaker consistency I(number; m) equals the entropy H(m).
+            assert!(
+                (m.speaker_consistency - m.message_entropy).abs() < 1e-9,
+                "{unit}: {m:?}"
+            );
             influence.push(m.causal_influence);
         }
         assert_eq!(influence[0], 0.0, "no-comm: {influence:?}");
@@ -704,18 +732,26 @@ mod tests {
         let mut s = simple(2, Channel::Identity);
         s.agents = 1;
         assert!(s.check().unwrap_err().to_string().contains("agents"));
-        let e = MatrixTrainer::new(
-            simple(2, Channel::Identity),
-            TrainConfig {
-                iterations: 0,
-                ..TrainConfig::default()
-            },
-            UnitKind::Ste,
-            0,
-        )
+        let e = TrainConfig {
+            iterations: 0,
+            ..TrainConfig::default()
+        }
+        .checked()
         .unwrap_err()
         .to_string();
         assert!(e.contains("iterations"), "{e}");
+        assert!(simple(2, Channel::Identity)
+            .build(&small_cfg(), UnitKind::Ste, 0)
+            .is_ok());
+        let too_few_bits = MatrixSetup {
+            bits: 1,
+            ..simple(2, Channel::Identity)
+        };
+        let e = too_few_bits
+            .build(&small_cfg(), UnitKind::Ste, 0)
+            .err()
+            .expect("1 bit for 4 numbers");
+        assert!(e.to_string().contains("bits"), "{e}");
     }
 
     #[test]
@@ -723,23 +759,33 @@ mod tests {
         let setup = simple(3, Channel::BitFlip { p: 0.5, k: 1 });
         let cfg = TrainConfig {
             iterations: 50,
-            ..small_cfg()
-        };
-        let out = run_matrix(&setup, &cfg, UnitKind::StGs, 4, 5e-5, |_, _| {}).unwrap();
-        let dir = std::env::temp_dir().join(format!("disco-save-{}", std::process::id()));
-        let path = dir.join("run.json");
-        out.trainer.save(4, &path).unwrap();
-        let back = MatrixTrainer::load(&path).unwrap();
-        let a = out.trainer.evaluate(50, &mut rng_from_seed(1), 2, true);
-        let b = back.evaluate(50, &mut rng_from_seed(1), 2, true);
+            ..small_cfg().into_inner()
+        }
+        .checked()
+        .unwrap();
+        let (_, trainer) = crate::task::train_run(&setup, &cfg, UnitKind::StGs, 4, 5e-5, |_, _| Ok(())).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("run.json");
+        trainer.save(&path).unwrap();
+        let back = setup.load(&path).unwrap();
+        let a = trainer.protocol(50, &mut rng_from_seed(1)).unwrap();
+        let b = back.protocol(50, &mut rng_from_seed(1)).unwrap();
         assert_eq!(a.mean_return, b.mean_return);
-        assert_eq!(a.received_codes, b.received_codes);
+        assert_eq!(a.received, b.received);
+        // A run of another setup is refused, naming both.
+        let e = simple(2, Channel::Identity)
+            .load(&path)
+            .err()
+            .expect("another setup")
+            .to_string();
+        assert!(e.contains("run.json") && e.contains("3 bits"), "{e}");
         std::fs::write(&path, "{ not json").unwrap();
         let e = MatrixTrainer::load(&path).unwrap_err().to_string();
         assert!(e.contains("run.json"), "{e}");
-        let e = MatrixTrainer::load(&dir.join("missing.json")).unwrap_err().to_string();
+        let e = MatrixTrainer::load(&dir.path().join("missing.json"))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("missing.json"), "{e}");
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -11,8 +11,5 @@ mod matrix;
 mod speaker_listener;
 
 pub use agent::{amplitude, greedy, send_backward, send_train, Learner, MessageCache, TrainWindow};
-pub use speaker_listener::{run_speaker_listener, Scene, SlEvalOutcome, SlRunOutcome, SlSetup, SlTrainer};
-
-pub use matrix::{
-    message_index, run_matrix, EvalOutcome, EvalPoint, MatrixSetup, MatrixTrainer, RunOutcome, SavedMatrixRun,
-};
+pub use matrix::{message_index, MatrixSetup, MatrixTrainer, Played, SavedMatrixRun, MAX_BITS};
+pub use speaker_listener::{SavedSlRun, SlEvalOutcome, SlSetup, SlTrainer};

@@ -18,16 +18,17 @@ use rand::Rng as _;
 use serde::{Deserialize, Serialize};
 
 use crate::channel::Channel;
-use crate::config::TrainConfig;
+use crate::config::{Checked, TrainConfig};
 use crate::discretize::{DiscretizationUnit, UnitKind};
 use crate::env::{Integration, SpeakerListener, EPISODE_STEPS, LISTENER_ACTIONS, LISTENER_OBS, SPEAKER_OBS};
 use crate::error::{DiscoError, Result};
 use crate::metrics::CommMetrics;
 use crate::nn::{InputSpec, Net, NetSpec, Obs};
 use crate::rng::{derive_seed, rng_from_seed, Rng};
+use crate::task::{Evaluation, Protocol, Scene, Task, Trainer};
 
 use super::agent::{amplitude, greedy, send_backward, send_train, Learner, TrainWindow};
-use super::matrix::{message_index, EvalPoint, MAX_BITS};
+use super::matrix::{message_index, MAX_BITS};
 
 /// The environment and message side of a speaker-listener experiment.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -53,17 +54,6 @@ impl SlSetup {
         }
         self.channel.check(self.bits)
     }
-}
-
-/// A listener's path in one evaluation episode, for drawing.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Scene {
-    /// Landmark positions.
-    pub landmarks: [[f32; 2]; 3],
-    /// The goal's index.
-    pub goal: usize,
-    /// The listener's positions, from the start through every step.
-    pub path: Vec<[f32; 2]>,
 }
 
 /// One evaluation's outcome.
@@ -135,7 +125,8 @@ fn rows<const N: usize>(v: &[[f32; N]]) -> Array2<f32> {
 /// DIAL on the speaker-listener scenario, one run.
 pub struct SlTrainer {
     setup: SlSetup,
-    cfg: TrainConfig,
+    cfg: Checked<TrainConfig>,
+    seed: u64,
     unit: DiscretizationUnit,
     /// The speaker's C-Net (goal colour -> one logit per bit).
     pub c: Learner,
@@ -163,10 +154,9 @@ impl std::fmt::Debug for SlTrainer {
 
 impl SlTrainer {
     /// A fresh trainer.
-    pub fn new(mut setup: SlSetup, cfg: TrainConfig, kind: UnitKind, seed: u64) -> Result<Self> {
+    pub fn new(mut setup: SlSetup, cfg: Checked<TrainConfig>, kind: UnitKind, seed: u64) -> Result<Self> {
         setup.check()?;
-        cfg.check()?;
-        let unit = kind.build(cfg.unit)?;
+        let unit = kind.build(cfg.unit_params())?;
         // The no-communication baseline cuts whatever channel the experiment has.
         setup.channel = kind.channel(setup.channel);
         let mut init = rng_from_seed(derive_seed(seed, &["init"]));
@@ -200,6 +190,7 @@ impl SlTrainer {
             obs: (f32s(s), f32s(l)),
             setup,
             cfg,
+            seed,
             unit,
             c,
             a,
@@ -314,7 +305,7 @@ impl SlTrainer {
     /// One training iteration: one environment step, then one update once
     /// `learning_starts` transitions are stored. Returns (loss, amplitude) of the
     /// update, if there was one.
-    pub fn train_iteration(&mut self) -> Result<Option<(f64, f64)>> {
+    pub fn train_step(&mut self) -> Result<Option<(f64, f64)>> {
         self.act()?;
         self.iteration += 1;
         if self.replay.len >= self.cfg.learning_starts.max(self.cfg.batch) {
@@ -337,7 +328,7 @@ impl SlTrainer {
     }
 
     /// Greedy evaluation with the unit in evaluation mode, on fresh episodes from `rng`.
-    pub fn evaluate(&self, episodes: usize, rng: &mut Rng, keep_scenes: usize) -> Result<SlEvalOutcome> {
+    pub fn play(&self, episodes: usize, rng: &mut Rng, keep_scenes: usize) -> Result<SlEvalOutcome> {
         let bits = self.setup.bits;
         let mut env = SpeakerListener::new(self.setup.integration);
         let mut total = 0.0f64;
@@ -351,7 +342,8 @@ impl SlTrainer {
             let (mut s, mut l) = (f32s(s), f32s(l));
             let st = *env.state();
             let mut scene = Scene {
-                landmarks: st.landmarks.map(f32s),
+                landmarks: st.landmarks.map(f32s).to_vec(),
+                colors: crate::env::LANDMARK_COLORS.to_vec(),
                 goal: st.goal,
                 path: vec![f32s(st.listener_pos)],
             };
@@ -398,7 +390,7 @@ impl SlTrainer {
     /// `metric_contexts` listener states (a fresh episode run greedily for a random
     /// number of steps) the message is set to the one sent for each goal in turn
     /// (its first draw), passed through the channel, and the greedy action read off.
-    pub fn comm_metrics(&self, rng: &mut Rng) -> Result<CommMetrics> {
+    pub fn measure_comm(&self, rng: &mut Rng) -> Result<CommMetrics> {
         let bits = self.setup.bits;
         let draws = self.cfg.metric_draws;
         let goals: Vec<usize> = (0..3).flat_map(|g| std::iter::repeat_n(g, draws)).collect();
@@ -432,46 +424,164 @@ impl SlTrainer {
     }
 }
 
-/// What a whole run produced.
-#[derive(Debug)]
-pub struct SlRunOutcome {
-    /// One row per evaluation.
-    pub points: Vec<EvalPoint>,
-    /// The trained run.
-    pub trainer: SlTrainer,
+/// A trained speaker-listener run as saved to disk (JSON): enough to evaluate it again.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SavedSlRun {
+    /// Format version (1).
+    pub format: u32,
+    /// Message size, channel, integration order.
+    pub setup: SlSetup,
+    /// The trainer's configuration.
+    pub train: TrainConfig,
+    /// The unit.
+    pub unit: UnitKind,
+    /// The run's seed.
+    pub seed: u64,
+    /// Iterations trained.
+    pub iterations: usize,
+    /// The speaker's C-Net.
+    pub speaker: crate::nn::SavedNet,
+    /// The listener's A-Net.
+    pub listener: crate::nn::SavedNet,
 }
 
-/// Trains one run, evaluating every `cfg.eval_every` iterations.
-pub fn run_speaker_listener(
-    setup: &SlSetup,
-    cfg: &TrainConfig,
-    kind: UnitKind,
-    seed: u64,
-    ewma_alpha: f64,
-    mut on_eval: impl FnMut(&EvalPoint, &SlEvalOutcome),
-) -> Result<SlRunOutcome> {
-    let mut trainer = SlTrainer::new(setup.clone(), cfg.clone(), kind, seed)?;
-    let mut eval_rng = rng_from_seed(derive_seed(seed, &["eval"]));
-    // Its own stream, so that measuring changes neither training nor the returns.
-    let mut metric_rng = rng_from_seed(derive_seed(seed, &["metrics"]));
-    let mut points = Vec::new();
-    let mut window = TrainWindow::new(ewma_alpha);
-    for it in 1..=cfg.iterations {
-        if let Some((loss, amp)) = trainer.train_iteration()? {
+impl SlTrainer {
+    /// Loads a run saved by [`Trainer::save`]; a missing, corrupt or
+    /// ill-shaped file is a clear error naming it.
+    pub fn load(path: &std::path::Path) -> Result<Self> {
+        let malformed = |why: String| DiscoError::Malformed {
+            path: path.to_path_buf(),
+            why,
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| DiscoError::io("read", path, e))?;
+        let saved: SavedSlRun =
+            serde_json::from_str(&text).map_err(|e| malformed(format!("not a saved speaker-listener run: {e}")))?;
+        if saved.format != 1 {
+            return Err(malformed(format!(
+                "format {}; this version reads format 1",
+                saved.format
+            )));
+        }
+        let train = saved.train.checked().map_err(|e| malformed(e.to_string()))?;
+        let mut t = SlTrainer::new(saved.setup, train, saved.unit, saved.seed).map_err(|e| malformed(e.to_string()))?;
+        let speaker = Net::from_saved(saved.speaker).map_err(|e| malformed(e.to_string()))?;
+        let listener = Net::from_saved(saved.listener).map_err(|e| malformed(e.to_string()))?;
+        if speaker.spec() != t.c.net.spec() || listener.spec() != t.a.net.spec() {
+            return Err(malformed(
+                "the saved networks do not fit the saved setup and configuration".into(),
+            ));
+        }
+        t.c.net = speaker;
+        t.a.net = listener;
+        t.iteration = saved.iterations;
+        Ok(t)
+    }
+}
+
+impl Trainer for SlTrainer {
+    fn train_iteration(&mut self, window: &mut TrainWindow) -> Result<()> {
+        if let Some((loss, amp)) = self.train_step()? {
             window.update(loss, amp);
         }
-        for r in trainer.take_train_returns() {
+        for r in self.take_train_returns() {
             window.training_return(r);
         }
-        if it % cfg.eval_every == 0 || it == cfg.iterations {
-            let ev = trainer.evaluate(cfg.eval_episodes, &mut eval_rng, 2)?;
-            let comm = trainer.comm_metrics(&mut metric_rng)?;
-            let p = window.point(it, ev.mean_return, ev.amplitude, f64::from(cfg.epsilon(it)), comm);
-            on_eval(&p, &ev);
-            points.push(p);
-        }
+        Ok(())
     }
-    Ok(SlRunOutcome { points, trainer })
+
+    /// Keeps the first two episodes' scenes.
+    fn evaluate(&self, episodes: usize, rng: &mut Rng) -> Result<Evaluation> {
+        let ev = self.play(episodes, rng, 2)?;
+        Ok(Evaluation {
+            mean_return: ev.mean_return,
+            amplitude: ev.amplitude,
+            messages: ev.messages,
+            scenes: ev.scenes,
+        })
+    }
+
+    fn comm_metrics(&self, rng: &mut Rng) -> Result<CommMetrics> {
+        self.measure_comm(rng)
+    }
+
+    fn protocol(&self, episodes: usize, rng: &mut Rng) -> Result<Protocol> {
+        let ev = self.play(episodes, rng, 0)?;
+        Ok(Protocol {
+            mean_return: ev.mean_return,
+            sent: ev.sent_codes,
+            received: ev.received_codes,
+        })
+    }
+
+    fn save(&self, path: &std::path::Path) -> Result<()> {
+        crate::analysis::write_json(
+            path,
+            &SavedSlRun {
+                format: 1,
+                setup: self.setup.clone(),
+                train: (*self.cfg).clone(),
+                unit: self.unit.kind(),
+                seed: self.seed,
+                iterations: self.iteration,
+                speaker: self.c.net.to_saved(),
+                listener: self.a.net.to_saved(),
+            },
+        )
+    }
+
+    fn config(&self) -> &TrainConfig {
+        &self.cfg
+    }
+}
+
+impl Task for SlSetup {
+    fn describe(&self) -> String {
+        format!(
+            "speaker-listener ({:?} integration), {} bits, channel {}",
+            self.integration,
+            self.bits,
+            self.channel.label()
+        )
+    }
+
+    fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({ "speaker-listener": self })
+    }
+
+    fn check(&self) -> Result<()> {
+        SlSetup::check(self)
+    }
+
+    fn protocol_axes(&self) -> [&'static str; 2] {
+        ["goal landmark", "message"]
+    }
+
+    fn noisy_channel(&self) -> bool {
+        self.channel != Channel::Identity
+    }
+
+    fn has_scenes(&self) -> bool {
+        true
+    }
+
+    fn build(&self, train: &Checked<TrainConfig>, unit: UnitKind, seed: u64) -> Result<Box<dyn Trainer>> {
+        Ok(Box::new(SlTrainer::new(self.clone(), train.clone(), unit, seed)?))
+    }
+
+    /// Loads a saved run and checks that it is of this setup.
+    fn load(&self, path: &std::path::Path) -> Result<Box<dyn Trainer>> {
+        let t = SlTrainer::load(path)?;
+        let mut want = self.clone();
+        want.channel = t.unit.kind().channel(want.channel);
+        if t.setup != want {
+            return Err(DiscoError::Malformed {
+                path: path.to_path_buf(),
+                why: format!("a run of {}, not of {}", t.setup.describe(), self.describe()),
+            });
+        }
+        Ok(Box::new(t))
+    }
 }
 
 #[cfg(test)]
@@ -486,7 +596,7 @@ mod tests {
         }
     }
 
-    fn cfg() -> TrainConfig {
+    fn cfg() -> Checked<TrainConfig> {
         TrainConfig {
             learning_starts: 64,
             batch: 16,
@@ -494,6 +604,8 @@ mod tests {
             a_hidden: 16,
             ..TrainConfig::default()
         }
+        .checked()
+        .unwrap()
     }
 
     #[test]
@@ -501,7 +613,7 @@ mod tests {
         for unit in UnitKind::ALL {
             let mut t = SlTrainer::new(setup(Channel::Identity), cfg(), unit, 1).unwrap();
             for _ in 0..100 {
-                t.train_iteration().unwrap();
+                t.train_step().unwrap();
             }
             let norm = t.c_net_gradient_norm();
             if unit == UnitKind::NoComm {
@@ -512,10 +624,29 @@ mod tests {
             }
             let mut t = SlTrainer::new(setup(Channel::Cut), cfg(), unit, 1).unwrap();
             for _ in 0..100 {
-                t.train_iteration().unwrap();
+                t.train_step().unwrap();
             }
             assert_eq!(t.c_net_gradient_norm(), 0.0, "{unit}: gradient through a cut channel");
         }
+    }
+
+    #[test]
+    fn saved_runs_load_back_and_other_setups_are_refused() {
+        let mut t = SlTrainer::new(setup(Channel::Identity), cfg(), UnitKind::StDru, 5).unwrap();
+        for _ in 0..200 {
+            t.train_step().unwrap();
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("sl.json");
+        t.save(&path).unwrap();
+        let back = setup(Channel::Identity).load(&path).unwrap();
+        let a = t.protocol(3, &mut rng_from_seed(8)).unwrap();
+        let b = back.protocol(3, &mut rng_from_seed(8)).unwrap();
+        assert_eq!((a.mean_return, a.sent), (b.mean_return, b.sent));
+        let mut other = setup(Channel::Identity);
+        other.bits = 2;
+        let e = other.load(&path).err().expect("another message size");
+        assert!(e.to_string().contains("sl.json"), "{e}");
     }
 
     #[test]
@@ -531,9 +662,7 @@ mod tests {
             batch: 32,
             ..TrainConfig::default()
         };
-        let e = SlTrainer::new(setup(Channel::Identity), c, UnitKind::Ste, 0)
-            .unwrap_err()
-            .to_string();
+        let e = c.checked().unwrap_err().to_string();
         assert!(e.contains("replay"), "{e}");
         assert!(Integration::from_name("v5").unwrap_err().to_string().contains("v5"));
     }
@@ -541,12 +670,25 @@ mod tests {
     #[test]
     fn evaluation_returns_match_the_environment_scale_and_repeat() {
         let t = SlTrainer::new(setup(Channel::Identity), cfg(), UnitKind::Dru, 2).unwrap();
-        let a = t.evaluate(5, &mut rng_from_seed(3), 1).unwrap();
-        let b = t.evaluate(5, &mut rng_from_seed(3), 1).unwrap();
+        let a = t.play(5, &mut rng_from_seed(3), 1).unwrap();
+        let b = t.play(5, &mut rng_from_seed(3), 1).unwrap();
         assert_eq!(a.mean_return, b.mean_return);
-        assert!(a.mean_return < 0.0);
         assert_eq!(a.scenes.len(), 1);
         assert_eq!(a.scenes[0].path.len(), EPISODE_STEPS + 1);
         assert_eq!(a.sent_codes.iter().sum::<u64>(), (5 * EPISODE_STEPS) as u64);
+        // One episode's return is both agents' reward, -|listener - goal|^2 after
+        // each step, read off the drawn path: the return's scale and sign.
+        let one = t.play(1, &mut rng_from_seed(4), 1).unwrap();
+        let sc = &one.scenes[0];
+        let goal = sc.landmarks[sc.goal];
+        let from_path: f64 = sc.path[1..]
+            .iter()
+            .map(|p| -2.0 * f64::from((p[0] - goal[0]).powi(2) + (p[1] - goal[1]).powi(2)))
+            .sum();
+        assert!(
+            (one.mean_return - from_path).abs() < 1e-4 * from_path.abs().max(1.0),
+            "{} vs {from_path}",
+            one.mean_return
+        );
     }
 }

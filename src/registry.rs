@@ -1,0 +1,298 @@
+//! The paper's experiments, as data: one [`Experiment`] variant each, and
+//! one [`Entry`] carrying everything the suite knows of it: its figure
+//! binary, title and the paper's words, its task (environment, message size,
+//! channel), budget and evaluation protocol, the paper's Table 4 row and the
+//! best return that normalises its scores.
+//!
+//! Budgets are read off the paper's figures (the text gives none); the quick
+//! budgets are ours, for a look in about a minute. Every binary, `reproduce`,
+//! Table 4 and Fig. 11 ask this module, so one experiment has one definition.
+//! A new experiment is one variant, one entry and (for a new environment) one
+//! [`Task`] implementation.
+
+use std::sync::Arc;
+
+use crate::channel::Channel;
+use crate::config::{TrainArgs, TrainConfig};
+use crate::dial::{MatrixSetup, SlSetup};
+use crate::discretize::UnitKind;
+use crate::env::Integration;
+use crate::error::Result;
+use crate::experiment::{job_seed, Figure, SweepArgs};
+use crate::task::Task;
+
+/// EWMA weight per iteration of the smoothed amplitude (paper Fig. 8: 5e-5).
+pub const EWMA_ALPHA: f64 = 5e-5;
+
+/// The Simple Matrix game (Fig. 6): N = 3, M = 4, 2 bits.
+pub const SIMPLE_MATRIX: MatrixSetup = MatrixSetup {
+    agents: 3,
+    numbers: 4,
+    bits: 2,
+    channel: Channel::Identity,
+};
+
+/// The Complex Matrix game (Figs. 7, 8): N = 5, M = 256, 8 bits.
+pub const COMPLEX_MATRIX: MatrixSetup = MatrixSetup {
+    agents: 5,
+    numbers: 256,
+    bits: 8,
+    channel: Channel::Identity,
+};
+
+/// The error-correction game (Figs. 10, 11): N = 10, M = 2, 3 bits, each copy
+/// corrupted with probability 1/2 by one flipped bit.
+pub const ERROR_CORRECTION: MatrixSetup = MatrixSetup {
+    agents: 10,
+    numbers: 2,
+    bits: 3,
+    channel: Channel::BitFlip { p: 0.5, k: 1 },
+};
+
+/// The speaker-listener scenario (Fig. 9): 3 bits, a perfect channel, v3 physics.
+pub const SPEAKER_LISTENER: SlSetup = SlSetup {
+    bits: 3,
+    channel: Channel::Identity,
+    integration: Integration::V3,
+};
+
+/// The paper's experiments, by the names of the result tables.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, clap::ValueEnum, serde::Serialize)]
+pub enum Experiment {
+    /// Fig. 6: N = 3, M = 4, 2 bits
+    #[value(name = "simple_matrix")]
+    SimpleMatrix,
+    /// Figs. 7 and 8: N = 5, M = 256, 8 bits
+    #[value(name = "complex_matrix")]
+    ComplexMatrix,
+    /// Fig. 9: MPE speaker-listener, 3 bits
+    #[value(name = "speaker_listener")]
+    SpeakerListener,
+    /// Figs. 10 and 11: N = 10, M = 2, 3 bits over a bit-flipping channel
+    #[value(name = "error_correction")]
+    ErrorCorrection,
+}
+
+/// Everything the suite knows of one experiment.
+#[derive(Debug)]
+pub struct Entry {
+    /// Experiment name in tables (`complex_matrix`).
+    pub name: &'static str,
+    /// The figure binary that runs it (`fig7_complex_matrix`).
+    pub binary: &'static str,
+    /// The figure's title (notebook pages, pictures).
+    pub title: &'static str,
+    /// The paper's description of the figure.
+    pub paper_words: &'static str,
+    /// The paper's Table 4 row: (mean, std) per unit, in [`UnitKind::PAPER`] order.
+    pub paper_table4: [(f64, f64); 5],
+    /// The best return, the top of the normalised score: the game's maximum
+    /// (N agents all right) for the Matrix games; for the speaker-listener a
+    /// scripted goal-seeking listener on our environment (-12.29,
+    /// `tests/speaker_listener.rs`; the reference scores -12).
+    pub best_return: f64,
+    /// Training iterations (read off the paper's figure).
+    pub iterations: usize,
+    /// Evaluation every this many iterations (the shared default when `None`).
+    pub eval_every: Option<usize>,
+    /// Episodes per evaluation (the shared default when `None`).
+    pub eval_episodes: Option<usize>,
+    /// `--quick` iterations.
+    pub quick_iterations: usize,
+    /// `--quick` seeds per unit (at most).
+    pub quick_seeds: usize,
+    /// Evaluation episodes over which the final protocol is counted.
+    pub protocol_episodes: usize,
+}
+
+const ENTRIES: [Entry; 4] = [
+    Entry {
+        name: "simple_matrix",
+        binary: "fig6_simple_matrix",
+        title: "Figure 6: DIAL on the Simple Matrix game",
+        paper_words: "This figure shows the evolution of the mean return during training. We see that only the Straight Through Estimator method is able to achieve the maximum reward of 3 after 70k training iterations. The Discretize Regularize Unit, Straight Through Discretize Regularize Unit and the Straight Through Gumbel Softmax reach a reward of 2.9 after 40k training iterations. The Gumbel Softmax achieves the worst results. It reaches a reward of 2.7 after 20k training iterations.",
+        paper_table4: [(2.924, 0.152), (2.999, 0.005), (2.685, 0.275), (2.944, 0.112), (2.906, 0.123)],
+        best_return: 3.0,
+        iterations: 80_000,
+        eval_every: None,
+        eval_episodes: None,
+        quick_iterations: 20_000,
+        quick_seeds: 2,
+        protocol_episodes: 2_000,
+    },
+    Entry {
+        name: "complex_matrix",
+        binary: "fig7_complex_matrix",
+        title: "Figure 7: DIAL on the Complex Matrix game",
+        paper_words: "This figure shows the evolution of the mean return during training. We see that only the Straight Through Estimator method is able to achieve the maximum reward of 5 after 5k training iterations. The Discretize Regularize Unit, the Gumbel Softmax, the Straight Through Discretize Regularize Unit and the Straight Through Gumbel Softmax achieve a reward around 2.5 until they start improving after 15k training iterations. They reach a reward of 4.6 after 80k training iterations.",
+        paper_table4: [(4.600, 0.118), (4.972, 0.018), (4.588, 0.048), (4.672, 0.134), (4.764, 0.047)],
+        best_return: 5.0,
+        iterations: 100_000,
+        eval_every: None,
+        eval_episodes: None,
+        quick_iterations: 20_000,
+        quick_seeds: 2,
+        protocol_episodes: 2_000,
+    },
+    Entry {
+        name: "speaker_listener",
+        binary: "fig9_speaker_listener",
+        title: "Figure 9: DIAL on the speaker-listener scenario",
+        paper_words: "This figure shows the evolution of the mean return during training. We see that all of the methods reach a first plateau at a return of -40 after 1k training iterations. Afterwards the curve of the Gumbel Softmax keeps rising until reaching a return of -20 after 17.5k training iterations. The other methods remain at a return of -40 until 11k training iterations have been done. Then the curves of the Discretize Regularize Unit, the Straight Through Discretize Regularize Unit and the Straight Through Gumbel Softmax start rising as well. The Discretize Regularize Unit and the Straight Through Gumbel Softmax manage to reach a return of -25 after 17.5k training iterations. The Discretize Regularize Unit reaches a return of -27 and the Straight Through Estimator reaches a return of -30.",
+        paper_table4: [
+            (-22.330, 4.514),
+            (-32.224, 6.833),
+            (-21.533, 4.758),
+            (-29.966, 9.430),
+            (-24.211, 5.177),
+        ],
+        best_return: -12.29,
+        iterations: 20_000,
+        eval_every: Some(50),
+        eval_episodes: Some(10),
+        quick_iterations: 10_000,
+        quick_seeds: 2,
+        protocol_episodes: 100,
+    },
+    Entry {
+        name: "error_correction",
+        binary: "fig10_error_correction",
+        title: "Figure 10: error correction over a noisy channel",
+        paper_words: "This figure shows the evolution of the mean return during training. We see that only the Straight Through Estimator method is unable to learn in this environment. The Straight Through Estimator achieves a reward of 5 with peaks of 6.5. The other methods are able to reach a reward close to the maximum reward of 10. They reach their maximum return after 40k training iterations.",
+        paper_table4: [(9.904, 0.051), (5.140, 0.413), (9.892, 0.051), (9.906, 0.048), (9.842, 0.059)],
+        best_return: 10.0,
+        iterations: 50_000,
+        eval_every: None,
+        eval_episodes: None,
+        quick_iterations: 10_000,
+        quick_seeds: 2,
+        protocol_episodes: 2_000,
+    },
+];
+
+impl Experiment {
+    /// Every experiment, in the paper's Table 4 order.
+    pub const ALL: [Experiment; 4] = [
+        Experiment::SimpleMatrix,
+        Experiment::ComplexMatrix,
+        Experiment::SpeakerListener,
+        Experiment::ErrorCorrection,
+    ];
+
+    /// What the suite knows of this experiment.
+    pub fn entry(self) -> &'static Entry {
+        &ENTRIES[self as usize]
+    }
+
+    /// The experiment of a table name (`complex_matrix`); `None` for another
+    /// experiment (a researcher's own task has no paper facts).
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|e| e.entry().name == name)
+    }
+
+    /// The paper's task of this experiment.
+    pub fn task(self) -> Arc<dyn Task> {
+        match self {
+            Experiment::SimpleMatrix => Arc::new(SIMPLE_MATRIX),
+            Experiment::ComplexMatrix => Arc::new(COMPLEX_MATRIX),
+            Experiment::SpeakerListener => Arc::new(SPEAKER_LISTENER),
+            Experiment::ErrorCorrection => Arc::new(ERROR_CORRECTION),
+        }
+    }
+
+    /// The paper's Table 4 cell of a unit (none for the baselines).
+    pub fn paper_cell(self, unit: UnitKind) -> Option<(f64, f64)> {
+        let i = UnitKind::PAPER.iter().position(|&u| u == unit)?;
+        Some(self.entry().paper_table4[i])
+    }
+
+    /// This experiment's trainer config: the shared defaults with its budget and
+    /// evaluation protocol, `--quick`'s smaller budget (which also caps the
+    /// seeds per unit), then the user's flags, in that order. Not yet checked.
+    pub fn train_config(self, sweep: &mut SweepArgs, flags: &TrainArgs) -> TrainConfig {
+        let e = self.entry();
+        let d = TrainConfig::default();
+        let mut train = TrainConfig {
+            iterations: e.iterations,
+            eval_every: e.eval_every.unwrap_or(d.eval_every),
+            eval_episodes: e.eval_episodes.unwrap_or(d.eval_episodes),
+            ..d
+        };
+        if sweep.quick {
+            train.iterations = e.quick_iterations;
+            sweep.seeds = sweep.seeds.min(e.quick_seeds);
+        }
+        flags.apply(&mut train);
+        train
+    }
+
+    /// The figure of this experiment on `task` (the paper's, or one changed by
+    /// a binary's flags), with its config resolved and checked.
+    pub fn figure(self, task: Arc<dyn Task>, sweep: &mut SweepArgs, flags: &TrainArgs) -> Result<Figure> {
+        let e = self.entry();
+        let train = self.train_config(sweep, flags);
+        Figure::new(
+            e.binary,
+            e.name,
+            (e.title, e.paper_words),
+            task,
+            train,
+            e.protocol_episodes,
+        )
+    }
+
+    /// The seed of run `seed_index` of `unit` in this experiment's sweep from
+    /// `base_seed` (what a figure made from another's runs, Fig. 11, asks).
+    pub fn run_seed(self, base_seed: u64, unit: UnitKind, seed_index: usize) -> u64 {
+        job_seed(self.entry().name, base_seed, unit, seed_index)
+    }
+}
+
+/// The paper's Table 4 cell of an experiment and unit by their table names.
+pub fn paper_cell(experiment: &str, unit: &str) -> Option<(f64, f64)> {
+    let u = UnitKind::from_name(unit).ok()?;
+    Experiment::from_name(experiment)?.paper_cell(u)
+}
+
+/// The best return of an experiment by its table name ([`Entry::best_return`]).
+pub fn best_return(experiment: &str) -> Option<f64> {
+    Experiment::from_name(experiment).map(|e| e.entry().best_return)
+}
+
+/// Where an experiment sorts in tables: the paper's order, then others.
+pub fn table_rank(experiment: &str) -> usize {
+    Experiment::from_name(experiment).map_or(Experiment::ALL.len(), |e| e as usize)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_entry_is_found_by_its_name_and_its_facts_are_the_papers() {
+        for e in Experiment::ALL {
+            assert_eq!(Experiment::from_name(e.entry().name), Some(e));
+            assert!(e.task().check().is_ok(), "{e:?}");
+        }
+        assert_eq!(paper_cell("complex_matrix", "ste"), Some((4.972, 0.018)));
+        assert_eq!(paper_cell("error_correction", "st-gs"), Some((9.842, 0.059)));
+        assert_eq!(paper_cell("error_correction", "no-comm"), None);
+        assert_eq!(paper_cell("toy", "ste"), None);
+        assert_eq!(best_return("speaker_listener"), Some(-12.29));
+        assert_eq!(table_rank("error_correction"), 3);
+        assert_eq!(table_rank("toy"), 4);
+    }
+
+    #[test]
+    fn quick_caps_seeds_and_flags_come_last() {
+        let mut sweep = SweepArgs::for_test(std::path::Path::new("/tmp/unused"));
+        sweep.quick = true;
+        let flags = TrainArgs {
+            iterations: Some(123),
+            ..TrainArgs::default()
+        };
+        let t = Experiment::SpeakerListener.train_config(&mut sweep, &flags);
+        assert_eq!((t.iterations, t.eval_every, t.eval_episodes), (123, 50, 10));
+        assert_eq!(sweep.seeds, 2);
+    }
+}

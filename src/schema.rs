@@ -1,0 +1,148 @@
+//! The one result schema: what a run measures at each evaluation point.
+//!
+//! [`EvalPoint`] is one row of a run's result table. Its measured columns are
+//! declared once, below, and that declaration drives every medium:
+//! - the CSV tables and their polars reads ([`COLUMNS`], [`METRICS`]),
+//! - the run records on disk (serde of [`EvalPoint`], field name = column name),
+//! - the Rerun entity paths ([`Metric::entity`]: `eval_return` -> `eval/return`).
+//!
+//! A new metric is one line in the `eval_point!` invocation; every table,
+//! record, recording and summary picks it up.
+
+use serde::{Deserialize, Serialize};
+
+/// One measured column of [`EvalPoint`].
+#[derive(Debug, Clone, Copy)]
+pub struct Metric {
+    /// The table column's name (`eval_return`).
+    pub column: &'static str,
+    /// What it is.
+    pub doc: &'static str,
+    /// Reads the column of a point.
+    pub get: fn(&EvalPoint) -> f64,
+}
+
+impl Metric {
+    /// The column's Rerun entity-path form: the first `_` becomes `/`
+    /// (`eval_return` -> `eval/return`, `comm_amplitude_ewma` -> `comm/amplitude_ewma`).
+    pub fn entity(&self) -> String {
+        entity_of(self.column)
+    }
+
+    /// The metric of a column name.
+    pub fn by_column(column: &str) -> Option<&'static Metric> {
+        METRICS.iter().find(|m| m.column == column)
+    }
+}
+
+/// A table column name's entity-path form: `eval_return` -> `eval/return`.
+pub fn entity_of(column: &str) -> String {
+    column.replacen('_', "/", 1)
+}
+
+macro_rules! eval_point {
+    ($( $(#[doc = $doc:literal])+ $field:ident, )+) => {
+        /// One row of a run's result table: the measurements at one evaluation point.
+        #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+        #[serde(deny_unknown_fields)]
+        pub struct EvalPoint {
+            /// Training iterations done.
+            pub iteration: usize,
+            $( $(#[doc = $doc])+ pub $field: f64, )+
+        }
+
+        /// Every measured column of [`EvalPoint`], in table order.
+        pub const METRICS: &[Metric] = &[
+            $( Metric { column: stringify!($field), doc: concat!($($doc),+), get: |p: &EvalPoint| p.$field }, )+
+        ];
+
+        impl EvalPoint {
+            /// A point at `iteration` with every measured column 0.
+            pub fn zero(iteration: usize) -> Self {
+                Self { iteration, $( $field: 0.0, )+ }
+            }
+        }
+    };
+}
+
+eval_point! {
+    /// Mean evaluation return (greedy actions, units in evaluation mode).
+    eval_return,
+    /// Mean |x| in training over the iterations since the last evaluation.
+    comm_amplitude,
+    /// The training amplitude smoothed per iteration by an EWMA (alpha as configured).
+    comm_amplitude_ewma,
+    /// Mean |x| in the evaluation episodes.
+    eval_amplitude,
+    /// Mean TD loss since the last evaluation.
+    train_loss,
+    /// Mean training return (with exploration) since the last evaluation; NaN when no episode ended.
+    train_return,
+    /// Exploration epsilon at this iteration.
+    epsilon,
+    /// Message entropy H(m), bits (evaluation mode, every sender observation).
+    message_entropy,
+    /// Speaker consistency I(observation; m), bits.
+    speaker_consistency,
+    /// One-step causal influence of a message on the receiver's action, bits.
+    causal_influence,
+}
+
+/// The columns that label a run in a table: experiment, unit, seed index.
+pub const RUN_COLUMNS: [&str; 3] = ["experiment", "unit", "seed"];
+
+/// The time column.
+pub const ITERATION: &str = "iteration";
+
+/// Every column of a result table, in order: the run's labels, the iteration,
+/// then [`METRICS`].
+pub fn columns() -> Vec<&'static str> {
+    RUN_COLUMNS
+        .iter()
+        .copied()
+        .chain([ITERATION])
+        .chain(METRICS.iter().map(|m| m.column))
+        .collect()
+}
+
+/// The metric of the evaluation return (what Table 4 and every curve summarise).
+pub fn eval_return() -> &'static Metric {
+    Metric::by_column("eval_return").expect("declared above")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The run records serialise a point under the table's column names, in
+    /// the table's order: the record and the CSV cannot drift apart.
+    #[test]
+    fn records_use_the_table_columns_in_order() {
+        let mut p = EvalPoint::zero(7);
+        p.eval_return = 1.5;
+        p.causal_influence = 0.25;
+        let json = serde_json::to_value(&p).unwrap();
+        let keys: Vec<&str> = json.as_object().unwrap().keys().map(String::as_str).collect();
+        let mut want = vec![ITERATION];
+        want.extend(METRICS.iter().map(|m| m.column));
+        let mut sorted_keys = keys.clone();
+        sorted_keys.sort_unstable();
+        let mut sorted_want = want.clone();
+        sorted_want.sort_unstable();
+        assert_eq!(sorted_keys, sorted_want);
+        assert_eq!((eval_return().get)(&p), 1.5);
+        assert_eq!((Metric::by_column("causal_influence").unwrap().get)(&p), 0.25);
+        assert_eq!(columns().len(), 3 + 1 + METRICS.len());
+        assert_eq!(&columns()[..4], ["experiment", "unit", "seed", "iteration"]);
+    }
+
+    #[test]
+    fn entity_paths_are_the_columns_first_underscore_as_a_slash() {
+        assert_eq!(entity_of("eval_return"), "eval/return");
+        assert_eq!(
+            Metric::by_column("comm_amplitude_ewma").unwrap().entity(),
+            "comm/amplitude_ewma"
+        );
+        assert!(Metric::by_column("nope").is_none());
+    }
+}

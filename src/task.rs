@@ -1,0 +1,135 @@
+//! The trainer interface: what a sweep needs of any environment and its DIAL
+//! trainer, and the one training loop that drives them.
+//!
+//! A [`Task`] is an environment with its message size and channel (the Matrix
+//! game, the speaker-listener scenario, a test's toy game): it describes
+//! itself, validates itself and builds a fresh [`Trainer`] for a unit and a
+//! seed (or loads a saved one). A [`Trainer`] is one run: it trains one
+//! iteration at a time, evaluates greedily, measures the communication
+//! metrics, counts its final protocol and saves its networks. Every sweep,
+//! table, figure, resume, shard and benchmark goes through these two traits
+//! only, so a new environment is one module with one implementation of each
+//! and one entry in [`crate::registry`].
+
+use std::fmt::Debug;
+use std::path::Path;
+
+use ndarray::Array2;
+
+use crate::config::{Checked, TrainConfig};
+use crate::dial::TrainWindow;
+use crate::discretize::UnitKind;
+use crate::error::Result;
+use crate::metrics::CommMetrics;
+use crate::rng::{derive_seed, rng_from_seed, Rng};
+use crate::schema::EvalPoint;
+
+/// A listener's path in one evaluation episode, for drawing (tasks with a
+/// spatial scene; the Matrix games have none).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    /// Landmark positions.
+    pub landmarks: Vec<[f32; 2]>,
+    /// Landmark colours (RGB in [0, 1]).
+    pub colors: Vec<[f64; 3]>,
+    /// The goal's index.
+    pub goal: usize,
+    /// The agent's positions, from the start through every step.
+    pub path: Vec<[f32; 2]>,
+}
+
+/// What one greedy evaluation measured, the same for every task.
+#[derive(Debug, Clone)]
+pub struct Evaluation {
+    /// Mean episode return.
+    pub mean_return: f64,
+    /// Mean |x| of the senders' logits.
+    pub amplitude: f64,
+    /// Messages of the first evaluation episodes, one row per (episode, sender),
+    /// bits as 0/1, as the recording shows them.
+    pub messages: Array2<u8>,
+    /// The first episodes' scenes (empty for tasks without one).
+    pub scenes: Vec<Scene>,
+}
+
+/// A run's protocol, counted over many evaluation episodes.
+#[derive(Debug, Clone)]
+pub struct Protocol {
+    /// Mean episode return over those episodes.
+    pub mean_return: f64,
+    /// counts[observation][message] as sent.
+    pub sent: Array2<u64>,
+    /// counts[observation][message] as received, after the channel.
+    pub received: Array2<u64>,
+}
+
+/// One run of DIAL on one task: networks, optimizer state, environment, RNG.
+pub trait Trainer: Send {
+    /// One training iteration; reports its loss, amplitude and finished
+    /// training returns into `window`.
+    fn train_iteration(&mut self, window: &mut TrainWindow) -> Result<()>;
+    /// Greedy evaluation over `episodes` fresh episodes, units in evaluation mode.
+    fn evaluate(&self, episodes: usize, rng: &mut Rng) -> Result<Evaluation>;
+    /// The communication metrics of the current networks (their own stream `rng`).
+    fn comm_metrics(&self, rng: &mut Rng) -> Result<CommMetrics>;
+    /// The protocol: observation x message counts over `episodes` evaluation episodes.
+    fn protocol(&self, episodes: usize, rng: &mut Rng) -> Result<Protocol>;
+    /// Writes the trained networks to `path` (JSON, atomically).
+    fn save(&self, path: &Path) -> Result<()>;
+    /// The run's configuration.
+    fn config(&self) -> &TrainConfig;
+}
+
+/// An environment with its message size and channel: what a figure trains on.
+pub trait Task: Debug + Send + Sync {
+    /// One line for the notebook (`Matrix game N = 5, M = 256, 8 bits, channel identity`).
+    fn describe(&self) -> String;
+    /// The task as JSON: part of every run's key (resume) and of the saved config.
+    fn to_json(&self) -> serde_json::Value;
+    /// Validates the task.
+    fn check(&self) -> Result<()>;
+    /// Names of the protocol matrices' axes (rows, columns).
+    fn protocol_axes(&self) -> [&'static str; 2];
+    /// Whether the channel corrupts messages (then the protocol is also shown as received).
+    fn noisy_channel(&self) -> bool;
+    /// Whether evaluations draw a scene ([`Evaluation::scenes`]).
+    fn has_scenes(&self) -> bool {
+        false
+    }
+    /// A fresh run of `unit` with networks initialised from `seed`.
+    fn build(&self, train: &Checked<TrainConfig>, unit: UnitKind, seed: u64) -> Result<Box<dyn Trainer>>;
+    /// A run saved by [`Trainer::save`]; a file of another task or shape is a clear error.
+    fn load(&self, path: &Path) -> Result<Box<dyn Trainer>>;
+}
+
+/// Trains one run of `unit` on `task`: `train.iterations` iterations,
+/// evaluating every `eval_every` (and at the end), each point handed to
+/// `on_eval` with its evaluation (progress, recording). The evaluations and
+/// the metrics draw from their own streams (`eval`, `metrics` of the run's
+/// seed), so measuring changes neither training nor the returns.
+/// `ewma_alpha` smooths the training amplitude per update (paper Fig. 8: 5e-5).
+pub fn train_run(
+    task: &dyn Task,
+    train: &Checked<TrainConfig>,
+    unit: UnitKind,
+    seed: u64,
+    ewma_alpha: f64,
+    mut on_eval: impl FnMut(&EvalPoint, &Evaluation) -> Result<()>,
+) -> Result<(Vec<EvalPoint>, Box<dyn Trainer>)> {
+    let mut trainer = task.build(train, unit, seed)?;
+    let mut eval_rng = rng_from_seed(derive_seed(seed, &["eval"]));
+    let mut metric_rng = rng_from_seed(derive_seed(seed, &["metrics"]));
+    let mut points = Vec::with_capacity(train.iterations / train.eval_every + 1);
+    let mut window = TrainWindow::new(ewma_alpha);
+    for it in 1..=train.iterations {
+        trainer.train_iteration(&mut window)?;
+        if it % train.eval_every == 0 || it == train.iterations {
+            let ev = trainer.evaluate(train.eval_episodes, &mut eval_rng)?;
+            let comm = trainer.comm_metrics(&mut metric_rng)?;
+            let p = window.point(it, ev.mean_return, ev.amplitude, f64::from(train.epsilon(it)), comm);
+            on_eval(&p, &ev)?;
+            points.push(p);
+        }
+    }
+    Ok((points, trainer))
+}
