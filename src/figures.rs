@@ -283,30 +283,8 @@ pub fn sweep_figures(fig: &Figure, runs: &[&FinishedRun], df: DataFrame, figures
     // the recording and the tables).
     let n_points = runs.first().map_or(0, |r| r.points.len());
     let window = (n_points / 100).max(1);
-    let panel = |title: &str, y: &str, log_y: bool, column: &str| CurvePanel {
-        title: if window > 1 {
-            format!("{title} (moving average over {window} evaluations)")
-        } else {
-            title.into()
-        },
-        x_label: "training iteration".into(),
-        y_label: y.into(),
-        log_y,
-        series: units
-            .iter()
-            .map(|&u| {
-                let raw: Vec<(f64, f64, f64)> = curves
-                    .get(u.name(), column)
-                    .into_iter()
-                    .map(|(it, m, sd)| (it as f64, m, sd))
-                    .collect();
-                Series {
-                    label: u.label().into(),
-                    color: u.color(),
-                    points: crate::plot::smooth(&raw, window),
-                }
-            })
-            .collect(),
+    let panel = |title: &str, y: &str, log_y: bool, column: &str| {
+        curve_panel(&curves, &units, window, (title, y, log_y), column)
     };
     let seeds = runs.iter().map(|r| r.job.seed_index).max().map_or(0, |k| k + 1);
     let mut written = Vec::new();
@@ -383,4 +361,40 @@ fn protocol_figure(fig: &Figure, runs: &[&FinishedRun], figures_dir: &Path) -> R
     let cols = if noisy { 2 } else { 4 };
     heatmaps_png(&path, &format!("{}: final protocols of seed 0", fig.title), &heat, cols)?;
     Ok(Some(path))
+}
+
+/// One panel of per-unit curves of `column` (mean ± std over seeds), smoothed
+/// over `window` evaluations; `(title, y label, log scale)`.
+fn curve_panel(
+    curves: &Curves,
+    units: &[UnitKind],
+    window: usize,
+    (title, y, log_y): (&str, &str, bool),
+    column: &str,
+) -> CurvePanel {
+    CurvePanel {
+        title: if window > 1 {
+            format!("{title} (moving average over {window} evaluations)")
+        } else {
+            title.into()
+        },
+        x_label: "training iteration".into(),
+        y_label: y.into(),
+        log_y,
+        series: units
+            .iter()
+            .map(|&u| {
+                let raw: Vec<(f64, f64, f64)> = curves
+                    .get(u.name(), column)
+                    .into_iter()
+                    .map(|(it, m, sd)| (it as f64, m, sd))
+                    .collect();
+                Series {
+                    label: u.label().into(),
+                    color: u.color(),
+                    points: crate::plot::smooth(&raw, window),
+                }
+            })
+            .collect(),
+    }
 }

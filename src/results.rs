@@ -30,7 +30,9 @@ use crate::error::{DiscoError, Result};
 use crate::schema::EvalPoint;
 
 /// Format version of [`RunRecord`].
-pub const RECORD_FORMAT: u32 = 2;
+/// 3: networks initialised with `ndarray-rand` and the units' `sigma` / `tau` as
+/// top-level trainer fields; a format-2 record is of another initialisation.
+pub const RECORD_FORMAT: u32 = 3;
 
 /// Everything a run's result depends on, as JSON (compared field by field).
 pub type RunKey = serde_json::Value;

@@ -49,49 +49,45 @@ struct Args {
     train: TrainArgs,
 }
 
-fn run(args: Args) -> anyhow::Result<()> {
-    if args.sweep.recording.is_some() {
-        anyhow::bail!("--recording names one file; reproduce writes one recording per figure: use --recordings-dir");
-    }
-    if args.experiments.is_empty() {
-        anyhow::bail!("--experiments: name at least one experiment");
-    }
-    args.sweep.check()?;
-    let start = Instant::now();
-    let out = &args.sweep.out_dir;
-    let rec_path = |binary: &str| -> Option<PathBuf> {
-        (!args.sweep.no_recording).then(|| {
-            if args.sweep.shard.is_whole() {
-                args.recordings_dir.join(format!("{binary}.rrd"))
-            } else {
-                let s = args.sweep.shard;
-                args.recordings_dir
-                    .join(format!("{binary}.shard{}of{}.rrd", s.index, s.count))
-            }
-        })
-    };
-    let mut report = Vec::new();
-
-    // Figs. 2-5: the units' response histograms (cheap; slice 1 draws them).
-    if !args.no_responses && args.sweep.shard.index == 1 {
-        for fig in paper_figures() {
-            let binary = fig.binary;
-            let mut response = ResponseArgs::defaults();
-            // (A response figure always records: it is its only output besides the table.)
-            response.recording = Some(args.recordings_dir.join(format!("{binary}.rrd")));
-            response.out_dir = out.clone();
-            run_figure(&fig, &response).with_context(|| format!("drawing {binary}"))?;
+/// Where a figure's recording goes (none with `--no-recording`); a slice's carries its shard.
+fn rec_path(args: &Args, binary: &str) -> Option<PathBuf> {
+    (!args.sweep.no_recording).then(|| {
+        if args.sweep.shard.is_whole() {
+            args.recordings_dir.join(format!("{binary}.rrd"))
+        } else {
+            let s = args.sweep.shard;
+            args.recordings_dir
+                .join(format!("{binary}.shard{}of{}.rrd", s.index, s.count))
         }
-    }
+    })
+}
 
-    // The four DIAL experiments at the paper's budgets (or --quick), every unit and baseline.
-    let mut complete = Vec::new();
+/// Figs. 2-5: the units' response histograms (cheap; slice 1 draws them).
+fn responses(args: &Args) -> anyhow::Result<()> {
+    if args.no_responses || args.sweep.shard.index != 1 {
+        return Ok(());
+    }
+    for fig in paper_figures() {
+        let binary = fig.binary;
+        let mut response = ResponseArgs::defaults();
+        // (A response figure always records: it is its only output besides the table.)
+        response.recording = Some(args.recordings_dir.join(format!("{binary}.rrd")));
+        response.out_dir = args.sweep.out_dir.clone();
+        run_figure(&fig, &response).with_context(|| format!("drawing {binary}"))?;
+    }
+    Ok(())
+}
+
+/// The DIAL experiments at the paper's budgets (or --quick), every unit and
+/// baseline; returns those whose sweep is whole on disk, and a line each.
+fn experiments(args: &Args) -> anyhow::Result<(Vec<Experiment>, Vec<String>)> {
+    let (mut complete, mut report) = (Vec::new(), Vec::new());
     for &e in &args.experiments {
         let mut sweep = args.sweep.clone();
         let fig = e
             .figure(e.task(), &mut sweep, &args.train)
             .with_context(|| format!("configuring {}", e.entry().binary))?;
-        sweep.recording = rec_path(fig.binary);
+        sweep.recording = rec_path(args, fig.binary);
         let t0 = Instant::now();
         let outcome = run_sweep(&fig, &sweep).with_context(|| format!("running {}", fig.binary))?;
         println!("\n== {} ({:.0} s)", fig.title, t0.elapsed().as_secs_f64());
@@ -107,11 +103,16 @@ fn run(args: Args) -> anyhow::Result<()> {
             complete.push(e);
         }
     }
+    Ok((complete, report))
+}
 
-    // Figs. 8 and 11 from the runs of Figs. 7 and 10, once those are whole.
+/// Figs. 8 and 11 from the runs of Figs. 7 and 10, once those are whole.
+fn derived_figures(args: &Args, complete: &[Experiment]) -> anyhow::Result<()> {
+    let out = &args.sweep.out_dir;
     if complete.contains(&Experiment::ComplexMatrix) {
-        let table = out.join("data").join("fig7_complex_matrix.csv");
-        let rec = rec_path("fig8_comm_amplitude");
+        let binary = Experiment::ComplexMatrix.entry().binary;
+        let table = out.join("data").join(format!("{binary}.csv"));
+        let rec = rec_path(args, "fig8_comm_amplitude");
         let md = comm_amplitude(&table, rec.as_deref(), &out.join("figures")).context("drawing Figure 8")?;
         println!("\n== Figure 8: communication amplitude\n{md}");
     }
@@ -122,28 +123,48 @@ fn run(args: Args) -> anyhow::Result<()> {
             messages: 10_000,
             base_seed: args.sweep.base_seed,
             out_dir: out.clone(),
-            recording: rec_path("fig11_confusion_matrices"),
+            recording: rec_path(args, "fig11_confusion_matrices"),
             train: args.train.clone(),
         })
         .context("drawing Figure 11")?;
         println!("\n== Figure 11: protocols of the error-correction game\n{summary}");
     }
+    Ok(())
+}
 
-    // Table 4 from every run on disk.
-    if complete.len() == args.experiments.len() {
-        let data = out.join("data");
-        let rows = table4(std::slice::from_ref(&data)).context("computing Table 4")?;
-        let md = table4_document(&rows, &data.display().to_string());
-        let path = out.join("table4.md");
-        write_atomic(&path, md.as_bytes())?;
-        println!("\n== Table 4\n{}", table4_markdown(&rows));
-        println!("written: {}", path.display());
-    } else {
+/// Table 4 from every run on disk, once every selected experiment is whole.
+fn write_table4(args: &Args, complete: &[Experiment]) -> anyhow::Result<()> {
+    if complete.len() != args.experiments.len() {
         println!(
             "\nslice {} done; Table 4 waits for the other slices (rerun without --shard once all are done)",
             args.sweep.shard
         );
+        return Ok(());
     }
+    let out = &args.sweep.out_dir;
+    let data = out.join("data");
+    let rows = table4(std::slice::from_ref(&data)).context("computing Table 4")?;
+    let md = table4_document(&rows, &data.display().to_string());
+    let path = out.join("table4.md");
+    write_atomic(&path, md.as_bytes())?;
+    println!("\n== Table 4\n{}", table4_markdown(&rows));
+    println!("written: {}", path.display());
+    Ok(())
+}
+
+fn run(args: Args) -> anyhow::Result<()> {
+    if args.sweep.recording.is_some() {
+        anyhow::bail!("--recording names one file; reproduce writes one recording per figure: use --recordings-dir");
+    }
+    if args.experiments.is_empty() {
+        anyhow::bail!("--experiments: name at least one experiment");
+    }
+    args.sweep.check()?;
+    let start = Instant::now();
+    responses(&args)?;
+    let (complete, report) = experiments(&args)?;
+    derived_figures(&args, &complete)?;
+    write_table4(&args, &complete)?;
     for line in &report {
         println!("{line}");
     }
@@ -151,7 +172,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         "whole reproduction: {:.1} s wall on {} threads; runs in {}",
         start.elapsed().as_secs_f64(),
         args.sweep.thread_count(),
-        runs_dir(out, "<binary>").display()
+        runs_dir(&args.sweep.out_dir, "<binary>").display()
     );
     Ok(())
 }
