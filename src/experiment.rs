@@ -35,6 +35,7 @@ use crate::results::{
 use crate::rng::{derive_seed, rng_from_seed};
 use crate::runlog::RunLog;
 use crate::schema::EvalPoint;
+use crate::tables;
 use crate::task::{train_run, Task};
 
 /// Most worker threads a sweep accepts (a typo like `--threads 100000` would
@@ -382,7 +383,7 @@ impl<'a> Plan<'a> {
             seconds: run.seconds,
         };
         let json = serde_json::to_vec(&record).map_err(|e| DiscoError::Table(e.to_string()))?;
-        analysis::write_atomic(&record_path(&self.runs_dir, &run_stem(&run.job)), &json)?;
+        tables::write_atomic(&record_path(&self.runs_dir, &run_stem(&run.job)), &json)?;
         self.write_run_table(run)
     }
 
@@ -391,12 +392,12 @@ impl<'a> Plan<'a> {
     }
 
     fn write_run_table(&self, run: &FinishedRun) -> Result<()> {
-        let mut df = analysis::frame(&[self.labelled(run)])?;
-        analysis::write_csv(&self.table_path(&run.job), &mut df)
+        let mut df = tables::frame(&[self.labelled(run)])?;
+        tables::write_csv(&self.table_path(&run.job), &mut df)
     }
 
-    fn labelled<'r>(&self, run: &'r FinishedRun) -> analysis::RunTable<'r> {
-        analysis::RunTable {
+    fn labelled<'r>(&self, run: &'r FinishedRun) -> tables::RunTable<'r> {
+        tables::RunTable {
             experiment: self.fig.experiment,
             unit: run.job.unit.name(),
             seed: run.job.seed_index,
@@ -548,7 +549,7 @@ fn summarise(plan: &Plan<'_>, runs: &[FinishedRun], units: &[UnitKind], log: &Ru
         log.protocol(r, plan.fig.train.iterations, axes)?;
     }
     let paths: Vec<PathBuf> = runs.iter().map(|r| plan.table_path(&r.job)).collect();
-    let df = analysis::read_runs(&paths)?;
+    let df = tables::read_runs(&paths)?;
     let curves = analysis::Curves::of(&df)?;
     for &u in units {
         log.return_curve(u, &curves.get(u.name(), "eval_return"))?;
@@ -621,11 +622,11 @@ fn write_whole_figure(plan: &Plan<'_>, sweep: &SweepArgs, runs: &[FinishedRun]) 
         others.iter().collect()
     };
     let fig = plan.fig;
-    let tables: Vec<analysis::RunTable<'_>> = all.iter().map(|r| plan.labelled(r)).collect();
-    let mut df = analysis::frame(&tables)?;
+    let tables: Vec<tables::RunTable<'_>> = all.iter().map(|r| plan.labelled(r)).collect();
+    let mut df = tables::frame(&tables)?;
     let path = plan.data_dir.join(format!("{}.csv", fig.binary));
-    analysis::write_csv(&path, &mut df)?;
-    analysis::write_json(
+    tables::write_csv(&path, &mut df)?;
+    tables::write_json(
         &plan.data_dir.join(format!("{}.config.json", fig.binary)),
         &ResolvedConfig {
             figure: fig,

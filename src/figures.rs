@@ -8,38 +8,26 @@ use std::path::{Path, PathBuf};
 use polars::prelude::DataFrame;
 use rerun::blueprint::{Blueprint, Grid, Horizontal, TensorView, TextDocumentView, TimeSeriesView};
 
-use crate::analysis::{confusable_share, overlap_share, protocol_markdown, stray_share, write_atomic, Curves};
+use crate::analysis::{confusable_share, overlap_share, protocol_markdown, stray_share, Curves};
 use crate::config::TrainArgs;
 use crate::discretize::UnitKind;
 use crate::error::{DiscoError, Result};
 use crate::experiment::{networks_dir, Figure, FinishedRun, SweepArgs};
 use crate::plot::{curves_png, heatmaps_png, CurvePanel, HeatPanel, Series};
 use crate::record::Recorder;
-use crate::registry::Experiment;
+use crate::registry::{fig8_paper_reading, Experiment, FIG11_PAPER_WORDS, FIG8_PAPER_WORDS};
 use crate::rng::{derive_seed, rng_from_seed};
 use crate::runlog::Entities;
+use crate::tables::write_atomic;
 use crate::task::train_run;
-
-/// The paper's description of Figure 8.
-pub const FIG8_PAPER_WORDS: &str = "This figure shows the evolution of the communication amplitude through training. We see that the curve of the Straight Through Estimator rises slowly throughout training, reaching a maximum value of around 0.4. The curves of the other methods starts rising quickly at around 15k training iterations. The Discretize Regularize Unit and the Gumbel Softmax reach a maximum value of around 1.8. The Discretize Regularize Unit adapted with a Straight Through Estimator and the Gumbel Softmax Straight Through Estimator reach a maximum value of around 2.1.";
-
-/// The paper's reading of each unit's amplitude (claim 4).
-pub fn fig8_paper_reading(u: UnitKind) -> &'static str {
-    match u {
-        UnitKind::Ste => "below 0.5 (max about 0.4)",
-        UnitKind::Dru | UnitKind::Gs => "approaches 1.8",
-        UnitKind::StDru | UnitKind::StGs => "exceeds 2.0 (about 2.1)",
-        UnitKind::NoComm | UnitKind::Continuous => "– (baseline, not in the paper)",
-    }
-}
 
 /// Fig. 8 from Fig. 7's table: the amplitude EWMA, mean over seeds per unit, as a
 /// recording at `recording` (if any) and `figures_dir/fig8_comm_amplitude.png`.
 /// Returns the outcome table (Markdown).
 pub fn comm_amplitude(table: &Path, recording: Option<&Path>, figures_dir: &Path) -> Result<String> {
-    let df = crate::analysis::read_runs(&[table.to_path_buf()])?;
+    let df = crate::tables::read_runs(&[table.to_path_buf()])?;
     let curves = Curves::of(&df)?;
-    let mut units: Vec<UnitKind> = crate::analysis::strings_of(&df, "unit")?
+    let mut units: Vec<UnitKind> = crate::tables::strings_of(&df, "unit")?
         .iter()
         .map(|u| UnitKind::from_name(u))
         .collect::<Result<_>>()?;
@@ -105,9 +93,6 @@ pub fn comm_amplitude(table: &Path, recording: Option<&Path>, figures_dir: &Path
     rec.finish()?;
     Ok(outcome)
 }
-
-/// The paper's description of Figure 11.
-pub const FIG11_PAPER_WORDS: &str = "This figure shows the communication protocol for each of the discretization methods before and after errors are introduced. For the Straight Through Estimator we see that for both possible input numbers the same message is generated. The Gumbel Softmax and the Straight Through Gumbel Softmax show a communication protocol where in almost all cases the same input is mapped on the same message. For the Gumbel Softmax 1% of the inputs are mapped on different output messages. This causes an overlap between the messages for both input numbers after introducing errors in 0.5% of the cases. The remaining cases result in an output message that is completely distinguishable from the other input number before and after introducing errors. For the Straight Through Gumbel Softmax 0.5% of the input numbers are mapped onto different numbers. This causes an overlap between the messages for both input numbers after introducing errors in 0.3% of the cases. The remaining cases result in an output message that is completely distinguishable from the other input number before and after introducing errors. The Discretize Regularize Unit and the Discretize Regularize Unit adapted with a Straight Through Estimator produce an communication protocol that always maps the same input number on the same message. After introducing errors, we see that the output messages do not show any overlap between the two possible input messages.";
 
 /// "before errors" for the messages as sent, "after errors" as received.
 fn stage(what: &str) -> &'static str {

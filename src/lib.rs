@@ -24,7 +24,8 @@
 //! | [`runlog`] | every Rerun entity path, the sweep's blueprint, notebook and logging |
 //! | [`record`] | the Rerun recording file: timelines, helpers |
 //! | [`metrics`] | communication metrics: message entropy, speaker consistency, causal influence |
-//! | [`analysis`] | result tables, Table 4, curves over seeds (polars), IQM and bootstrap confidence intervals |
+//! | [`tables`] | result tables on disk: the tidy frame, atomic CSV and JSON writes, checked reads |
+//! | [`analysis`] | every summary of the tables (polars): Table 4, curves over seeds, IQM and bootstrap confidence intervals |
 //! | [`figures`] | the figures' pictures, and figures made from other figures' results (Figs. 8 and 11) |
 //! | [`plot`] | PNG figures (plotters) |
 //! | [`response`] | the units' response histograms (Figs. 2-5) |
@@ -56,6 +57,7 @@ pub mod results;
 pub mod rng;
 pub mod runlog;
 pub mod schema;
+pub mod tables;
 pub mod task;
 
 pub use error::{DiscoError, Result};

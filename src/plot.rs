@@ -134,7 +134,7 @@ fn figure<T>(
         writer.write_image_data(&buf).map_err(plot_err)?;
         writer.finish().map_err(plot_err)?;
     }
-    crate::analysis::write_atomic(path, &png_bytes)
+    crate::tables::write_atomic(path, &png_bytes)
 }
 
 /// A panel's chart: caption, margin and label areas, the same in every figure.

@@ -2,7 +2,10 @@
 //! one [`Entry`] carrying everything the suite knows of it: its figure
 //! binary, title and the paper's words, its task (environment, message size,
 //! channel), budget and evaluation protocol, the paper's Table 4 row and the
-//! best return that normalises its scores.
+//! best return that normalises its scores. The paper's words and readings of
+//! the figures that are not experiments of their own live here too: the
+//! response histograms (Figs. 2-5), the amplitude (Fig. 8) and the protocols
+//! (Fig. 11), so every fact taken from the paper is in this one file.
 //!
 //! Budgets are read off the paper's figures (the text gives none); the quick
 //! budgets are ours, for a look in about a minute. Every binary, `reproduce`,
@@ -247,6 +250,59 @@ impl Experiment {
         job_seed(self.entry().name, base_seed, unit, seed_index)
     }
 }
+
+/// The paper's description of Figure 8.
+pub const FIG8_PAPER_WORDS: &str = "This figure shows the evolution of the communication amplitude through training. We see that the curve of the Straight Through Estimator rises slowly throughout training, reaching a maximum value of around 0.4. The curves of the other methods starts rising quickly at around 15k training iterations. The Discretize Regularize Unit and the Gumbel Softmax reach a maximum value of around 1.8. The Discretize Regularize Unit adapted with a Straight Through Estimator and the Gumbel Softmax Straight Through Estimator reach a maximum value of around 2.1.";
+
+/// The paper's reading of each unit's amplitude (claim 4).
+pub fn fig8_paper_reading(u: UnitKind) -> &'static str {
+    match u {
+        UnitKind::Ste => "below 0.5 (max about 0.4)",
+        UnitKind::Dru | UnitKind::Gs => "approaches 1.8",
+        UnitKind::StDru | UnitKind::StGs => "exceeds 2.0 (about 2.1)",
+        UnitKind::NoComm | UnitKind::Continuous => "– (baseline, not in the paper)",
+    }
+}
+
+/// The paper's description of Figure 11.
+pub const FIG11_PAPER_WORDS: &str = "This figure shows the communication protocol for each of the discretization methods before and after errors are introduced. For the Straight Through Estimator we see that for both possible input numbers the same message is generated. The Gumbel Softmax and the Straight Through Gumbel Softmax show a communication protocol where in almost all cases the same input is mapped on the same message. For the Gumbel Softmax 1% of the inputs are mapped on different output messages. This causes an overlap between the messages for both input numbers after introducing errors in 0.5% of the cases. The remaining cases result in an output message that is completely distinguishable from the other input number before and after introducing errors. For the Straight Through Gumbel Softmax 0.5% of the input numbers are mapped onto different numbers. This causes an overlap between the messages for both input numbers after introducing errors in 0.3% of the cases. The remaining cases result in an output message that is completely distinguishable from the other input number before and after introducing errors. The Discretize Regularize Unit and the Discretize Regularize Unit adapted with a Straight Through Estimator produce an communication protocol that always maps the same input number on the same message. After introducing errors, we see that the output messages do not show any overlap between the two possible input messages.";
+
+/// The paper's four response figures (Figs. 2-5), in order.
+pub fn response_figures() -> [crate::response::ResponseFigure; 4] {
+    [FIG2, FIG3, FIG4, FIG5]
+}
+
+/// Paper Figure 2.
+pub const FIG2: crate::response::ResponseFigure = crate::response::ResponseFigure {
+    binary: "fig2_dru_response",
+    unit: UnitKind::Dru,
+    title: "Figure 2: response histograms of the DRU",
+    paper_words: "The figure shows four histograms. On each histogram, we see the output of the Discretize Regularize Unit for 10000 times a positive input and 10000 times a negative input. On the left we see the output when the Discretize Regularize Unit is in training mode and on the right we see the output when the Discretize Regularize Unit is in evaluation mode. The top left histogram shows the outputs of the Discretize Regularize Unit in train mode for an input of plus and minus 0.1. We see that the outputs for the positive and negative input overlaps a lot. We see that a little over 25% of the outputs of both the positive and negative inputs results in an output of 0 and 1. The other inputs are resulting in outputs between 0 and 1 with almost the same number of cases for each output value but slightly more cases towards 0 and 1. On the histogram on the bottom left we see the outputs of the Discretize Regularize Unit for an input of plus and minus 2.0. We see that there is a lot less overlap between the positive and negative input. Around 60% of the cases of the negative input results in an output of 0 and around 60% of the cases of the positive input results in an output of 1. The remaining cases result in an output between 0 and 1 with the outputs of the positive and negative input still overlapping. On the top and bottom right histograms we see the output of the Discretize Regularize Unit in evaluation mode for an input of plus and minus 0.1 and plus or minus 2.0 respectively. Here, we see that all of the negative inputs result in an output of 0 and all of the positive outputs result in an output of 1.",
+};
+
+/// Paper Figure 3.
+pub const FIG3: crate::response::ResponseFigure = crate::response::ResponseFigure {
+    binary: "fig3_gs_response",
+    unit: UnitKind::Gs,
+    title: "Figure 3: response histograms of the Gumbel-Softmax",
+    paper_words: "The figure shows four histograms. On each histogram, we see the output of the Gumbel Softmax for 10000 times a positive input and 10000 times a negative input. On the left we see the output when the Gumbel Softmax is in training mode and on the right we see the output when the Gumbel Softmax is in evaluation mode. The top left histogram shows the outputs of the Gumbel Softmax in train mode for an input of plus and minus 0.1. We see that the outputs for both the positive and negative inputs are uniformly distributed between 0 and 1. On the histogram on the bottom left we see the outputs of the Gumbel Softmax for an input of plus and minus 2.0. We see that for the negative inputs a little less than 50% of the inputs results in an output of 0. The remaining inputs have fewer cases the more the output approaches 1. For the positive inputs we see the same but mirrored around 0.5. A little less than 50% of the cases results in an output of 1 with the remaining cases resulting in an output between 0 and 1. The amount of cases decreases towards a value of 0. On the top and bottom right histograms we see the output of the Gumbel Softmax in evaluation mode. The top histogram shows the outputs for an input of plus or minus 0.1. We see that approximately 50% of both the positive and negative inputs results in an output of 0 and the other 50% results in an output of 1. In the bottom histogram we see the outputs for an input of plus or minus 2.0. We see that over 80% of the negative inputs results in an output of 0, the remaining cases resulting in an output of 1. For the positive inputs we see that over 80% of inputs results in an output of 1, the remaining cases resulting in an output of 0.",
+};
+
+/// Paper Figure 4.
+pub const FIG4: crate::response::ResponseFigure = crate::response::ResponseFigure {
+    binary: "fig4_st_dru_response",
+    unit: UnitKind::StDru,
+    title: "Figure 4: response histograms of the straight-through DRU",
+    paper_words: "The figure shows four histograms. On each histogram, we see the output of the Discretize Regularize Unit adapted with a Straight Through Estimator for 10000 times a positive input and 10000 times a negative input. On the left we see the output when the Discretize Regularize Unit adapted with a Straight Through Estimator is in training mode and on the right we see the output when the Discretize Regularize Unit adapted with a Straight Through Estimator is in evaluation mode. The top left histogram shows the outputs of the Discretize Regularize Unit adapted with a Straight Through Estimator in train mode for an input of plus and minus 0.1. We see that around 50% of both the negative and positive input values results in an output of 0 and the remaining cases result in an output of 1. On the bottom left histogram we see the outputs for an input of plus and minus 2.0. Here, around 80% of the negative inputs result in an output of 0, the remaining cases resulting in an output of 1. Similarly, around 80% of the positive inputs result in an output of 1, the remaining cases resulting in an output of 0. On the right two histograms we see the output when the Discretize Regularize Unit adapted with a Straight Through Estimator is in evaluation mode. For both the input of 0.1 and the input of 2.0 we see that all of the negative inputs result in an output of 0 and all of the positive inputs result in an output of 1.",
+};
+
+/// Paper Figure 5.
+pub const FIG5: crate::response::ResponseFigure = crate::response::ResponseFigure {
+    binary: "fig5_st_gs_response",
+    unit: UnitKind::StGs,
+    title: "Figure 5: response histograms of the straight-through Gumbel-Softmax",
+    paper_words: "The figure shows four histograms. On each histogram, we see the output of the Gumbel Softmax adapted with a Straight Through Estimator for 10000 times a positive input and 10000 times a negative input. On the left we see the output when the Gumbel Softmax adapted with a Straight Through Estimator is in training mode and on the right we see the output when the Gumbel Softmax adapted with a Straight Through Estimator is in evaluation mode. The top left histogram shows the outputs of the Gumbel Softmax adapted with a Straight Through Estimator in train mode for an input of plus and minus 0.1. We see that around 50% of both the negative and positive input values results in an output of 0 and the remaining cases result in an output of 1. On the bottom left histogram we see the outputs for an input of plus and minus 2.0. Here, around 85% of the negative inputs result in an output of 0, the remaining cases resulting in an output of 1. Similarly, around 85% of the positive inputs result in an output of 1, the remaining cases resulting in an output of 0. On the right two histograms we see the output when the Gumbel Softmax adapted with a Straight Through Estimator is in evaluation mode. For both the input of 0.1 and the input of 2.0 we see the same results as for the Gumbel Softmax adapted with a Straight Through Estimator in train mode.",
+};
 
 /// The paper's Table 4 cell of an experiment and unit by their table names.
 pub fn paper_cell(experiment: &str, unit: &str) -> Option<(f64, f64)> {

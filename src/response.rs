@@ -185,43 +185,6 @@ pub struct ResponseFigure {
     pub paper_words: &'static str,
 }
 
-/// The paper's four response figures (Figs. 2-5), in order.
-pub fn paper_figures() -> [ResponseFigure; 4] {
-    [FIG2, FIG3, FIG4, FIG5]
-}
-
-/// Paper Figure 2.
-pub const FIG2: ResponseFigure = ResponseFigure {
-    binary: "fig2_dru_response",
-    unit: UnitKind::Dru,
-    title: "Figure 2: response histograms of the DRU",
-    paper_words: "The figure shows four histograms. On each histogram, we see the output of the Discretize Regularize Unit for 10000 times a positive input and 10000 times a negative input. On the left we see the output when the Discretize Regularize Unit is in training mode and on the right we see the output when the Discretize Regularize Unit is in evaluation mode. The top left histogram shows the outputs of the Discretize Regularize Unit in train mode for an input of plus and minus 0.1. We see that the outputs for the positive and negative input overlaps a lot. We see that a little over 25% of the outputs of both the positive and negative inputs results in an output of 0 and 1. The other inputs are resulting in outputs between 0 and 1 with almost the same number of cases for each output value but slightly more cases towards 0 and 1. On the histogram on the bottom left we see the outputs of the Discretize Regularize Unit for an input of plus and minus 2.0. We see that there is a lot less overlap between the positive and negative input. Around 60% of the cases of the negative input results in an output of 0 and around 60% of the cases of the positive input results in an output of 1. The remaining cases result in an output between 0 and 1 with the outputs of the positive and negative input still overlapping. On the top and bottom right histograms we see the output of the Discretize Regularize Unit in evaluation mode for an input of plus and minus 0.1 and plus or minus 2.0 respectively. Here, we see that all of the negative inputs result in an output of 0 and all of the positive outputs result in an output of 1.",
-};
-
-/// Paper Figure 3.
-pub const FIG3: ResponseFigure = ResponseFigure {
-    binary: "fig3_gs_response",
-    unit: UnitKind::Gs,
-    title: "Figure 3: response histograms of the Gumbel-Softmax",
-    paper_words: "The figure shows four histograms. On each histogram, we see the output of the Gumbel Softmax for 10000 times a positive input and 10000 times a negative input. On the left we see the output when the Gumbel Softmax is in training mode and on the right we see the output when the Gumbel Softmax is in evaluation mode. The top left histogram shows the outputs of the Gumbel Softmax in train mode for an input of plus and minus 0.1. We see that the outputs for both the positive and negative inputs are uniformly distributed between 0 and 1. On the histogram on the bottom left we see the outputs of the Gumbel Softmax for an input of plus and minus 2.0. We see that for the negative inputs a little less than 50% of the inputs results in an output of 0. The remaining inputs have fewer cases the more the output approaches 1. For the positive inputs we see the same but mirrored around 0.5. A little less than 50% of the cases results in an output of 1 with the remaining cases resulting in an output between 0 and 1. The amount of cases decreases towards a value of 0. On the top and bottom right histograms we see the output of the Gumbel Softmax in evaluation mode. The top histogram shows the outputs for an input of plus or minus 0.1. We see that approximately 50% of both the positive and negative inputs results in an output of 0 and the other 50% results in an output of 1. In the bottom histogram we see the outputs for an input of plus or minus 2.0. We see that over 80% of the negative inputs results in an output of 0, the remaining cases resulting in an output of 1. For the positive inputs we see that over 80% of inputs results in an output of 1, the remaining cases resulting in an output of 0.",
-};
-
-/// Paper Figure 4.
-pub const FIG4: ResponseFigure = ResponseFigure {
-    binary: "fig4_st_dru_response",
-    unit: UnitKind::StDru,
-    title: "Figure 4: response histograms of the straight-through DRU",
-    paper_words: "The figure shows four histograms. On each histogram, we see the output of the Discretize Regularize Unit adapted with a Straight Through Estimator for 10000 times a positive input and 10000 times a negative input. On the left we see the output when the Discretize Regularize Unit adapted with a Straight Through Estimator is in training mode and on the right we see the output when the Discretize Regularize Unit adapted with a Straight Through Estimator is in evaluation mode. The top left histogram shows the outputs of the Discretize Regularize Unit adapted with a Straight Through Estimator in train mode for an input of plus and minus 0.1. We see that around 50% of both the negative and positive input values results in an output of 0 and the remaining cases result in an output of 1. On the bottom left histogram we see the outputs for an input of plus and minus 2.0. Here, around 80% of the negative inputs result in an output of 0, the remaining cases resulting in an output of 1. Similarly, around 80% of the positive inputs result in an output of 1, the remaining cases resulting in an output of 0. On the right two histograms we see the output when the Discretize Regularize Unit adapted with a Straight Through Estimator is in evaluation mode. For both the input of 0.1 and the input of 2.0 we see that all of the negative inputs result in an output of 0 and all of the positive inputs result in an output of 1.",
-};
-
-/// Paper Figure 5.
-pub const FIG5: ResponseFigure = ResponseFigure {
-    binary: "fig5_st_gs_response",
-    unit: UnitKind::StGs,
-    title: "Figure 5: response histograms of the straight-through Gumbel-Softmax",
-    paper_words: "The figure shows four histograms. On each histogram, we see the output of the Gumbel Softmax adapted with a Straight Through Estimator for 10000 times a positive input and 10000 times a negative input. On the left we see the output when the Gumbel Softmax adapted with a Straight Through Estimator is in training mode and on the right we see the output when the Gumbel Softmax adapted with a Straight Through Estimator is in evaluation mode. The top left histogram shows the outputs of the Gumbel Softmax adapted with a Straight Through Estimator in train mode for an input of plus and minus 0.1. We see that around 50% of both the negative and positive input values results in an output of 0 and the remaining cases result in an output of 1. On the bottom left histogram we see the outputs for an input of plus and minus 2.0. Here, around 85% of the negative inputs result in an output of 0, the remaining cases resulting in an output of 1. Similarly, around 85% of the positive inputs result in an output of 1, the remaining cases resulting in an output of 0. On the right two histograms we see the output when the Gumbel Softmax adapted with a Straight Through Estimator is in evaluation mode. For both the input of 0.1 and the input of 2.0 we see the same results as for the Gumbel Softmax adapted with a Straight Through Estimator in train mode.",
-};
-
 impl ResponseArgs {
     /// The flags' defaults (as `--help` gives them).
     pub fn defaults() -> Self {
@@ -272,7 +235,7 @@ pub fn run_figure(fig: &ResponseFigure, args: &ResponseArgs) -> Result<Vec<Histo
     );
     rec.markdown("notebook", &md)?;
     let out = args.out_dir.join(format!("{}.md", fig.binary));
-    crate::analysis::write_atomic(&out, md.as_bytes())?;
+    crate::tables::write_atomic(&out, md.as_bytes())?;
     let png = args.out_dir.join("figures").join(format!("{}.png", fig.binary));
     // The paper's layout: training mode left, evaluation right; |x| = 0.1 above,
     // 2.0 below; the positive input in the unit's colour over the negative in grey.

@@ -191,7 +191,7 @@ pub fn remove_stale_temporaries(dir: &Path) -> Result<usize> {
         let stale = p
             .extension()
             .and_then(|x| x.to_str())
-            .is_some_and(|x| format!(".{x}") == crate::analysis::TEMP_SUFFIX);
+            .is_some_and(|x| format!(".{x}") == crate::tables::TEMP_SUFFIX);
         if stale && p.is_file() {
             fs::remove_file(&p).map_err(|err| DiscoError::io("remove", &p, err))?;
             n += 1;

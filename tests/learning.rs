@@ -1,12 +1,13 @@
 //! End-to-end checks of the DIAL trainer on the Matrix game.
 
-use disco::analysis::{frame, table4_rows, RunTable};
+use disco::analysis::table4_rows;
 use disco::channel::Channel;
 use disco::config::{Checked, TrainConfig};
 use disco::dial::MatrixSetup;
 use disco::discretize::UnitKind;
 use disco::registry;
 use disco::schema::EvalPoint;
+use disco::tables::{frame, RunTable};
 use disco::task::train_run;
 
 fn simple_cfg(iterations: usize) -> Checked<TrainConfig> {

@@ -143,7 +143,7 @@ impl Trainer for CoinTrainer {
 
     fn save(&self, path: &Path) -> Result<()> {
         let json = serde_json::json!({ "logits": self.logits, "w": self.w, "c": self.c });
-        disco::analysis::write_json(path, &json)
+        disco::tables::write_json(path, &json)
     }
 
     fn config(&self) -> &TrainConfig {

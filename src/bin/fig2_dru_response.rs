@@ -19,7 +19,7 @@ struct Args {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let fig = disco::response::FIG2;
+    let fig = disco::registry::FIG2;
     run_figure(&fig, &args.response)?;
     Ok(())
 }

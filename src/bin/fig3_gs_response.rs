@@ -19,7 +19,7 @@ struct Args {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let fig = disco::response::FIG3;
+    let fig = disco::registry::FIG3;
     run_figure(&fig, &args.response)?;
     Ok(())
 }

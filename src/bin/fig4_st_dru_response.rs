@@ -19,7 +19,7 @@ struct Args {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let fig = disco::response::FIG4;
+    let fig = disco::registry::FIG4;
     run_figure(&fig, &args.response)?;
     Ok(())
 }

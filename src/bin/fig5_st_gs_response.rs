@@ -19,7 +19,7 @@ struct Args {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let fig = disco::response::FIG5;
+    let fig = disco::registry::FIG5;
     run_figure(&fig, &args.response)?;
     Ok(())
 }

@@ -23,12 +23,14 @@ use std::time::Instant;
 
 use anyhow::Context;
 use clap::Parser;
-use disco::analysis::{table4, table4_document, table4_markdown, write_atomic};
+use disco::analysis::{table4, table4_document, table4_markdown};
 use disco::config::TrainArgs;
 use disco::experiment::{print_outcome, run_sweep, runs_dir, SweepArgs};
 use disco::figures::{comm_amplitude, confusion_matrices, ProtocolArgs};
+use disco::registry::response_figures;
 use disco::registry::Experiment;
-use disco::response::{paper_figures, run_figure, ResponseArgs};
+use disco::response::{run_figure, ResponseArgs};
+use disco::tables::write_atomic;
 
 /// Reproduce the whole paper (Figs. 2-11 and Table 4) with the baselines; resumable and shardable.
 #[derive(Parser, Debug)]
@@ -67,7 +69,7 @@ fn responses(args: &Args) -> anyhow::Result<()> {
     if args.no_responses || args.sweep.shard.index != 1 {
         return Ok(());
     }
-    for fig in paper_figures() {
+    for fig in response_figures() {
         let binary = fig.binary;
         let mut response = ResponseArgs::defaults();
         // (A response figure always records: it is its only output besides the table.)

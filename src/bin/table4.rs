@@ -14,7 +14,8 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Parser;
-use disco::analysis::{table4, table4_document, table4_markdown, write_atomic};
+use disco::analysis::{table4, table4_document, table4_markdown};
+use disco::tables::write_atomic;
 
 /// Summarise every result table into the paper's Table 4 (ours beside the paper's).
 #[derive(Parser, Debug)]

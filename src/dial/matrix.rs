@@ -534,7 +534,7 @@ impl Trainer for MatrixTrainer {
     }
 
     fn save(&self, path: &std::path::Path) -> Result<()> {
-        crate::analysis::write_json(path, &self.to_saved())
+        crate::tables::write_json(path, &self.to_saved())
     }
 
     fn config(&self) -> &TrainConfig {

@@ -515,7 +515,7 @@ impl Trainer for SlTrainer {
     }
 
     fn save(&self, path: &std::path::Path) -> Result<()> {
-        crate::analysis::write_json(
+        crate::tables::write_json(
             path,
             &SavedSlRun {
                 format: 1,
