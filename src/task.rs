@@ -133,3 +133,15 @@ pub fn train_run(
     }
     Ok((points, trainer))
 }
+
+/// A loaded run's setup against the one asked for: a run of another task or
+/// shape is a clear error naming the file and both.
+pub fn expect_setup<S: Task + PartialEq>(path: &Path, saved: &S, wanted: &S) -> Result<()> {
+    if saved == wanted {
+        return Ok(());
+    }
+    Err(crate::error::DiscoError::Malformed {
+        path: path.to_path_buf(),
+        why: format!("a run of {}, not of {}", saved.describe(), wanted.describe()),
+    })
+}

@@ -578,12 +578,7 @@ impl Task for MatrixSetup {
         let t = MatrixTrainer::load(path)?;
         let mut want = self.clone();
         want.channel = t.unit.kind().channel(want.channel);
-        if t.setup != want {
-            return Err(DiscoError::Malformed {
-                path: path.to_path_buf(),
-                why: format!("a run of {}, not of {}", t.setup.describe(), self.describe()),
-            });
-        }
+        crate::task::expect_setup(path, &t.setup, &want)?;
         Ok(Box::new(t))
     }
 }

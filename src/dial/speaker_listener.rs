@@ -574,12 +574,7 @@ impl Task for SlSetup {
         let t = SlTrainer::load(path)?;
         let mut want = self.clone();
         want.channel = t.unit.kind().channel(want.channel);
-        if t.setup != want {
-            return Err(DiscoError::Malformed {
-                path: path.to_path_buf(),
-                why: format!("a run of {}, not of {}", t.setup.describe(), self.describe()),
-            });
-        }
+        crate::task::expect_setup(path, &t.setup, &want)?;
         Ok(Box::new(t))
     }
 }
