@@ -41,7 +41,7 @@ fn timed_iterations(e: Experiment) -> usize {
 }
 
 fn bench(e: Experiment) {
-    let mut sweep = SweepArgs::for_test(&std::env::temp_dir());
+    let mut sweep = SweepArgs::defaults(&std::env::temp_dir());
     let fig = e
         .figure(e.task(), &mut sweep, &Default::default())
         .expect("the paper's experiments are valid");
@@ -108,7 +108,7 @@ fn main() {
             recording: Some(dir.join("fig7.rrd")),
             no_recording: false,
             overwrite: true,
-            ..SweepArgs::for_test(&dir)
+            ..SweepArgs::defaults(&dir)
         };
         let e = Experiment::ComplexMatrix;
         let fig = e.figure(e.task(), &mut sweep, &Default::default()).expect("valid");

@@ -84,7 +84,7 @@ fn parse_shard(s: &str) -> std::result::Result<Shard, String> {
 impl SweepArgs {
     /// The defaults of every flag with results under `out_dir`, no recording
     /// (tests, benchmarks and programs that build a sweep themselves).
-    pub fn for_test(out_dir: &Path) -> Self {
+    pub fn defaults(out_dir: &Path) -> Self {
         Self {
             units: UnitKind::ALL.to_vec(),
             seeds: 5,

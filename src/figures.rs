@@ -237,7 +237,7 @@ fn fig10_run(args: &ProtocolArgs, unit: UnitKind) -> Result<(Box<dyn crate::task
     if file.exists() {
         return Ok((task.load(&file)?, seed, format!("`{}`", file.display())));
     }
-    let mut sweep = SweepArgs::for_test(&args.out_dir);
+    let mut sweep = SweepArgs::defaults(&args.out_dir);
     let fig: Figure = experiment.figure(task, &mut sweep, &args.train)?;
     let iterations = fig.train.iterations;
     println!(

@@ -341,7 +341,7 @@ mod tests {
 
     #[test]
     fn quick_caps_seeds_and_flags_come_last() {
-        let mut sweep = SweepArgs::for_test(std::path::Path::new("/tmp/unused"));
+        let mut sweep = SweepArgs::defaults(std::path::Path::new("/tmp/unused"));
         sweep.quick = true;
         let flags = TrainArgs {
             iterations: Some(123),

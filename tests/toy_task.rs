@@ -227,7 +227,7 @@ fn a_task_written_outside_the_library_runs_through_sweep_resume_and_table4() {
         threads: 2,
         recording: Some(dir.path().join("coin.rrd")),
         no_recording: false,
-        ..SweepArgs::for_test(dir.path())
+        ..SweepArgs::defaults(dir.path())
     };
     let fig = coin_figure(600);
     let first = run_sweep(&fig, &sweep).unwrap();
