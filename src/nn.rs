@@ -639,6 +639,38 @@ mod tests {
         spec.input.width() * h0 + spec.msg_in * h0 + h0 + widths.windows(2).map(|w| w[0] * w[1] + w[1]).sum::<usize>()
     }
 
+    /// The initialisation (ndarray-rand) draws U(-b, b), b = 1/sqrt(fan_in),
+    /// and repeats from its seed. For the 256 x 64 embedding of the Complex
+    /// Matrix C-Net (fan_in 256, n = 16384): the sample mean has sd
+    /// b/sqrt(3n) and the mean square has mean b^2/3 and sd b^2 sqrt(4/(45n));
+    /// we allow 5 sd.
+    #[test]
+    fn initialisation_is_uniform_in_the_fan_in_bound_and_repeats() {
+        let spec = NetSpec {
+            input: InputSpec::OneHot(256),
+            msg_in: 0,
+            hidden: vec![64],
+            out: 8,
+        };
+        let a = Net::new(spec.clone(), &mut rng_from_seed(3)).unwrap();
+        let b = Net::new(spec.clone(), &mut rng_from_seed(3)).unwrap();
+        let c = Net::new(spec, &mut rng_from_seed(4)).unwrap();
+        assert_eq!(a.params, b.params);
+        assert_ne!(a.params, c.params);
+        let table = &a.params[..256 * 64];
+        let bound = 1.0 / 256f64.sqrt();
+        assert!(table.iter().all(|&v| f64::from(v).abs() < bound));
+        let n = table.len() as f64;
+        let mean = table.iter().map(|&v| f64::from(v)).sum::<f64>() / n;
+        let msq = table.iter().map(|&v| f64::from(v).powi(2)).sum::<f64>() / n;
+        assert!(mean.abs() < 5.0 * bound / (3.0 * n).sqrt(), "mean {mean}");
+        let want = bound * bound / 3.0;
+        assert!(
+            (msq - want).abs() < 5.0 * bound * bound * (4.0 / (45.0 * n)).sqrt(),
+            "mean square {msq} vs {want}"
+        );
+    }
+
     /// The AVX2 build of each element-wise kernel (taken when this CPU has
     /// AVX2) and the portable build give the same bits, on values that cross
     /// the flush threshold, zeros and large magnitudes.

@@ -30,8 +30,8 @@ use crate::error::{DiscoError, Result};
 use crate::schema::EvalPoint;
 
 /// Format version of [`RunRecord`].
-/// 3: networks initialised with `ndarray-rand` and the units' `sigma` / `tau` as
-/// top-level trainer fields; a format-2 record is of another initialisation.
+/// 3: the units' `sigma` and `tau` are top-level fields of the trainer config in
+/// the key (format 2 nested them under `unit`); the numbers are the same.
 pub const RECORD_FORMAT: u32 = 3;
 
 /// Everything a run's result depends on, as JSON (compared field by field).
