@@ -8,6 +8,7 @@
 
 use std::fs;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use polars::prelude::*;
 use serde::Serialize;
@@ -183,46 +184,153 @@ pub(crate) fn summary_columns() -> Vec<Expr> {
     v
 }
 
-/// Reads run tables (each checked by [`read_table`]) into one frame of the
-/// schema's columns; the same run (experiment, unit, seed) in two files is an
-/// error naming both.
+/// The schema's column types, for scanning run tables: labels as strings,
+/// seed and iteration as integers, every metric as a float.
+fn run_schema() -> Schema {
+    let mut schema = Schema::default();
+    for name in columns() {
+        let dtype = match name {
+            "experiment" | "unit" => DataType::String,
+            "seed" | ITERATION => DataType::Int64,
+            _ => DataType::Float64,
+        };
+        schema.with_column(name.into(), dtype);
+    }
+    schema
+}
+
+/// The column naming each row's file in a scan.
+const SOURCE: &str = "source_file";
+
+/// Reads run tables into one frame of the schema's columns, in one lazy scan
+/// of every file. A file that does not fit the schema, has empty cells or no
+/// rows is an error naming it (the scan's failure is diagnosed file by file
+/// with [`read_table`]); the same run (experiment, unit, seed) in two files is
+/// an error naming both.
 pub fn read_runs(paths: &[PathBuf]) -> Result<DataFrame> {
-    let mut all: Option<DataFrame> = None;
-    let mut seen: std::collections::BTreeMap<(String, String, i64), PathBuf> = Default::default();
-    for p in paths {
-        let df = read_table(p)?.lazy().select(summary_columns()).collect()?;
-        let runs = df
-            .clone()
-            .lazy()
-            .select([col("experiment"), col("unit"), col("seed")])
-            .unique(None, UniqueKeepStrategy::First)
-            .collect()?;
+    if paths.is_empty() {
+        return Err(DiscoError::Table("no run tables to read".into()));
+    }
+    let sources: Vec<PlRefPath> = paths
+        .iter()
+        .map(|p| PlRefPath::try_from_path(p))
+        .collect::<PolarsResult<_>>()?;
+    let scan = LazyCsvReader::new_paths(sources.into_iter().collect())
+        .with_glob(false)
+        .with_has_header(true)
+        .with_dtype_overwrite(Some(Arc::new(run_schema())))
+        .with_include_file_paths(Some(SOURCE.into()))
+        .finish()
+        .and_then(|lf| {
+            let mut cols = summary_columns();
+            cols.push(col(SOURCE).cast(DataType::String));
+            lf.select(cols).collect()
+        });
+    let df = match scan {
+        Ok(df) => df,
+        Err(e) => {
+            // Name the file that does not fit; the scan's own message otherwise.
+            for p in paths {
+                read_table(p)?;
+            }
+            return Err(e.into());
+        }
+    };
+    check_scanned(&df, paths)?;
+    Ok(df.drop(SOURCE)?)
+}
+
+/// What [`read_table`] checks of one file, on a scan of many: no empty cells
+/// (but a training return, which is NaN until an episode ends), every file
+/// has rows, and no run is in two files.
+fn check_scanned(df: &DataFrame, paths: &[PathBuf]) -> Result<()> {
+    let files = strings(df, SOURCE)?;
+    let malformed = |file: &str, why: String| DiscoError::Malformed {
+        path: PathBuf::from(file),
+        why,
+    };
+    for name in columns().into_iter().filter(|&c| c != "train_return") {
+        let c = df.column(name)?;
+        if let Some(i) = (0..c.len()).find(|&i| c.get(i).is_ok_and(|v| v.is_null())) {
+            return Err(malformed(&files[i], format!("column `{name}` has empty cells")));
+        }
+    }
+    let seen: std::collections::BTreeSet<&str> = files.iter().map(String::as_str).collect();
+    if let Some(p) = paths.iter().find(|p| !seen.contains(p.to_string_lossy().as_ref())) {
+        return Err(malformed(&p.to_string_lossy(), "no rows".into()));
+    }
+    let runs = df
+        .clone()
+        .lazy()
+        .group_by([col("experiment"), col("unit"), col("seed")])
+        .agg([
+            col(SOURCE).n_unique().alias("files"),
+            col(SOURCE).min().alias("first"),
+            col(SOURCE).max().alias("second"),
+        ])
+        .filter(col("files").gt(lit(1)))
+        .sort(["first"], SortMultipleOptions::default())
+        .collect()?;
+    if runs.height() > 0 {
         let (e, u, s) = (
             strings(&runs, "experiment")?,
             strings(&runs, "unit")?,
             floats(&runs, "seed")?,
         );
-        for i in 0..runs.height() {
-            let key = (e[i].clone(), u[i].clone(), s[i] as i64);
-            if let Some(first) = seen.insert(key.clone(), p.clone()) {
-                return Err(DiscoError::Malformed {
-                    path: p.clone(),
-                    why: format!(
-                        "run {} / {} / seed {} is also in `{}`: merge folders that hold disjoint runs (shards of one sweep)",
-                        key.0,
-                        key.1,
-                        key.2,
-                        first.display()
-                    ),
-                });
-            }
-        }
-        match &mut all {
-            None => all = Some(df),
-            Some(a) => {
-                a.vstack_mut(&df)?;
-            }
-        }
+        let (first, second) = (strings(&runs, "first")?, strings(&runs, "second")?);
+        return Err(malformed(
+            &second[0],
+            format!(
+                "run {} / {} / seed {} is also in `{}`: merge folders that hold disjoint runs (shards of one sweep)",
+                e[0], u[0], s[0], first[0]
+            ),
+        ));
     }
-    all.ok_or_else(|| DiscoError::Table("no run tables to read".into()))
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn table(points: usize) -> DataFrame {
+        let pts: Vec<EvalPoint> = (1..=points).map(EvalPoint::zero).collect();
+        frame(&[RunTable {
+            experiment: "x",
+            unit: "ste",
+            seed: 0,
+            points: &pts,
+        }])
+        .unwrap()
+    }
+
+    /// One scan reads many files; a file without rows, or with an empty
+    /// cell, is an error naming that file (and the column).
+    #[test]
+    fn a_scan_names_the_file_without_rows_or_with_empty_cells() {
+        let dir = tempfile::tempdir().unwrap();
+        let good = dir.path().join("good.csv");
+        write_csv(&good, &mut table(3)).unwrap();
+        let other = dir.path().join("other.csv");
+        let mut t = table(2);
+        t.apply("seed", |c| c + 1u32).unwrap();
+        write_csv(&other, &mut t).unwrap();
+        let df = read_runs(&[good.clone(), other.clone()]).unwrap();
+        assert_eq!(df.height(), 5);
+        let names: Vec<String> = df.get_column_names().iter().map(|n| n.to_string()).collect();
+        assert_eq!(names, columns());
+
+        let empty = dir.path().join("empty.csv");
+        write_csv(&empty, &mut table(0)).unwrap();
+        let e = read_runs(&[good.clone(), empty]).unwrap_err().to_string();
+        assert!(e.contains("empty.csv") && e.contains("no rows"), "{e}");
+
+        let holes = dir.path().join("holes.csv");
+        let text = std::fs::read_to_string(&good).unwrap();
+        let mut lines: Vec<String> = text.lines().map(String::from).collect();
+        lines[2] = lines[2].replacen(",0.0,", ",,", 1);
+        std::fs::write(&holes, lines.join("\n") + "\n").unwrap();
+        let e = read_runs(&[other, holes]).unwrap_err().to_string();
+        assert!(e.contains("holes.csv") && e.contains("empty cells"), "{e}");
+    }
 }
