@@ -256,9 +256,9 @@ pub struct FinishedRun {
     pub job: Job,
     /// Its evaluation points.
     pub points: Vec<EvalPoint>,
-    /// counts[observation][message] as sent, from `protocol_episodes` evaluation episodes.
+    /// counts\[observation\]\[message\] as sent, from `protocol_episodes` evaluation episodes.
     pub sent_codes: ndarray::Array2<u64>,
-    /// counts[observation][message] as received, after the channel.
+    /// counts\[observation\]\[message\] as received, after the channel.
     pub received_codes: ndarray::Array2<u64>,
     /// The messages of the first evaluation episodes at each evaluation point
     /// (rows: episode x agent, columns: bits), as the recording shows them.

@@ -12,7 +12,7 @@
 //! |---|---|
 //! | [`discretize`] | the five units (DRU, STE, GS, ST-DRU, ST-GS) and two baselines (no-comm, continuous): train forward, surrogate backward, eval forward |
 //! | [`nn`] | linear layers, one-hot gathers, the two-input network, Adam and RMSprop, target updates |
-//! | [`env`] | the environments (`MatrixGame`, `SpeakerListener`), PettingZoo-style parallel API |
+//! | [`env`](mod@env) | the environments (`MatrixGame`, `SpeakerListener`), PettingZoo-style parallel API |
 //! | [`channel`] | what happens to a message between sender and receiver (identity, bit flips, cut) |
 //! | [`task`] | the trainer interface (`Task`, `Trainer`) and the one training loop |
 //! | [`dial`] | the DIAL trainers behind that interface: the Matrix and speaker-listener episode shapes over one message path |

@@ -249,7 +249,7 @@ pub struct NetCache {
 }
 
 impl NetCache {
-    /// The first hidden layer's activations (rows x hidden[0]).
+    /// The first hidden layer's activations (rows x hidden\[0\]).
     pub fn first_hidden(&self) -> &Array2<f32> {
         &self.acts[0]
     }

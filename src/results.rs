@@ -47,9 +47,9 @@ pub struct RunRecord {
     pub key: RunKey,
     /// The evaluation points, in order.
     pub points: Vec<EvalPoint>,
-    /// counts[observation][message] as sent, from the final protocol episodes.
+    /// counts\[observation\]\[message\] as sent, from the final protocol episodes.
     pub sent_codes: Vec<Vec<u64>>,
-    /// counts[observation][message] as received.
+    /// counts\[observation\]\[message\] as received.
     pub received_codes: Vec<Vec<u64>>,
     /// At each evaluation point, the messages of its first episodes, one string
     /// of `0`/`1` per (episode, agent) row, bit 0 first.

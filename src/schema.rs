@@ -2,7 +2,7 @@
 //!
 //! [`EvalPoint`] is one row of a run's result table. Its measured columns are
 //! declared once, below, and that declaration drives every medium:
-//! - the CSV tables and their polars reads ([`COLUMNS`], [`METRICS`]),
+//! - the CSV tables and their polars reads ([`columns`], [`METRICS`]),
 //! - the run records on disk (serde of [`EvalPoint`], field name = column name),
 //! - the Rerun entity paths ([`Metric::entity`]: `eval_return` -> `eval/return`).
 //!

@@ -104,7 +104,7 @@ pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
     write_atomic(path, json.as_bytes())
 }
 
-/// Reads one result table, checking that it has the columns [`table4`] needs.
+/// Reads one result table, checking that it has the columns [`crate::analysis::table4`] needs.
 pub fn read_table(path: &Path) -> Result<DataFrame> {
     let malformed = |why: String| DiscoError::Malformed {
         path: path.to_path_buf(),

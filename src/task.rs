@@ -57,9 +57,9 @@ pub struct Evaluation {
 pub struct Protocol {
     /// Mean episode return over those episodes.
     pub mean_return: f64,
-    /// counts[observation][message] as sent.
+    /// counts\[observation\]\[message\] as sent.
     pub sent: Array2<u64>,
-    /// counts[observation][message] as received, after the channel.
+    /// counts\[observation\]\[message\] as received, after the channel.
     pub received: Array2<u64>,
 }
 

@@ -94,7 +94,7 @@ impl Played {
         Array2::from_shape_fn((keep, self.sent.ncols()), |(r, b)| u8::from(self.sent[[r, b]] > 0.5))
     }
 
-    /// counts[number][message] as sent and as received (after the channel).
+    /// counts\[number\]\[message\] as sent and as received (after the channel).
     pub fn codes(&self, numbers: usize, agents: usize) -> (Array2<u64>, Array2<u64>) {
         let bits = self.sent.ncols();
         let mut s = Array2::zeros((numbers, 1 << bits));

@@ -67,9 +67,9 @@ pub struct SlEvalOutcome {
     pub messages: Array2<u8>,
     /// The first episodes' scenes.
     pub scenes: Vec<Scene>,
-    /// counts[goal][message] of messages as sent (every step of every episode).
+    /// counts\[goal\]\[message\] of messages as sent (every step of every episode).
     pub sent_codes: Array2<u64>,
-    /// counts[goal][message] as received.
+    /// counts\[goal\]\[message\] as received.
     pub received_codes: Array2<u64>,
 }
 
