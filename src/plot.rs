@@ -388,8 +388,8 @@ mod tests {
 
     #[test]
     fn figures_are_pngs_of_the_grid_size_with_the_series_colour_and_deterministic() {
-        let dir = std::env::temp_dir().join(format!("disco-plot-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path();
         let color = [214, 39, 40];
         let panel = CurvePanel {
             title: "return".into(),
@@ -440,6 +440,5 @@ mod tests {
         assert!(curves_png(&dir.join("e.png"), "none", &[], 1).is_err());
         let mut log = panel_log();
         curves_png(&dir.join("f.png"), "Log", std::slice::from_mut(&mut log), 1).unwrap();
-        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -283,9 +283,8 @@ mod tests {
 
     #[test]
     fn lookup_tells_missing_found_and_incompatible_apart() {
-        let dir = std::env::temp_dir().join(format!("disco-results-{}", std::process::id()));
-        let _ = fs::remove_dir_all(&dir);
-        fs::create_dir_all(&dir).unwrap();
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().to_path_buf();
         let path = record_path(&dir, "ste-seed0");
         let key = serde_json::json!({"iterations": 10});
         assert!(matches!(lookup(&path, &key).unwrap(), Lookup::Missing));
@@ -323,6 +322,5 @@ mod tests {
             Lookup::Incompatible(why) => assert!(why.contains("format"), "{why}"),
             other => panic!("expected incompatible, got {other:?}"),
         }
-        let _ = fs::remove_dir_all(&dir);
     }
 }

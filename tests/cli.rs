@@ -2,17 +2,33 @@
 
 use std::fs;
 use std::io::BufReader;
-use std::path::PathBuf;
+use std::path::Path;
 use std::process::Command;
 
 use rerun::external::re_log_encoding::Decoder;
 use rerun::external::re_log_types::LogMsg;
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("disco-cli-{name}-{}", std::process::id()));
-    let _ = fs::remove_dir_all(&d);
-    fs::create_dir_all(&d).unwrap();
-    d
+/// A fresh folder (tempfile), removed when dropped; used as a path.
+struct Tmp(tempfile::TempDir);
+
+impl AsRef<Path> for Tmp {
+    fn as_ref(&self) -> &Path {
+        self.0.path()
+    }
+}
+
+impl std::ops::Deref for Tmp {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        self.0.path()
+    }
+}
+
+fn tmp(name: &str) -> Tmp {
+    Tmp(tempfile::Builder::new()
+        .prefix(&format!("disco-cli-{name}-"))
+        .tempdir()
+        .expect("a temporary folder"))
 }
 
 fn run(bin: &str, args: &[&str]) -> (bool, String, String) {
@@ -71,7 +87,6 @@ fn response_figures_write_a_decodable_recording_and_a_table() {
             .unwrap_or_else(|| panic!("{bin}: no figure line in {stdout}"));
         let bytes = fs::read(png).unwrap();
         assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n") && bytes.len() > 10_000, "{png}");
-        let _ = fs::remove_dir_all(&d);
     }
 }
 
@@ -95,7 +110,6 @@ fn bad_unit_parameters_are_clear_errors() {
     }
     let (ok, _, stderr) = run(env!("CARGO_BIN_EXE_response_histograms"), &["--unit", "bogus"]);
     assert!(!ok && stderr.contains("bogus"), "{stderr}");
-    let _ = fs::remove_dir_all(&d);
 }
 
 #[test]
@@ -121,7 +135,6 @@ fn assert_sweep_rejects(bin: &str, name: &str, cases: &[(&[&str], &str)]) {
     }
     // Nothing was written by the failed runs.
     assert!(!d.join("data").exists(), "a failed run wrote results");
-    let _ = fs::remove_dir_all(&d);
 }
 
 #[test]
@@ -160,7 +173,6 @@ fn table4_rejects_a_malformed_table_and_keeps_the_old_summary() {
     assert!(!ok);
     assert!(stderr.contains("x.csv"), "{stderr}");
     assert_eq!(fs::read_to_string(&out).unwrap(), "old");
-    let _ = fs::remove_dir_all(&d);
 }
 
 #[test]

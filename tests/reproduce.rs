@@ -7,10 +7,27 @@ use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_reproduce");
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("disco-repro-{name}-{}", std::process::id()));
-    let _ = fs::remove_dir_all(&d);
-    d
+/// A fresh folder (tempfile), removed when dropped; used as a path.
+struct Tmp(tempfile::TempDir);
+
+impl AsRef<Path> for Tmp {
+    fn as_ref(&self) -> &Path {
+        self.0.path()
+    }
+}
+
+impl std::ops::Deref for Tmp {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        self.0.path()
+    }
+}
+
+fn tmp(name: &str) -> Tmp {
+    Tmp(tempfile::Builder::new()
+        .prefix(&format!("disco-repro-{name}-"))
+        .tempdir()
+        .expect("a temporary folder"))
 }
 
 /// A small sweep: two experiments, one unit and one baseline, two seeds.
@@ -158,9 +175,6 @@ fn union_of_shards_equals_the_whole() {
         .collect::<Vec<_>>()
         .join("\n");
     assert_eq!(merged, want);
-    for d in [whole, shared, d1, d2] {
-        let _ = fs::remove_dir_all(d);
-    }
 }
 
 #[test]
@@ -215,9 +229,6 @@ fn a_killed_sweep_resumes_to_the_same_table_redoing_only_what_is_missing() {
     assert!(files(&killed.join("data"))
         .iter()
         .all(|(p, _)| !p.to_string_lossy().ends_with(".tmp")));
-    for d in [whole, killed] {
-        let _ = fs::remove_dir_all(d);
-    }
 }
 
 #[test]
@@ -250,5 +261,4 @@ fn bad_shards_unknown_experiments_and_incompatible_results_are_clear_errors() {
     // --overwrite replaces them.
     run_ok(&small(&d, 400, &["--overwrite"]));
     assert!(fs::read_to_string(d.join("table4.md")).unwrap().contains("| 400 |"));
-    let _ = fs::remove_dir_all(&d);
 }
