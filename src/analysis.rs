@@ -618,6 +618,20 @@ mod tests {
     }
 }
 
+/// Message entropy and speaker consistency (bits) of final protocols
+/// (observation x message counts as sent), mean over the protocols given (NaN for none).
+pub fn protocol_metrics<'a>(protocols: impl Iterator<Item = &'a ndarray::Array2<u64>>) -> (f64, f64) {
+    let (h, sc): (Vec<f64>, Vec<f64>) = protocols
+        .map(|m| {
+            (
+                crate::metrics::message_entropy(m),
+                crate::metrics::speaker_consistency(m),
+            )
+        })
+        .unzip();
+    (mean_of(&h), mean_of(&sc))
+}
+
 /// The share of received messages that could have come from more than one input
 /// number (the paper's "overlap", claim 7): the total count of every message
 /// (column) seen for at least two inputs (rows), over the total count.

@@ -641,21 +641,9 @@ fn write_whole_figure(plan: &Plan<'_>, sweep: &SweepArgs, runs: &[FinishedRun]) 
 }
 
 /// Message entropy and speaker consistency (bits) of a unit's final protocols
-/// (messages as sent), mean over its seeds.
+/// (messages as sent), mean over its seeds ([`analysis::protocol_metrics`]).
 pub fn protocol_metrics(runs: &[FinishedRun], unit: UnitKind) -> (f64, f64) {
-    let of_unit: Vec<&FinishedRun> = runs.iter().filter(|r| r.job.unit == unit).collect();
-    let n = of_unit.len().max(1) as f64;
-    let h = of_unit
-        .iter()
-        .map(|r| crate::metrics::message_entropy(&r.sent_codes))
-        .sum::<f64>()
-        / n;
-    let sc = of_unit
-        .iter()
-        .map(|r| crate::metrics::speaker_consistency(&r.sent_codes))
-        .sum::<f64>()
-        / n;
-    (h, sc)
+    analysis::protocol_metrics(runs.iter().filter(|r| r.job.unit == unit).map(|r| &r.sent_codes))
 }
 
 /// Prints what a sweep produced: the summary beside the paper's Table 4, the

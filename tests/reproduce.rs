@@ -246,6 +246,31 @@ fn bad_shards_unknown_experiments_and_incompatible_results_are_clear_errors() {
         assert!(!stderr.contains("panicked"), "{stderr}");
     }
     assert!(!d.join("data").exists(), "a rejected command wrote results");
+    // Every sweep is configured before anything is drawn: --quick caps the
+    // seeds at 2, so 2 units x 2 seeds leave the fifth thread idle, and
+    // the error comes before the response figures are written.
+    let q = tmp("quick-threads");
+    let out = q.join("analysis");
+    let args: Vec<String> = [
+        "--quick",
+        "--units=ste,no-comm",
+        "--seeds=5",
+        "--threads=5",
+        "--no-recording",
+        "--out-dir",
+        out.to_str().unwrap(),
+        "--recordings-dir",
+        q.join("rec").to_str().unwrap(),
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    let (ok, _, stderr) = run(&args);
+    assert!(!ok && stderr.contains("threads"), "{stderr}");
+    assert!(
+        !out.exists() && !q.join("rec").exists(),
+        "a rejected command wrote figures"
+    );
 
     run_ok(&small(&d, 300, &[]));
     let before = files(&d.join("data"));

@@ -25,7 +25,7 @@ use anyhow::Context;
 use clap::Parser;
 use disco::analysis::{table4, table4_document, table4_markdown};
 use disco::config::TrainArgs;
-use disco::experiment::{print_outcome, run_sweep, runs_dir, SweepArgs};
+use disco::experiment::{print_outcome, run_sweep, runs_dir, Figure, SweepArgs};
 use disco::figures::{comm_amplitude, confusion_matrices, ProtocolArgs};
 use disco::registry::response_figures;
 use disco::registry::Experiment;
@@ -80,20 +80,34 @@ fn responses(args: &Args) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Every selected experiment's figure and sweep, configured and checked
+/// before anything is trained or written (a bad flag fails here).
+fn configure(args: &Args) -> anyhow::Result<Vec<(Experiment, Figure, SweepArgs)>> {
+    args.experiments
+        .iter()
+        .map(|&e| {
+            let mut sweep = args.sweep.clone();
+            let fig = e
+                .figure(e.task(), &mut sweep, &args.train)
+                .with_context(|| format!("configuring {}", e.entry().binary))?;
+            sweep.recording = rec_path(args, fig.binary);
+            sweep
+                .check()
+                .with_context(|| format!("configuring {}", e.entry().binary))?;
+            Ok((e, fig, sweep))
+        })
+        .collect()
+}
+
 /// The DIAL experiments at the paper's budgets (or --quick), every unit and
 /// baseline; returns those whose sweep is whole on disk, and a line each.
-fn experiments(args: &Args) -> anyhow::Result<(Vec<Experiment>, Vec<String>)> {
+fn experiments(planned: &[(Experiment, Figure, SweepArgs)]) -> anyhow::Result<(Vec<Experiment>, Vec<String>)> {
     let (mut complete, mut report) = (Vec::new(), Vec::new());
-    for &e in &args.experiments {
-        let mut sweep = args.sweep.clone();
-        let fig = e
-            .figure(e.task(), &mut sweep, &args.train)
-            .with_context(|| format!("configuring {}", e.entry().binary))?;
-        sweep.recording = rec_path(args, fig.binary);
+    for (e, fig, sweep) in planned {
         let t0 = Instant::now();
-        let outcome = run_sweep(&fig, &sweep).with_context(|| format!("running {}", fig.binary))?;
+        let outcome = run_sweep(fig, sweep).with_context(|| format!("running {}", fig.binary))?;
         println!("\n== {} ({:.0} s)", fig.title, t0.elapsed().as_secs_f64());
-        print_outcome(&fig, &outcome);
+        print_outcome(fig, &outcome);
         report.push(format!(
             "{}: {} runs, {} trained in {:.0} s",
             fig.binary,
@@ -102,7 +116,7 @@ fn experiments(args: &Args) -> anyhow::Result<(Vec<Experiment>, Vec<String>)> {
             outcome.seconds
         ));
         if outcome.table_path.is_some() {
-            complete.push(e);
+            complete.push(*e);
         }
     }
     Ok((complete, report))
@@ -163,8 +177,9 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
     args.sweep.check()?;
     let start = Instant::now();
+    let planned = configure(&args)?;
     responses(&args)?;
-    let (complete, report) = experiments(&args)?;
+    let (complete, report) = experiments(&planned)?;
     derived_figures(&args, &complete)?;
     write_table4(&args, &complete)?;
     for line in &report {
