@@ -12,10 +12,12 @@
 use std::time::Instant;
 
 use disco::config::TrainConfig;
-use disco::dial::{MatrixSetup, TrainWindow};
+use disco::dial::MatrixSetup;
 use disco::discretize::UnitKind;
-use disco::experiment::{run_sweep, SweepArgs};
+use disco::experiment::run_sweep;
 use disco::registry::{self, Experiment};
+use disco::sweep::SweepArgs;
+use disco::task::TrainWindow;
 
 /// Multiply-add FLOPs (2 per MAC) of one training iteration's dense products:
 /// forward, the weight gradients and the input gradients. Gathers and element-wise

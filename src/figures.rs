@@ -12,12 +12,12 @@ use crate::analysis::{confusable_share, overlap_share, protocol_markdown, stray_
 use crate::config::TrainArgs;
 use crate::discretize::UnitKind;
 use crate::error::{DiscoError, Result};
-use crate::experiment::{networks_dir, Figure, FinishedRun, SweepArgs};
 use crate::plot::{curves_png, heatmaps_png, CurvePanel, HeatPanel, Series};
 use crate::record::Recorder;
 use crate::registry::{fig8_paper_reading, Experiment, FIG11_PAPER_WORDS, FIG8_PAPER_WORDS};
 use crate::rng::{derive_seed, rng_from_seed};
 use crate::runlog::Entities;
+use crate::sweep::{networks_dir, Figure, FinishedRun, SweepArgs};
 use crate::tables::write_atomic;
 use crate::task::train_run;
 

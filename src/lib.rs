@@ -19,7 +19,8 @@
 //! | [`schema`] | the result row (`EvalPoint`) and its one column list (tables, records, entity paths) |
 //! | [`config`] | every hyperparameter, declared once (doc, default, flag, check), and the checked config |
 //! | [`registry`] | the paper's experiments as data: task, budget, Table 4 row, best return, the paper's words |
-//! | [`experiment`] | a figure's sweep in stages: plan, look up, train what is missing, commit, log, summarise |
+//! | [`sweep`] | what a sweep is made of: its flags, jobs and seeds, the `Figure` it runs, a finished run, output paths |
+//! | [`experiment`] | the sweep driver, in stages: plan, look up, train what is missing, commit, log, summarise |
 //! | [`results`] | finished runs on disk: records, resume, shards |
 //! | [`runlog`] | every Rerun entity path, the sweep's blueprint, notebook and logging |
 //! | [`record`] | the Rerun recording file: timelines, helpers |
@@ -57,6 +58,7 @@ pub mod results;
 pub mod rng;
 pub mod runlog;
 pub mod schema;
+pub mod sweep;
 pub mod tables;
 pub mod task;
 

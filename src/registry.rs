@@ -21,11 +21,8 @@ use crate::dial::{MatrixSetup, SlSetup};
 use crate::discretize::UnitKind;
 use crate::env::Integration;
 use crate::error::Result;
-use crate::experiment::{job_seed, Figure, SweepArgs};
+use crate::sweep::{job_seed, Figure, SweepArgs};
 use crate::task::Task;
-
-/// EWMA weight per iteration of the smoothed amplitude (paper Fig. 8: 5e-5).
-pub const EWMA_ALPHA: f64 = 5e-5;
 
 /// The Simple Matrix game (Fig. 6): N = 3, M = 4, 2 bits.
 pub const SIMPLE_MATRIX: MatrixSetup = MatrixSetup {
@@ -267,13 +264,26 @@ pub fn fig8_paper_reading(u: UnitKind) -> &'static str {
 /// The paper's description of Figure 11.
 pub const FIG11_PAPER_WORDS: &str = "This figure shows the communication protocol for each of the discretization methods before and after errors are introduced. For the Straight Through Estimator we see that for both possible input numbers the same message is generated. The Gumbel Softmax and the Straight Through Gumbel Softmax show a communication protocol where in almost all cases the same input is mapped on the same message. For the Gumbel Softmax 1% of the inputs are mapped on different output messages. This causes an overlap between the messages for both input numbers after introducing errors in 0.5% of the cases. The remaining cases result in an output message that is completely distinguishable from the other input number before and after introducing errors. For the Straight Through Gumbel Softmax 0.5% of the input numbers are mapped onto different numbers. This causes an overlap between the messages for both input numbers after introducing errors in 0.3% of the cases. The remaining cases result in an output message that is completely distinguishable from the other input number before and after introducing errors. The Discretize Regularize Unit and the Discretize Regularize Unit adapted with a Straight Through Estimator produce an communication protocol that always maps the same input number on the same message. After introducing errors, we see that the output messages do not show any overlap between the two possible input messages.";
 
+/// Everything one response figure needs to say about itself.
+#[derive(Debug, Clone, Copy)]
+pub struct ResponseFigure {
+    /// Binary name, for file names.
+    pub binary: &'static str,
+    /// The unit.
+    pub unit: UnitKind,
+    /// Title.
+    pub title: &'static str,
+    /// The paper's description of the figure (empty for STE, which it does not plot).
+    pub paper_words: &'static str,
+}
+
 /// The paper's four response figures (Figs. 2-5), in order.
-pub fn response_figures() -> [crate::response::ResponseFigure; 4] {
+pub fn response_figures() -> [ResponseFigure; 4] {
     [FIG2, FIG3, FIG4, FIG5]
 }
 
 /// Paper Figure 2.
-pub const FIG2: crate::response::ResponseFigure = crate::response::ResponseFigure {
+pub const FIG2: ResponseFigure = ResponseFigure {
     binary: "fig2_dru_response",
     unit: UnitKind::Dru,
     title: "Figure 2: response histograms of the DRU",
@@ -281,7 +291,7 @@ pub const FIG2: crate::response::ResponseFigure = crate::response::ResponseFigur
 };
 
 /// Paper Figure 3.
-pub const FIG3: crate::response::ResponseFigure = crate::response::ResponseFigure {
+pub const FIG3: ResponseFigure = ResponseFigure {
     binary: "fig3_gs_response",
     unit: UnitKind::Gs,
     title: "Figure 3: response histograms of the Gumbel-Softmax",
@@ -289,7 +299,7 @@ pub const FIG3: crate::response::ResponseFigure = crate::response::ResponseFigur
 };
 
 /// Paper Figure 4.
-pub const FIG4: crate::response::ResponseFigure = crate::response::ResponseFigure {
+pub const FIG4: ResponseFigure = ResponseFigure {
     binary: "fig4_st_dru_response",
     unit: UnitKind::StDru,
     title: "Figure 4: response histograms of the straight-through DRU",
@@ -297,7 +307,7 @@ pub const FIG4: crate::response::ResponseFigure = crate::response::ResponseFigur
 };
 
 /// Paper Figure 5.
-pub const FIG5: crate::response::ResponseFigure = crate::response::ResponseFigure {
+pub const FIG5: ResponseFigure = ResponseFigure {
     binary: "fig5_st_gs_response",
     unit: UnitKind::StGs,
     title: "Figure 5: response histograms of the straight-through Gumbel-Softmax",

@@ -8,6 +8,7 @@ use serde::Serialize;
 use crate::discretize::{UnitKind, UnitParams};
 use crate::error::{DiscoError, Result};
 use crate::record::Recorder;
+pub use crate::registry::ResponseFigure;
 use crate::rng::{derive_seed, rng_from_seed};
 
 /// The paper's inputs: +-0.1 and +-2.0.
@@ -170,19 +171,6 @@ pub struct ResponseArgs {
     /// Folder for the Markdown table (`<out>/<binary>.md`)
     #[arg(long, default_value = "analysis")]
     pub out_dir: std::path::PathBuf,
-}
-
-/// Everything one response figure needs to say about itself.
-#[derive(Debug, Clone, Copy)]
-pub struct ResponseFigure {
-    /// Binary name, for file names.
-    pub binary: &'static str,
-    /// The unit.
-    pub unit: UnitKind,
-    /// Title.
-    pub title: &'static str,
-    /// The paper's description of the figure (empty for STE, which it does not plot).
-    pub paper_words: &'static str,
 }
 
 impl ResponseArgs {

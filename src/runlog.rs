@@ -13,9 +13,9 @@ use rerun::datatypes::{TensorBuffer, TensorData};
 
 use crate::discretize::UnitKind;
 use crate::error::{DiscoError, Result};
-use crate::experiment::{Figure, FinishedRun, Job, SweepArgs};
 use crate::record::{config_markdown, Recorder, TIMELINE};
 use crate::schema::{EvalPoint, Metric, METRICS};
+use crate::sweep::{Figure, FinishedRun, Job, SweepArgs};
 use crate::task::Scene;
 
 /// Every Rerun entity path the suite writes, in one place.

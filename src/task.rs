@@ -17,7 +17,6 @@ use std::path::Path;
 use ndarray::Array2;
 
 use crate::config::{Checked, TrainConfig};
-use crate::dial::TrainWindow;
 use crate::discretize::UnitKind;
 use crate::error::Result;
 use crate::metrics::CommMetrics;
@@ -144,4 +143,85 @@ pub fn expect_setup<S: Task + PartialEq>(path: &Path, saved: &S, wanted: &S) -> 
         path: path.to_path_buf(),
         why: format!("a run of {}, not of {}", saved.describe(), wanted.describe()),
     })
+}
+
+/// What training measured between two evaluations, and the per-update EWMA of the
+/// amplitude (bias-corrected, as pandas' `adjust=True`): the training columns of
+/// an [`crate::schema::EvalPoint`].
+#[derive(Debug, Clone)]
+pub struct TrainWindow {
+    alpha: f64,
+    loss: f64,
+    amp: f64,
+    updates: usize,
+    ret: f64,
+    returns: usize,
+    ew_num: f64,
+    ew_den: f64,
+}
+
+impl TrainWindow {
+    /// An empty window; `alpha` is the EWMA weight per update.
+    pub fn new(alpha: f64) -> Self {
+        Self {
+            alpha,
+            loss: 0.0,
+            amp: 0.0,
+            updates: 0,
+            ret: 0.0,
+            returns: 0,
+            ew_num: 0.0,
+            ew_den: 0.0,
+        }
+    }
+
+    /// One update's loss and amplitude.
+    pub fn update(&mut self, loss: f64, amplitude: f64) {
+        self.loss += loss;
+        self.amp += amplitude;
+        self.updates += 1;
+        self.ew_num = (1.0 - self.alpha) * self.ew_num + amplitude;
+        self.ew_den = (1.0 - self.alpha) * self.ew_den + 1.0;
+    }
+
+    /// One training return (an episode's, or a batch's mean).
+    pub fn training_return(&mut self, r: f64) {
+        self.ret += r;
+        self.returns += 1;
+    }
+
+    /// The evaluation point at `iteration`; starts the next window (the EWMA goes on).
+    pub fn point(
+        &mut self,
+        iteration: usize,
+        eval_return: f64,
+        eval_amplitude: f64,
+        epsilon: f64,
+        comm: crate::metrics::CommMetrics,
+    ) -> crate::schema::EvalPoint {
+        let c = self.updates.max(1) as f64;
+        let p = crate::schema::EvalPoint {
+            iteration,
+            eval_return,
+            comm_amplitude: self.amp / c,
+            comm_amplitude_ewma: if self.ew_den > 0.0 {
+                self.ew_num / self.ew_den
+            } else {
+                0.0
+            },
+            eval_amplitude,
+            train_loss: self.loss / c,
+            train_return: if self.returns == 0 {
+                f64::NAN
+            } else {
+                self.ret / self.returns as f64
+            },
+            epsilon,
+            message_entropy: comm.message_entropy,
+            speaker_consistency: comm.speaker_consistency,
+            causal_influence: comm.causal_influence,
+        };
+        (self.loss, self.amp, self.updates, self.ret, self.returns) = (0.0, 0.0, 0, 0.0, 0);
+        p
+    }
 }

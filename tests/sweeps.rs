@@ -6,8 +6,9 @@ use std::path::Path;
 
 use disco::config::TrainConfig;
 use disco::discretize::UnitKind;
-use disco::experiment::{run_sweep, Figure, SweepArgs};
+use disco::experiment::run_sweep;
 use disco::registry::Experiment;
+use disco::sweep::{Figure, SweepArgs};
 use rerun::external::re_log_encoding::Decoder;
 use rerun::external::re_log_types::LogMsg;
 

@@ -15,12 +15,12 @@ use std::path::Path;
 use std::sync::Arc;
 
 use disco::config::{Checked, TrainConfig};
-use disco::dial::TrainWindow;
 use disco::discretize::{DiscretizationUnit, UnitKind};
-use disco::experiment::{run_sweep, Figure, SweepArgs};
+use disco::experiment::run_sweep;
 use disco::metrics::CommMetrics;
 use disco::rng::{derive_seed, rng_from_seed, Rng};
-use disco::task::{Evaluation, Protocol, Task, Trainer};
+use disco::sweep::{Figure, SweepArgs};
+use disco::task::{Evaluation, Protocol, Task, TrainWindow, Trainer};
 use disco::Result;
 use ndarray::Array2;
 use rand::Rng as _;

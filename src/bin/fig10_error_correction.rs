@@ -16,8 +16,9 @@ use disco::channel::Channel;
 use disco::config::TrainArgs;
 use std::sync::Arc;
 
-use disco::experiment::{print_outcome, run_sweep, SweepArgs};
+use disco::experiment::{print_outcome, run_sweep};
 use disco::registry::{self, Experiment};
+use disco::sweep::SweepArgs;
 
 /// error correction over a noisy channel (paper Figure 10): DIAL with each discretization unit on the Matrix game
 /// (N = 10, M = 2, 3-bit messages, half the copies with one bit flipped). Writes a Rerun recording and a result

@@ -14,8 +14,9 @@ use clap::Parser;
 use disco::config::TrainArgs;
 use std::sync::Arc;
 
-use disco::experiment::{print_outcome, run_sweep, SweepArgs};
+use disco::experiment::{print_outcome, run_sweep};
 use disco::registry::{self, Experiment};
+use disco::sweep::SweepArgs;
 
 /// DIAL on the Simple Matrix game (paper Figure 6): DIAL with each discretization unit on the Matrix game
 /// (N = 3, M = 4, 2-bit messages). Writes a Rerun recording and a result

@@ -16,8 +16,9 @@ use clap::Parser;
 use disco::config::TrainArgs;
 use std::sync::Arc;
 
-use disco::experiment::{print_outcome, run_sweep, SweepArgs};
+use disco::experiment::{print_outcome, run_sweep};
 use disco::registry::{self, Experiment};
+use disco::sweep::SweepArgs;
 
 /// DIAL on the Complex Matrix game (paper Figure 7): DIAL with each discretization unit on the Matrix game
 /// (N = 5, M = 256, 8-bit messages). Writes a Rerun recording and a result

@@ -13,9 +13,10 @@
 
 use clap::Parser;
 use disco::config::TrainArgs;
-use disco::experiment::{run_sweep, SweepArgs};
+use disco::experiment::run_sweep;
 use disco::figures::comm_amplitude;
 use disco::registry::Experiment;
+use disco::sweep::SweepArgs;
 
 /// Communication amplitude in the Complex Matrix game (paper Figure 8): mean |x| of
 /// the C-Net's output over training, EWMA-smoothed, mean over seeds per unit.

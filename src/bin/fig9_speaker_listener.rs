@@ -20,8 +20,9 @@ use disco::config::TrainArgs;
 use disco::env::Integration;
 use std::sync::Arc;
 
-use disco::experiment::{print_outcome, run_sweep, SweepArgs};
+use disco::experiment::{print_outcome, run_sweep};
 use disco::registry::{self, Experiment};
+use disco::sweep::SweepArgs;
 
 /// DIAL on the speaker-listener scenario (paper Figure 9): the speaker tells the
 /// listener which landmark is the goal through a 3-bit discrete channel. Writes a

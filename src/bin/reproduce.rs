@@ -25,11 +25,12 @@ use anyhow::Context;
 use clap::Parser;
 use disco::analysis::{table4, table4_document, table4_markdown};
 use disco::config::TrainArgs;
-use disco::experiment::{print_outcome, run_sweep, runs_dir, Figure, SweepArgs};
+use disco::experiment::{print_outcome, run_sweep};
 use disco::figures::{comm_amplitude, confusion_matrices, ProtocolArgs};
 use disco::registry::response_figures;
 use disco::registry::Experiment;
 use disco::response::{run_figure, ResponseArgs};
+use disco::sweep::{runs_dir, Figure, SweepArgs};
 use disco::tables::write_atomic;
 
 /// Reproduce the whole paper (Figs. 2-11 and Table 4) with the baselines; resumable and shardable.

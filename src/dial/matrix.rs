@@ -12,9 +12,9 @@ use crate::env::MatrixGame;
 use crate::error::{DiscoError, Result};
 use crate::metrics::CommMetrics;
 use crate::nn::{InputSpec, Net, NetSpec, Obs};
-use crate::task::{Evaluation, Protocol, Task, Trainer};
+use crate::task::{Evaluation, Protocol, Task, TrainWindow, Trainer};
 
-use super::agent::{amplitude, greedy, send_backward, send_train, Learner, TrainWindow};
+use super::agent::{amplitude, greedy, send_backward, send_train, Learner};
 use crate::rng::{derive_seed, rng_from_seed, Rng};
 
 /// The environment and message side of a Matrix experiment.

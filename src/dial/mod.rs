@@ -10,6 +10,6 @@ mod agent;
 mod matrix;
 mod speaker_listener;
 
-pub use agent::{amplitude, greedy, send_backward, send_train, Learner, MessageCache, TrainWindow};
+pub use agent::{amplitude, greedy, send_backward, send_train, Learner, MessageCache};
 pub use matrix::{message_index, MatrixSetup, MatrixTrainer, Played, SavedMatrixRun, MAX_BITS};
 pub use speaker_listener::{SavedSlRun, SlEvalOutcome, SlSetup, SlTrainer};

@@ -25,9 +25,9 @@ use crate::error::{DiscoError, Result};
 use crate::metrics::CommMetrics;
 use crate::nn::{InputSpec, Net, NetSpec, Obs};
 use crate::rng::{derive_seed, rng_from_seed, Rng};
-use crate::task::{Evaluation, Protocol, Scene, Task, Trainer};
+use crate::task::{Evaluation, Protocol, Scene, Task, TrainWindow, Trainer};
 
-use super::agent::{amplitude, greedy, send_backward, send_train, Learner, TrainWindow};
+use super::agent::{amplitude, greedy, send_backward, send_train, Learner};
 use super::matrix::{message_index, MAX_BITS};
 
 /// The environment and message side of a speaker-listener experiment.

@@ -1,0 +1,286 @@
+//! What a figure's sweep is made of: its flags ([`SweepArgs`]), its jobs
+//! (unit x seed, each with a seed derived from one base seed), the figure it
+//! runs ([`Figure`]: task, checked config, names), a finished run, and where
+//! its outputs go. The driver that runs a sweep is [`crate::experiment`]; the
+//! recording is [`crate::runlog`]; the pictures are [`crate::figures`].
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use rayon::prelude::*;
+use serde::ser::SerializeStruct;
+use serde::Serialize;
+
+use crate::config::{Checked, TrainConfig};
+use crate::discretize::UnitKind;
+use crate::error::{DiscoError, Result};
+use crate::results::{RunKey, Shard};
+use crate::rng::derive_seed;
+use crate::schema::EvalPoint;
+use crate::task::Task;
+
+/// EWMA weight per update of the smoothed communication amplitude (paper
+/// Fig. 8: 5e-5 per iteration).
+pub const EWMA_ALPHA: f64 = 5e-5;
+
+/// Most worker threads a sweep accepts (a typo like `--threads 100000` would
+/// otherwise start that many threads).
+pub const MAX_THREADS: usize = 256;
+
+/// The flags every sweep binary shares.
+#[derive(Debug, Clone, clap::Args)]
+pub struct SweepArgs {
+    /// Units to run, comma-separated: the paper's dru, ste, gs, st-dru, st-gs and the baselines no-comm (channel cut) and continuous (no discretization)
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = UnitKind::ALL.to_vec())]
+    pub units: Vec<UnitKind>,
+    /// Seeds per unit (the paper: 5)
+    #[arg(long, default_value_t = 5)]
+    pub seeds: usize,
+    /// Base seed; every run's seed derives from it, the experiment, the unit and the seed index
+    #[arg(long, default_value_t = 0)]
+    pub base_seed: u64,
+    /// Worker threads (runs go in parallel; 0 = one per core; at most the number of runs and 256)
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Where to write the recording [default: recordings/<binary>.rrd]
+    #[arg(long)]
+    pub recording: Option<PathBuf>,
+    /// Folder for result tables (`<out>/data/`) and summaries
+    #[arg(long, default_value = "analysis")]
+    pub out_dir: PathBuf,
+    /// A small budget that finishes in about a minute (fewer iterations and seeds)
+    #[arg(long)]
+    pub quick: bool,
+    /// Do not write a recording
+    #[arg(long)]
+    pub no_recording: bool,
+    /// Run only slice I of N of the jobs (1-based, e.g. 3/8: jobs 2, 10, 18, ...); slices share --out-dir
+    #[arg(long, default_value = "1/1", value_parser = parse_shard)]
+    pub shard: Shard,
+    /// Retrain runs that are already on disk (and replace results from another config) instead of resuming
+    #[arg(long)]
+    pub overwrite: bool,
+}
+
+fn parse_shard(s: &str) -> std::result::Result<Shard, String> {
+    s.parse::<Shard>().map_err(|e| e.to_string())
+}
+
+impl SweepArgs {
+    /// The defaults of every flag with results under `out_dir`, no recording
+    /// (tests, benchmarks and programs that build a sweep themselves).
+    pub fn defaults(out_dir: &Path) -> Self {
+        Self {
+            units: UnitKind::ALL.to_vec(),
+            seeds: 5,
+            base_seed: 0,
+            threads: 0,
+            recording: None,
+            out_dir: out_dir.to_path_buf(),
+            quick: false,
+            no_recording: true,
+            shard: Shard::WHOLE,
+            overwrite: false,
+        }
+    }
+
+    /// Checks the values that clap cannot: at least one unit and seed, and a
+    /// thread count no larger than the runs of the sweep (or [`MAX_THREADS`]).
+    pub fn check(&self) -> Result<()> {
+        if self.seeds == 0 {
+            return Err(DiscoError::invalid("seeds", 0, "must be at least 1"));
+        }
+        if self.units.is_empty() {
+            return Err(DiscoError::invalid("units", "(none)", "name at least one unit"));
+        }
+        let runs = self.units.len() * self.seeds;
+        if self.threads > runs.min(MAX_THREADS) {
+            return Err(DiscoError::invalid(
+                "threads",
+                self.threads,
+                format!("more threads than the {runs} runs of the sweep (or {MAX_THREADS}) would only idle"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Threads to use.
+    pub fn thread_count(&self) -> usize {
+        if self.threads > 0 {
+            self.threads
+        } else {
+            std::thread::available_parallelism().map_or(1, |n| n.get())
+        }
+    }
+}
+
+/// One run of a sweep.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Job {
+    /// The unit.
+    pub unit: UnitKind,
+    /// Seed index, 0-based.
+    pub seed_index: usize,
+    /// The run's own seed, derived from the base seed.
+    pub seed: u64,
+}
+
+/// The seed of run `seed_index` of `unit` in `experiment`'s sweep from `base_seed`.
+pub fn job_seed(experiment: &str, base_seed: u64, unit: UnitKind, seed_index: usize) -> u64 {
+    derive_seed(base_seed, &[experiment, unit.name(), &seed_index.to_string()])
+}
+
+/// The jobs of a sweep, units outer, seeds inner.
+pub fn jobs(experiment: &str, base_seed: u64, units: &[UnitKind], seeds: usize) -> Vec<Job> {
+    units
+        .iter()
+        .flat_map(|&unit| {
+            (0..seeds).map(move |k| Job {
+                unit,
+                seed_index: k,
+                seed: job_seed(experiment, base_seed, unit, k),
+            })
+        })
+        .collect()
+}
+
+/// Runs `f` on every job on `threads` workers; results come back in job order.
+pub fn run_parallel<T: Send>(
+    jobs: &[Job],
+    threads: usize,
+    f: impl Fn(&Job) -> Result<T> + Sync + Send,
+) -> Result<Vec<T>> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.max(1))
+        .build()
+        .map_err(|e| DiscoError::invalid("threads", threads, e.to_string()))?;
+    pool.install(|| jobs.par_iter().map(&f).collect())
+}
+
+/// Everything that defines a figure's sweep.
+#[derive(Debug, Clone)]
+pub struct Figure {
+    /// Binary name (`fig7_complex_matrix`): recording and table file names.
+    pub binary: &'static str,
+    /// Experiment name in tables (`complex_matrix`).
+    pub experiment: &'static str,
+    /// Title for the notebook page.
+    pub title: &'static str,
+    /// The paper's words for the figure (its description).
+    pub paper_words: &'static str,
+    /// What it trains on.
+    pub task: Arc<dyn Task>,
+    /// The trainer's hyperparameters, resolved and checked.
+    pub train: Checked<TrainConfig>,
+    /// EWMA weight for the smoothed amplitude (paper Fig. 8: 5e-5).
+    pub ewma_alpha: f64,
+    /// Episodes for the final protocol (observation x message) counts.
+    pub protocol_episodes: usize,
+}
+
+impl Figure {
+    /// A figure of `task` with `train` checked once (a bad task or value is an
+    /// error before anything is written).
+    pub fn new(
+        binary: &'static str,
+        experiment: &'static str,
+        (title, paper_words): (&'static str, &'static str),
+        task: Arc<dyn Task>,
+        train: TrainConfig,
+        protocol_episodes: usize,
+    ) -> Result<Self> {
+        task.check()?;
+        Ok(Self {
+            binary,
+            experiment,
+            title,
+            paper_words,
+            task,
+            train: train.checked()?,
+            ewma_alpha: EWMA_ALPHA,
+            protocol_episodes,
+        })
+    }
+
+    /// Everything a run's result depends on: the key of its record on disk
+    /// ([`crate::results`]). A run with the same key is never trained twice.
+    pub fn run_key(&self, job: &Job) -> RunKey {
+        serde_json::json!({
+            "binary": self.binary,
+            "experiment": self.experiment,
+            "unit": job.unit,
+            "seed_index": job.seed_index,
+            "seed": job.seed,
+            "task": self.task.to_json(),
+            "train": *self.train,
+            "ewma_alpha": self.ewma_alpha,
+            "protocol_episodes": self.protocol_episodes,
+        })
+    }
+}
+
+impl Serialize for Figure {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        let mut st = s.serialize_struct("Figure", 8)?;
+        st.serialize_field("binary", self.binary)?;
+        st.serialize_field("experiment", self.experiment)?;
+        st.serialize_field("title", self.title)?;
+        st.serialize_field("paper_words", self.paper_words)?;
+        st.serialize_field("task", &self.task.to_json())?;
+        st.serialize_field("train", &*self.train)?;
+        st.serialize_field("ewma_alpha", &self.ewma_alpha)?;
+        st.serialize_field("protocol_episodes", &self.protocol_episodes)?;
+        st.end()
+    }
+}
+
+/// A finished run.
+#[derive(Debug)]
+pub struct FinishedRun {
+    /// The job.
+    pub job: Job,
+    /// Its evaluation points.
+    pub points: Vec<EvalPoint>,
+    /// counts\[observation\]\[message\] as sent, from `protocol_episodes` evaluation episodes.
+    pub sent_codes: ndarray::Array2<u64>,
+    /// counts\[observation\]\[message\] as received, after the channel.
+    pub received_codes: ndarray::Array2<u64>,
+    /// The messages of the first evaluation episodes at each evaluation point
+    /// (rows: episode x agent, columns: bits), as the recording shows them.
+    pub eval_messages: Vec<ndarray::Array2<u8>>,
+    /// Wall time of the run (when it was trained).
+    pub seconds: f64,
+    /// Whether it was loaded from disk rather than trained by this sweep.
+    pub from_disk: bool,
+}
+
+/// The resolved configuration of a figure, as saved next to its results.
+#[derive(Debug, Serialize)]
+pub struct ResolvedConfig<'a> {
+    /// The figure.
+    pub figure: &'a Figure,
+    /// Units.
+    pub units: Vec<&'static str>,
+    /// Seeds per unit.
+    pub seeds: usize,
+    /// Base seed.
+    pub base_seed: u64,
+    /// Every run's seed.
+    pub jobs: &'a [Job],
+}
+
+/// The file stem of a run's outputs (`st-dru-seed3`).
+pub fn run_stem(job: &Job) -> String {
+    format!("{}-seed{}", job.unit, job.seed_index)
+}
+
+/// Where a figure's per-run records and tables go: `<out>/data/runs/<binary>/`.
+pub fn runs_dir(out_dir: &Path, binary: &str) -> PathBuf {
+    out_dir.join("data").join("runs").join(binary)
+}
+
+/// Where a figure's trained networks are saved: `<out>/data/networks/<binary>/`,
+/// one `<unit>-seed<k>.json` per run ([`crate::task::Trainer::save`]).
+pub fn networks_dir(out_dir: &Path, binary: &str) -> PathBuf {
+    out_dir.join("data").join("networks").join(binary)
+}
