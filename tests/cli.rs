@@ -2,33 +2,15 @@
 
 use std::fs;
 use std::io::BufReader;
-use std::path::Path;
 use std::process::Command;
 
 use rerun::external::re_log_encoding::Decoder;
 use rerun::external::re_log_types::LogMsg;
 
-/// A fresh folder (tempfile), removed when dropped; used as a path.
-struct Tmp(tempfile::TempDir);
+mod common;
 
-impl AsRef<Path> for Tmp {
-    fn as_ref(&self) -> &Path {
-        self.0.path()
-    }
-}
-
-impl std::ops::Deref for Tmp {
-    type Target = Path;
-    fn deref(&self) -> &Path {
-        self.0.path()
-    }
-}
-
-fn tmp(name: &str) -> Tmp {
-    Tmp(tempfile::Builder::new()
-        .prefix(&format!("disco-cli-{name}-"))
-        .tempdir()
-        .expect("a temporary folder"))
+fn tmp(name: &str) -> common::Tmp {
+    common::tmp(&format!("disco-cli-{name}"))
 }
 
 fn run(bin: &str, args: &[&str]) -> (bool, String, String) {

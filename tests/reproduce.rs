@@ -7,27 +7,10 @@ use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_reproduce");
 
-/// A fresh folder (tempfile), removed when dropped; used as a path.
-struct Tmp(tempfile::TempDir);
+mod common;
 
-impl AsRef<Path> for Tmp {
-    fn as_ref(&self) -> &Path {
-        self.0.path()
-    }
-}
-
-impl std::ops::Deref for Tmp {
-    type Target = Path;
-    fn deref(&self) -> &Path {
-        self.0.path()
-    }
-}
-
-fn tmp(name: &str) -> Tmp {
-    Tmp(tempfile::Builder::new()
-        .prefix(&format!("disco-repro-{name}-"))
-        .tempdir()
-        .expect("a temporary folder"))
+fn tmp(name: &str) -> common::Tmp {
+    common::tmp(&format!("disco-repro-{name}"))
 }
 
 /// A small sweep: two experiments, one unit and one baseline, two seeds.
