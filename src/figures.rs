@@ -27,7 +27,7 @@ use crate::task::train_run;
 pub fn comm_amplitude(table: &Path, recording: Option<&Path>, figures_dir: &Path) -> Result<String> {
     let df = crate::tables::read_runs(&[table.to_path_buf()])?;
     let curves = Curves::of(&df)?;
-    let mut units: Vec<UnitKind> = crate::tables::strings_of(&df, "unit")?
+    let mut units: Vec<UnitKind> = crate::tables::strings(&df, "unit")?
         .iter()
         .map(|u| UnitKind::from_name(u))
         .collect::<Result<_>>()?;

@@ -157,11 +157,7 @@ pub fn table_paths(dir: &Path) -> Result<Vec<PathBuf>> {
 }
 
 /// A string column's values (empty cells as "").
-pub fn strings_of(t: &DataFrame, name: &str) -> Result<Vec<String>> {
-    strings(t, name)
-}
-
-pub(crate) fn strings(t: &DataFrame, name: &str) -> Result<Vec<String>> {
+pub fn strings(t: &DataFrame, name: &str) -> Result<Vec<String>> {
     let c = t.column(name)?.str()?.clone();
     Ok((0..c.len()).map(|i| c.get(i).unwrap_or_default().to_string()).collect())
 }

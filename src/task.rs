@@ -75,8 +75,6 @@ pub trait Trainer: Send {
     fn protocol(&self, episodes: usize, rng: &mut Rng) -> Result<Protocol>;
     /// Writes the trained networks to `path` (JSON, atomically).
     fn save(&self, path: &Path) -> Result<()>;
-    /// The run's configuration.
-    fn config(&self) -> &TrainConfig;
 }
 
 /// An environment with its message size and channel: what a figure trains on.

@@ -145,10 +145,6 @@ impl Trainer for CoinTrainer {
         let json = serde_json::json!({ "logits": self.logits, "w": self.w, "c": self.c });
         disco::tables::write_json(path, &json)
     }
-
-    fn config(&self) -> &TrainConfig {
-        &self.cfg
-    }
 }
 
 impl Task for CoinGame {

@@ -536,10 +536,6 @@ impl Trainer for MatrixTrainer {
     fn save(&self, path: &std::path::Path) -> Result<()> {
         crate::tables::write_json(path, &self.to_saved())
     }
-
-    fn config(&self) -> &TrainConfig {
-        &self.cfg
-    }
 }
 
 impl Task for MatrixSetup {

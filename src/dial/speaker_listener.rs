@@ -529,10 +529,6 @@ impl Trainer for SlTrainer {
             },
         )
     }
-
-    fn config(&self) -> &TrainConfig {
-        &self.cfg
-    }
 }
 
 impl Task for SlSetup {
