@@ -106,7 +106,7 @@ macro_rules! hyperparameters {
         pub struct TrainArgs {
             $(
                 $(#[doc = $doc])+
-                #[arg(long = $flag, help = concat!($($doc),+, " [default: ", $shown, "]"))]
+                #[arg(long = $flag, help = concat!($($doc),+, " [default: ", $shown, "]").trim_start())]
                 pub $field: Option<$ty>,
             )+
         }
