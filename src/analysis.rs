@@ -252,11 +252,16 @@ pub fn table4_rows(all: DataFrame) -> Result<Vec<Table4Row>> {
 /// the standard deviation (ddof 1; 0 for one seed) over the seeds of a unit.
 #[derive(Debug, Clone)]
 pub struct Curves {
-    frame: DataFrame,
+    /// (unit, column) -> the curve.
+    curves: std::collections::BTreeMap<(String, &'static str), Curve>,
 }
 
+/// (iteration, mean, std) points of one curve, by iteration.
+pub type Curve = Vec<(usize, f64, f64)>;
+
 impl Curves {
-    /// The curves of a frame of runs ([`read_runs`]).
+    /// The curves of a frame of runs ([`read_runs`]): one polars group_by,
+    /// read out once.
     pub fn of(df: &DataFrame) -> Result<Self> {
         let mut aggs = Vec::new();
         for m in METRICS {
@@ -275,22 +280,30 @@ impl Curves {
             .agg(aggs)
             .sort(["unit", ITERATION], SortMultipleOptions::default())
             .collect()?;
-        Ok(Self { frame })
+        let units = strings(&frame, "unit")?;
+        let its = floats(&frame, ITERATION)?;
+        let mut curves = std::collections::BTreeMap::new();
+        for m in METRICS {
+            let means = floats(&frame, &format!("{}_mean", m.column))?;
+            let sds = floats(&frame, &format!("{}_std", m.column))?;
+            for i in 0..units.len() {
+                curves
+                    .entry((units[i].clone(), m.column))
+                    .or_insert_with(Vec::new)
+                    .push((its[i] as usize, means[i], sds[i]));
+            }
+        }
+        Ok(Self { curves })
     }
 
-    /// (iteration, mean, std) of `column` for `unit`, by iteration; empty for a unit without runs.
-    pub fn get(&self, unit: &str, column: &str) -> Vec<(usize, f64, f64)> {
-        let pick = || -> Result<Vec<(usize, f64, f64)>> {
-            let units = strings(&self.frame, "unit")?;
-            let its = floats(&self.frame, ITERATION)?;
-            let means = floats(&self.frame, &format!("{column}_mean"))?;
-            let sds = floats(&self.frame, &format!("{column}_std"))?;
-            Ok((0..units.len())
-                .filter(|&i| units[i] == unit)
-                .map(|i| (its[i] as usize, means[i], sds[i]))
-                .collect())
-        };
-        pick().unwrap_or_default()
+    /// (iteration, mean, std) of `column` for `unit`, by iteration; empty for a
+    /// unit without runs (or a column that is not a metric of the schema).
+    pub fn get(&self, unit: &str, column: &str) -> Curve {
+        self.curves
+            .iter()
+            .find(|((u, c), _)| u == unit && *c == column)
+            .map(|(_, v)| v.clone())
+            .unwrap_or_default()
     }
 }
 

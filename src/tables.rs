@@ -247,6 +247,9 @@ fn check_scanned(df: &DataFrame, paths: &[PathBuf]) -> Result<()> {
     };
     for name in columns().into_iter().filter(|&c| c != "train_return") {
         let c = df.column(name)?;
+        if c.null_count() == 0 {
+            continue;
+        }
         if let Some(i) = (0..c.len()).find(|&i| c.get(i).is_ok_and(|v| v.is_null())) {
             return Err(malformed(&files[i], format!("column `{name}` has empty cells")));
         }
