@@ -17,6 +17,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::discretize::UnitParams;
+use crate::dqn::{LossKind, Regime};
 use crate::error::{DiscoError, Result};
 use crate::nn::OptimizerKind;
 
@@ -112,8 +113,13 @@ macro_rules! hyperparameters {
         }
 
         impl TrainArgs {
-            /// Applies the flags that were given onto `cfg`.
+            /// Applies the flags that were given onto `cfg`: `--regime` first
+            /// (it sets its own defaults, [`TrainConfig::set_regime`]), then
+            /// every other flag given, so a flag always wins over a regime's default.
             pub fn apply(&self, cfg: &mut TrainConfig) {
+                if let Some(r) = self.regime {
+                    cfg.set_regime(r);
+                }
                 $( if let Some(v) = self.$field.clone() { cfg.$field = v; } )+
             }
         }
@@ -132,8 +138,14 @@ macro_rules! hyperparameters {
 }
 
 hyperparameters! {
-    /// Training iterations (one batch of episodes and one gradient step each; one environment step for multi-step environments)
+    /// Training regime: dial (DIAL's own: a fresh batch of episodes per gradient step on the Matrix games, one step and one update on the speaker-listener) or rllib (RLlib 1.x's DQN: prioritized replay, double Q, dueling head, Huber loss, hard target copies, and RLlib's defaults for every flag not given)
+    regime: Regime = Regime::Dial, "regime", "dial", any;
+    /// Training iterations (dial: one batch of episodes and one gradient step each, one environment step for multi-step environments; rllib: --timesteps-per-iteration environment timesteps)
     iterations: usize = 100_000, "iterations", "the figure's budget, read off the paper", positive;
+    /// Environment timesteps per training iteration (RLlib's train()), rllib regime
+    timesteps_per_iteration: usize = 4, "timesteps-per-iteration", "4", positive;
+    /// Environment timesteps sampled per replay update (RLlib's rollout fragment; with --batch, RLlib's ratio of replayed to sampled transitions), rllib regime
+    rollout_fragment: usize = 4, "rollout-fragment", "4", positive;
     /// Episodes per training batch (DIAL: 32 parallel episodes; replayed transitions per update in multi-step environments)
     batch: usize = 32, "batch", "32", positive;
     /// Optimizer for both networks
@@ -146,12 +158,14 @@ hyperparameters! {
     c_hidden: usize = 64, "c-hidden", "64", positive;
     /// Hidden width of the A-Net's two hidden layers
     a_hidden: usize = 64, "a-hidden", "64", positive;
-    /// Exploration epsilon at iteration 0
+    /// Plain L2 weight decay: weight-decay x theta added to each gradient (after the clip), 0 disables
+    weight_decay: f32 = 0.0, "weight-decay", "0", non_negative;
+    /// Exploration epsilon at the start
     eps_start: f32 = 1.0, "eps-start", "1.0", probability;
     /// Exploration epsilon after the decay
-    eps_end: f32 = 0.05, "eps-end", "0.05", probability;
-    /// Iterations over which epsilon decays linearly from start to end
-    eps_decay: usize = 5_000, "eps-decay", "5000", any;
+    eps_end: f32 = 0.05, "eps-end", "0.05 (rllib: 0.02)", probability;
+    /// Steps over which epsilon decays linearly from start to end: iterations in the dial regime, environment timesteps in the rllib regime
+    eps_decay: usize = 5_000, "eps-decay", "5000 (rllib: 10000 timesteps)", any;
     /// Standard deviation of the DRU / ST-DRU noise
     sigma: f32 = 2.0, "sigma", "2", finite_positive;
     /// Gumbel-Softmax temperature for GS / ST-GS
@@ -164,10 +178,22 @@ hyperparameters! {
     gamma: f32 = 0.95, "gamma", "0.95", probability;
     /// Soft target-update weight tau (paper Eq. 3), multi-step environments
     target_tau: f32 = 0.01, "target-tau", "0.01", unit_interval;
-    /// Replay buffer capacity in transitions, multi-step environments
+    /// Copy the online networks into the target networks every this many environment timesteps (0: the soft update with --target-tau after every update), multi-step environments
+    target_update_every: usize = 0, "target-update-every", "0 (rllib: 500)", any;
+    /// Double-Q targets: the online network picks the next action, the target network values it (multi-step environments; the one-step Matrix games do not bootstrap)
+    double_q: bool = false, "double-q", "false (rllib: true)", any;
+    /// Hidden width of each stream of a dueling Q head, Q = V + A - mean(A) (0: a plain linear output layer)
+    dueling: usize = 0, "dueling", "0 (rllib: 256)", any;
+    /// TD loss: mse (squared error) or huber (delta 1, the error's gradient clipped at 1)
+    loss: LossKind = LossKind::Mse, "loss", "mse (rllib: huber)", any;
+    /// Replay buffer capacity in transitions (joint episodes on the Matrix games), replay regimes
     replay: usize = 50_000, "replay", "50000", positive;
-    /// Transitions collected before the first update, multi-step environments (at most --replay)
+    /// Transitions collected before the first update, replay regimes (at most --replay)
     learning_starts: usize = 1_000, "learning-starts", "1000", any;
+    /// Prioritized replay exponent alpha, draws by p^alpha (0: uniform replay)
+    prioritized_alpha: f32 = 0.0, "prioritized-alpha", "0 (rllib: 0.6)", non_negative;
+    /// Prioritized replay importance-weight exponent beta
+    prioritized_beta: f32 = 0.4, "prioritized-beta", "0.4", probability;
     /// Messages drawn per sender observation for the message entropy and speaker consistency at each evaluation
     metric_draws: usize = 4, "metric-draws", "4", positive;
     /// Receiver contexts averaged for the causal influence at each evaluation
@@ -200,6 +226,56 @@ impl TrainConfig {
             ));
         }
         self.unit_params().check()
+    }
+
+    /// Sets the regime and the values it brings (the module doc of
+    /// [`crate::dqn`]). `dial` restores our defaults; `rllib` takes RLlib
+    /// 1.x's DQN defaults (spec, "Where the paper is silent"): Adam lr 5e-4
+    /// (eps 1e-8, as ours), gradient clip 40, train batch 32, epsilon 1.0 ->
+    /// 0.02 over 10,000 timesteps, a 50,000-transition prioritized buffer
+    /// (alpha 0.6, beta 0.4) learning after 1,000 timesteps, double Q, a
+    /// dueling head of 256, the Huber loss, gamma 0.99, the target copied
+    /// every 500 timesteps, rollout fragments of 4. Budgets, evaluation,
+    /// network widths, the units' sigma and tau and the metrics stay.
+    pub fn set_regime(&mut self, regime: Regime) {
+        let d = TrainConfig::default();
+        let base = match regime {
+            Regime::Dial => d,
+            Regime::Rllib => TrainConfig {
+                regime: Regime::Rllib,
+                optimizer: OptimizerKind::Adam,
+                lr: 5e-4,
+                grad_clip: 40.0,
+                batch: 32,
+                eps_start: 1.0,
+                eps_end: 0.02,
+                eps_decay: 10_000,
+                replay: 50_000,
+                learning_starts: 1_000,
+                prioritized_alpha: 0.6,
+                prioritized_beta: 0.4,
+                double_q: true,
+                dueling: 256,
+                loss: LossKind::Huber,
+                gamma: 0.99,
+                target_update_every: 500,
+                timesteps_per_iteration: 4,
+                rollout_fragment: 4,
+                ..d
+            },
+        };
+        *self = TrainConfig {
+            iterations: self.iterations,
+            eval_every: self.eval_every,
+            eval_episodes: self.eval_episodes,
+            c_hidden: self.c_hidden,
+            a_hidden: self.a_hidden,
+            sigma: self.sigma,
+            tau: self.tau,
+            metric_draws: self.metric_draws,
+            metric_contexts: self.metric_contexts,
+            ..base
+        };
     }
 
     /// Validates the config into the form trainers take.
@@ -293,7 +369,17 @@ mod tests {
         }
         let cli = Cli::parse_from([
             "x",
+            "--regime=dial",
             "--iterations=7",
+            "--timesteps-per-iteration=8",
+            "--rollout-fragment=2",
+            "--weight-decay=0.01",
+            "--target-update-every=31",
+            "--double-q=true",
+            "--dueling=37",
+            "--loss=huber",
+            "--prioritized-alpha=0.7",
+            "--prioritized-beta=0.6",
             "--batch=3",
             "--optimizer=rmsprop",
             "--lr=0.5",
@@ -317,6 +403,16 @@ mod tests {
         let mut c = TrainConfig::default();
         cli.train.apply(&mut c);
         let want = TrainConfig {
+            regime: Regime::Dial,
+            timesteps_per_iteration: 8,
+            rollout_fragment: 2,
+            weight_decay: 0.01,
+            target_update_every: 31,
+            double_q: true,
+            dueling: 37,
+            loss: LossKind::Huber,
+            prioritized_alpha: 0.7,
+            prioritized_beta: 0.6,
             iterations: 7,
             batch: 3,
             optimizer: OptimizerKind::Rmsprop,
@@ -339,6 +435,41 @@ mod tests {
             metric_contexts: 29,
         };
         assert_eq!(c, want);
+    }
+
+    /// `--regime rllib` brings RLlib 1.x's DQN defaults, keeps the figure's
+    /// budget, widths and units, and loses to every flag given beside it;
+    /// `--regime dial` restores ours.
+    #[test]
+    fn regime_sets_its_defaults_and_flags_win() {
+        use clap::Parser;
+        #[derive(clap::Parser)]
+        struct Cli {
+            #[command(flatten)]
+            train: TrainArgs,
+        }
+        let figure = TrainConfig {
+            iterations: 30_000,
+            eval_every: 50,
+            sigma: 1.5,
+            ..TrainConfig::default()
+        };
+        let mut c = figure.clone();
+        Cli::parse_from(["x", "--regime=rllib", "--lr=1e-3"])
+            .train
+            .apply(&mut c);
+        assert_eq!(c.regime, Regime::Rllib);
+        assert_eq!((c.lr, c.grad_clip, c.eps_end, c.eps_decay), (1e-3, 40.0, 0.02, 10_000));
+        assert_eq!(
+            (c.prioritized_alpha, c.prioritized_beta, c.double_q, c.dueling),
+            (0.6, 0.4, true, 256)
+        );
+        assert_eq!((c.loss, c.gamma, c.target_update_every), (LossKind::Huber, 0.99, 500));
+        assert_eq!((c.iterations, c.eval_every, c.sigma), (30_000, 50, 1.5));
+        c.check().unwrap();
+        let mut back = c.clone();
+        back.set_regime(Regime::Dial);
+        assert_eq!(back, figure);
     }
 
     #[test]

@@ -11,7 +11,8 @@
 //! | module | owns |
 //! |---|---|
 //! | [`discretize`] | the five units (DRU, STE, GS, ST-DRU, ST-GS) and two baselines (no-comm, continuous): train forward, surrogate backward, eval forward |
-//! | [`nn`] | linear layers, one-hot gathers, the two-input network, Adam and RMSprop, target updates |
+//! | [`nn`] | linear layers, one-hot gathers, the two-input network (plain or dueling head), Adam, RMSprop and SGD, target updates |
+//! | [`dqn`] | the training regimes' DQN mechanisms: TD losses, double-Q targets, prioritized replay, the target schedule |
 //! | [`env`](mod@env) | the environments (`MatrixGame`, `SpeakerListener`), PettingZoo-style parallel API |
 //! | [`channel`] | what happens to a message between sender and receiver (identity, bit flips, cut) |
 //! | [`task`] | the trainer interface (`Task`, `Trainer`) and the one training loop |
@@ -44,6 +45,7 @@ pub mod cli;
 pub mod config;
 pub mod dial;
 pub mod discretize;
+pub mod dqn;
 pub mod env;
 pub mod error;
 pub mod experiment;

@@ -189,7 +189,11 @@ impl InputSpec {
 }
 
 /// A network's shape: `relu(enc(obs) + W_m msg + b0)` of width `hidden[0]`, then
-/// linear layers through the rest of `hidden` (ReLU between) to `out`.
+/// linear layers through the rest of `hidden` (ReLU between) to `out`; or, with
+/// `dueling > 0`, the last hidden layer (after its ReLU) feeds a dueling head
+/// (Wang et al. 2016, RLlib's DQN): an advantage stream `relu(. W + b) -> out`
+/// and a value stream `relu(. W + b) -> 1`, each with one hidden layer of width
+/// `dueling`, combined as `Q = V + A - mean(A)`.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct NetSpec {
     /// The observation input.
@@ -200,6 +204,96 @@ pub struct NetSpec {
     pub hidden: Vec<usize>,
     /// Output width.
     pub out: usize,
+    /// Hidden width of each stream of a dueling head (0: a plain linear output layer).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub dueling: usize,
+}
+
+fn is_zero(v: &usize) -> bool {
+    *v == 0
+}
+
+/// The dueling head's four layers (see [`NetSpec`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+struct Dueling {
+    adv_hidden: Linear,
+    adv_out: Linear,
+    val_hidden: Linear,
+    val_out: Linear,
+}
+
+/// The dueling head's activations: each stream's hidden layer (after its ReLU).
+#[derive(Debug, Clone)]
+struct DuelingCache {
+    adv: Array2<f32>,
+    val: Array2<f32>,
+}
+
+impl Dueling {
+    fn alloc(off: &mut usize, features: usize, width: usize, out: usize) -> Self {
+        Self {
+            adv_hidden: Linear::alloc(off, features, width, true),
+            adv_out: Linear::alloc(off, width, out, true),
+            val_hidden: Linear::alloc(off, features, width, true),
+            val_out: Linear::alloc(off, width, 1, true),
+        }
+    }
+
+    fn init(&self, p: &mut [f32], rng: &mut Rng) {
+        for l in [self.adv_hidden, self.adv_out, self.val_hidden, self.val_out] {
+            l.init(p, l.n_in, rng);
+        }
+    }
+
+    fn stream(hidden: &Linear, out: &Linear, p: &[f32], x: ArrayView2<f32>) -> (Array2<f32>, Array2<f32>) {
+        let mut h = Array2::zeros((x.nrows(), hidden.n_out));
+        hidden.forward_into(p, x, &mut h, false);
+        h.mapv_inplace(|v| v.max(0.0));
+        let mut y = Array2::zeros((x.nrows(), out.n_out));
+        out.forward_into(p, h.view(), &mut y, false);
+        (h, y)
+    }
+
+    /// Q = V + A - mean(A), row by row.
+    fn forward(&self, p: &[f32], x: ArrayView2<f32>) -> (Array2<f32>, DuelingCache) {
+        let (adv, mut q) = Self::stream(&self.adv_hidden, &self.adv_out, p, x);
+        let (val, v) = Self::stream(&self.val_hidden, &self.val_out, p, x);
+        for (mut row, vr) in q.rows_mut().into_iter().zip(v.rows()) {
+            let mean = row.sum() / row.len() as f32;
+            row.mapv_inplace(|a| vr[0] + a - mean);
+        }
+        (q, DuelingCache { adv, val })
+    }
+
+    /// From dL/dQ: dL/dA = dQ - mean(dQ) and dL/dV = sum(dQ) per row, then back
+    /// through both streams; returns dL/dx, the sum of the two streams' parts.
+    fn backward(
+        &self,
+        p: &[f32],
+        x: ArrayView2<f32>,
+        cache: &DuelingCache,
+        dq: ArrayView2<f32>,
+        g: &mut [f32],
+    ) -> Array2<f32> {
+        let mut da = dq.to_owned();
+        let mut dv = Array2::zeros((dq.nrows(), 1));
+        for (mut row, mut dvr) in da.rows_mut().into_iter().zip(dv.rows_mut()) {
+            let sum = row.sum();
+            let mean = sum / row.len() as f32;
+            row.mapv_inplace(|d| d - mean);
+            dvr[0] = sum;
+        }
+        let mut dx = Array2::zeros((x.nrows(), x.ncols()));
+        for (hidden, out, h, d) in [
+            (&self.adv_hidden, &self.adv_out, &cache.adv, da),
+            (&self.val_hidden, &self.val_out, &cache.val, dv),
+        ] {
+            let mut dh = out.backward(p, h.view(), d.view(), g, true).expect("asked for dx");
+            relu_backward(&mut dh, h);
+            dx += &hidden.backward(p, x, dh.view(), g, true).expect("asked for dx");
+        }
+        dx
+    }
 }
 
 /// A batch of observations.
@@ -235,6 +329,8 @@ pub struct Net {
     msg: Option<Linear>,
     b0: usize,
     trunk: Vec<Linear>,
+    #[serde(default)]
+    dueling: Option<Dueling>,
     /// The parameters, flat.
     pub params: Vec<f32>,
 }
@@ -244,8 +340,10 @@ pub struct Net {
 pub struct NetCache {
     obs: Obs,
     msg: Option<Array2<f32>>,
-    /// Post-ReLU activations feeding each trunk layer.
+    /// Post-ReLU activations feeding each trunk layer (and, with a dueling
+    /// head, the head's input last).
     acts: Vec<Array2<f32>>,
+    head: Option<DuelingCache>,
 }
 
 impl NetCache {
@@ -283,16 +381,21 @@ impl Net {
         off += h0;
         let mut trunk = Vec::new();
         let mut widths = spec.hidden.clone();
-        widths.push(spec.out);
+        if spec.dueling == 0 {
+            widths.push(spec.out);
+        }
         for w in widths.windows(2) {
             trunk.push(Linear::alloc(&mut off, w[0], w[1], true));
         }
+        let features = *spec.hidden.last().expect("checked: at least one hidden layer");
+        let dueling = (spec.dueling > 0).then(|| Dueling::alloc(&mut off, features, spec.dueling, spec.out));
         let mut net = Self {
             spec,
             encoder,
             msg,
             b0,
             trunk,
+            dueling,
             params: vec![0.0; off],
         };
         net.init(rng);
@@ -312,6 +415,9 @@ impl Net {
         fill_uniform(&mut p[self.b0..self.b0 + self.spec.hidden[0]], fan0, rng);
         for l in &self.trunk {
             l.init(p, l.n_in, rng);
+        }
+        if let Some(d) = &self.dueling {
+            d.init(p, rng);
         }
     }
 
@@ -352,7 +458,12 @@ impl Net {
         }
         z.mapv_inplace(|v| v.max(0.0));
         let mut acts = vec![z];
-        let last = self.trunk.len() - 1;
+        // Without a dueling head the trunk's last layer is the output (no ReLU).
+        let last = if self.dueling.is_some() {
+            self.trunk.len()
+        } else {
+            self.trunk.len() - 1
+        };
         let mut out = None;
         for (i, l) in self.trunk.iter().enumerate() {
             let x = acts.last().expect("at least one activation");
@@ -365,7 +476,16 @@ impl Net {
                 out = Some(y);
             }
         }
-        (out.expect("trunk has a last layer"), NetCache { obs, msg, acts })
+        let mut head = None;
+        if let Some(d) = &self.dueling {
+            let (q, c) = d.forward(p, acts.last().expect("at least one activation").view());
+            out = Some(q);
+            head = Some(c);
+        }
+        (
+            out.expect("trunk or head has a last layer"),
+            NetCache { obs, msg, acts, head },
+        )
     }
 
     /// Forward without keeping a cache (evaluation).
@@ -383,7 +503,15 @@ impl Net {
         want_dmsg: bool,
     ) -> Option<Array2<f32>> {
         let p = &self.params;
-        let mut d = dout.to_owned();
+        let mut d = match (&self.dueling, &cache.head) {
+            (Some(head), Some(hc)) => {
+                let features = cache.acts.last().expect("at least one activation");
+                let mut d = head.backward(p, features.view(), hc, dout, g);
+                relu_backward(&mut d, features);
+                d
+            }
+            _ => dout.to_owned(),
+        };
         for (i, l) in self.trunk.iter().enumerate().rev() {
             let x = &cache.acts[i];
             let dx = l.backward(p, x.view(), d.view(), g, true).expect("asked for dx");
@@ -492,6 +620,8 @@ pub enum OptimizerKind {
     Adam,
     /// RMSprop (alpha 0.99, eps 1e-8), DIAL's optimizer.
     Rmsprop,
+    /// Plain stochastic gradient descent (no momentum).
+    Sgd,
 }
 
 /// An optimizer's state for one flat parameter vector.
@@ -515,6 +645,11 @@ pub enum Optimizer {
         /// Running mean of squared gradients.
         v: Vec<f32>,
     },
+    /// Plain SGD: params -= lr * g.
+    Sgd {
+        /// Learning rate.
+        lr: f32,
+    },
 }
 
 impl Optimizer {
@@ -528,6 +663,7 @@ impl Optimizer {
                 t: 0,
             },
             OptimizerKind::Rmsprop => Optimizer::Rmsprop { lr, v: vec![0.0; n] },
+            OptimizerKind::Sgd => Optimizer::Sgd { lr },
         }
     }
 
@@ -549,6 +685,10 @@ impl Optimizer {
             Optimizer::Rmsprop { lr, v } => {
                 let lr = *lr;
                 dispatch_simd(|| rmsprop_kernel(lr, params, g, v));
+            }
+            Optimizer::Sgd { lr } => {
+                let lr = *lr;
+                dispatch_simd(|| params.iter_mut().zip(g).for_each(|(p, &gi)| *p -= lr * gi));
             }
         }
     }
@@ -635,8 +775,19 @@ mod tests {
     fn params_of(spec: &NetSpec) -> usize {
         let h0 = spec.hidden[0];
         let mut widths = spec.hidden.clone();
-        widths.push(spec.out);
-        spec.input.width() * h0 + spec.msg_in * h0 + h0 + widths.windows(2).map(|w| w[0] * w[1] + w[1]).sum::<usize>()
+        let d = spec.dueling;
+        let head = if d == 0 {
+            widths.push(spec.out);
+            0
+        } else {
+            let f = *spec.hidden.last().unwrap();
+            (f * d + d) + (d * spec.out + spec.out) + (f * d + d) + (d + 1)
+        };
+        spec.input.width() * h0
+            + spec.msg_in * h0
+            + h0
+            + widths.windows(2).map(|w| w[0] * w[1] + w[1]).sum::<usize>()
+            + head
     }
 
     /// The initialisation (ndarray-rand) draws U(-b, b), b = 1/sqrt(fan_in),
@@ -651,6 +802,7 @@ mod tests {
             msg_in: 0,
             hidden: vec![64],
             out: 8,
+            dueling: 0,
         };
         let a = Net::new(spec.clone(), &mut rng_from_seed(3)).unwrap();
         let b = Net::new(spec.clone(), &mut rng_from_seed(3)).unwrap();
@@ -744,9 +896,11 @@ mod tests {
         // finite difference is not a derivative; such parameters are skipped (and counted).
         let pattern = |net: &Net| -> Vec<bool> {
             let (_, cache) = net.forward(obs.clone(), msg.clone());
+            let head = cache.head.iter().flat_map(|h| [&h.adv, &h.val]);
             cache
                 .acts
                 .iter()
+                .chain(head)
                 .flat_map(|a| a.iter().map(|&v| v > 0.0).collect::<Vec<_>>())
                 .collect()
         };
@@ -810,10 +964,63 @@ mod tests {
             msg_in: 4,
             hidden: vec![5, 4],
             out: 2,
+            dueling: 0,
         };
         let obs = Obs::Index(vec![0, 3, 5, 3, 1]);
         let msg = Array2::from_shape_fn((5, 4), |(i, j)| ((i + 2 * j) % 3) as f32 * 0.5);
         check_net(spec, obs, Some(msg));
+    }
+
+    /// The dueling head's backward (both streams, the mean-advantage
+    /// subtraction) and the trunk below it, against finite differences.
+    #[test]
+    fn dueling_net_matches_finite_differences() {
+        for hidden in [vec![5], vec![5, 4]] {
+            let spec = NetSpec {
+                input: InputSpec::OneHot(6),
+                msg_in: 3,
+                hidden,
+                out: 3,
+                dueling: 7,
+            };
+            let obs = Obs::Index(vec![0, 3, 5, 3, 1]);
+            let msg = Array2::from_shape_fn((5, 3), |(i, j)| ((i + 2 * j) % 3) as f32 * 0.5);
+            check_net(spec, obs, Some(msg));
+        }
+    }
+
+    /// Q = V + A - mean(A): the advantage stream's output alone, read off with
+    /// the value stream's output layer zeroed, has a row mean of 0 in Q; and
+    /// adding a constant to every advantage (the output bias) changes no Q.
+    #[test]
+    fn dueling_head_subtracts_the_mean_advantage() {
+        let spec = NetSpec {
+            input: InputSpec::Dense(2),
+            msg_in: 0,
+            hidden: vec![4],
+            out: 3,
+            dueling: 5,
+        };
+        let mut net = Net::new(spec, &mut rng_from_seed(3)).unwrap();
+        let x = Obs::Dense(Array2::from_shape_fn((4, 2), |(i, j)| i as f32 - j as f32 * 0.5));
+        let d = net.dueling.unwrap();
+        let vo = d.val_out;
+        for i in vo.w..vo.w + vo.n_in + 1 {
+            net.params[i] = 0.0;
+        }
+        let q = net.predict(x.clone(), None);
+        for row in q.rows() {
+            assert!(row.sum().abs() < 1e-5, "{row}");
+        }
+        let b = d.adv_out.b.unwrap();
+        let before = net.predict(x.clone(), None);
+        for i in b..b + 3 {
+            net.params[i] += 1.5;
+        }
+        let after = net.predict(x, None);
+        for (a, b) in before.iter().zip(after.iter()) {
+            assert!((a - b).abs() < 1e-5);
+        }
     }
 
     #[test]
@@ -823,6 +1030,7 @@ mod tests {
             msg_in: 0,
             hidden: vec![6],
             out: 3,
+            dueling: 0,
         };
         let obs = Obs::Dense(Array2::from_shape_fn((4, 3), |(i, j)| {
             (i as f32 - 1.5) * 0.7 + j as f32 * 0.2
@@ -888,6 +1096,7 @@ mod tests {
             msg_in: 0,
             hidden: vec![3],
             out: 1,
+            dueling: 0,
         };
         let online = Net::new(spec.clone(), &mut rng).unwrap();
         let mut target = Net::new(spec, &mut rng).unwrap();
@@ -924,6 +1133,7 @@ mod tests {
             msg_in: 3,
             hidden: vec![4, 4],
             out: 2,
+            dueling: 0,
         };
         let net = Net::new(spec, &mut rng).unwrap();
         let json = serde_json::to_string(&net.to_saved()).unwrap();
@@ -947,6 +1157,7 @@ mod tests {
             msg_in: 0,
             hidden: vec![],
             out: 2,
+            dueling: 0,
         };
         assert!(Net::new(spec, &mut rng).is_err());
     }

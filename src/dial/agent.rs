@@ -17,6 +17,7 @@ pub struct Learner {
     /// The network.
     pub net: Net,
     opt: Optimizer,
+    weight_decay: f32,
     /// dL/dtheta, accumulated by backward passes since the last step.
     pub grad: Vec<f32>,
 }
@@ -27,6 +28,7 @@ impl Learner {
         let net = Net::new(spec, rng)?;
         Ok(Self {
             opt: Optimizer::new(cfg.optimizer, cfg.lr, net.n_params()),
+            weight_decay: cfg.weight_decay,
             grad: net.zero_grad(),
             net,
         })
@@ -37,10 +39,19 @@ impl Learner {
         self.grad.iter_mut().for_each(|g| *g = 0.0);
     }
 
-    /// Clips the gradient's norm (0: no clipping) and takes one optimizer step.
+    /// Clips the gradient's norm (0: no clipping), adds the L2 weight decay
+    /// `weight_decay * theta` (as PyTorch's optimizers do, after the clip) and
+    /// takes one optimizer step.
     pub fn step(&mut self, clip: f32) {
         if clip > 0.0 {
             clip_grad_norm(&mut self.grad, clip);
+        }
+        if self.weight_decay > 0.0 {
+            let wd = self.weight_decay;
+            self.grad
+                .iter_mut()
+                .zip(&self.net.params)
+                .for_each(|(g, &p)| *g += wd * p);
         }
         self.opt.step(&mut self.net.params, &self.grad);
     }

@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::channel::Channel;
 use crate::config::{Checked, TrainConfig};
 use crate::discretize::{DiscretizationUnit, UnitKind};
+use crate::dqn::{Regime, ReplaySampler};
 use crate::env::MatrixGame;
 use crate::error::{DiscoError, Result};
 use crate::metrics::CommMetrics;
@@ -129,17 +130,88 @@ pub struct MatrixTrainer {
     iteration: usize,
     /// For receiving row r and slot s: the sending row.
     recv_src: Vec<usize>,
+    /// The rllib regime's replay of whole (one-step) episodes.
+    replay: Option<EpisodeReplay>,
+}
+
+/// The rllib regime's replay buffer: one slot per sampled episode (a joint
+/// step of all N agents: their numbers and actions; the reward follows from
+/// them). Messages are not stored: an update recomputes them from the numbers,
+/// with fresh unit noise, so the receivers' loss still reaches the senders.
+#[derive(Debug)]
+struct EpisodeReplay {
+    agents: usize,
+    cap: usize,
+    next: usize,
+    len: usize,
+    numbers: Vec<usize>,
+    actions: Vec<usize>,
+    sampler: ReplaySampler,
+    /// Environment timesteps (episodes) sampled so far.
+    timesteps: usize,
+}
+
+impl EpisodeReplay {
+    fn new(agents: usize, cfg: &TrainConfig) -> Self {
+        Self {
+            agents,
+            cap: cfg.replay,
+            next: 0,
+            len: 0,
+            numbers: vec![0; cfg.replay * agents],
+            actions: vec![0; cfg.replay * agents],
+            sampler: ReplaySampler::new(cfg.replay, cfg.prioritized_alpha, cfg.prioritized_beta),
+            timesteps: 0,
+        }
+    }
+
+    fn push(&mut self, numbers: &[usize], actions: &[usize]) {
+        let n = self.agents;
+        let i = self.next;
+        self.numbers[i * n..(i + 1) * n].copy_from_slice(numbers);
+        self.actions[i * n..(i + 1) * n].copy_from_slice(actions);
+        self.sampler.stored(i);
+        self.next = (self.next + 1) % self.cap;
+        self.len = (self.len + 1).min(self.cap);
+    }
+
+    /// The numbers and actions of the given slots, episode after episode.
+    fn gather(&self, slots: &[usize]) -> (Vec<usize>, Vec<usize>) {
+        let n = self.agents;
+        let mut numbers = Vec::with_capacity(slots.len() * n);
+        let mut actions = Vec::with_capacity(slots.len() * n);
+        for &s in slots {
+            numbers.extend_from_slice(&self.numbers[s * n..(s + 1) * n]);
+            actions.extend_from_slice(&self.actions[s * n..(s + 1) * n]);
+        }
+        (numbers, actions)
+    }
+}
+
+/// How the actions of a forward-backward batch are chosen.
+enum Act<'a> {
+    /// Epsilon-greedy on the batch's own Q-values (the dial regime).
+    Explore(f32),
+    /// As stored in the replay buffer, each episode's loss weighted (importance weights).
+    Replayed { actions: &'a [usize], weights: &'a [f32] },
 }
 
 /// What one training iteration measured.
 #[derive(Debug, Clone, Copy)]
 pub struct IterStats {
-    /// Mean TD loss.
-    pub loss: f64,
-    /// Mean |x|.
+    /// Mean TD loss of its (last) update: `None` while a replay buffer fills.
+    pub loss: Option<f64>,
+    /// Mean |x| of that update's messages.
     pub amplitude: f64,
-    /// Mean team return of the batch (with exploration).
+    /// Mean team return of the episodes it sampled (with exploration).
     pub mean_return: f64,
+}
+
+/// What one forward-backward pass measured: its statistics and, per episode,
+/// the mean |TD error| over its agents (the replayed episodes' new priorities).
+struct Pass {
+    stats: IterStats,
+    td_abs: Vec<f64>,
 }
 
 /// Builds, for `episodes` episodes of `n` agents, the sending row of each
@@ -195,6 +267,13 @@ impl MatrixTrainer {
     pub fn new(mut setup: MatrixSetup, cfg: Checked<TrainConfig>, kind: UnitKind, seed: u64) -> Result<Self> {
         setup.check()?;
         let unit = kind.build(cfg.unit_params())?;
+        if cfg.regime == Regime::Dial && cfg.prioritized_alpha > 0.0 {
+            return Err(DiscoError::invalid(
+                "prioritized-alpha",
+                cfg.prioritized_alpha,
+                "the dial regime trains the Matrix games on fresh episodes, without a replay buffer to prioritize (use --regime rllib)",
+            ));
+        }
         // The no-communication baseline cuts whatever channel the experiment has.
         setup.channel = kind.channel(setup.channel);
         let mut init_rng = rng_from_seed(derive_seed(seed, &["init"]));
@@ -204,6 +283,7 @@ impl MatrixTrainer {
                 msg_in: 0,
                 hidden: vec![cfg.c_hidden],
                 out: setup.bits,
+                dueling: 0,
             },
             &cfg,
             &mut init_rng,
@@ -214,11 +294,13 @@ impl MatrixTrainer {
                 msg_in: setup.received_width(),
                 hidden: vec![cfg.a_hidden, cfg.a_hidden],
                 out: 2,
+                dueling: cfg.dueling,
             },
             &cfg,
             &mut init_rng,
         )?;
         Ok(Self {
+            replay: (cfg.regime == Regime::Rllib).then(|| EpisodeReplay::new(setup.agents, &cfg)),
             recv_src: receive_table(cfg.batch, setup.agents),
             rng: rng_from_seed(derive_seed(seed, &["train"])),
             setup,
@@ -241,10 +323,10 @@ impl MatrixTrainer {
         self.iteration
     }
 
-    /// Forward and backward of one batch at given numbers, with the given actions
-    /// (`None`: epsilon-greedy). Returns the loss and leaves the gradients in
-    /// `c.grad` / `a.grad`. Used by [`Self::train_iteration`] and the gradient tests.
-    fn forward_backward(&mut self, numbers: &[usize], eps: f32) -> IterStats {
+    /// Forward and backward of one batch at given numbers, the actions chosen
+    /// by `act`. Returns the loss and leaves the gradients in `c.grad` /
+    /// `a.grad`. Used by the training steps and the gradient tests.
+    fn forward_backward(&mut self, numbers: &[usize], act: Act) -> Pass {
         let n = self.setup.agents;
         let bits = self.setup.bits;
         let rows = numbers.len();
@@ -267,29 +349,42 @@ impl MatrixTrainer {
         );
         let (q, a_cache) = self.a.net.forward(Obs::Index(numbers.to_vec()), Some(received));
 
-        let mut actions = vec![0usize; rows];
-        for (r, a) in actions.iter_mut().enumerate() {
-            *a = if self.rng.random::<f32>() < eps {
-                self.rng.random_range(0..2)
-            } else {
-                greedy(q.view(), r)
-            };
-        }
+        let (actions, weights) = match act {
+            Act::Explore(eps) => {
+                let mut actions = vec![0usize; rows];
+                for (r, a) in actions.iter_mut().enumerate() {
+                    *a = if self.rng.random::<f32>() < eps {
+                        self.rng.random_range(0..2)
+                    } else {
+                        greedy(q.view(), r)
+                    };
+                }
+                (actions, None)
+            }
+            Act::Replayed { actions, weights } => (actions.to_vec(), Some(weights)),
+        };
         let mut rewards = vec![0.0f32; n];
         let mut dq = Array2::zeros((rows, 2));
         let mut loss = 0.0f64;
         let mut total_return = 0.0f64;
+        let mut td_abs = Vec::with_capacity(episodes);
         let scale = 1.0 / rows as f32;
         for b in 0..episodes {
             let range = b * n..(b + 1) * n;
             MatrixGame::rewards_into(&numbers[range.clone()], &actions[range.clone()], &mut rewards);
             let team: f32 = rewards.iter().sum();
             total_return += f64::from(team);
+            let w = weights.map_or(1.0, |w| w[b]);
+            let mut abs = 0.0f64;
             for r in range {
+                // The team reward is the target: one-step episodes do not bootstrap.
                 let err = q[[r, actions[r]]] - team;
-                loss += f64::from(err * err);
-                dq[[r, actions[r]]] = 2.0 * err * scale;
+                let (l, g) = self.cfg.loss.value_and_grad(err);
+                loss += f64::from(w * l);
+                dq[[r, actions[r]]] = w * g * scale;
+                abs += f64::from(err.abs());
             }
+            td_abs.push(abs / n as f64);
         }
 
         self.a.zero_grad();
@@ -304,26 +399,123 @@ impl MatrixTrainer {
         });
         self.c.net.backward(&c_cache, dx.view(), &mut self.c.grad, false);
 
-        IterStats {
-            loss: loss / rows as f64,
-            amplitude: amp,
-            mean_return: total_return / episodes as f64,
+        Pass {
+            stats: IterStats {
+                loss: Some(loss / rows as f64),
+                amplitude: amp,
+                mean_return: total_return / episodes as f64,
+            },
+            td_abs,
         }
     }
 
-    /// One training iteration: a batch of episodes, one gradient step on both nets.
+    /// One training iteration of the configured regime.
     pub fn train_step(&mut self) -> IterStats {
+        let stats = match self.cfg.regime {
+            Regime::Dial => self.dial_step(),
+            Regime::Rllib => self.rllib_step(),
+        };
+        self.iteration += 1;
+        stats
+    }
+
+    /// The dial regime's iteration: a fresh batch of episodes, one gradient step on both nets.
+    fn dial_step(&mut self) -> IterStats {
         let n = self.setup.agents;
         let mut numbers = vec![0usize; self.cfg.batch * n];
         for ep in numbers.chunks_exact_mut(n) {
             MatrixGame::sample_into(n, self.setup.numbers, &mut self.rng, ep);
         }
         let eps = self.cfg.epsilon(self.iteration);
-        let stats = self.forward_backward(&numbers, eps);
+        let stats = self.forward_backward(&numbers, Act::Explore(eps)).stats;
         self.a.step(self.cfg.grad_clip);
         self.c.step(self.cfg.grad_clip);
-        self.iteration += 1;
         stats
+    }
+
+    /// The rllib regime's iteration: `timesteps_per_iteration` episodes (one
+    /// timestep each) sampled in rollout fragments with exploration and
+    /// training-mode messages, each fragment stored and followed, once
+    /// `learning_starts` episodes are stored, by one update on `batch`
+    /// prioritized replayed episodes. The returns reported are those sampled.
+    fn rllib_step(&mut self) -> IterStats {
+        let n = self.setup.agents;
+        let (per_iteration, fragment) = (self.cfg.timesteps_per_iteration, self.cfg.rollout_fragment);
+        let mut last = None;
+        let (mut sampled, mut sampled_return) = (0, 0.0f64);
+        while sampled < per_iteration {
+            let k = fragment.min(per_iteration - sampled);
+            let mut numbers = vec![0usize; k * n];
+            for ep in numbers.chunks_exact_mut(n) {
+                MatrixGame::sample_into(n, self.setup.numbers, &mut self.rng, ep);
+            }
+            let replay = self.replay.as_ref().expect("the rllib regime has a replay buffer");
+            let eps = self.cfg.epsilon(replay.timesteps);
+            let (actions, team) = self.act(&numbers, eps);
+            sampled_return += team;
+            let replay = self.replay.as_mut().expect("the rllib regime has a replay buffer");
+            for (ns, acts) in numbers.chunks_exact(n).zip(actions.chunks_exact(n)) {
+                replay.push(ns, acts);
+            }
+            replay.timesteps += k;
+            sampled += k;
+            if replay.len >= self.cfg.learning_starts.max(self.cfg.batch) {
+                let (slots, weights) = replay.sampler.sample(replay.len, self.cfg.batch, &mut self.rng);
+                let (numbers, actions) = replay.gather(&slots);
+                let pass = self.forward_backward(
+                    &numbers,
+                    Act::Replayed {
+                        actions: &actions,
+                        weights: &weights,
+                    },
+                );
+                self.a.step(self.cfg.grad_clip);
+                self.c.step(self.cfg.grad_clip);
+                let replay = self.replay.as_mut().expect("the rllib regime has a replay buffer");
+                replay.sampler.update(&slots, &pass.td_abs);
+                last = Some(pass.stats);
+            }
+        }
+        let (loss, amplitude) = last.map_or((None, 0.0), |s| (s.loss, s.amplitude));
+        IterStats {
+            loss,
+            amplitude,
+            mean_return: sampled_return / per_iteration as f64,
+        }
+    }
+
+    /// Epsilon-greedy actions of a batch of episodes with training-mode
+    /// messages (no gradient); returns the actions and the summed team return.
+    fn act(&mut self, numbers: &[usize], eps: f32) -> (Vec<usize>, f64) {
+        let n = self.setup.agents;
+        let episodes = numbers.len() / n;
+        let x = self.c.net.predict(Obs::Index(numbers.to_vec()), None);
+        let table = receive_table(episodes, n);
+        let (received, _) = send_train(
+            &self.unit,
+            &self.setup.channel,
+            x.view(),
+            self.setup.bits,
+            |m| gather_received(m, &table, n - 1),
+            &mut self.rng,
+        );
+        let q = self.a.net.predict(Obs::Index(numbers.to_vec()), Some(received));
+        let actions: Vec<usize> = (0..numbers.len())
+            .map(|r| {
+                if self.rng.random::<f32>() < eps {
+                    self.rng.random_range(0..2)
+                } else {
+                    greedy(q.view(), r)
+                }
+            })
+            .collect();
+        let mut rewards = vec![0.0f32; n];
+        let mut total = 0.0f64;
+        for (ns, acts) in numbers.chunks_exact(n).zip(actions.chunks_exact(n)) {
+            MatrixGame::rewards_into(ns, acts, &mut rewards);
+            total += f64::from(rewards.iter().sum::<f32>());
+        }
+        (actions, total)
     }
 
     /// Greedy episodes with the units in evaluation mode and the same channel.
@@ -407,8 +599,27 @@ impl MatrixTrainer {
     /// The C-Net's parameter gradient of the receivers' loss on a fixed batch, with
     /// exploration off (for the inter-agent gradient tests). Returns (loss, gradient).
     pub fn c_net_gradient(&mut self, numbers: &[usize]) -> (f64, Vec<f32>) {
-        let stats = self.forward_backward(numbers, 0.0);
-        (stats.loss, self.c.grad.clone())
+        let stats = self.forward_backward(numbers, Act::Explore(0.0)).stats;
+        (stats.loss.expect("a pass has a loss"), self.c.grad.clone())
+    }
+
+    /// The C-Net's and A-Net's gradients of the importance-weighted loss of a
+    /// replayed batch (the rllib regime's update), with the trainer's RNG reset
+    /// to `noise_seed` first. Returns (loss, C-Net gradient, A-Net gradient).
+    pub fn replayed_gradient(
+        &mut self,
+        numbers: &[usize],
+        actions: &[usize],
+        weights: &[f32],
+        noise_seed: u64,
+    ) -> (f64, Vec<f32>, Vec<f32>) {
+        self.rng = rng_from_seed(noise_seed);
+        let stats = self.forward_backward(numbers, Act::Replayed { actions, weights }).stats;
+        (
+            stats.loss.expect("a pass has a loss"),
+            self.c.grad.clone(),
+            self.a.grad.clone(),
+        )
     }
 
     /// The receivers' loss on a fixed batch with greedy actions, with the trainer's
@@ -503,7 +714,9 @@ impl MatrixTrainer {
 impl Trainer for MatrixTrainer {
     fn train_iteration(&mut self, window: &mut TrainWindow) -> Result<()> {
         let s = self.train_step();
-        window.update(s.loss, s.amplitude);
+        if let Some(loss) = s.loss {
+            window.update(loss, s.amplitude);
+        }
         window.training_return(s.mean_return);
         Ok(())
     }
@@ -651,6 +864,92 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The rllib regime's update: the importance-weighted Huber loss of
+    /// replayed actions through a dueling A-Net, its gradients in both
+    /// networks (the C-Net's reached only through the messages) against
+    /// central differences, DRU's noise held fixed.
+    #[test]
+    #[allow(clippy::needless_range_loop)]
+    fn replayed_weighted_huber_dueling_gradient_matches_finite_differences() {
+        let mut cfg = small_cfg().into_inner();
+        cfg.set_regime(Regime::Rllib);
+        cfg.dueling = 6;
+        let cfg = cfg.checked().unwrap();
+        let mut t = MatrixTrainer::new(simple(2, Channel::Identity), cfg, UnitKind::Dru, 3).unwrap();
+        // Q starts near 0 and the targets are 0-3: large errors, on Huber's linear part.
+        let numbers = vec![0, 0, 0, 1, 2, 3, 3, 3, 3, 2, 1, 2];
+        let actions = vec![0, 1, 0, 1, 1, 1, 0, 0, 1, 1, 0, 1];
+        let weights = [1.0, 0.5, 0.25, 0.8];
+        let (_, gc, ga) = t.replayed_gradient(&numbers, &actions, &weights, 99);
+        assert!(
+            gc.iter().any(|v| v.abs() > 1e-6),
+            "the C-Net gets gradient from the receivers"
+        );
+        let h = 1e-2f32;
+        let mut worst = 0.0f64;
+        for net in 0..2 {
+            let n = if net == 0 {
+                t.c.net.n_params()
+            } else {
+                t.a.net.n_params()
+            };
+            for i in 0..n {
+                fn p(t: &mut MatrixTrainer, net: usize, i: usize) -> &mut f32 {
+                    if net == 0 {
+                        &mut t.c.net.params[i]
+                    } else {
+                        &mut t.a.net.params[i]
+                    }
+                }
+                let orig = *p(&mut t, net, i);
+                *p(&mut t, net, i) = orig + h;
+                let lp = t.replayed_gradient(&numbers, &actions, &weights, 99).0;
+                *p(&mut t, net, i) = orig - h;
+                let lm = t.replayed_gradient(&numbers, &actions, &weights, 99).0;
+                *p(&mut t, net, i) = orig;
+                let fd = (lp - lm) / (2.0 * f64::from(h));
+                let an = f64::from(if net == 0 { gc[i] } else { ga[i] });
+                worst = worst.max((fd - an).abs());
+                assert!(
+                    (fd - an).abs() < 2e-3 + 2e-2 * fd.abs(),
+                    "net {net} param {i}: analytic {an} vs fd {fd}"
+                );
+            }
+        }
+        assert!(worst < 2e-3, "{worst}");
+    }
+
+    /// The rllib regime samples `timesteps_per_iteration` episodes per
+    /// iteration, learns only once `learning_starts` are stored, and then
+    /// learns the Simple Matrix like the dial regime does.
+    #[test]
+    fn rllib_regime_fills_its_buffer_then_learns() {
+        let mut cfg = TrainConfig::default();
+        cfg.set_regime(Regime::Rllib);
+        cfg.learning_starts = 200;
+        let cfg = cfg.checked().unwrap();
+        let mut t = MatrixTrainer::new(simple(2, Channel::Identity), cfg, UnitKind::StDru, 5).unwrap();
+        let mut first_update = None;
+        for it in 0..6_000 {
+            let s = t.train_step();
+            if s.loss.is_some() && first_update.is_none() {
+                first_update = Some(it);
+            }
+        }
+        // 4 episodes per iteration: the 200th is stored in iteration 49.
+        assert_eq!(first_update, Some(49));
+        assert_eq!(t.replay.as_ref().unwrap().timesteps, 24_000);
+        let r = t.play(1_000, &mut rng_from_seed(3)).mean_return;
+        assert!(r > 2.5, "{r}");
+        // The dial regime refuses a prioritized buffer it does not have.
+        let bad = TrainConfig {
+            prioritized_alpha: 0.6,
+            ..TrainConfig::default()
+        };
+        let e = MatrixTrainer::new(simple(2, Channel::Identity), bad.checked().unwrap(), UnitKind::Dru, 0).unwrap_err();
+        assert!(e.to_string().contains("prioritized-alpha"), "{e}");
     }
 
     #[test]

@@ -12,6 +12,12 @@
 //! episode, so the one-step delay of MPE's own channel would change nothing but
 //! the first step). A truncation at 25 steps is not a termination: the target
 //! bootstraps.
+//!
+//! That is the dial regime. In the rllib regime ([`crate::dqn`]) an iteration
+//! is `timesteps_per_iteration` environment steps in rollout fragments, one
+//! update per fragment from a prioritized buffer (importance-weighted loss,
+//! new priorities |TD| + 1e-6), double-Q targets, the Huber loss and the
+//! target networks copied every `target_update_every` timesteps.
 
 use ndarray::Array2;
 use rand::Rng as _;
@@ -20,6 +26,7 @@ use serde::{Deserialize, Serialize};
 use crate::channel::Channel;
 use crate::config::{Checked, TrainConfig};
 use crate::discretize::{DiscretizationUnit, UnitKind};
+use crate::dqn::{bootstrap_value, Regime, ReplaySampler, TargetSchedule, TargetUpdate};
 use crate::env::{Integration, SpeakerListener, EPISODE_STEPS, LISTENER_ACTIONS, LISTENER_OBS, SPEAKER_OBS};
 use crate::error::{DiscoError, Result};
 use crate::metrics::CommMetrics;
@@ -83,11 +90,13 @@ struct Replay {
     r: Vec<f32>,
     s2: Vec<[f32; SPEAKER_OBS]>,
     l2: Vec<[f32; LISTENER_OBS]>,
+    sampler: ReplaySampler,
 }
 
 impl Replay {
-    fn new(cap: usize) -> Self {
+    fn new(cap: usize, sampler: ReplaySampler) -> Self {
         Self {
+            sampler,
             cap,
             next: 0,
             len: 0,
@@ -109,6 +118,7 @@ impl Replay {
         self.r[i] = r;
         self.s2[i] = s2;
         self.l2[i] = l2;
+        self.sampler.stored(i);
         self.next = (self.next + 1) % self.cap;
         self.len = (self.len + 1).min(self.cap);
     }
@@ -139,6 +149,9 @@ pub struct SlTrainer {
     replay: Replay,
     rng: Rng,
     iteration: usize,
+    /// Environment timesteps sampled so far.
+    timesteps: usize,
+    targets: TargetSchedule,
     episode_return: f64,
     finished_returns: Vec<f64>,
 }
@@ -166,6 +179,7 @@ impl SlTrainer {
                 msg_in: 0,
                 hidden: vec![cfg.c_hidden],
                 out: setup.bits,
+                dueling: 0,
             },
             &cfg,
             &mut init,
@@ -176,6 +190,7 @@ impl SlTrainer {
                 msg_in: setup.bits,
                 hidden: vec![cfg.a_hidden, cfg.a_hidden],
                 out: LISTENER_ACTIONS,
+                dueling: cfg.dueling,
             },
             &cfg,
             &mut init,
@@ -186,7 +201,12 @@ impl SlTrainer {
         Ok(Self {
             c_target: c.net.clone(),
             a_target: a.net.clone(),
-            replay: Replay::new(cfg.replay),
+            replay: Replay::new(
+                cfg.replay,
+                ReplaySampler::new(cfg.replay, cfg.prioritized_alpha, cfg.prioritized_beta),
+            ),
+            targets: TargetSchedule::new(cfg.target_update_every, cfg.target_tau),
+            timesteps: 0,
             obs: (f32s(s), f32s(l)),
             setup,
             cfg,
@@ -215,7 +235,7 @@ impl SlTrainer {
             &mut self.rng,
         );
         let q = self.a.net.predict(Obs::Dense(rows(&[l])), Some(m));
-        let eps = self.cfg.epsilon(self.iteration);
+        let eps = self.cfg.epsilon(self.timesteps);
         let action = if self.rng.random::<f32>() < eps {
             self.rng.random_range(0..LISTENER_ACTIONS)
         } else {
@@ -226,6 +246,7 @@ impl SlTrainer {
         self.episode_return += team;
         let (s2, l2) = (f32s(out.speaker_obs), f32s(out.listener_obs));
         self.replay.push(s, l, action, team as f32, s2, l2);
+        self.timesteps += 1;
         if out.truncations[0] {
             self.finished_returns.push(self.episode_return);
             self.episode_return = 0.0;
@@ -242,8 +263,17 @@ impl SlTrainer {
         let out = self.gradients();
         self.a.step(self.cfg.grad_clip);
         self.c.step(self.cfg.grad_clip);
-        self.a_target.soft_update_from(&self.a.net, self.cfg.target_tau);
-        self.c_target.soft_update_from(&self.c.net, self.cfg.target_tau);
+        match self.targets.after_update(self.timesteps) {
+            TargetUpdate::Soft(tau) => {
+                self.a_target.soft_update_from(&self.a.net, tau);
+                self.c_target.soft_update_from(&self.c.net, tau);
+            }
+            TargetUpdate::Copy => {
+                self.a_target.params.copy_from_slice(&self.a.net.params);
+                self.c_target.params.copy_from_slice(&self.c.net.params);
+            }
+            TargetUpdate::Keep => {}
+        }
         out
     }
 
@@ -251,14 +281,14 @@ impl SlTrainer {
     /// returns (loss, amplitude).
     fn gradients(&mut self) -> (f64, f64) {
         let b = self.cfg.batch;
-        let idx: Vec<usize> = (0..b).map(|_| self.rng.random_range(0..self.replay.len)).collect();
+        let (idx, weights) = self.replay.sampler.sample(self.replay.len, b, &mut self.rng);
         let pick = |v: &Vec<[f32; 3]>| rows(&idx.iter().map(|&i| v[i]).collect::<Vec<_>>());
         let pick8 = |v: &Vec<[f32; 8]>| rows(&idx.iter().map(|&i| v[i]).collect::<Vec<_>>());
         let (s, s2) = (pick(&self.replay.s), pick(&self.replay.s2));
         let (l, l2) = (pick8(&self.replay.l), pick8(&self.replay.l2));
         let bits = self.setup.bits;
         // Target: r + gamma * max_a Q_target(l', m_target(s')), messages in training mode.
-        let x2 = self.c_target.predict(Obs::Dense(s2), None);
+        let x2 = self.c_target.predict(Obs::Dense(s2.clone()), None);
         let (m2, _) = send_train(
             &self.unit,
             &self.setup.channel,
@@ -267,7 +297,20 @@ impl SlTrainer {
             |m| m.to_owned(),
             &mut self.rng,
         );
-        let q2 = self.a_target.predict(Obs::Dense(l2), Some(m2));
+        let q2 = self.a_target.predict(Obs::Dense(l2.clone()), Some(m2));
+        // Double Q: the online networks pick the next action.
+        let q2_online = self.cfg.double_q.then(|| {
+            let x2 = self.c.net.predict(Obs::Dense(s2.clone()), None);
+            let (m2, _) = send_train(
+                &self.unit,
+                &self.setup.channel,
+                x2.view(),
+                bits,
+                |m| m.to_owned(),
+                &mut self.rng,
+            );
+            self.a.net.predict(Obs::Dense(l2), Some(m2))
+        });
         // Online: messages recomputed from the stored speaker observations.
         let (x, c_cache) = self.c.net.forward(Obs::Dense(s), None);
         let amp = amplitude(&x);
@@ -282,14 +325,21 @@ impl SlTrainer {
         let (q, a_cache) = self.a.net.forward(Obs::Dense(l), Some(m));
         let mut dq = Array2::zeros(q.raw_dim());
         let mut loss = 0.0f64;
+        let mut td_abs = Vec::with_capacity(b);
         for (r, &i) in idx.iter().enumerate() {
-            let best = q2.row(r).iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            let target_row = q2.row(r);
+            let target_row = target_row.as_slice().expect("row-major");
+            let online_row = q2_online.as_ref().map(|q| q.row(r).to_vec());
+            let best = bootstrap_value(target_row, online_row.as_deref());
             let y = self.replay.r[i] + self.cfg.gamma * best;
             let a = self.replay.a[i];
             let err = q[[r, a]] - y;
-            loss += f64::from(err * err);
-            dq[[r, a]] = 2.0 * err / b as f32;
+            let (l, g) = self.cfg.loss.value_and_grad(err);
+            loss += f64::from(weights[r] * l);
+            dq[[r, a]] = weights[r] * g / b as f32;
+            td_abs.push(f64::from(err.abs()));
         }
+        self.replay.sampler.update(&idx, &td_abs);
         self.a.zero_grad();
         self.c.zero_grad();
         let dm = self
@@ -302,17 +352,30 @@ impl SlTrainer {
         (loss / b as f64, amp)
     }
 
-    /// One training iteration: one environment step, then one update once
-    /// `learning_starts` transitions are stored. Returns (loss, amplitude) of the
-    /// update, if there was one.
+    /// One training iteration: in the dial regime one environment step, then
+    /// one update once `learning_starts` transitions are stored; in the rllib
+    /// regime `timesteps_per_iteration` steps, one update after each rollout
+    /// fragment once `learning_starts` are stored. Returns (loss, amplitude)
+    /// of the (last) update, if there was one.
     pub fn train_step(&mut self) -> Result<Option<(f64, f64)>> {
-        self.act()?;
-        self.iteration += 1;
-        if self.replay.len >= self.cfg.learning_starts.max(self.cfg.batch) {
-            Ok(Some(self.update()))
-        } else {
-            Ok(None)
+        let (steps, fragment) = match self.cfg.regime {
+            Regime::Dial => (1, 1),
+            Regime::Rllib => (self.cfg.timesteps_per_iteration, self.cfg.rollout_fragment),
+        };
+        let mut last = None;
+        let mut sampled = 0;
+        while sampled < steps {
+            let k = fragment.min(steps - sampled);
+            for _ in 0..k {
+                self.act()?;
+            }
+            sampled += k;
+            if self.replay.len >= self.cfg.learning_starts.max(self.cfg.batch) {
+                last = Some(self.update());
+            }
         }
+        self.iteration += 1;
+        Ok(last)
     }
 
     /// The norm of the C-Net's gradient of the listener's TD loss on a replayed
@@ -619,6 +682,32 @@ mod tests {
             }
             assert_eq!(t.c_net_gradient_norm(), 0.0, "{unit}: gradient through a cut channel");
         }
+    }
+
+    /// The rllib regime: 4 timesteps and one update per iteration once a
+    /// batch is stored, the target networks copied exactly when 8 timesteps
+    /// have passed since the last copy (and not in between), and the speaker
+    /// still gets the listener's gradient through double-Q, Huber and a
+    /// dueling head.
+    #[test]
+    fn rllib_regime_copies_targets_on_schedule_and_reaches_the_speaker() {
+        let mut c = cfg().into_inner();
+        c.set_regime(Regime::Rllib);
+        c.learning_starts = 32;
+        c.target_update_every = 8;
+        c.dueling = 16;
+        let mut t = SlTrainer::new(setup(Channel::Identity), c.checked().unwrap(), UnitKind::Dru, 2).unwrap();
+        let mut updates = 0;
+        for it in 1..=40 {
+            updates += usize::from(t.train_step().unwrap().is_some());
+            assert_eq!(t.timesteps, 4 * it);
+            let same = t.c_target.params == t.c.net.params && t.a_target.params == t.a.net.params;
+            // The targets start as copies; updates begin at 32 timesteps
+            // (iteration 8), and copies follow at 32, 40, 48, ...
+            assert_eq!(same, it < 8 || it % 2 == 0, "iteration {it}");
+        }
+        assert_eq!(updates, 33);
+        assert!(t.c_net_gradient_norm() > 1e-6);
     }
 
     #[test]
