@@ -6,13 +6,16 @@
 //! as the sweeps drive it, so a new task is benchmarked without a change here;
 //! the FLOPs per iteration of the Complex Matrix's matrix products against the
 //! core's peak; and the cost of the per-evaluation communication metrics as a
-//! share of training. `cargo bench --bench training -- --fig7` also times the
+//! share of training; then the same for `--regime rllib` beside the dial
+//! regime's speed (the claims issue's target: no less than half of it on the
+//! Complex Matrix at the same batch size). `cargo bench --bench training -- --fig7` also times the
 //! whole `fig7_complex_matrix` sweep at its defaults (35 runs, about 8 minutes).
 
 use std::time::Instant;
 
-use disco::config::TrainConfig;
+use disco::config::{TrainArgs, TrainConfig};
 use disco::dial::MatrixSetup;
+use disco::dqn::Regime;
 use disco::discretize::UnitKind;
 use disco::experiment::run_sweep;
 use disco::registry::{self, Experiment};
@@ -42,11 +45,18 @@ fn timed_iterations(e: Experiment) -> usize {
     }
 }
 
-fn bench(e: Experiment) {
+/// Iterations per second of every unit on `e` in `regime`, printed and returned.
+fn bench(e: Experiment, regime: Regime, dueling: Option<usize>, dial: Option<&[f64]>) -> Vec<f64> {
     let mut sweep = SweepArgs::defaults(&std::env::temp_dir());
+    let flags = TrainArgs {
+        regime: Some(regime),
+        dueling,
+        ..Default::default()
+    };
     let fig = e
-        .figure(e.task(), &mut sweep, &Default::default())
+        .figure(e.task(), &mut sweep, &flags)
         .expect("the paper's experiments are valid");
+    let mut speeds = Vec::new();
     let cfg = &fig.train;
     let complex_flops = flops_per_iteration(&registry::COMPLEX_MATRIX, cfg);
     let iterations = timed_iterations(e);
@@ -54,7 +64,7 @@ fn bench(e: Experiment) {
         let mut t = fig.task.build(cfg, unit, 1).expect("valid setup");
         let mut window = TrainWindow::new(fig.ewma_alpha);
         // Warm up past the start of learning (replay) and the first allocations.
-        for _ in 0..cfg.learning_starts + 200 {
+        for _ in 0..cfg.learning_starts / cfg.timesteps_per_iteration.min(cfg.rollout_fragment) + 200 {
             t.train_iteration(&mut window).expect("trains");
         }
         let t0 = Instant::now();
@@ -71,18 +81,21 @@ fn bench(e: Experiment) {
         }
         let metric_s = t1.elapsed().as_secs_f64() / reps as f64;
         let overhead = 100.0 * metric_s / (cfg.eval_every as f64 / ips);
-        let products = if e == Experiment::ComplexMatrix {
-            format!("   {:>6.2} GFLOP/s in products", complex_flops * ips / 1e9)
-        } else {
-            String::new()
+        let products = match (e == Experiment::ComplexMatrix, dial) {
+            (true, None) => format!("   {:>6.2} GFLOP/s in products", complex_flops * ips / 1e9),
+            (_, Some(d)) => format!("   {:>5.2} x the dial regime", ips / d[speeds.len()]),
+            _ => String::new(),
         };
         println!(
-            "{:<16} {:<10} {ips:>9.0} it/s{products}   metrics {:>6.2} ms per evaluation = {overhead:.1}% of training",
+            "{:<16} {:<5} {:<10} {ips:>9.0} it/s{products}   metrics {:>6.2} ms per evaluation = {overhead:.1}% of training",
             e.entry().name,
+            regime.name(),
             unit.label(),
             metric_s * 1e3
         );
+        speeds.push(ips);
     }
+    speeds
 }
 
 fn main() {
@@ -101,9 +114,22 @@ fn main() {
     );
     println!("  {:.2} MFLOP per iteration in dense products", f / 1e6);
     println!("  one core's f32 peak with AVX2 FMA: 32 FLOP/cycle (about 96 GFLOP/s at 3 GHz)\n");
+    let mut dial = Vec::new();
     for e in Experiment::ALL {
-        bench(e);
+        dial.push(bench(e, Regime::Dial, None, None));
     }
+    println!(
+        "\n--regime rllib (an iteration: {} timesteps, one update of {} replayed transitions, dueling head 256):",
+        4, cfg.batch
+    );
+    for (e, d) in Experiment::ALL.into_iter().zip(&dial) {
+        bench(e, Regime::Rllib, None, Some(d));
+    }
+    // The dueling head is most of the rllib regime's work (the Complex Matrix
+    // A-Net's products grow about 6x); without it, the replay machinery's cost.
+    println!("\n--regime rllib --dueling 0 (the same without the dueling head):");
+    let complex = Experiment::ALL.iter().position(|&e| e == Experiment::ComplexMatrix).expect("registered");
+    bench(Experiment::ComplexMatrix, Regime::Rllib, Some(0), Some(&dial[complex]));
     if fig7 {
         let dir = std::env::temp_dir().join("disco-bench-fig7");
         let mut sweep = SweepArgs {
