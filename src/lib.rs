@@ -28,6 +28,7 @@
 //! | [`metrics`] | communication metrics: message entropy, speaker consistency, causal influence |
 //! | [`tables`] | result tables on disk: the tidy frame, atomic CSV and JSON writes, checked reads |
 //! | [`analysis`] | every summary of the tables (polars): Table 4, curves over seeds, IQM and bootstrap confidence intervals |
+//! | [`claims`] | the paper's eight claims and the authors' later finding, each judged by a written rule from the result tables |
 //! | [`figures`] | the figures' pictures, and figures made from other figures' results (Figs. 8 and 11) |
 //! | [`plot`] | PNG figures (plotters) |
 //! | [`response`] | the units' response histograms (Figs. 2-5) |
@@ -41,6 +42,7 @@
 
 pub mod analysis;
 pub mod channel;
+pub mod claims;
 pub mod cli;
 pub mod config;
 pub mod dial;

@@ -24,7 +24,8 @@ use std::time::Instant;
 use anyhow::Context;
 use clap::Parser;
 use disco::analysis::{table4, table4_document, table4_markdown};
-use disco::config::TrainArgs;
+use disco::claims::{document, judge, markdown, Evidence};
+use disco::config::{TrainArgs, TrainConfig};
 use disco::experiment::{print_outcome, run_sweep};
 use disco::figures::{comm_amplitude, confusion_matrices, ProtocolArgs};
 use disco::registry::response_figures;
@@ -165,6 +166,15 @@ fn write_table4(args: &Args, complete: &[Experiment]) -> anyhow::Result<()> {
     let path = out.join("table4.md");
     write_atomic(&path, md.as_bytes())?;
     println!("\n== Table 4\n{}", table4_markdown(&rows));
+    println!("written: {}", path.display());
+    let mut train = TrainConfig::default();
+    args.train.apply(&mut train);
+    let evidence = Evidence::read(std::slice::from_ref(&data), train.unit_params())
+        .context("reading the runs to judge the claims")?;
+    let judged = judge(&evidence);
+    let path = out.join("claims.md");
+    write_atomic(&path, document(&judged, &data.display().to_string()).as_bytes())?;
+    println!("\n== The paper's claims\n{}", markdown(&judged));
     println!("written: {}", path.display());
     Ok(())
 }

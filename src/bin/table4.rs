@@ -6,7 +6,8 @@
 //! shards), computes the summary with polars, prints it and writes
 //! `analysis/table4.md`: our numbers beside the paper's, with the interquartile
 //! mean and a 95% bootstrap confidence interval over seeds, the number of seeds,
-//! and the final communication metrics.
+//! and the final communication metrics; then judges the paper's claims on the
+//! same runs (`disco::claims`) and writes `analysis/claims.md`.
 //!
 //! `cargo run --release --bin table4`
 
@@ -15,6 +16,8 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Parser;
 use disco::analysis::{table4, table4_document, table4_markdown};
+use disco::claims::{document, judge, markdown, Evidence};
+use disco::config::TrainConfig;
 use disco::tables::write_atomic;
 
 /// Summarise every result table into the paper's Table 4 (ours beside the paper's).
@@ -27,6 +30,9 @@ struct Args {
     /// Where to write the Markdown table
     #[arg(long, default_value = "analysis/table4.md")]
     output: PathBuf,
+    /// Where to write the claims' verdicts (Markdown)
+    #[arg(long, default_value = "analysis/claims.md")]
+    claims: PathBuf,
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
@@ -41,6 +47,12 @@ fn run(args: Args) -> anyhow::Result<()> {
     write_atomic(&args.output, md.as_bytes()).context("writing the Markdown table")?;
     print!("{}", table4_markdown(&rows));
     println!("written: {}", args.output.display());
+    let evidence = Evidence::read(&args.data_dir, TrainConfig::default().unit_params())
+        .with_context(|| format!("reading the runs in `{dirs}` to judge the claims"))?;
+    let judged = judge(&evidence);
+    write_atomic(&args.claims, document(&judged, &dirs).as_bytes()).context("writing the claims")?;
+    print!("\n{}", markdown(&judged));
+    println!("written: {}", args.claims.display());
     Ok(())
 }
 
