@@ -20,6 +20,7 @@
 //! | [`schema`] | the result row (`EvalPoint`) and its one column list (tables, records, entity paths) |
 //! | [`config`] | every hyperparameter, declared once (doc, default, flag, check), and the checked config |
 //! | [`registry`] | the paper's experiments as data: task, budget, Table 4 row, best return, the paper's words |
+//! | [`search`] | the hyperparameter search: search spaces and their configs, rankings, Kendall's W |
 //! | [`sweep`] | what a sweep is made of: its flags, jobs and seeds, the `Figure` it runs, a finished run, output paths |
 //! | [`experiment`] | the sweep driver, in stages: plan, look up, train what is missing, commit, log, summarise |
 //! | [`results`] | finished runs on disk: records, resume, shards |
@@ -62,6 +63,7 @@ pub mod results;
 pub mod rng;
 pub mod runlog;
 pub mod schema;
+pub mod search;
 pub mod sweep;
 pub mod tables;
 pub mod task;

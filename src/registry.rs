@@ -229,8 +229,14 @@ impl Experiment {
     /// The figure of this experiment on `task` (the paper's, or one changed by
     /// a binary's flags), with its config resolved and checked.
     pub fn figure(self, task: Arc<dyn Task>, sweep: &mut SweepArgs, flags: &TrainArgs) -> Result<Figure> {
-        let e = self.entry();
         let train = self.train_config(sweep, flags);
+        self.figure_with(task, train)
+    }
+
+    /// The figure of this experiment on `task` with a resolved config (a
+    /// search's config), checked.
+    pub fn figure_with(self, task: Arc<dyn Task>, train: TrainConfig) -> Result<Figure> {
+        let e = self.entry();
         Figure::new(
             e.binary,
             e.name,
