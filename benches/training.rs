@@ -15,8 +15,8 @@ use std::time::Instant;
 
 use disco::config::{TrainArgs, TrainConfig};
 use disco::dial::MatrixSetup;
-use disco::dqn::Regime;
 use disco::discretize::UnitKind;
+use disco::dqn::Regime;
 use disco::experiment::run_sweep;
 use disco::registry::{self, Experiment};
 use disco::sweep::SweepArgs;
@@ -128,7 +128,10 @@ fn main() {
     // The dueling head is most of the rllib regime's work (the Complex Matrix
     // A-Net's products grow about 6x); without it, the replay machinery's cost.
     println!("\n--regime rllib --dueling 0 (the same without the dueling head):");
-    let complex = Experiment::ALL.iter().position(|&e| e == Experiment::ComplexMatrix).expect("registered");
+    let complex = Experiment::ALL
+        .iter()
+        .position(|&e| e == Experiment::ComplexMatrix)
+        .expect("registered");
     bench(Experiment::ComplexMatrix, Regime::Rllib, Some(0), Some(&dial[complex]));
     if fig7 {
         let dir = std::env::temp_dir().join("disco-bench-fig7");

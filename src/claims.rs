@@ -124,7 +124,10 @@ impl Evidence {
         }
         let (mut ec_sent, mut ec_received) = (BTreeMap::new(), BTreeMap::new());
         let ec_binary = Experiment::ErrorCorrection.entry().binary;
-        for p in paths.iter().filter(|p| p.parent().and_then(|d| d.file_name()) == Some(ec_binary.as_ref())) {
+        for p in paths
+            .iter()
+            .filter(|p| p.parent().and_then(|d| d.file_name()) == Some(ec_binary.as_ref()))
+        {
             let json = p.with_extension("json");
             let text = std::fs::read_to_string(&json).map_err(|e| DiscoError::io("read", &json, e))?;
             let rec: RunRecord = serde_json::from_str(&text).map_err(|e| DiscoError::Malformed {
@@ -132,8 +135,14 @@ impl Evidence {
                 why: format!("not a run record: {e}"),
             })?;
             let unit = rec.key["unit"].as_str().unwrap_or_default().to_string();
-            ec_sent.entry(unit.clone()).or_insert_with(Vec::new).push(count_matrix(&rec.sent_codes, &json)?);
-            ec_received.entry(unit).or_insert_with(Vec::new).push(count_matrix(&rec.received_codes, &json)?);
+            ec_sent
+                .entry(unit.clone())
+                .or_insert_with(Vec::new)
+                .push(count_matrix(&rec.sent_codes, &json)?);
+            ec_received
+                .entry(unit)
+                .or_insert_with(Vec::new)
+                .push(count_matrix(&rec.received_codes, &json)?);
         }
         let mut responses = Vec::new();
         for u in [UnitKind::Dru, UnitKind::Gs, UnitKind::StDru, UnitKind::StGs] {
@@ -156,12 +165,16 @@ impl Evidence {
 
     /// The final-10% score (mean of the per-seed scores) of a cell.
     fn score(&self, e: Experiment, u: UnitKind) -> Option<f64> {
-        self.row(e, u).map(|r| r.scores.iter().sum::<f64>() / r.scores.len().max(1) as f64)
+        self.row(e, u)
+            .map(|r| r.scores.iter().sum::<f64>() / r.scores.len().max(1) as f64)
     }
 
     /// Every paper unit's score, or `None` if one is missing.
     fn scores(&self, e: Experiment) -> Option<Vec<(UnitKind, f64)>> {
-        UnitKind::PAPER.iter().map(|&u| self.score(e, u).map(|s| (u, s))).collect()
+        UnitKind::PAPER
+            .iter()
+            .map(|&u| self.score(e, u).map(|s| (u, s)))
+            .collect()
     }
 
     fn curve(&self, e: Experiment, u: UnitKind, column: &str) -> Vec<(usize, f64, f64)> {
@@ -200,7 +213,10 @@ fn claim1(ev: &Evidence) -> (Verdict, String) {
     let Some(s) = ev.scores(e) else {
         return (Verdict::NotJudged, NOT_JUDGED.into());
     };
-    let near = s.iter().filter(|(u, _)| *u != UnitKind::Gs).all(|(_, v)| *v >= 0.95 * 3.0);
+    let near = s
+        .iter()
+        .filter(|(u, _)| *u != UnitKind::Gs)
+        .all(|(_, v)| *v >= 0.95 * 3.0);
     let lowest = s.iter().min_by(|a, b| a.1.total_cmp(&b.1)).expect("five units").0;
     (
         Verdict::of(&[near, lowest == UnitKind::Gs]),
@@ -236,7 +252,11 @@ fn claim2(ev: &Evidence) -> (Verdict, String) {
         let c = ev.curve(e, u, "eval_return");
         let before = at_or_before(&c, 7_500).unwrap_or(f64::NAN);
         late &= before < 3.75;
-        noisy.push(format!("{} {before:.2} (3.75 at {})", u.label(), k(first_reaching(&c, 3.75))));
+        noisy.push(format!(
+            "{} {before:.2} (3.75 at {})",
+            u.label(),
+            k(first_reaching(&c, 3.75))
+        ));
     }
     let ste_final = s.iter().find(|x| x.0 == UnitKind::Ste).expect("STE").1;
     let only = ste_final >= 4.75 && s.iter().filter(|x| x.0 != UnitKind::Ste).all(|x| x.1 < 4.75);
@@ -292,11 +312,7 @@ fn claim4(ev: &Evidence) -> (Verdict, String) {
     if ev.scores(e).is_none() {
         return (Verdict::NotJudged, NOT_JUDGED.into());
     }
-    let amp = |u: UnitKind| {
-        ev.curve(e, u, "comm_amplitude_ewma")
-            .last()
-            .map_or(f64::NAN, |p| p.1)
-    };
+    let amp = |u: UnitKind| ev.curve(e, u, "comm_amplitude_ewma").last().map_or(f64::NAN, |p| p.1);
     let checks = [
         (UnitKind::Ste, amp(UnitKind::Ste) < 0.5, "< 0.5"),
         (UnitKind::Dru, (amp(UnitKind::Dru) - 1.8).abs() <= 0.4, "1.4-2.2"),
@@ -362,7 +378,12 @@ fn claim7(ev: &Evidence) -> (Verdict, String) {
         let m = if sent { &ev.ec_sent } else { &ev.ec_received };
         m.get(u.name()).map(|v| v.iter().map(f).collect()).unwrap_or_default()
     };
-    let pct = |v: &[f64]| v.iter().map(|x| format!("{:.2}%", 100.0 * x)).collect::<Vec<_>>().join(" ");
+    let pct = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{:.2}%", 100.0 * x))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
     let mut parts = Vec::new();
     let mut text = Vec::new();
     for u in [UnitKind::Dru, UnitKind::StDru] {
@@ -390,7 +411,10 @@ fn claim7(ev: &Evidence) -> (Verdict, String) {
         parts.push(!v.is_empty() && v.iter().all(|&x| x < 0.01));
         text.push(format!("{} misread {}", u.label(), pct(&v)));
     }
-    (Verdict::of(&parts), format!("per seed, after the channel: {}", text.join("; ")))
+    (
+        Verdict::of(&parts),
+        format!("per seed, after the channel: {}", text.join("; ")),
+    )
 }
 
 fn claim8(ev: &Evidence) -> (Verdict, String) {
@@ -402,9 +426,8 @@ fn claim8(ev: &Evidence) -> (Verdict, String) {
     };
     let ones = |h: &Histogram| h.fractions[h.fractions.len() - 1];
     let binary = |h: &Histogram| h.fractions[1..h.fractions.len() - 1].iter().all(|&f| f == 0.0);
-    let overlap = |a: &Histogram, b: &Histogram| -> f64 {
-        a.fractions.iter().zip(&b.fractions).map(|(x, y)| x.min(*y)).sum()
-    };
+    let overlap =
+        |a: &Histogram, b: &Histogram| -> f64 { a.fractions.iter().zip(&b.fractions).map(|(x, y)| x.min(*y)).sum() };
     let mut parts = Vec::new();
     let mut text = Vec::new();
     for u in [UnitKind::Dru, UnitKind::Gs] {
@@ -486,7 +509,10 @@ fn later_finding(ev: &Evidence) -> (Verdict, String) {
         text.push(format!("{}: ST-DRU {st:.2} vs best {best:.2}", e.entry().name));
     }
     if judged == 0 {
-        return (Verdict::NotJudged, "no experiment with every unit and the no-comm baseline".into());
+        return (
+            Verdict::NotJudged,
+            "no experiment with every unit and the no-comm baseline".into(),
+        );
     }
     let st_fails = failed_somewhere.contains(&UnitKind::StDru);
     never_fails_alone &= !st_fails && failed_somewhere.len() == UnitKind::PAPER.len() - 1;
@@ -624,7 +650,10 @@ mod tests {
         assert_eq!(claim6(&ev).0, Verdict::Holds, "{}", claim6(&ev).1);
         // ST-GS 4.764 +- 0.01 lies above GS 4.588 +- 0.01, and ST-DRU above DRU.
         assert_eq!(claim3(&ev).0, Verdict::Holds);
-        for r in rows.iter_mut().filter(|r| r.experiment == "simple_matrix" && r.unit == "gs") {
+        for r in rows
+            .iter_mut()
+            .filter(|r| r.experiment == "simple_matrix" && r.unit == "gs")
+        {
             r.scores = vec![3.0];
         }
         let (v, text) = claim1(&evidence(rows));
@@ -663,7 +692,10 @@ mod tests {
         }
         let (v, text) = later_finding(&evidence(rows.clone()));
         assert_eq!(v, Verdict::Holds, "{text}");
-        for r in rows.iter_mut().filter(|r| r.unit == "st-dru" && r.experiment == "simple_matrix") {
+        for r in rows
+            .iter_mut()
+            .filter(|r| r.unit == "st-dru" && r.experiment == "simple_matrix")
+        {
             r.scores = vec![0.1 * 3.0];
         }
         assert_eq!(later_finding(&evidence(rows)).0, Verdict::DoesNotHold);
@@ -675,7 +707,10 @@ mod tests {
     fn the_units_responses_pass_claim_8() {
         let mut ev = evidence(Vec::new());
         for u in [UnitKind::Dru, UnitKind::Gs, UnitKind::StDru, UnitKind::StGs] {
-            ev.responses.push((u, histograms(u, UnitParams { sigma: 2.0, tau: 1.0 }, 10_000, 0).unwrap()));
+            ev.responses.push((
+                u,
+                histograms(u, UnitParams { sigma: 2.0, tau: 1.0 }, 10_000, 0).unwrap(),
+            ));
         }
         let (v, text) = claim8(&ev);
         assert_eq!(v, Verdict::Holds, "{text}");

@@ -133,7 +133,12 @@ pub fn read_space(file: &Path, base: &TrainConfig, sample: Option<usize>, seed: 
         let mut axes: Vec<(String, Vec<Value>)> = Vec::new();
         for (k, v) in map {
             if !TrainConfig::FLAGS.contains(&k.as_str()) {
-                return Err(bad(file, &k, &v, "not a hyperparameter (see --help for the flag names)"));
+                return Err(bad(
+                    file,
+                    &k,
+                    &v,
+                    "not a hyperparameter (see --help for the flag names)",
+                ));
             }
             let Value::Array(values) = v else {
                 return Err(bad(file, &k, &v, "give a list of values"));
@@ -332,9 +337,15 @@ mod tests {
         // Flag order (lr before sigma), whatever the file's order.
         assert_eq!(c[0].label(), "lr=0.0003 sigma=1");
         assert_eq!(c[0].apply(&base, &p).unwrap().lr, 3e-4);
-        let p = write(dir.path(), r#"[{}, {"lr": [3e-3]}, {"regime": ["rllib"], "dueling": [0]}, {"lr": [0.003]}]"#);
+        let p = write(
+            dir.path(),
+            r#"[{}, {"lr": [3e-3]}, {"regime": ["rllib"], "dueling": [0]}, {"lr": [0.003]}]"#,
+        );
         let c = read_space(&p, &base, None, 0).unwrap();
-        assert_eq!(c.iter().map(SearchConfig::label).collect::<Vec<_>>(), ["defaults", "lr=0.003", "regime=rllib dueling=0"]);
+        assert_eq!(
+            c.iter().map(SearchConfig::label).collect::<Vec<_>>(),
+            ["defaults", "lr=0.003", "regime=rllib dueling=0"]
+        );
         let r = c[2].apply(&base, &p).unwrap();
         assert_eq!((r.regime, r.dueling, r.lr), (Regime::Rllib, 0, 5e-4));
         // The same settings give the same id in another file.

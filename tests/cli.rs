@@ -170,3 +170,123 @@ fn speaker_listener_rejects_bad_message_sizes_replay_and_integration() {
         ],
     );
 }
+
+/// A search on the Simple Matrix: two configs (the defaults and the rllib
+/// regime) x two units x one seed at a tiny budget; its summary ranks the
+/// configs, gives Kendall's W and judges claim 1 for each config; a rerun
+/// trains nothing and writes the same summary.
+#[test]
+fn search_runs_every_config_and_summarises_and_resumes() {
+    let bin = env!("CARGO_BIN_EXE_search");
+    let d = tmp("search");
+    let space = d.join("space.json");
+    fs::write(
+        &space,
+        r#"[{}, {"regime": ["rllib"], "dueling": [0], "learning-starts": [64]}]"#,
+    )
+    .unwrap();
+    let out = d.join("out");
+    let args = [
+        "--experiment",
+        "simple_matrix",
+        "--space",
+        space.to_str().unwrap(),
+        "--iterations",
+        "300",
+        "--eval-every",
+        "50",
+        "--seeds",
+        "1",
+        "--units",
+        "dru,ste,no-comm",
+        "--out-dir",
+        out.to_str().unwrap(),
+    ];
+    let (ok, stdout, stderr) = run(bin, &args);
+    assert!(ok, "{stderr}");
+    let md = fs::read_to_string(out.join("search/simple_matrix.md")).unwrap();
+    assert!(
+        md.contains("| 2 | `c") && md.contains("regime=rllib dueling=0 learning-starts=64"),
+        "{md}"
+    );
+    assert!(md.contains("Kendall's W") || md.contains("two units"), "{md}");
+    assert!(md.contains("claim 1"), "{md}");
+    assert!(out.join("search/simple_matrix.png").exists());
+    assert_eq!(stdout.matches("to train").count(), 0, "{stdout}");
+    let (ok, stdout2, stderr) = run(bin, &args);
+    assert!(ok, "{stderr}");
+    assert_eq!(stdout2.matches("0 to train").count(), 2, "{stdout2}");
+    assert_eq!(fs::read_to_string(out.join("search/simple_matrix.md")).unwrap(), md);
+}
+
+/// Bad search spaces are errors naming the file, the parameter and the
+/// value, before anything trains or is written.
+#[test]
+fn bad_search_spaces_are_clear_errors_that_write_nothing() {
+    let bin = env!("CARGO_BIN_EXE_search");
+    let d = tmp("search-bad");
+    for (text, want) in [
+        (r#"{"learning-rate": [0.001]}"#, "learning-rate"),
+        (r#"{"lr": ["fast"]}"#, "\"fast\""),
+        (r#"{"sigma": []}"#, "empty"),
+        (r#"{"lr": [0.001], "eps-end": [1.5]}"#, "1.5"),
+    ] {
+        let space = d.join("space.json");
+        fs::write(&space, text).unwrap();
+        let out = d.join("out");
+        let (ok, _, stderr) = run(
+            bin,
+            &[
+                "--experiment",
+                "simple_matrix",
+                "--space",
+                space.to_str().unwrap(),
+                "--out-dir",
+                out.to_str().unwrap(),
+            ],
+        );
+        assert!(!ok, "{text}");
+        assert!(
+            stderr.contains("space.json") && stderr.contains(want),
+            "{text}: {stderr}"
+        );
+        assert!(!stderr.contains("panicked"), "{stderr}");
+        assert!(!out.exists(), "{text}: nothing is written");
+    }
+}
+
+/// `--regime rllib` through a figure binary: the resolved config in the run
+/// record carries RLlib's defaults, and a flag given beside it wins.
+#[test]
+fn regime_flag_reaches_the_run_records() {
+    let d = tmp("regime");
+    let (ok, _, stderr) = run(
+        env!("CARGO_BIN_EXE_fig6_simple_matrix"),
+        &[
+            "--regime",
+            "rllib",
+            "--lr",
+            "1e-3",
+            "--iterations",
+            "300",
+            "--learning-starts",
+            "64",
+            "--seeds",
+            "1",
+            "--units",
+            "st-dru",
+            "--no-recording",
+            "--out-dir",
+            d.to_str().unwrap(),
+        ],
+    );
+    assert!(ok, "{stderr}");
+    let rec: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(d.join("data/runs/fig6_simple_matrix/st-dru-seed0.json")).unwrap())
+            .unwrap();
+    let train = &rec["key"]["train"];
+    assert_eq!(train["regime"], "rllib", "{train}");
+    assert_eq!(train["dueling"], 256);
+    assert_eq!(train["loss"], "huber");
+    assert_eq!(train["lr"].as_f64().unwrap() as f32, 1e-3);
+}

@@ -12,7 +12,9 @@ fn the_readme_claims_table_is_the_claims_file() {
     let file_table = &claims[claims.find("| # | claim |").expect("claims.md has its table")..];
     assert_eq!(table.trim_end(), file_table.trim_end());
     // Every claim and the later finding are judged.
-    for id in ["| 1 |", "| 2 |", "| 3 |", "| 4 |", "| 5 |", "| 6 |", "| 7 |", "| 8 |", "| 2023 |"] {
+    for id in [
+        "| 1 |", "| 2 |", "| 3 |", "| 4 |", "| 5 |", "| 6 |", "| 7 |", "| 8 |", "| 2023 |",
+    ] {
         assert!(file_table.contains(id), "{id}");
     }
 }

@@ -69,7 +69,9 @@ struct Outcome {
 
 fn run(args: Args) -> anyhow::Result<()> {
     if args.sweep.recording.is_some() {
-        anyhow::bail!("--recording names one file; a search writes one per config: use --record (and --recordings-dir)");
+        anyhow::bail!(
+            "--recording names one file; a search writes one per config: use --record (and --recordings-dir)"
+        );
     }
     // Config: the experiment's budget and the user's flags, then every config
     // of the space on top, all checked before anything trains or is written.
@@ -104,12 +106,20 @@ fn run(args: Args) -> anyhow::Result<()> {
         s.out_dir = config_dir(&sweep.out_dir, name, &c.id);
         s.no_recording = !args.record;
         if args.record {
-            s.recording = Some(args.recordings_dir.join("search").join(name).join(format!("{}.rrd", c.id)));
+            s.recording = Some(
+                args.recordings_dir
+                    .join("search")
+                    .join(name)
+                    .join(format!("{}.rrd", c.id)),
+            );
         }
         run_sweep(fig, &s).with_context(|| format!("config {} ({})", c.id, c.label()))?;
     }
     if !sweep.shard.is_whole() {
-        println!("\nslice {} done; the summary waits for every slice (rerun without --shard once all are done)", sweep.shard);
+        println!(
+            "\nslice {} done; the summary waits for every slice (rerun without --shard once all are done)",
+            sweep.shard
+        );
         return Ok(());
     }
 
@@ -137,14 +147,19 @@ fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn score(o: &Outcome, u: UnitKind) -> f64 {
-    o.rows
-        .iter()
-        .find(|r| r.unit == u.name())
-        .map_or(f64::NAN, |r| r.scores.iter().sum::<f64>() / r.scores.len().max(1) as f64)
+    o.rows.iter().find(|r| r.unit == u.name()).map_or(f64::NAN, |r| {
+        r.scores.iter().sum::<f64>() / r.scores.len().max(1) as f64
+    })
 }
 
 /// The summary's Markdown; draws the heatmap to `png`.
-fn summary(args: &Args, e: Experiment, sweep: &SweepArgs, outcomes: &[Outcome], png: &std::path::Path) -> anyhow::Result<String> {
+fn summary(
+    args: &Args,
+    e: Experiment,
+    sweep: &SweepArgs,
+    outcomes: &[Outcome],
+    png: &std::path::Path,
+) -> anyhow::Result<String> {
     let units = &sweep.units;
     let iterations = outcomes
         .first()
@@ -178,7 +193,10 @@ fn summary(args: &Args, e: Experiment, sweep: &SweepArgs, outcomes: &[Outcome], 
 
     // Rankings of the configs for each paper unit, and their agreement.
     let paper: Vec<UnitKind> = units.iter().copied().filter(|u| UnitKind::PAPER.contains(u)).collect();
-    let table: Vec<Vec<f64>> = paper.iter().map(|&u| outcomes.iter().map(|o| score(o, u)).collect()).collect();
+    let table: Vec<Vec<f64>> = paper
+        .iter()
+        .map(|&u| outcomes.iter().map(|o| score(o, u)).collect())
+        .collect();
     s.push_str("\n## The configs ranked for each unit (best first, by config #)\n\n| unit | ranking |\n|---|---|\n");
     let mut bests = Vec::new();
     for (u, row) in paper.iter().zip(&table) {
@@ -243,7 +261,10 @@ fn summary(args: &Args, e: Experiment, sweep: &SweepArgs, outcomes: &[Outcome], 
         png,
         &format!("Search: {} (final-10% return)", e.entry().title),
         &[HeatPanel {
-            title: format!("white = {lo:.3}, dark = {hi:.3}; columns: {}", units.iter().map(|u| u.label()).collect::<Vec<_>>().join(", ")),
+            title: format!(
+                "white = {lo:.3}, dark = {hi:.3}; columns: {}",
+                units.iter().map(|u| u.label()).collect::<Vec<_>>().join(", ")
+            ),
             values: scaled,
             x_label: "unit".into(),
             y_label: "config # - 1".into(),
