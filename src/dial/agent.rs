@@ -111,3 +111,36 @@ pub fn greedy(q: ArrayView2<f32>, r: usize) -> usize {
     }
     best
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::{InputSpec, OptimizerKind};
+    use crate::rng::rng_from_seed;
+
+    /// With a zero loss gradient, one SGD step with weight decay w shrinks
+    /// every parameter by the factor 1 - lr w (the L2 penalty's gradient w theta).
+    #[test]
+    fn weight_decay_adds_w_theta_to_the_gradient() {
+        let cfg = TrainConfig {
+            optimizer: OptimizerKind::Sgd,
+            lr: 0.1,
+            weight_decay: 0.5,
+            ..TrainConfig::default()
+        };
+        let spec = NetSpec {
+            input: InputSpec::Dense(3),
+            msg_in: 0,
+            hidden: vec![4],
+            out: 2,
+            dueling: 0,
+        };
+        let mut l = Learner::new(spec, &cfg, &mut rng_from_seed(1)).unwrap();
+        let before = l.net.params.clone();
+        l.zero_grad();
+        l.step(0.0);
+        for (a, b) in l.net.params.iter().zip(&before) {
+            assert!((a - b * (1.0 - 0.1 * 0.5)).abs() < 1e-7, "{a} vs {b}");
+        }
+    }
+}
