@@ -151,9 +151,9 @@ hyperparameters! {
     /// Optimizer for both networks
     optimizer: OptimizerKind = OptimizerKind::Adam, "optimizer", "adam", any;
     /// Learning rate
-    lr: f32 = 1e-3, "lr", "1e-3", finite_positive;
+    lr: f32 = 1e-3, "lr", "1e-3 (rllib: 5e-4)", finite_positive;
     /// Global gradient-norm clip per network, 0 disables
-    grad_clip: f32 = 10.0, "grad-clip", "10", non_negative;
+    grad_clip: f32 = 10.0, "grad-clip", "10 (rllib: 40)", non_negative;
     /// Hidden width of the C-Net (one hidden layer)
     c_hidden: usize = 64, "c-hidden", "64", positive;
     /// Hidden width of the A-Net's two hidden layers
@@ -175,7 +175,7 @@ hyperparameters! {
     /// Episodes per evaluation
     eval_episodes: usize = 100, "eval-episodes", "the paper's protocol", positive;
     /// Discount factor, multi-step environments
-    gamma: f32 = 0.95, "gamma", "0.95", probability;
+    gamma: f32 = 0.95, "gamma", "0.95 (rllib: 0.99)", probability;
     /// Soft target-update weight tau (paper Eq. 3), multi-step environments
     target_tau: f32 = 0.01, "target-tau", "0.01", unit_interval;
     /// Copy the online networks into the target networks every this many environment timesteps (0: the soft update with --target-tau after every update), multi-step environments
