@@ -158,6 +158,9 @@ fn union_of_shards_equals_the_whole() {
         .collect::<Vec<_>>()
         .join("\n");
     assert_eq!(merged, want);
+    // The claims are judged on the merged runs, beside the table.
+    let claims = fs::read_to_string(d1.join("claims.md")).unwrap();
+    assert!(claims.contains("| 1 |") && claims.contains("| 2023 |"), "{claims}");
 }
 
 #[test]

@@ -30,9 +30,9 @@ struct Args {
     /// Where to write the Markdown table
     #[arg(long, default_value = "analysis/table4.md")]
     output: PathBuf,
-    /// Where to write the claims' verdicts (Markdown)
-    #[arg(long, default_value = "analysis/claims.md")]
-    claims: PathBuf,
+    /// Where to write the claims' verdicts (Markdown) [default: claims.md beside --output]
+    #[arg(long)]
+    claims: Option<PathBuf>,
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
@@ -50,9 +50,13 @@ fn run(args: Args) -> anyhow::Result<()> {
     let evidence = Evidence::read(&args.data_dir, TrainConfig::default().unit_params())
         .with_context(|| format!("reading the runs in `{dirs}` to judge the claims"))?;
     let judged = judge(&evidence);
-    write_atomic(&args.claims, document(&judged, &dirs).as_bytes()).context("writing the claims")?;
+    let claims = args
+        .claims
+        .clone()
+        .unwrap_or_else(|| args.output.with_file_name("claims.md"));
+    write_atomic(&claims, document(&judged, &dirs).as_bytes()).context("writing the claims")?;
     print!("\n{}", markdown(&judged));
-    println!("written: {}", args.claims.display());
+    println!("written: {}", claims.display());
     Ok(())
 }
 
