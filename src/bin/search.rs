@@ -191,6 +191,15 @@ fn summary(
         s.push('\n');
     }
 
+    s.push_str(&rankings(units, outcomes));
+    s.push_str(&claims_table(outcomes));
+    heatmap(e, units, outcomes, png)?;
+    Ok(s)
+}
+
+/// The configs ranked for each paper unit, whether one is best for all, and Kendall's W.
+fn rankings(units: &[UnitKind], outcomes: &[Outcome]) -> String {
+    let mut s = String::new();
     // Rankings of the configs for each paper unit, and their agreement.
     let paper: Vec<UnitKind> = units.iter().copied().filter(|u| UnitKind::PAPER.contains(u)).collect();
     let table: Vec<Vec<f64>> = paper
@@ -226,6 +235,12 @@ fn summary(
         None => s.push_str("Agreement of the units' rankings: needs at least two units and two configs.\n"),
     }
 
+    s
+}
+
+/// The experiment's claims for every config, with the numbers behind each verdict.
+fn claims_table(outcomes: &[Outcome]) -> String {
+    let mut s = String::new();
     // The claims of this experiment, per config.
     if let Some(first) = outcomes.first().filter(|o| !o.claims.is_empty()) {
         s.push_str("\n## The claims for every config\n\n| # | settings |");
@@ -250,7 +265,11 @@ fn summary(
         }
     }
 
-    // The heatmap: configs x units, each panel scaled from its lowest to its highest cell.
+    s
+}
+
+/// The heatmap: configs x units, scaled from the lowest to the highest cell.
+fn heatmap(e: Experiment, units: &[UnitKind], outcomes: &[Outcome], png: &std::path::Path) -> anyhow::Result<()> {
     let values = ndarray::Array2::from_shape_fn((outcomes.len(), units.len()), |(i, j)| score(&outcomes[i], units[j]));
     let (lo, hi) = values
         .iter()
@@ -271,7 +290,7 @@ fn summary(
         }],
         1,
     )?;
-    Ok(s)
+    Ok(())
 }
 
 fn main() -> anyhow::Result<()> {

@@ -262,6 +262,56 @@ fn scatter_received(d: ArrayView2<f32>, table: &[usize], slots: usize, senders: 
     dm
 }
 
+/// The TD loss of one batch of one-step episodes against the team reward (no
+/// bootstrap), each episode weighted (importance weights; 1 without).
+struct TeamTd {
+    /// dL/dQ, nonzero at the actions taken.
+    dq: Array2<f32>,
+    /// The summed weighted loss.
+    loss: f64,
+    /// The summed team return.
+    total_return: f64,
+    /// Per episode, the mean |TD error| over its agents.
+    td_abs: Vec<f64>,
+}
+
+fn team_td(
+    kind: crate::dqn::LossKind,
+    n: usize,
+    numbers: &[usize],
+    actions: &[usize],
+    weights: Option<&[f32]>,
+    q: ArrayView2<f32>,
+) -> TeamTd {
+    let rows = numbers.len();
+    let mut rewards = vec![0.0f32; n];
+    let mut out = TeamTd {
+        dq: Array2::zeros((rows, 2)),
+        loss: 0.0,
+        total_return: 0.0,
+        td_abs: Vec::with_capacity(rows / n),
+    };
+    let scale = 1.0 / rows as f32;
+    for b in 0..rows / n {
+        let range = b * n..(b + 1) * n;
+        MatrixGame::rewards_into(&numbers[range.clone()], &actions[range.clone()], &mut rewards);
+        let team: f32 = rewards.iter().sum();
+        out.total_return += f64::from(team);
+        let w = weights.map_or(1.0, |w| w[b]);
+        let mut abs = 0.0f64;
+        for r in range {
+            // The team reward is the target: one-step episodes do not bootstrap.
+            let err = q[[r, actions[r]]] - team;
+            let (l, g) = kind.value_and_grad(err);
+            out.loss += f64::from(w * l);
+            out.dq[[r, actions[r]]] = w * g * scale;
+            abs += f64::from(err.abs());
+        }
+        out.td_abs.push(abs / n as f64);
+    }
+    out
+}
+
 impl MatrixTrainer {
     /// A fresh trainer: networks initialised from `seed`, and the unit of `kind`.
     pub fn new(mut setup: MatrixSetup, cfg: Checked<TrainConfig>, kind: UnitKind, seed: u64) -> Result<Self> {
@@ -363,36 +413,13 @@ impl MatrixTrainer {
             }
             Act::Replayed { actions, weights } => (actions.to_vec(), Some(weights)),
         };
-        let mut rewards = vec![0.0f32; n];
-        let mut dq = Array2::zeros((rows, 2));
-        let mut loss = 0.0f64;
-        let mut total_return = 0.0f64;
-        let mut td_abs = Vec::with_capacity(episodes);
-        let scale = 1.0 / rows as f32;
-        for b in 0..episodes {
-            let range = b * n..(b + 1) * n;
-            MatrixGame::rewards_into(&numbers[range.clone()], &actions[range.clone()], &mut rewards);
-            let team: f32 = rewards.iter().sum();
-            total_return += f64::from(team);
-            let w = weights.map_or(1.0, |w| w[b]);
-            let mut abs = 0.0f64;
-            for r in range {
-                // The team reward is the target: one-step episodes do not bootstrap.
-                let err = q[[r, actions[r]]] - team;
-                let (l, g) = self.cfg.loss.value_and_grad(err);
-                loss += f64::from(w * l);
-                dq[[r, actions[r]]] = w * g * scale;
-                abs += f64::from(err.abs());
-            }
-            td_abs.push(abs / n as f64);
-        }
-
+        let td = team_td(self.cfg.loss, n, numbers, &actions, weights, q.view());
         self.a.zero_grad();
         self.c.zero_grad();
         let d_received = self
             .a
             .net
-            .backward(&a_cache, dq.view(), &mut self.a.grad, true)
+            .backward(&a_cache, td.dq.view(), &mut self.a.grad, true)
             .expect("the A-Net has a message input");
         let dx = send_backward(&self.unit, &self.setup.channel, &m_cache, d_received.view(), |d| {
             scatter_received(d, table, slots, rows, bits)
@@ -401,11 +428,11 @@ impl MatrixTrainer {
 
         Pass {
             stats: IterStats {
-                loss: Some(loss / rows as f64),
+                loss: Some(td.loss / rows as f64),
                 amplitude: amp,
-                mean_return: total_return / episodes as f64,
+                mean_return: td.total_return / episodes as f64,
             },
-            td_abs,
+            td_abs: td.td_abs,
         }
     }
 
