@@ -132,6 +132,21 @@ fn rows<const N: usize>(v: &[[f32; N]]) -> Array2<f32> {
     Array2::from_shape_fn((v.len(), N), |(r, c)| v[r][c])
 }
 
+/// Q-values of the listener at `l` hearing the speaker at `s` through the unit
+/// (training mode, fresh noise) and the channel, with the given (speaker,
+/// listener) networks, without a cache.
+fn next_q(
+    (unit, channel, bits): (&DiscretizationUnit, &Channel, usize),
+    (c, a): (&Net, &Net),
+    s: &Array2<f32>,
+    l: &Array2<f32>,
+    rng: &mut Rng,
+) -> Array2<f32> {
+    let x = c.predict(Obs::Dense(s.clone()), None);
+    let (m, _) = send_train(unit, channel, x.view(), bits, |m| m.to_owned(), rng);
+    a.predict(Obs::Dense(l.clone()), Some(m))
+}
+
 /// DIAL on the speaker-listener scenario, one run.
 pub struct SlTrainer {
     setup: SlSetup,
@@ -287,30 +302,14 @@ impl SlTrainer {
         let (s, s2) = (pick(&self.replay.s), pick(&self.replay.s2));
         let (l, l2) = (pick8(&self.replay.l), pick8(&self.replay.l2));
         let bits = self.setup.bits;
-        // Target: r + gamma * max_a Q_target(l', m_target(s')), messages in training mode.
-        let x2 = self.c_target.predict(Obs::Dense(s2.clone()), None);
-        let (m2, _) = send_train(
-            &self.unit,
-            &self.setup.channel,
-            x2.view(),
-            bits,
-            |m| m.to_owned(),
-            &mut self.rng,
-        );
-        let q2 = self.a_target.predict(Obs::Dense(l2.clone()), Some(m2));
-        // Double Q: the online networks pick the next action.
-        let q2_online = self.cfg.double_q.then(|| {
-            let x2 = self.c.net.predict(Obs::Dense(s2.clone()), None);
-            let (m2, _) = send_train(
-                &self.unit,
-                &self.setup.channel,
-                x2.view(),
-                bits,
-                |m| m.to_owned(),
-                &mut self.rng,
-            );
-            self.a.net.predict(Obs::Dense(l2), Some(m2))
-        });
+        // Target: r + gamma * Q_target(l', a') with a' the target's own argmax or, with
+        // double Q, the online networks' (messages in training mode).
+        let path = (&self.unit, &self.setup.channel, bits);
+        let q2 = next_q(path, (&self.c_target, &self.a_target), &s2, &l2, &mut self.rng);
+        let q2_online = self
+            .cfg
+            .double_q
+            .then(|| next_q(path, (&self.c.net, &self.a.net), &s2, &l2, &mut self.rng));
         // Online: messages recomputed from the stored speaker observations.
         let (x, c_cache) = self.c.net.forward(Obs::Dense(s), None);
         let amp = amplitude(&x);
