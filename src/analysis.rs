@@ -14,9 +14,9 @@ use polars::prelude::*;
 use serde::Serialize;
 
 use crate::discretize::UnitKind;
-use crate::error::{DiscoError, Result};
+use crate::error::Result;
 use crate::schema::{ITERATION, METRICS};
-use crate::tables::{floats, read_runs, strings, summary_columns, table_paths};
+use crate::tables::{floats, read_runs, strings, summary_columns};
 
 /// One row of our Table 4.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -172,17 +172,7 @@ pub fn seed_scores_frame(df: DataFrame) -> Result<DataFrame> {
 /// as sweeps and their shards write them) and computes Table 4. The same run
 /// (experiment, unit, seed) in two files is an error naming both.
 pub fn table4(dirs: &[PathBuf]) -> Result<Vec<Table4Row>> {
-    let mut paths = Vec::new();
-    for d in dirs {
-        paths.extend(table_paths(d)?);
-    }
-    if paths.is_empty() {
-        return Err(DiscoError::Malformed {
-            path: dirs.first().cloned().unwrap_or_default(),
-            why: "no run tables (runs/<binary>/*.csv) in this folder: run a figure binary or `reproduce` first".into(),
-        });
-    }
-    table4_rows(read_runs(&paths)?)
+    table4_rows(read_runs(&crate::tables::run_tables(dirs)?)?)
 }
 
 /// Table 4's rows of a frame of runs ([`read_runs`]): per experiment and unit,

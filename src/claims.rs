@@ -29,7 +29,7 @@ use crate::error::{DiscoError, Result};
 use crate::registry::Experiment;
 use crate::response::{histograms, Histogram};
 use crate::results::{count_matrix, RunRecord};
-use crate::tables::{read_runs, table_paths};
+use crate::tables::{read_runs, run_tables};
 
 /// A claim's verdict.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -102,16 +102,7 @@ impl Evidence {
     /// Reads every run under the folders (`<dir>/runs/<binary>/*.{csv,json}`)
     /// and draws the response histograms (10,000 draws, `params`, seed 0).
     pub fn read(data_dirs: &[PathBuf], params: UnitParams) -> Result<Self> {
-        let mut paths = Vec::new();
-        for d in data_dirs {
-            paths.extend(table_paths(d)?);
-        }
-        if paths.is_empty() {
-            return Err(DiscoError::Malformed {
-                path: data_dirs.first().cloned().unwrap_or_default(),
-                why: "no run tables (runs/<binary>/*.csv) to judge the claims on".into(),
-            });
-        }
+        let paths = run_tables(data_dirs)?;
         let all = read_runs(&paths)?;
         let rows = table4_rows(all.clone())?;
         let mut curves = BTreeMap::new();

@@ -156,6 +156,22 @@ pub fn table_paths(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(v)
 }
 
+/// Every run table of the folders ([`table_paths`] of each); none at all is
+/// an error naming the first folder.
+pub fn run_tables(dirs: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut paths = Vec::new();
+    for d in dirs {
+        paths.extend(table_paths(d)?);
+    }
+    if paths.is_empty() {
+        return Err(DiscoError::Malformed {
+            path: dirs.first().cloned().unwrap_or_default(),
+            why: "no run tables (runs/<binary>/*.csv) in this folder: run a figure binary or `reproduce` first".into(),
+        });
+    }
+    Ok(paths)
+}
+
 /// A string column's values (empty cells as "").
 pub fn strings(t: &DataFrame, name: &str) -> Result<Vec<String>> {
     let c = t.column(name)?.str()?.clone();
