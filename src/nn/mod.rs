@@ -20,6 +20,8 @@ use serde::{Deserialize, Serialize};
 use crate::error::{DiscoError, Result};
 use crate::rng::Rng;
 
+pub mod recurrent;
+
 /// A linear layer `y = x W (+ b)` stored at offsets in a flat parameter vector.
 /// W is `n_in x n_out`, row-major.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
