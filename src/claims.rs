@@ -106,7 +106,7 @@ impl Evidence {
         let all = read_runs(&paths)?;
         let rows = table4_rows(all.clone())?;
         let mut curves = BTreeMap::new();
-        for e in Experiment::ALL {
+        for e in Experiment::PAPER {
             let name = e.entry().name;
             let df = all.clone().lazy().filter(col("experiment").eq(lit(name))).collect()?;
             if df.height() > 0 {
@@ -480,7 +480,7 @@ fn later_finding(ev: &Evidence) -> (Verdict, String) {
     let mut judged = 0;
     let mut text = Vec::new();
     let mut failed_somewhere: Vec<UnitKind> = Vec::new();
-    for e in Experiment::ALL {
+    for e in Experiment::PAPER {
         let Some(norm) = UnitKind::PAPER
             .iter()
             .map(|&u| normalised(ev, e, u).map(|s| (u, s)))
@@ -630,7 +630,7 @@ mod tests {
     #[test]
     fn the_papers_table_passes_its_own_claims() {
         let mut rows = Vec::new();
-        for e in Experiment::ALL {
+        for e in Experiment::PAPER {
             for u in UnitKind::PAPER {
                 rows.push(row(e, u, &[e.paper_cell(u).unwrap().0]));
             }
@@ -667,7 +667,7 @@ mod tests {
     #[test]
     fn the_later_finding_needs_st_dru_near_best_and_alone_unfailing() {
         let mut rows = Vec::new();
-        for (i, e) in Experiment::ALL.into_iter().enumerate() {
+        for (i, e) in Experiment::PAPER.into_iter().enumerate() {
             let best = e.entry().best_return;
             rows.push(row(e, UnitKind::NoComm, &[0.0]));
             for (j, u) in UnitKind::PAPER.into_iter().enumerate() {

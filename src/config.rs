@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 use crate::discretize::UnitParams;
 use crate::dqn::{LossKind, Regime};
 use crate::error::{DiscoError, Result};
-use crate::nn::OptimizerKind;
+use crate::nn::{ClipMode, OptimizerKind};
 
 /// A value that passed its checks: only [`TrainConfig::checked`] (and the
 /// like for other configs) makes one, so whoever holds it need not check again.
@@ -120,6 +120,12 @@ macro_rules! hyperparameters {
                 if let Some(r) = self.regime {
                     cfg.set_regime(r);
                 }
+                self.apply_values(cfg);
+            }
+
+            /// Sets every field whose flag was given (`--regime` only as a
+            /// value: the regime's own defaults are [`TrainArgs::apply`]'s).
+            pub fn apply_values(&self, cfg: &mut TrainConfig) {
                 $( if let Some(v) = self.$field.clone() { cfg.$field = v; } )+
             }
         }
@@ -152,8 +158,10 @@ hyperparameters! {
     optimizer: OptimizerKind = OptimizerKind::Adam, "optimizer", "adam", any;
     /// Learning rate
     lr: f32 = 1e-3, "lr", "1e-3 (rllib: 5e-4)", finite_positive;
-    /// Global gradient-norm clip per network, 0 disables
+    /// Gradient clip per network, 0 disables: the largest global L2 norm (--clip norm) or the largest absolute component (--clip value)
     grad_clip: f32 = 10.0, "grad-clip", "10 (rllib: 40)", non_negative;
+    /// How --grad-clip limits the gradient: norm (rescale the whole gradient) or value (clamp each component, as DIAL's code does)
+    clip: ClipMode = ClipMode::Norm, "clip", "norm (switch riddle: value)", any;
     /// Hidden width of the C-Net (one hidden layer)
     c_hidden: usize = 64, "c-hidden", "64", positive;
     /// Hidden width of the A-Net's two hidden layers

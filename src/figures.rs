@@ -383,3 +383,77 @@ fn curve_panel(
             .collect(),
     }
 }
+
+/// The Switch Riddle's learned protocols as Markdown, written to `path`: per
+/// run its final score and (n = 3) its agreement with the paper's protocol,
+/// then each unit's seed-0 decision table beside the paper's.
+pub fn switch_protocols(
+    fig: &Figure,
+    setup: &crate::dial::SwitchSetup,
+    runs: &[FinishedRun],
+    path: &Path,
+) -> Result<String> {
+    use crate::dial::{agreement, decisions};
+    let paper = (setup.agents == 3).then_some(crate::env::paper_protocol_n3 as crate::env::ScriptedPolicy);
+    let mut md = format!(
+        "# {}: learned protocols\n\nThe room agent's decisions over {} greedy episodes per run (units in evaluation mode): per situation (day, first visit or again, the incoming bit), how often it told and how often it sent 1. Agreement is with the paper's n = 3 protocol (spec 5.4), weighted by how often each situation occurs, under the better reading of the bit (\"inverted\": the run's 1 means the paper's 0).\n\n| unit | seed | final score | action agreement | message agreement | bit |\n|---|---|---|---|---|---|\n",
+        fig.title, fig.protocol_episodes
+    );
+    for r in runs {
+        let d = decisions(&r.sent_codes);
+        let (act, msg, bit) = match paper {
+            Some(p) => {
+                let a = agreement(&d, p);
+                (
+                    format!("{:.3}", a.action),
+                    format!("{:.3}", a.message),
+                    if a.inverted { "inverted" } else { "as the paper's" },
+                )
+            }
+            None => ("–".into(), "–".into(), "–"),
+        };
+        md.push_str(&format!(
+            "| {} | {} | {:.3} | {act} | {msg} | {bit} |\n",
+            r.job.unit.label(),
+            r.job.seed_index,
+            final_score(r),
+        ));
+    }
+    for r in runs.iter().filter(|r| r.job.seed_index == 0) {
+        md.push_str(&format!("\n## {} (seed 0)\n\n| day | visit | incoming | seen | Tell | sent 1 | decision |{}\n|---|---|---|---|---|---|---|{}\n", r.job.unit.label(), if paper.is_some() { " paper |" } else { "" }, if paper.is_some() { "---|" } else { "" }));
+        for d in decisions(&r.sent_codes) {
+            let show = |a: crate::env::SwitchAction, m: bool| format!("{a:?}, send {}", u8::from(m));
+            let incoming = ["none", "0", "1"][d.incoming];
+            let visit = if d.again { "again" } else { "first" };
+            let mut line = format!(
+                "| {} | {visit} | {incoming} | {} | {:.2} | {:.2} | {} |",
+                d.day + 1,
+                d.count,
+                d.tell,
+                d.on,
+                show(d.action(), d.message())
+            );
+            if let Some(p) = paper {
+                let (a, m) = p(d.day, d.again, d.incoming_bit());
+                line.push_str(&format!(" {} |", show(a, m)));
+            }
+            md.push_str(&line);
+            md.push('\n');
+        }
+    }
+    write_atomic(path, md.as_bytes())?;
+    Ok(md)
+}
+
+/// A run's final-10% mean evaluation return (Table 4's score of one seed).
+fn final_score(r: &FinishedRun) -> f64 {
+    let last = r.points.last().map_or(0, |p| p.iteration);
+    let from = last - last / 10;
+    let tail: Vec<f64> = r
+        .points
+        .iter()
+        .filter(|p| p.iteration > from)
+        .map(|p| p.eval_return)
+        .collect();
+    tail.iter().sum::<f64>() / tail.len().max(1) as f64
+}

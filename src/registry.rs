@@ -17,10 +17,12 @@ use std::sync::Arc;
 
 use crate::channel::Channel;
 use crate::config::{TrainArgs, TrainConfig};
-use crate::dial::{MatrixSetup, SlSetup};
+use crate::dial::{MatrixSetup, SlSetup, SwitchSetup};
 use crate::discretize::UnitKind;
+use crate::dqn::Regime;
 use crate::env::Integration;
 use crate::error::Result;
+use crate::nn::{ClipMode, OptimizerKind};
 use crate::sweep::{job_seed, Figure, SweepArgs};
 use crate::task::Task;
 
@@ -56,6 +58,20 @@ pub const SPEAKER_LISTENER: SlSetup = SlSetup {
     integration: Integration::V3,
 };
 
+/// DIAL's Switch Riddle with 3 prisoners (Foerster et al. 2016; 6 days).
+pub const SWITCH_RIDDLE_3: SwitchSetup = SwitchSetup {
+    agents: 3,
+    bits: 1,
+    channel: Channel::Identity,
+};
+
+/// DIAL's Switch Riddle with 4 prisoners (10 days).
+pub const SWITCH_RIDDLE_4: SwitchSetup = SwitchSetup {
+    agents: 4,
+    bits: 1,
+    channel: Channel::Identity,
+};
+
 /// The paper's experiments, by the names of the result tables.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, clap::ValueEnum, serde::Serialize)]
 pub enum Experiment {
@@ -71,6 +87,12 @@ pub enum Experiment {
     /// Figs. 10 and 11: N = 10, M = 2, 3 bits over a bit-flipping channel
     #[value(name = "error_correction")]
     ErrorCorrection,
+    /// DIAL's benchmark (Foerster et al. 2016): the Switch Riddle, 3 prisoners
+    #[value(name = "switch_riddle")]
+    SwitchRiddle,
+    /// The Switch Riddle with 4 prisoners
+    #[value(name = "switch_riddle_4")]
+    SwitchRiddle4,
 }
 
 /// Everything the suite knows of one experiment.
@@ -84,8 +106,12 @@ pub struct Entry {
     pub title: &'static str,
     /// The paper's description of the figure.
     pub paper_words: &'static str,
-    /// The paper's Table 4 row: (mean, std) per unit, in [`UnitKind::PAPER`] order.
-    pub paper_table4: [(f64, f64); 5],
+    /// The paper's Table 4 row: (mean, std) per unit, in [`UnitKind::PAPER`]
+    /// order (none for an experiment the paper did not run).
+    pub paper_table4: Option<[(f64, f64); 5]>,
+    /// The experiment's own trainer defaults, set after the regime's and
+    /// before the user's flags (the Switch Riddle's are DIAL's; none: ours).
+    pub defaults: Option<fn(&mut TrainConfig)>,
     /// The best return, the top of the normalised score: the game's maximum
     /// (N agents all right) for the Matrix games; for the speaker-listener a
     /// scripted goal-seeking listener on our environment (-12.29,
@@ -105,13 +131,14 @@ pub struct Entry {
     pub protocol_episodes: usize,
 }
 
-const ENTRIES: [Entry; 4] = [
+const ENTRIES: [Entry; 6] = [
     Entry {
         name: "simple_matrix",
         binary: "fig6_simple_matrix",
         title: "Figure 6: DIAL on the Simple Matrix game",
         paper_words: "This figure shows the evolution of the mean return during training. We see that only the Straight Through Estimator method is able to achieve the maximum reward of 3 after 70k training iterations. The Discretize Regularize Unit, Straight Through Discretize Regularize Unit and the Straight Through Gumbel Softmax reach a reward of 2.9 after 40k training iterations. The Gumbel Softmax achieves the worst results. It reaches a reward of 2.7 after 20k training iterations.",
-        paper_table4: [(2.924, 0.152), (2.999, 0.005), (2.685, 0.275), (2.944, 0.112), (2.906, 0.123)],
+        paper_table4: Some([(2.924, 0.152), (2.999, 0.005), (2.685, 0.275), (2.944, 0.112), (2.906, 0.123)]),
+        defaults: None,
         best_return: 3.0,
         iterations: 80_000,
         eval_every: None,
@@ -125,7 +152,8 @@ const ENTRIES: [Entry; 4] = [
         binary: "fig7_complex_matrix",
         title: "Figure 7: DIAL on the Complex Matrix game",
         paper_words: "This figure shows the evolution of the mean return during training. We see that only the Straight Through Estimator method is able to achieve the maximum reward of 5 after 5k training iterations. The Discretize Regularize Unit, the Gumbel Softmax, the Straight Through Discretize Regularize Unit and the Straight Through Gumbel Softmax achieve a reward around 2.5 until they start improving after 15k training iterations. They reach a reward of 4.6 after 80k training iterations.",
-        paper_table4: [(4.600, 0.118), (4.972, 0.018), (4.588, 0.048), (4.672, 0.134), (4.764, 0.047)],
+        paper_table4: Some([(4.600, 0.118), (4.972, 0.018), (4.588, 0.048), (4.672, 0.134), (4.764, 0.047)]),
+        defaults: None,
         best_return: 5.0,
         iterations: 100_000,
         eval_every: None,
@@ -139,13 +167,14 @@ const ENTRIES: [Entry; 4] = [
         binary: "fig9_speaker_listener",
         title: "Figure 9: DIAL on the speaker-listener scenario",
         paper_words: "This figure shows the evolution of the mean return during training. We see that all of the methods reach a first plateau at a return of -40 after 1k training iterations. Afterwards the curve of the Gumbel Softmax keeps rising until reaching a return of -20 after 17.5k training iterations. The other methods remain at a return of -40 until 11k training iterations have been done. Then the curves of the Discretize Regularize Unit, the Straight Through Discretize Regularize Unit and the Straight Through Gumbel Softmax start rising as well. The Discretize Regularize Unit and the Straight Through Gumbel Softmax manage to reach a return of -25 after 17.5k training iterations. The Discretize Regularize Unit reaches a return of -27 and the Straight Through Estimator reaches a return of -30.",
-        paper_table4: [
+        paper_table4: Some([
             (-22.330, 4.514),
             (-32.224, 6.833),
             (-21.533, 4.758),
             (-29.966, 9.430),
             (-24.211, 5.177),
-        ],
+        ]),
+        defaults: None,
         best_return: -12.29,
         iterations: 20_000,
         eval_every: Some(50),
@@ -159,7 +188,8 @@ const ENTRIES: [Entry; 4] = [
         binary: "fig10_error_correction",
         title: "Figure 10: error correction over a noisy channel",
         paper_words: "This figure shows the evolution of the mean return during training. We see that only the Straight Through Estimator method is unable to learn in this environment. The Straight Through Estimator achieves a reward of 5 with peaks of 6.5. The other methods are able to reach a reward close to the maximum reward of 10. They reach their maximum return after 40k training iterations.",
-        paper_table4: [(9.904, 0.051), (5.140, 0.413), (9.892, 0.051), (9.906, 0.048), (9.842, 0.059)],
+        paper_table4: Some([(9.904, 0.051), (5.140, 0.413), (9.892, 0.051), (9.906, 0.048), (9.842, 0.059)]),
+        defaults: None,
         best_return: 10.0,
         iterations: 50_000,
         eval_every: None,
@@ -168,15 +198,81 @@ const ENTRIES: [Entry; 4] = [
         quick_seeds: 2,
         protocol_episodes: 2_000,
     },
+    Entry {
+        name: "switch_riddle",
+        binary: "switch_riddle",
+        title: "The Switch Riddle (DIAL's benchmark), 3 prisoners",
+        paper_words: SWITCH_PAPER_WORDS,
+        paper_table4: None,
+        defaults: Some(dial_switch_defaults),
+        best_return: 1.0,
+        iterations: 5_000,
+        eval_every: Some(10),
+        eval_episodes: Some(32),
+        quick_iterations: 1_000,
+        quick_seeds: 2,
+        protocol_episodes: 2_000,
+    },
+    Entry {
+        name: "switch_riddle_4",
+        binary: "switch_riddle_4",
+        title: "The Switch Riddle (DIAL's benchmark), 4 prisoners",
+        paper_words: SWITCH_PAPER_WORDS,
+        paper_table4: None,
+        defaults: Some(dial_switch_defaults),
+        best_return: 1.0,
+        iterations: 40_000,
+        eval_every: Some(50),
+        eval_episodes: Some(32),
+        quick_iterations: 2_000,
+        quick_seeds: 2,
+        protocol_episodes: 2_000,
+    },
 ];
 
+/// What the Switch Riddle's figure quotes: the paper (Foerster et al. 2016)
+/// as the spec reports it (section 5.1; its body could not be read directly).
+pub const SWITCH_PAPER_WORDS: &str = "Foerster et al. (2016), Learning to Communicate with Deep Multi-Agent Reinforcement Learning, as reported in the spec (section 5.1): for n = 3 all four communicating variants (DIAL, DIAL-NS, RIAL, RIAL-NS) reach the optimum, a normalised score of 1 (the oracle), within 5k epochs of 32 parallel episodes, and DIAL with parameter sharing gets there fastest. For n = 4, DIAL with parameter sharing is best, and RIAL without parameter sharing fails to beat NoComm. The PyTorch port's DIAL (n = 3, 20 runs): about 0.9 by 300 iterations, 0.99 by 800, 1.0 from about 1,200. Without communication about 0.71-0.73 normalised is reachable.";
+
+/// DIAL's training for the Switch Riddle (spec 4.1, the authors' code): RMSProp
+/// lr 5e-4, epsilon 0.05 throughout, gamma 1, hidden 128, every gradient
+/// component clamped to +-10, the target copied every 100 iterations. In the
+/// rllib regime nothing changes here (the task refuses that regime).
+pub fn dial_switch_defaults(c: &mut TrainConfig) {
+    if c.regime != Regime::Dial {
+        return;
+    }
+    c.optimizer = OptimizerKind::Rmsprop;
+    c.lr = 5e-4;
+    c.eps_start = 0.05;
+    c.eps_end = 0.05;
+    c.eps_decay = 0;
+    c.gamma = 1.0;
+    c.a_hidden = 128;
+    c.grad_clip = 10.0;
+    c.clip = ClipMode::Value;
+    c.target_update_every = 100;
+    c.batch = 32;
+}
+
 impl Experiment {
-    /// Every experiment, in the paper's Table 4 order.
-    pub const ALL: [Experiment; 4] = [
+    /// The experiments of the paper's Table 4, in its order: what `reproduce`
+    /// runs by default and what the claims are judged on.
+    pub const PAPER: [Experiment; 4] = [
         Experiment::SimpleMatrix,
         Experiment::ComplexMatrix,
         Experiment::SpeakerListener,
         Experiment::ErrorCorrection,
+    ];
+
+    /// Every experiment: the paper's, then DIAL's Switch Riddle (n = 3, 4).
+    pub const ALL: [Experiment; 6] = [
+        Experiment::SimpleMatrix,
+        Experiment::ComplexMatrix,
+        Experiment::SpeakerListener,
+        Experiment::ErrorCorrection,
+        Experiment::SwitchRiddle,
+        Experiment::SwitchRiddle4,
     ];
 
     /// What the suite knows of this experiment.
@@ -197,18 +293,21 @@ impl Experiment {
             Experiment::ComplexMatrix => Arc::new(COMPLEX_MATRIX),
             Experiment::SpeakerListener => Arc::new(SPEAKER_LISTENER),
             Experiment::ErrorCorrection => Arc::new(ERROR_CORRECTION),
+            Experiment::SwitchRiddle => Arc::new(SWITCH_RIDDLE_3),
+            Experiment::SwitchRiddle4 => Arc::new(SWITCH_RIDDLE_4),
         }
     }
 
     /// The paper's Table 4 cell of a unit (none for the baselines).
     pub fn paper_cell(self, unit: UnitKind) -> Option<(f64, f64)> {
         let i = UnitKind::PAPER.iter().position(|&u| u == unit)?;
-        Some(self.entry().paper_table4[i])
+        Some(self.entry().paper_table4?[i])
     }
 
     /// This experiment's trainer config: the shared defaults with its budget and
-    /// evaluation protocol, `--quick`'s smaller budget (which also caps the
-    /// seeds per unit), then the user's flags, in that order. Not yet checked.
+    /// evaluation protocol, `--regime`'s defaults, the experiment's own
+    /// defaults, `--quick`'s smaller budget (which also caps the seeds per
+    /// unit), then the user's other flags, in that order. Not yet checked.
     pub fn train_config(self, sweep: &mut SweepArgs, flags: &TrainArgs) -> TrainConfig {
         let e = self.entry();
         let d = TrainConfig::default();
@@ -218,11 +317,17 @@ impl Experiment {
             eval_episodes: e.eval_episodes.unwrap_or(d.eval_episodes),
             ..d
         };
+        if let Some(r) = flags.regime {
+            train.set_regime(r);
+        }
+        if let Some(own) = e.defaults {
+            own(&mut train);
+        }
         if sweep.quick {
             train.iterations = e.quick_iterations;
             sweep.seeds = sweep.seeds.min(e.quick_seeds);
         }
-        flags.apply(&mut train);
+        flags.apply_values(&mut train);
         train
     }
 

@@ -190,6 +190,7 @@ impl Figure {
         protocol_episodes: usize,
     ) -> Result<Self> {
         task.check()?;
+        task.check_config(&train)?;
         Ok(Self {
             binary,
             experiment,

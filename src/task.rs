@@ -85,6 +85,12 @@ pub trait Task: Debug + Send + Sync {
     fn to_json(&self) -> serde_json::Value;
     /// Validates the task.
     fn check(&self) -> Result<()>;
+    /// The checks a trainer config must pass on this task beyond its own
+    /// (a regime or head the task's trainer does not have), so a figure
+    /// refuses it before it writes anything.
+    fn check_config(&self, _train: &TrainConfig) -> Result<()> {
+        Ok(())
+    }
     /// Names of the protocol matrices' axes (rows, columns).
     fn protocol_axes(&self) -> [&'static str; 2];
     /// Whether the channel corrupts messages (then the protocol is also shown as received).

@@ -39,7 +39,7 @@ use disco::tables::write_atomic;
 #[command(version)]
 struct Args {
     /// Experiments to run, comma-separated (all four by default)
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = Experiment::ALL.to_vec())]
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = Experiment::PAPER.to_vec())]
     experiments: Vec<Experiment>,
     /// Skip the response histograms (Figs. 2-5)
     #[arg(long)]

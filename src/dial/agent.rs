@@ -8,7 +8,7 @@ use crate::channel::{Channel, ChannelCache};
 use crate::config::TrainConfig;
 use crate::discretize::{DiscretizationUnit, UnitCache};
 use crate::error::Result;
-use crate::nn::{clip_grad_norm, Net, NetSpec, Optimizer};
+use crate::nn::{ClipMode, Net, NetSpec, Optimizer};
 use crate::rng::Rng;
 
 /// A network being trained: parameters, optimizer state, gradient buffer.
@@ -18,6 +18,7 @@ pub struct Learner {
     pub net: Net,
     opt: Optimizer,
     weight_decay: f32,
+    clip: ClipMode,
     /// dL/dtheta, accumulated by backward passes since the last step.
     pub grad: Vec<f32>,
 }
@@ -29,6 +30,7 @@ impl Learner {
         Ok(Self {
             opt: Optimizer::new(cfg.optimizer, cfg.lr, net.n_params()),
             weight_decay: cfg.weight_decay,
+            clip: cfg.clip,
             grad: net.zero_grad(),
             net,
         })
@@ -39,13 +41,12 @@ impl Learner {
         self.grad.iter_mut().for_each(|g| *g = 0.0);
     }
 
-    /// Clips the gradient's norm (0: no clipping), adds the L2 weight decay
+    /// Clips the gradient (its norm or each component, by the config's
+    /// `clip`; a limit of 0: no clipping), adds the L2 weight decay
     /// `weight_decay * theta` (as PyTorch's optimizers do, after the clip) and
     /// takes one optimizer step.
     pub fn step(&mut self, clip: f32) {
-        if clip > 0.0 {
-            clip_grad_norm(&mut self.grad, clip);
-        }
+        self.clip.apply(&mut self.grad, clip);
         if self.weight_decay > 0.0 {
             let wd = self.weight_decay;
             self.grad

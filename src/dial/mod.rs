@@ -9,7 +9,12 @@
 mod agent;
 mod matrix;
 mod speaker_listener;
+mod switch_riddle;
 
 pub use agent::{amplitude, greedy, send_backward, send_train, Learner, MessageCache};
 pub use matrix::{message_index, MatrixSetup, MatrixTrainer, Played, SavedMatrixRun, MAX_BITS};
 pub use speaker_listener::{SavedSlRun, SlEvalOutcome, SlSetup, SlTrainer};
+pub use switch_riddle::{
+    agreement, decisions, normalised, table_key, table_row, Agreement, Decision, SavedSwitchRun, SwitchPlayed,
+    SwitchSetup, SwitchTrainer, EMPTY_MESSAGE, GRU_LAYERS,
+};

@@ -614,6 +614,36 @@ pub fn clip_grad_norm(g: &mut [f32], max_norm: f32) -> f32 {
     norm
 }
 
+/// Clamps every component of `g` to [-max_abs, max_abs] (DIAL's own clipping).
+pub fn clip_grad_value(g: &mut [f32], max_abs: f32) {
+    g.iter_mut().for_each(|v| *v = v.clamp(-max_abs, max_abs));
+}
+
+/// How `--grad-clip` limits a gradient.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum ClipMode {
+    /// Scale the whole gradient to a global L2 norm of at most the limit.
+    Norm,
+    /// Clamp every component to [-limit, limit] (DIAL's code).
+    Value,
+}
+
+impl ClipMode {
+    /// Applies the clip (a limit of 0 disables it).
+    pub fn apply(self, g: &mut [f32], limit: f32) {
+        if limit <= 0.0 {
+            return;
+        }
+        match self {
+            ClipMode::Norm => {
+                clip_grad_norm(g, limit);
+            }
+            ClipMode::Value => clip_grad_value(g, limit),
+        }
+    }
+}
+
 /// Which optimizer trains the networks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
