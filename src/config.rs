@@ -407,6 +407,7 @@ mod tests {
             "--learning-starts=19",
             "--metric-draws=23",
             "--metric-contexts=29",
+            "--clip=value",
         ]);
         let mut c = TrainConfig::default();
         cli.train.apply(&mut c);
@@ -426,6 +427,7 @@ mod tests {
             optimizer: OptimizerKind::Rmsprop,
             lr: 0.5,
             grad_clip: 2.0,
+            clip: ClipMode::Value,
             c_hidden: 5,
             a_hidden: 6,
             eps_start: 0.9,

@@ -457,6 +457,16 @@ impl StepCache {
     pub fn rows(&self) -> usize {
         self.out.nrows()
     }
+
+    /// Which ReLUs were on (message branch, then head): a finite difference
+    /// across a change of this pattern crosses a kink.
+    pub fn relu_pattern(&self) -> Vec<bool> {
+        self.msg_pre
+            .iter()
+            .chain(self.head_pre.iter())
+            .map(|&v| v > 0.0)
+            .collect()
+    }
 }
 
 /// Work buffers of a [`RecurrentNet`]'s steps and backward passes.

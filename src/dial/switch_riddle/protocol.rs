@@ -82,7 +82,8 @@ pub fn decisions(sent: &Array2<u64>) -> Vec<Decision> {
 pub struct Agreement {
     /// Share of situations with the protocol's action.
     pub action: f64,
-    /// Share with the protocol's message.
+    /// Share with the protocol's message, over the situations in which the
+    /// protocol does not tell (after a Tell nobody hears the message).
     pub message: f64,
     /// Whether the run's bit means the opposite of the protocol's (the best
     /// match reads both the incoming and the sent bit inverted).
@@ -94,16 +95,19 @@ pub struct Agreement {
 pub fn agreement(decisions: &[Decision], policy: ScriptedPolicy) -> Agreement {
     let total: u64 = decisions.iter().map(|d| d.count).sum::<u64>().max(1);
     let score = |inverted: bool| {
-        let (mut a, mut m) = (0u64, 0u64);
+        let (mut a, mut m, mut heard_total) = (0u64, 0u64, 0u64);
         for d in decisions {
             let heard = d.incoming_bit().map(|b| b ^ inverted);
             let (pa, pm) = policy(d.day, d.again, heard);
             a += if d.action() == pa { d.count } else { 0 };
-            m += if d.message() ^ inverted == pm { d.count } else { 0 };
+            if pa == SwitchAction::None {
+                heard_total += d.count;
+                m += if d.message() ^ inverted == pm { d.count } else { 0 };
+            }
         }
         Agreement {
             action: a as f64 / total as f64,
-            message: m as f64 / total as f64,
+            message: m as f64 / heard_total.max(1) as f64,
             inverted,
         }
     };
