@@ -457,7 +457,43 @@ mod tests {
         assert_eq!(paper_cell("toy", "ste"), None);
         assert_eq!(best_return("speaker_listener"), Some(-12.29));
         assert_eq!(table_rank("error_correction"), 3);
-        assert_eq!(table_rank("toy"), 4);
+        assert_eq!(table_rank("switch_riddle"), 4);
+        assert_eq!(table_rank("toy"), 6);
+        assert_eq!(paper_cell("switch_riddle", "dru"), None);
+        assert_eq!(best_return("switch_riddle_4"), Some(1.0));
+    }
+
+    /// The Switch Riddle's own defaults (DIAL's) come after the regime's and
+    /// before every flag: `--regime dial` keeps them, a flag overrides one.
+    #[test]
+    fn the_switch_riddle_trains_with_dials_settings_unless_told_otherwise() {
+        let mut sweep = SweepArgs::defaults(std::path::Path::new("/tmp/unused"));
+        let flags = TrainArgs {
+            regime: Some(Regime::Dial),
+            lr: Some(1e-3),
+            ..TrainArgs::default()
+        };
+        let t = Experiment::SwitchRiddle.train_config(&mut sweep, &flags);
+        assert_eq!(
+            (t.optimizer, t.clip, t.gamma, t.a_hidden),
+            (OptimizerKind::Rmsprop, ClipMode::Value, 1.0, 128)
+        );
+        assert_eq!(
+            (t.epsilon(1), t.epsilon(4_000), t.target_update_every),
+            (0.05, 0.05, 100)
+        );
+        assert_eq!(
+            (t.lr, t.iterations, t.eval_every, t.eval_episodes),
+            (1e-3, 5_000, 10, 32)
+        );
+        let m = Experiment::ComplexMatrix.train_config(&mut sweep, &TrainArgs::default());
+        assert_eq!((m.optimizer, m.clip), (OptimizerKind::Adam, ClipMode::Norm));
+        let rllib = TrainArgs {
+            regime: Some(Regime::Rllib),
+            ..TrainArgs::default()
+        };
+        let bad = Experiment::SwitchRiddle.figure(Experiment::SwitchRiddle.task(), &mut sweep, &rllib);
+        assert!(bad.unwrap_err().to_string().contains("regime"));
     }
 
     #[test]
