@@ -14,7 +14,7 @@
 use std::time::Instant;
 
 use disco::config::{TrainArgs, TrainConfig};
-use disco::dial::MatrixSetup;
+use disco::dial::{MatrixSetup, SwitchTrainer};
 use disco::discretize::UnitKind;
 use disco::dqn::Regime;
 use disco::experiment::run_sweep;
@@ -98,8 +98,50 @@ fn bench(e: Experiment, regime: Regime, dueling: Option<usize>, dial: Option<&[f
     speeds
 }
 
+/// The Switch Riddle's training step at the spec's sizes (batch 32, hidden
+/// 128, two GRU layers), one thread: episodes per second, and the FLOPs of
+/// the days actually played (a batch stops once all its episodes ended)
+/// against the core's peak. Trained past the start first, so episodes last
+/// as a learning team's do.
+fn bench_switch(e: Experiment, warmup: usize, timed: usize) {
+    let mut sweep = SweepArgs::defaults(&std::env::temp_dir());
+    let fig = e.figure(e.task(), &mut sweep, &TrainArgs::default()).expect("valid");
+    let setup = match e {
+        Experiment::SwitchRiddle4 => registry::SWITCH_RIDDLE_4,
+        _ => registry::SWITCH_RIDDLE_3,
+    };
+    for unit in [UnitKind::Dru, UnitKind::StGs] {
+        let mut t = SwitchTrainer::new(setup.clone(), fig.train.clone(), unit, 1).expect("valid");
+        for _ in 0..warmup {
+            t.train_step().expect("trains");
+        }
+        let days0 = t.days_played();
+        let t0 = Instant::now();
+        for _ in 0..timed {
+            t.train_step().expect("trains");
+        }
+        let s = t0.elapsed().as_secs_f64();
+        let days = (t.days_played() - days0) as f64;
+        let episodes = (timed * fig.train.batch) as f64 / s;
+        let gflops = days * t.flops_per_day() / s / 1e9;
+        let per_episode = t.flops_per_day() * setup.days() as f64 / fig.train.batch as f64 / 1e6;
+        println!(
+            "{:<16} {:<7} {episodes:>7.0} episodes/s ({:.1} it/s)   {:.1} days per batch   {gflops:>5.1} GFLOP/s = {:.0}% of 96 GFLOP/s   ({per_episode:.1} MFLOP per full-length episode)",
+            e.entry().name,
+            unit.label(),
+            timed as f64 / s,
+            days / timed as f64,
+            gflops / 96.0 * 100.0
+        );
+    }
+}
+
 fn main() {
     let fig7 = std::env::args().any(|a| a == "--fig7");
+    if std::env::args().any(|a| a == "--switch") {
+        bench_switch(Experiment::SwitchRiddle, 300, 200);
+        return;
+    }
     let cfg = TrainConfig::default();
     let complex = registry::COMPLEX_MATRIX;
     let f = flops_per_iteration(&complex, &cfg);

@@ -255,6 +255,9 @@ pub struct SwitchTrainer {
     scratch: RecurrentScratch,
     /// dL/d(logit) of each day's room agents at the last update (tests).
     d_logits: Vec<Vec<f32>>,
+    /// Days of training batches played so far (each day: every row through
+    /// the online and the target network, and back through the online one).
+    days_played: usize,
 }
 
 impl std::fmt::Debug for SwitchTrainer {
@@ -304,6 +307,7 @@ impl SwitchTrainer {
             scratch: RecurrentScratch::new(&spec, rows),
             rng: rng_from_seed(derive_seed(seed, &["train"])),
             d_logits: Vec::new(),
+            days_played: 0,
             online,
             setup,
             cfg,
@@ -326,6 +330,20 @@ impl SwitchTrainer {
     /// Iterations trained.
     pub fn iteration(&self) -> usize {
         self.iteration
+    }
+
+    /// Days of training batches played so far (a batch stops once all its
+    /// episodes have ended).
+    pub fn days_played(&self) -> usize {
+        self.days_played
+    }
+
+    /// Multiply-add FLOPs (2 per MAC) of the dense products of one training
+    /// day of a batch: the online and the target forward, and the online
+    /// backward (the weights' and the inputs' gradients, twice the forward).
+    pub fn flops_per_day(&self) -> f64 {
+        let rows = self.setup.agents * self.cfg.batch;
+        2.0 * 4.0 * self.online.step_macs(rows) as f64
     }
 
     /// One training iteration: a batch of episodes, its loss and one update.
@@ -364,6 +382,7 @@ impl SwitchTrainer {
     /// loss in `self.grad`; returns the loss and what was played.
     fn loss_and_gradient(&mut self, rng: &mut Rng, nudge: Option<Nudge>) -> Result<(f64, Rollout)> {
         let roll = self.rollout(rng, nudge)?;
+        self.days_played += roll.days;
         let loss = self.backward(&roll);
         Ok((loss, roll))
     }

@@ -779,7 +779,7 @@ fn rmsprop_kernel(lr: f32, params: &mut [f32], g: &[f32], v: &mut [f32]) {
 /// the same IEEE operations in the same order, so results do not depend on
 /// which path ran (tested: `simd_and_portable_kernels_agree_bit_for_bit`).
 #[inline(always)]
-fn dispatch_simd(f: impl FnOnce()) {
+pub(crate) fn dispatch_simd(f: impl FnOnce()) {
     #[cfg(target_arch = "x86_64")]
     {
         #[target_feature(enable = "avx2")]

@@ -28,8 +28,7 @@ use rand::Rng as _;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
-use super::{Embedding, Linear};
-use crate::discretize::sigmoid;
+use super::{dispatch_simd, Embedding, Linear};
 use crate::error::{DiscoError, Result};
 use crate::rng::Rng;
 
@@ -38,6 +37,37 @@ pub const GRU_INIT: f32 = 0.08;
 
 /// The batch norm's epsilon (Torch's and PyTorch's default).
 pub const NORM_EPS: f32 = 1e-5;
+
+/// e^x for f32 without a library call, so that loops of it vectorise: x =
+/// n ln 2 + r with |r| <= ln 2 / 2 (n rounded to nearest by the 1.5 x 2^23
+/// trick), e^r by its Taylor polynomial of degree 6 (relative error below
+/// 2e-7), times 2^n built from its bits. Inputs are clamped to [-87, 87], where
+/// 2^n stays a normal float. Plain IEEE operations in a fixed order, so every
+/// build (SIMD or not) gives the same bits.
+#[inline(always)]
+pub fn exp_f32(x: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    const ROUND: f32 = 12_582_912.0;
+    let x = x.clamp(-87.0, 87.0);
+    let n = (x * LOG2E + ROUND) - ROUND;
+    let r = (x - n * LN2_HI) - n * LN2_LO;
+    let p = 1.0 + r * (1.0 + r * (0.5 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
+    p * f32::from_bits(((n as i32 + 127) as u32) << 23)
+}
+
+/// The logistic sigmoid through [`exp_f32`].
+#[inline(always)]
+pub fn sigmoid_f32(x: f32) -> f32 {
+    1.0 / (1.0 + exp_f32(-x))
+}
+
+/// tanh through [`exp_f32`]: 1 - 2 / (e^(2x) + 1) (absolute error below 1e-7).
+#[inline(always)]
+pub fn tanh_f32(x: f32) -> f32 {
+    1.0 - 2.0 / (exp_f32(2.0 * x) + 1.0)
+}
 
 fn view<'a>(p: &'a [f32], off: usize, rows: usize, cols: usize) -> ArrayView2<'a, f32> {
     ArrayView2::from_shape((rows, cols), &p[off..off + rows * cols]).expect("shape fits its slice")
@@ -191,32 +221,42 @@ impl Gru {
         add_rows(&mut cache.gates.view_mut(), &p[self.bx..self.bx + 3 * h]);
         general_mat_mul(1.0, &cache.h, &view(p, self.uh, h, 2 * h), 0.0, &mut scratch.gh);
         add_rows(&mut scratch.gh.view_mut(), &p[self.bh..self.bh + 2 * h]);
-        for r in 0..rows {
-            let g = cache.gates.row_mut(r).into_slice().expect("row-major");
-            let gh = scratch.gh.row(r).to_slice().expect("row-major");
-            let hv = cache.h.row(r).to_slice().expect("row-major");
-            let rh = cache.rh.row_mut(r).into_slice().expect("row-major");
-            for j in 0..h {
-                g[j] = sigmoid(g[j] + gh[j]);
-                let reset = sigmoid(g[h + j] + gh[h + j]);
-                g[h + j] = reset;
-                rh[j] = reset * hv[j];
+        let gates = cache.gates.as_slice_mut().expect("row-major");
+        let gh = scratch.gh.as_slice().expect("row-major");
+        let hv = cache.h.as_slice().expect("row-major");
+        let rh = cache.rh.as_slice_mut().expect("row-major");
+        dispatch_simd(|| {
+            for r in 0..rows {
+                let g = &mut gates[r * 3 * h..(r + 1) * 3 * h];
+                let ghr = &gh[r * 2 * h..(r + 1) * 2 * h];
+                for (gv, &x) in g[..2 * h].iter_mut().zip(ghr) {
+                    *gv = sigmoid_f32(*gv + x);
+                }
+                let resets = &g[h..2 * h];
+                let rhr = &mut rh[r * h..(r + 1) * h];
+                for ((o, &reset), &hj) in rhr.iter_mut().zip(resets).zip(&hv[r * h..(r + 1) * h]) {
+                    *o = reset * hj;
+                }
             }
-        }
+        });
         general_mat_mul(1.0, &cache.rh, &view(p, self.uc, h, h), 0.0, &mut scratch.gc);
         let bc = &p[self.bc..self.bc + h];
-        for r in 0..rows {
-            let g = cache.gates.row_mut(r).into_slice().expect("row-major");
-            let gc = scratch.gc.row(r).to_slice().expect("row-major");
-            let hv = cache.h.row(r).to_slice().expect("row-major");
-            let out = cache.h_new.row_mut(r).into_slice().expect("row-major");
-            for j in 0..h {
-                let c = (g[2 * h + j] + gc[j] + bc[j]).tanh();
-                g[2 * h + j] = c;
-                let u = g[j];
-                out[j] = u * c + (1.0 - u) * hv[j];
+        let gc = scratch.gc.as_slice().expect("row-major");
+        let out = cache.h_new.as_slice_mut().expect("row-major");
+        dispatch_simd(|| {
+            for r in 0..rows {
+                let g = &mut gates[r * 3 * h..(r + 1) * 3 * h];
+                let (u, c) = g.split_at_mut(2 * h);
+                let hr = &hv[r * h..(r + 1) * h];
+                let gcr = &gc[r * h..(r + 1) * h];
+                let o = &mut out[r * h..(r + 1) * h];
+                for j in 0..h {
+                    let cj = tanh_f32(c[j] + gcr[j] + bc[j]);
+                    c[j] = cj;
+                    o[j] = u[j] * cj + (1.0 - u[j]) * hr[j];
+                }
             }
-        }
+        });
     }
 
     /// Backward of one step: adds the parameters' gradient to `g`, writes

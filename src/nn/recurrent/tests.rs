@@ -245,3 +245,24 @@ fn recurrent_net_backpropagates_through_time() {
         }
     }
 }
+
+/// The activations without a library call against the library's, over the
+/// range a network meets: relative error of e^x below 4e-7, absolute error of
+/// sigmoid and tanh below 2e-7; and the same bits in the SIMD and the plain build.
+#[test]
+fn fast_activations_match_the_library() {
+    let xs: Vec<f32> = (-4000..=4000).map(|i| i as f32 * 0.01).collect();
+    for &x in &xs {
+        let e = f64::from(x).exp();
+        assert!(((f64::from(exp_f32(x)) - e) / e).abs() < 4e-7, "exp({x})");
+        let s = 1.0 / (1.0 + (-f64::from(x)).exp());
+        assert!((f64::from(sigmoid_f32(x)) - s).abs() < 2e-7, "sigmoid({x})");
+        assert!((f64::from(tanh_f32(x)) - f64::from(x).tanh()).abs() < 2e-7, "tanh({x})");
+    }
+    assert_eq!(sigmoid_f32(-200.0), 1.0 / (1.0 + exp_f32(87.0)));
+    assert!(tanh_f32(100.0) == 1.0 && tanh_f32(-100.0) == -1.0);
+    let mut simd = xs.clone();
+    super::super::dispatch_simd(|| simd.iter_mut().for_each(|v| *v = tanh_f32(*v)));
+    let plain: Vec<f32> = xs.iter().map(|&v| tanh_f32(v)).collect();
+    assert_eq!(simd, plain);
+}
