@@ -8,7 +8,10 @@
 //! core's peak; and the cost of the per-evaluation communication metrics as a
 //! share of training; then the same for `--regime rllib` beside the dial
 //! regime's speed (the claims issue's target: no less than half of it on the
-//! Complex Matrix at the same batch size). `cargo bench --bench training -- --fig7` also times the
+//! Complex Matrix at the same batch size); then the Switch Riddle's step in
+//! episodes per second with the FLOPs of the days played against the core's
+//! peak (`-- --switch` runs only that part; the Switch Riddle issue's target:
+//! 1,500 episodes per second for n = 3). `cargo bench --bench training -- --fig7` also times the
 //! whole `fig7_complex_matrix` sweep at its defaults (35 runs, about 8 minutes).
 
 use std::time::Instant;
@@ -41,7 +44,19 @@ fn timed_iterations(e: Experiment) -> usize {
     match e {
         Experiment::SimpleMatrix => 20_000,
         Experiment::SpeakerListener => 10_000,
+        Experiment::SwitchRiddle => 100,
+        Experiment::SwitchRiddle4 => 20,
         _ => 5_000,
+    }
+}
+
+/// Iterations trained before the timing: past the start of learning (replay)
+/// and the first allocations; the Switch Riddle's iterations are 32 whole
+/// episodes each, so fewer.
+fn warmup_iterations(e: Experiment, cfg: &TrainConfig) -> usize {
+    match e {
+        Experiment::SwitchRiddle | Experiment::SwitchRiddle4 => 20,
+        _ => cfg.learning_starts / cfg.timesteps_per_iteration.min(cfg.rollout_fragment) + 200,
     }
 }
 
@@ -53,9 +68,13 @@ fn bench(e: Experiment, regime: Regime, dueling: Option<usize>, dial: Option<&[f
         dueling,
         ..Default::default()
     };
-    let fig = e
-        .figure(e.task(), &mut sweep, &flags)
-        .expect("the paper's experiments are valid");
+    let fig = match e.figure(e.task(), &mut sweep, &flags) {
+        Ok(fig) => fig,
+        Err(why) => {
+            println!("{:<16} {:<5} refused: {why}", e.entry().name, regime.name());
+            return Vec::new();
+        }
+    };
     let mut speeds = Vec::new();
     let cfg = &fig.train;
     let complex_flops = flops_per_iteration(&registry::COMPLEX_MATRIX, cfg);
@@ -63,8 +82,7 @@ fn bench(e: Experiment, regime: Regime, dueling: Option<usize>, dial: Option<&[f
     for unit in UnitKind::ALL {
         let mut t = fig.task.build(cfg, unit, 1).expect("valid setup");
         let mut window = TrainWindow::new(fig.ewma_alpha);
-        // Warm up past the start of learning (replay) and the first allocations.
-        for _ in 0..cfg.learning_starts / cfg.timesteps_per_iteration.min(cfg.rollout_fragment) + 200 {
+        for _ in 0..warmup_iterations(e, cfg) {
             t.train_iteration(&mut window).expect("trains");
         }
         let t0 = Instant::now();
@@ -83,7 +101,7 @@ fn bench(e: Experiment, regime: Regime, dueling: Option<usize>, dial: Option<&[f
         let overhead = 100.0 * metric_s / (cfg.eval_every as f64 / ips);
         let products = match (e == Experiment::ComplexMatrix, dial) {
             (true, None) => format!("   {:>6.2} GFLOP/s in products", complex_flops * ips / 1e9),
-            (_, Some(d)) => format!("   {:>5.2} x the dial regime", ips / d[speeds.len()]),
+            (_, Some(d)) if !d.is_empty() => format!("   {:>5.2} x the dial regime", ips / d[speeds.len()]),
             _ => String::new(),
         };
         println!(
@@ -138,8 +156,13 @@ fn bench_switch(e: Experiment, warmup: usize, timed: usize) {
 
 fn main() {
     let fig7 = std::env::args().any(|a| a == "--fig7");
-    if std::env::args().any(|a| a == "--switch") {
+    let switch = || {
+        println!("\nSwitch Riddle step (32 episodes x n agents per day, hidden 128, two GRU layers; FLOPs of the days played):");
         bench_switch(Experiment::SwitchRiddle, 300, 200);
+        bench_switch(Experiment::SwitchRiddle4, 100, 40);
+    };
+    if std::env::args().any(|a| a == "--switch") {
+        switch();
         return;
     }
     let cfg = TrainConfig::default();
@@ -167,6 +190,7 @@ fn main() {
     for (e, d) in Experiment::ALL.into_iter().zip(&dial) {
         bench(e, Regime::Rllib, None, Some(d));
     }
+    switch();
     // The dueling head is most of the rllib regime's work (the Complex Matrix
     // A-Net's products grow about 6x); without it, the replay machinery's cost.
     println!("\n--regime rllib --dueling 0 (the same without the dueling head):");

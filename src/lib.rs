@@ -11,15 +11,15 @@
 //! | module | owns |
 //! |---|---|
 //! | [`discretize`] | the five units (DRU, STE, GS, ST-DRU, ST-GS) and two baselines (no-comm, continuous): train forward, surrogate backward, eval forward |
-//! | [`nn`] | linear layers, one-hot gathers, the two-input network (plain or dueling head), Adam, RMSprop and SGD, target updates |
+//! | [`nn`] | linear layers, one-hot gathers, the two-input network (plain or dueling head), Adam, RMSprop and SGD, target updates; [`nn::recurrent`]: a GRU layer, a grouped batch norm and DIAL's recurrent Q-network, with backward through time |
 //! | [`dqn`] | the training regimes' DQN mechanisms: TD losses, double-Q targets, prioritized replay, the target schedule |
-//! | [`env`](mod@env) | the environments (`MatrixGame`, `SpeakerListener`), PettingZoo-style parallel API |
+//! | [`env`](mod@env) | the environments (`MatrixGame`, `SpeakerListener`, `SwitchRiddle`), PettingZoo-style parallel API |
 //! | [`channel`] | what happens to a message between sender and receiver (identity, bit flips, cut) |
 //! | [`task`] | the trainer interface (`Task`, `Trainer`) and the one training loop |
-//! | [`dial`] | the DIAL trainers behind that interface: the Matrix and speaker-listener episode shapes over one message path |
+//! | [`dial`] | the DIAL trainers behind that interface: the Matrix, speaker-listener and Switch Riddle episode shapes over one message path |
 //! | [`schema`] | the result row (`EvalPoint`) and its one column list (tables, records, entity paths) |
 //! | [`config`] | every hyperparameter, declared once (doc, default, flag, check), and the checked config |
-//! | [`registry`] | the paper's experiments as data: task, budget, Table 4 row, best return, the paper's words |
+//! | [`registry`] | the experiments as data (the paper's four, DIAL's Switch Riddle): task, budget, Table 4 row, best return, the paper's words, own trainer defaults |
 //! | [`search`] | the hyperparameter search: search spaces and their configs, rankings, Kendall's W |
 //! | [`sweep`] | what a sweep is made of: its flags, jobs and seeds, the `Figure` it runs, a finished run, output paths |
 //! | [`experiment`] | the sweep driver, in stages: plan, look up, train what is missing, commit, log, summarise |

@@ -290,3 +290,64 @@ fn regime_flag_reaches_the_run_records() {
     assert_eq!(train["loss"], "huber");
     assert_eq!(train["lr"].as_f64().unwrap() as f32, 1e-3);
 }
+
+#[test]
+fn switch_riddle_rejects_too_few_prisoners_wider_messages_and_the_rllib_regime() {
+    assert_sweep_rejects(
+        env!("CARGO_BIN_EXE_switch_riddle"),
+        "switchbad",
+        &[
+            (&["--agents", "2"], "at least 3"),
+            (&["--agents", "5"], "n = 3 or n = 4"),
+            (&["--bits", "2"], "one bit"),
+            (&["--regime", "rllib"], "regime"),
+            (&["--dueling", "8"], "dueling"),
+        ],
+    );
+}
+
+/// A tiny Switch Riddle sweep end to end: its table, its decision tables
+/// beside the paper's protocol, and its row in Table 4, all through the
+/// code every figure uses; a rerun trains nothing.
+#[test]
+fn switch_riddle_writes_its_table_protocols_and_table4_row() {
+    let d = tmp("switch");
+    let out = d.to_str().unwrap();
+    let args = [
+        "--units",
+        "dru,no-comm",
+        "--seeds",
+        "1",
+        "--iterations",
+        "30",
+        "--a-hidden",
+        "16",
+        "--out-dir",
+        out,
+        "--no-recording",
+    ];
+    let (ok, stdout, stderr) = run(env!("CARGO_BIN_EXE_switch_riddle"), &args);
+    assert!(ok, "{stderr}");
+    assert!(stdout.contains("2 runs (2 trained"), "{stdout}");
+    let md = fs::read_to_string(d.join("switch_riddle_protocols.md")).unwrap();
+    assert!(md.contains("| DRU | 0 |") && md.contains("| No comm. | 0 |"), "{md}");
+    assert!(
+        md.contains("## DRU (seed 0)") && md.contains("| 1 | first | none |"),
+        "{md}"
+    );
+    assert!(d.join("figures/switch_riddle.png").exists());
+    let (ok, stdout, _) = run(env!("CARGO_BIN_EXE_switch_riddle"), &args);
+    assert!(ok && stdout.contains("2 runs (0 trained"), "{stdout}");
+    let table = d.join("table4.md");
+    let (ok, stdout, stderr) = run(
+        env!("CARGO_BIN_EXE_table4"),
+        &[
+            "--data-dir",
+            d.join("data").to_str().unwrap(),
+            "--output",
+            table.to_str().unwrap(),
+        ],
+    );
+    assert!(ok, "{stderr}");
+    assert!(stdout.contains("switch_riddle"), "{stdout}");
+}

@@ -274,35 +274,55 @@ impl Gru {
         let rows = cache.rows();
         scratch.fit(rows, h);
         // Through h' = u c + (1 - u) h and c = tanh(.): d(pre-u), d(pre-c), and dh's direct part.
-        for r in 0..rows {
-            let gt = cache.gates.row(r).to_slice().expect("row-major");
-            let hv = cache.h.row(r).to_slice().expect("row-major");
-            let d = dh_new.row(r);
-            let dg = scratch.dg.row_mut(r).into_slice().expect("row-major");
-            let dhr = dh.row_mut(r).into_slice().expect("row-major");
-            for j in 0..h {
-                let (u, c, dj) = (gt[j], gt[2 * h + j], d[j]);
-                dg[j] = dj * (c - hv[j]) * u * (1.0 - u);
-                dg[2 * h + j] = dj * u * (1.0 - c * c);
-                dhr[j] = dj * (1.0 - u);
-            }
+        let gates = cache.gates.as_slice().expect("row-major");
+        let hv = cache.h.as_slice().expect("row-major");
+        let dhn = dh_new.as_slice().expect("row-major");
+        {
+            let dg = scratch.dg.as_slice_mut().expect("row-major");
+            let dhs = dh.as_slice_mut().expect("row-major");
+            dispatch_simd(|| {
+                for r in 0..rows {
+                    let gt = &gates[r * 3 * h..(r + 1) * 3 * h];
+                    let d = &mut dg[r * 3 * h..(r + 1) * 3 * h];
+                    let (hr, dnr, dhr) = (
+                        &hv[r * h..(r + 1) * h],
+                        &dhn[r * h..(r + 1) * h],
+                        &mut dhs[r * h..(r + 1) * h],
+                    );
+                    for j in 0..h {
+                        let (u, c, dj) = (gt[j], gt[2 * h + j], dnr[j]);
+                        d[j] = dj * (c - hr[j]) * u * (1.0 - u);
+                        d[2 * h + j] = dj * u * (1.0 - c * c);
+                        dhr[j] = dj * (1.0 - u);
+                    }
+                }
+            });
         }
         // The candidate's hidden map: d(r h) = d(pre-c) U_c^T, then the reset gate.
         let dc = scratch.dg.slice(s![.., 2 * h..]);
         general_mat_mul(1.0, &dc, &view(p, self.uc, h, h).t(), 0.0, &mut scratch.drh);
         general_mat_mul(1.0, &cache.rh.t(), &dc, 1.0, &mut view_mut(g, self.uc, h, h));
         add_column_sums(&mut g[self.bc..self.bc + h], dc);
-        for r in 0..rows {
-            let gt = cache.gates.row(r).to_slice().expect("row-major");
-            let hv = cache.h.row(r).to_slice().expect("row-major");
-            let drh = scratch.drh.row(r).to_slice().expect("row-major");
-            let dg = scratch.dg.row_mut(r).into_slice().expect("row-major");
-            let dhr = dh.row_mut(r).into_slice().expect("row-major");
-            for j in 0..h {
-                let reset = gt[h + j];
-                dg[h + j] = drh[j] * hv[j] * reset * (1.0 - reset);
-                dhr[j] += drh[j] * reset;
-            }
+        {
+            let drh = scratch.drh.as_slice().expect("row-major");
+            let dg = scratch.dg.as_slice_mut().expect("row-major");
+            let dhs = dh.as_slice_mut().expect("row-major");
+            dispatch_simd(|| {
+                for r in 0..rows {
+                    let gt = &gates[r * 3 * h + h..r * 3 * h + 2 * h];
+                    let d = &mut dg[r * 3 * h + h..r * 3 * h + 2 * h];
+                    let (hr, drr, dhr) = (
+                        &hv[r * h..(r + 1) * h],
+                        &drh[r * h..(r + 1) * h],
+                        &mut dhs[r * h..(r + 1) * h],
+                    );
+                    for j in 0..h {
+                        let reset = gt[j];
+                        d[j] = drr[j] * hr[j] * reset * (1.0 - reset);
+                        dhr[j] += drr[j] * reset;
+                    }
+                }
+            });
         }
         // The input maps (all three gates) and the hidden maps (u and r).
         let dg = scratch.dg.view();
