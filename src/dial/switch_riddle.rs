@@ -186,10 +186,10 @@ impl DayInputs {
         let episodes = envs.len();
         for (b, env) in envs.iter().enumerate() {
             let room = env.room_on(t);
-            for i in 0..env.agents() {
+            for (i, &code) in previous[b].iter().enumerate() {
                 let r = i * episodes + b;
                 self.obs[r] = usize::from(i != room);
-                self.previous[r] = previous[b][i];
+                self.previous[r] = code;
             }
         }
         self.set_messages(envs, t, incoming);
@@ -372,7 +372,7 @@ impl SwitchTrainer {
                     .zip(&self.online.params)
                     .for_each(|(t, &o)| *t = tau * o + (1.0 - tau) * *t);
             }
-            every if self.iteration % every == 0 => self.target.copy_from(&self.online),
+            every if self.iteration.is_multiple_of(every) => self.target.copy_from(&self.online),
             _ => {}
         }
         Ok((loss, roll.amplitude, roll.normalised))

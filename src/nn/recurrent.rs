@@ -374,12 +374,12 @@ impl MessageNorm {
     }
 
     /// Backward: adds dL/dgamma and dL/dbeta to `g`; writes dL/dm.
+    /// `(xhat, inv_std, group)` are the forward's normalised values, its
+    /// groups' 1 / sqrt(var + eps) and the group size.
     pub fn backward(
         &self,
         p: &[f32],
-        xhat: &[f32],
-        inv_std: &[f32],
-        group: usize,
+        (xhat, inv_std, group): (&[f32], &[f32], usize),
         dy: &[f32],
         g: &mut [f32],
         dm: &mut [f32],
@@ -782,8 +782,13 @@ impl RecurrentNet {
             }
             *d_norm = acc;
         }
-        self.norm
-            .backward(p, &cache.xhat, &cache.inv_std, cache.group, &scratch.norm, g, d_message);
+        self.norm.backward(
+            p,
+            (&cache.xhat, &cache.inv_std, cache.group),
+            &scratch.norm,
+            g,
+            d_message,
+        );
     }
 }
 

@@ -50,6 +50,7 @@ fn exploring(batch: usize, hidden: usize, unit: UnitKind, seed: u64) -> SwitchTr
 /// loss, for the differentiable units; a nudge to the logit of an agent
 /// outside the room changes nothing at all.
 #[test]
+#[allow(clippy::needless_range_loop)]
 fn the_gradient_reaching_the_first_days_message_matches_finite_differences() {
     for unit in [UnitKind::Dru, UnitKind::Continuous] {
         let mut t = exploring(10, 12, unit, 3);

@@ -102,7 +102,7 @@ fn message_norm_matches_finite_differences_per_group() {
         assert!(mean.abs() < 1e-5 && (var - 1.0).abs() < 1e-3, "{grp:?}");
     }
     let (mut g, mut dm) = (vec![0.0; 2], vec![0.0; 8]);
-    norm.backward(&p, &xh, &is, 4, &c, &mut g, &mut dm);
+    norm.backward(&p, (&xh, &is, 4), &c, &mut g, &mut dm);
     let fdm = fd_each(&mut m.clone(), 1e-3, |v| run(&p, v));
     for (i, (&an, f)) in dm.iter().zip(fdm).enumerate() {
         close(f64::from(an), f, &format!("m {i}"));
@@ -155,6 +155,7 @@ fn days(rows: usize, t: usize) -> Days {
 }
 
 /// The loss sum_t sum(c_t * out_t) of a whole sequence, and the ReLU pattern.
+#[allow(clippy::needless_range_loop)]
 fn sequence(net: &RecurrentNet, d: &Days, messages: &[Vec<f32>]) -> (f64, Vec<bool>, Vec<StepCache>) {
     let rows = d.agent.len();
     let mut state = RecurrentState::zeros(net.spec(), rows);
@@ -180,6 +181,7 @@ fn sequence(net: &RecurrentNet, d: &Days, messages: &[Vec<f32>]) -> (f64, Vec<bo
 /// Backpropagation through time over three days, against finite differences:
 /// every parameter, and each day's incoming messages.
 #[test]
+#[allow(clippy::needless_range_loop)]
 fn recurrent_net_backpropagates_through_time() {
     let spec = RecurrentSpec {
         observations: 2,
