@@ -61,6 +61,16 @@ impl std::fmt::Debug for Recorder {
     }
 }
 
+/// How long the SDK gathers logged rows into one chunk before writing it:
+/// Rerun's default (200 ms) suits a live viewer, but a sweep whose runs
+/// evaluate about every 200 ms (the Switch Riddle) then writes a chunk per
+/// entity per evaluation, each with its own metadata: 13 KB per evaluation
+/// point against 1.3 KB in batches. A file is read after the fact, so 5 s.
+const FILE_BATCHING: rerun::log::ChunkBatcherConfig = rerun::log::ChunkBatcherConfig {
+    flush_tick: std::time::Duration::from_secs(5),
+    ..rerun::log::ChunkBatcherConfig::DEFAULT
+};
+
 fn rec_err(e: impl std::fmt::Display) -> DiscoError {
     DiscoError::Recording(e.to_string())
 }
@@ -85,6 +95,7 @@ impl Recorder {
         std::fs::File::create(&partial).map_err(|e| DiscoError::io("write recording", &partial, e))?;
         let rec = rerun::RecordingStreamBuilder::new(APP_ID)
             .recording_id(recording_id(run_name))
+            .batcher_config(FILE_BATCHING)
             .with_blueprint(blueprint)
             .save(&partial)
             .map_err(|e| DiscoError::io("write recording", &partial, std::io::Error::other(e.to_string())))?;
