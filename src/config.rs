@@ -155,25 +155,25 @@ hyperparameters! {
     /// Episodes per training batch (DIAL: 32 parallel episodes; replayed transitions per update in multi-step environments)
     batch: usize = 32, "batch", "32", positive;
     /// Optimizer for both networks
-    optimizer: OptimizerKind = OptimizerKind::Adam, "optimizer", "adam", any;
+    optimizer: OptimizerKind = OptimizerKind::Adam, "optimizer", "adam (switch riddle: rmsprop)", any;
     /// Learning rate
-    lr: f32 = 1e-3, "lr", "1e-3 (rllib: 5e-4)", finite_positive;
+    lr: f32 = 1e-3, "lr", "1e-3 (rllib: 5e-4; switch riddle: 5e-4)", finite_positive;
     /// Gradient clip per network, 0 disables: the largest global L2 norm (--clip norm) or the largest absolute component (--clip value)
-    grad_clip: f32 = 10.0, "grad-clip", "10 (rllib: 40)", non_negative;
+    grad_clip: f32 = 10.0, "grad-clip", "10 (rllib: 40; switch riddle: 10, per component)", non_negative;
     /// How --grad-clip limits the gradient: norm (rescale the whole gradient) or value (clamp each component, as DIAL's code does)
     clip: ClipMode = ClipMode::Norm, "clip", "norm (switch riddle: value)", any;
     /// Hidden width of the C-Net (one hidden layer)
     c_hidden: usize = 64, "c-hidden", "64", positive;
-    /// Hidden width of the A-Net's two hidden layers
-    a_hidden: usize = 64, "a-hidden", "64", positive;
+    /// Hidden width of the A-Net's two hidden layers (the Switch Riddle: every embedding, GRU state and the head's layer)
+    a_hidden: usize = 64, "a-hidden", "64 (switch riddle: 128)", positive;
     /// Plain L2 weight decay: weight-decay x theta added to each gradient (after the clip), 0 disables
     weight_decay: f32 = 0.0, "weight-decay", "0", non_negative;
     /// Exploration epsilon at the start
-    eps_start: f32 = 1.0, "eps-start", "1.0", probability;
+    eps_start: f32 = 1.0, "eps-start", "1.0 (switch riddle: 0.05)", probability;
     /// Exploration epsilon after the decay
-    eps_end: f32 = 0.05, "eps-end", "0.05 (rllib: 0.02)", probability;
+    eps_end: f32 = 0.05, "eps-end", "0.05 (rllib: 0.02; switch riddle: 0.05)", probability;
     /// Steps over which epsilon decays linearly from start to end: iterations in the dial regime, environment timesteps in the rllib regime
-    eps_decay: usize = 5_000, "eps-decay", "5000 (rllib: 10000 timesteps)", any;
+    eps_decay: usize = 5_000, "eps-decay", "5000 (rllib: 10000 timesteps; switch riddle: 0)", any;
     /// Standard deviation of the DRU / ST-DRU noise
     sigma: f32 = 2.0, "sigma", "2", finite_positive;
     /// Gumbel-Softmax temperature for GS / ST-GS
@@ -182,12 +182,12 @@ hyperparameters! {
     eval_every: usize = 100, "eval-every", "the paper's protocol", positive;
     /// Episodes per evaluation
     eval_episodes: usize = 100, "eval-episodes", "the paper's protocol", positive;
-    /// Discount factor, multi-step environments
-    gamma: f32 = 0.95, "gamma", "0.95 (rllib: 0.99)", probability;
+    /// Discount factor, multi-step environments (the Switch Riddle: 1, DIAL's)
+    gamma: f32 = 0.95, "gamma", "0.95 (rllib: 0.99; switch riddle: 1)", probability;
     /// Soft target-update weight tau (paper Eq. 3), multi-step environments
     target_tau: f32 = 0.01, "target-tau", "0.01", unit_interval;
-    /// Copy the online networks into the target networks every this many environment timesteps (0: the soft update with --target-tau after every update), multi-step environments
-    target_update_every: usize = 0, "target-update-every", "0 (rllib: 500)", any;
+    /// Copy the online networks into the target networks every this many environment timesteps (the Switch Riddle: iterations; 0: the soft update with --target-tau after every update), multi-step environments
+    target_update_every: usize = 0, "target-update-every", "0 (rllib: 500; switch riddle: 100 iterations)", any;
     /// Double-Q targets: the online network picks the next action, the target network values it (multi-step environments; the one-step Matrix games do not bootstrap)
     double_q: bool = false, "double-q", "false (rllib: true)", any;
     /// Hidden width of each stream of a dueling Q head, Q = V + A - mean(A) (0: a plain linear output layer)
