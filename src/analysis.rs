@@ -317,12 +317,16 @@ pub struct AggregateRow {
 /// no-communication baseline's mean on that experiment and best
 /// [`crate::registry::best_return`] (0: no better than not talking; 1: the best return); the
 /// IQM of all normalised runs, with a 95% stratified-bootstrap CI (resampling
-/// seeds within each experiment). Uses the experiments that have a floor and a
-/// best, and the units present on all of them.
+/// seeds within each experiment). Uses the paper's experiments
+/// ([`crate::registry::Experiment::PAPER`]: the Switch Riddle has its own
+/// rows) that have a floor and a best, and the units present on all of them.
 pub fn aggregate(rows: &[Table4Row]) -> Vec<AggregateRow> {
+    let paper = |name: &str| {
+        crate::registry::Experiment::from_name(name).is_some_and(|e| crate::registry::Experiment::PAPER.contains(&e))
+    };
     let floors: Vec<(&str, f64, f64)> = rows
         .iter()
-        .filter(|r| r.unit == UnitKind::NoComm.name())
+        .filter(|r| r.unit == UnitKind::NoComm.name() && paper(&r.experiment))
         .filter_map(|r| crate::registry::best_return(&r.experiment).map(|best| (r.experiment.as_str(), r.mean, best)))
         .filter(|(_, floor, best)| best > floor)
         .collect();

@@ -396,8 +396,14 @@ pub fn switch_protocols(
     use crate::dial::{agreement, decisions};
     let paper = (setup.agents == 3).then_some(crate::env::paper_protocol_n3 as crate::env::ScriptedPolicy);
     let mut md = format!(
-        "# {}: learned protocols\n\nThe room agent's decisions over {} greedy episodes per run (units in evaluation mode): per situation (day, first visit or again, the incoming bit), how often it told and how often it sent 1. Agreement is with the paper's n = 3 protocol (spec 5.4), weighted by how often each situation occurs, under the better reading of the bit (\"inverted\": the run's 1 means the paper's 0).\n\n| unit | seed | final score | action agreement | message agreement | bit |\n|---|---|---|---|---|---|\n",
-        fig.title, fig.protocol_episodes
+        "# {}: learned protocols\n\nThe room agent's decisions over {} greedy episodes per run (units in evaluation mode): per situation (day, first visit or again, the incoming bit), how often it told and how often it sent 1. {}\n\n| unit | seed | final score | action agreement | message agreement | bit |\n|---|---|---|---|---|---|\n",
+        fig.title,
+        fig.protocol_episodes,
+        if paper.is_some() {
+            "Agreement is with the paper's n = 3 protocol (spec 5.4), weighted by how often each situation occurs, under the better reading of the bit (\"inverted\": the run's 1 means the paper's 0)."
+        } else {
+            "The paper gives a protocol for n = 3 only, so there is nothing to agree with here."
+        }
     );
     for r in runs {
         let d = decisions(&r.sent_codes);
