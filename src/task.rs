@@ -137,6 +137,16 @@ pub fn train_run(
     Ok((points, trainer))
 }
 
+/// Reads a saved run from `path` (JSON): a missing file, or one that is not a
+/// saved `what` run (another task's, a corrupt one), is a clear error naming it.
+pub fn read_saved<T: serde::de::DeserializeOwned>(path: &Path, what: &str) -> Result<T> {
+    let text = std::fs::read_to_string(path).map_err(|e| crate::error::DiscoError::io("read", path, e))?;
+    serde_json::from_str(&text).map_err(|e| crate::error::DiscoError::Malformed {
+        path: path.to_path_buf(),
+        why: format!("not a saved {what} run: {e}"),
+    })
+}
+
 /// A loaded run's setup against the one asked for: a run of another task or
 /// shape is a clear error naming the file and both.
 pub fn expect_setup<S: Task + PartialEq>(path: &Path, saved: &S, wanted: &S) -> Result<()> {

@@ -726,11 +726,7 @@ impl MatrixTrainer {
 
     /// Loads a run saved by [`Self::save`]; a missing or corrupt file is a clear error.
     pub fn load(path: &std::path::Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| DiscoError::io("read", path, e))?;
-        let saved: SavedMatrixRun = serde_json::from_str(&text).map_err(|e| DiscoError::Malformed {
-            path: path.to_path_buf(),
-            why: format!("not a saved Matrix run: {e}"),
-        })?;
+        let saved: SavedMatrixRun = crate::task::read_saved(path, "Matrix")?;
         Self::from_saved(saved).map_err(|e| DiscoError::Malformed {
             path: path.to_path_buf(),
             why: e.to_string(),

@@ -516,9 +516,7 @@ impl SlTrainer {
             path: path.to_path_buf(),
             why,
         };
-        let text = std::fs::read_to_string(path).map_err(|e| DiscoError::io("read", path, e))?;
-        let saved: SavedSlRun =
-            serde_json::from_str(&text).map_err(|e| malformed(format!("not a saved speaker-listener run: {e}")))?;
+        let saved: SavedSlRun = crate::task::read_saved(path, "speaker-listener")?;
         if saved.format != 1 {
             return Err(malformed(format!(
                 "format {}; this version reads format 1",

@@ -199,9 +199,7 @@ impl SwitchTrainer {
             path: path.to_path_buf(),
             why,
         };
-        let text = std::fs::read_to_string(path).map_err(|e| DiscoError::io("read", path, e))?;
-        let saved: SavedSwitchRun =
-            serde_json::from_str(&text).map_err(|e| malformed(format!("not a saved Switch Riddle run: {e}")))?;
+        let saved: SavedSwitchRun = crate::task::read_saved(path, "Switch Riddle")?;
         if saved.format != 1 {
             return Err(malformed(format!(
                 "format {}; this version reads format 1",
