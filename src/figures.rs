@@ -385,12 +385,13 @@ fn curve_panel(
 }
 
 /// The Switch Riddle's learned protocols as Markdown, written to `path`: per
-/// run its final score and (n = 3) its agreement with the paper's protocol,
-/// then each unit's seed-0 decision table beside the paper's.
+/// run its final score (Table 4's per-seed score, from the sweep's
+/// `summary`) and (n = 3) its agreement with the paper's protocol, then each
+/// unit's seed-0 decision table beside the paper's.
 pub fn switch_protocols(
     fig: &Figure,
     setup: &crate::dial::SwitchSetup,
-    runs: &[FinishedRun],
+    (runs, summary): (&[FinishedRun], &[crate::analysis::Table4Row]),
     path: &Path,
 ) -> Result<String> {
     use crate::dial::{agreement, decisions};
@@ -418,11 +419,15 @@ pub fn switch_protocols(
             }
             None => ("–".into(), "–".into(), "–"),
         };
+        let score = summary
+            .iter()
+            .find(|row| row.unit == r.job.unit.name())
+            .and_then(|row| row.scores.get(r.job.seed_index))
+            .map_or("–".into(), |s| format!("{s:.3}"));
         md.push_str(&format!(
-            "| {} | {} | {:.3} | {act} | {msg} | {bit} |\n",
+            "| {} | {} | {score} | {act} | {msg} | {bit} |\n",
             r.job.unit.label(),
             r.job.seed_index,
-            final_score(r),
         ));
     }
     for r in runs.iter().filter(|r| r.job.seed_index == 0) {
@@ -449,17 +454,4 @@ pub fn switch_protocols(
     }
     write_atomic(path, md.as_bytes())?;
     Ok(md)
-}
-
-/// A run's final-10% mean evaluation return (Table 4's score of one seed).
-fn final_score(r: &FinishedRun) -> f64 {
-    let last = r.points.last().map_or(0, |p| p.iteration);
-    let from = last - last / 10;
-    let tail: Vec<f64> = r
-        .points
-        .iter()
-        .filter(|p| p.iteration > from)
-        .map(|p| p.eval_return)
-        .collect();
-    tail.iter().sum::<f64>() / tail.len().max(1) as f64
 }

@@ -46,16 +46,33 @@ impl Learner {
     /// `weight_decay * theta` (as PyTorch's optimizers do, after the clip) and
     /// takes one optimizer step.
     pub fn step(&mut self, clip: f32) {
-        self.clip.apply(&mut self.grad, clip);
-        if self.weight_decay > 0.0 {
-            let wd = self.weight_decay;
-            self.grad
-                .iter_mut()
-                .zip(&self.net.params)
-                .for_each(|(g, &p)| *g += wd * p);
-        }
-        self.opt.step(&mut self.net.params, &self.grad);
+        update(
+            &mut self.opt,
+            &mut self.net.params,
+            &mut self.grad,
+            (self.clip, clip),
+            self.weight_decay,
+        );
     }
+}
+
+/// One update of a flat parameter vector, as every trainer takes it: clip the
+/// gradient (`(mode, limit)`, a limit of 0: no clipping), add the L2 weight
+/// decay `weight_decay * theta` (after the clip, as PyTorch does), step.
+pub fn update(
+    opt: &mut Optimizer,
+    params: &mut [f32],
+    grad: &mut [f32],
+    (mode, limit): (ClipMode, f32),
+    weight_decay: f32,
+) {
+    mode.apply(grad, limit);
+    if weight_decay > 0.0 {
+        grad.iter_mut()
+            .zip(params.iter())
+            .for_each(|(g, &p)| *g += weight_decay * p);
+    }
+    opt.step(params, grad);
 }
 
 /// The unit's and channel's caches of one message forward.

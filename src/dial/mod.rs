@@ -11,7 +11,7 @@ mod matrix;
 mod speaker_listener;
 mod switch_riddle;
 
-pub use agent::{amplitude, greedy, send_backward, send_train, Learner, MessageCache};
+pub use agent::{amplitude, greedy, send_backward, send_train, update, Learner, MessageCache};
 pub use matrix::{message_index, MatrixSetup, MatrixTrainer, Played, SavedMatrixRun, MAX_BITS};
 pub use speaker_listener::{SavedSlRun, SlEvalOutcome, SlSetup, SlTrainer};
 pub use switch_riddle::{

@@ -42,16 +42,16 @@ use serde::{Deserialize, Serialize};
 use crate::channel::Channel;
 use crate::config::{Checked, TrainConfig};
 use crate::discretize::{DiscretizationUnit, UnitKind};
-use crate::dqn::Regime;
+use crate::dqn::{Regime, TargetSchedule, TargetUpdate};
 use crate::env::{SwitchAction, SwitchRiddle};
 use crate::error::{DiscoError, Result};
 use crate::metrics::CommMetrics;
 use crate::nn::recurrent::{RecurrentInput, RecurrentNet, RecurrentScratch, RecurrentSpec, RecurrentState, StepCache};
-use crate::nn::Optimizer;
+use crate::nn::{soft_update, Optimizer};
 use crate::rng::{derive_seed, rng_from_seed, Rng};
 use crate::task::{Evaluation, Protocol, Task, TrainWindow, Trainer};
 
-use super::agent::{send_backward, send_train, MessageCache};
+use super::agent::{greedy, send_backward, send_train, update, MessageCache};
 
 /// What an agent hears when nobody talks to it (DIAL's empty slot, 0.5).
 pub const EMPTY_MESSAGE: f32 = 0.5;
@@ -141,6 +141,11 @@ pub fn table_row(day: usize, again: bool, incoming: usize, action: usize) -> usi
 /// The situation and action of a decision-table row ([`table_row`]'s inverse).
 pub fn table_key(row: usize) -> (usize, bool, usize, usize) {
     (row / 12, (row / 6) % 2 == 1, (row / 2) % 3, row % 2)
+}
+
+/// The greedy one of None (0) and Tell (1) in row `r` (None on a tie).
+fn greedy_action(q: ArrayView2<f32>, r: usize) -> usize {
+    greedy(q.slice(ndarray::s![.., ..2]), r)
 }
 
 /// The bit a message value reads as (evaluation messages are 0 or 1; the
@@ -250,7 +255,10 @@ pub struct SwitchTrainer {
     target: RecurrentNet,
     opt: Optimizer,
     grad: Vec<f32>,
+    targets: TargetSchedule,
     rng: Rng,
+    /// The target network's buffers, kept from one iteration to the next.
+    target_play: Option<train::TargetPlay>,
     caches: Vec<StepCache>,
     scratch: RecurrentScratch,
     /// dL/d(logit) of each day's room agents at the last update (tests).
@@ -302,6 +310,8 @@ impl SwitchTrainer {
         Ok(Self {
             opt: Optimizer::new(cfg.optimizer, cfg.lr, online.n_params()),
             grad: online.zero_grad(),
+            targets: TargetSchedule::new(cfg.target_update_every, cfg.target_tau),
+            target_play: None,
             target: online.clone(),
             caches: Vec::new(),
             scratch: RecurrentScratch::new(&spec, rows),
@@ -354,26 +364,19 @@ impl SwitchTrainer {
         let out = self.loss_and_gradient(&mut rng, None);
         self.rng = rng;
         let (loss, roll) = out?;
-        self.cfg.clip.apply(&mut self.grad, self.cfg.grad_clip);
-        if self.cfg.weight_decay > 0.0 {
-            let wd = self.cfg.weight_decay;
-            self.grad
-                .iter_mut()
-                .zip(&self.online.params)
-                .for_each(|(g, &p)| *g += wd * p);
-        }
-        self.opt.step(&mut self.online.params, &self.grad);
-        match self.cfg.target_update_every {
-            0 => {
-                let tau = self.cfg.target_tau;
-                self.target
-                    .params
-                    .iter_mut()
-                    .zip(&self.online.params)
-                    .for_each(|(t, &o)| *t = tau * o + (1.0 - tau) * *t);
-            }
-            every if self.iteration.is_multiple_of(every) => self.target.copy_from(&self.online),
-            _ => {}
+        let clip = (self.cfg.clip, self.cfg.grad_clip);
+        update(
+            &mut self.opt,
+            &mut self.online.params,
+            &mut self.grad,
+            clip,
+            self.cfg.weight_decay,
+        );
+        // The schedule counts iterations here (DIAL copies every 100 of them).
+        match self.targets.after_update(self.iteration) {
+            TargetUpdate::Keep => {}
+            TargetUpdate::Soft(tau) => soft_update(&mut self.target.params, &self.online.params, tau),
+            TargetUpdate::Copy => self.target.copy_from(&self.online),
         }
         Ok((loss, roll.amplitude, roll.normalised))
     }

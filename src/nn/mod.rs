@@ -547,9 +547,7 @@ impl Net {
     /// theta_target <- tau * theta + (1 - tau) * theta_target (paper Eq. 3), on `self`
     /// as the target.
     pub fn soft_update_from(&mut self, online: &Net, tau: f32) {
-        for (t, &o) in self.params.iter_mut().zip(&online.params) {
-            *t = tau * o + (1.0 - tau) * *t;
-        }
+        soft_update(&mut self.params, &online.params, tau);
     }
 }
 
@@ -601,6 +599,13 @@ fn relu_backward(d: &mut Array2<f32>, x: &Array2<f32>) {
         _ => ndarray::Zip::from(d).and(x).for_each(|dv, &xv| {
             *dv = if xv > 0.0 { *dv } else { 0.0 };
         }),
+    }
+}
+
+/// theta_target <- tau theta + (1 - tau) theta_target, element by element.
+pub fn soft_update(target: &mut [f32], online: &[f32], tau: f32) {
+    for (t, &o) in target.iter_mut().zip(online) {
+        *t = tau * o + (1.0 - tau) * *t;
     }
 }
 

@@ -728,11 +728,11 @@ impl RecurrentNet {
     ) {
         let p = &self.params[..];
         let top = self.gru.len() - 1;
-        let d_act = self
+        let mut d_pre = self
             .out
             .backward(p, cache.head_act.view(), d_out, g, true)
             .expect("asked for dx");
-        let d_pre = &d_act * &cache.head_pre.mapv(|v| if v > 0.0 { 1.0 } else { 0.0 });
+        d_pre.zip_mut_with(&cache.head_pre, |d, &v| *d = if v > 0.0 { *d } else { 0.0 });
         let d_top = self
             .head
             .backward(p, cache.gru[top].h_new.view(), d_pre.view(), g, true)

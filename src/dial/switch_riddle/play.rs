@@ -1,7 +1,6 @@
 //! Greedy play (evaluation, the decision table, the communication metrics),
 //! saved runs, and the [`Trainer`] and [`Task`] implementations.
 
-use super::train::greedy2;
 use super::*;
 
 /// What greedy play over some episodes measured.
@@ -40,6 +39,8 @@ struct Greedy {
     inputs: DayInputs,
     previous: Vec<Vec<usize>>,
     incoming: Option<Vec<f32>>,
+    /// The intervened day's buffers (the same day with the bits flipped).
+    flipped: Option<(DayInputs, RecurrentState, StepCache)>,
 }
 
 impl SwitchTrainer {
@@ -92,18 +93,27 @@ impl SwitchTrainer {
             inputs: DayInputs::new(n, bs),
             previous: vec![vec![0usize; n]; bs],
             incoming: None,
+            flipped: intervene.then(|| {
+                (
+                    DayInputs::new(n, bs),
+                    RecurrentState::zeros(&spec, rows),
+                    StepCache::new(&spec, rows),
+                )
+            }),
         };
         let mut sent = 0;
         for t in 0..days {
             if envs.iter().all(SwitchRiddle::is_done) {
                 break;
             }
-            let before = intervene.then(|| g.state.clone());
+            if let Some((_, before, _)) = g.flipped.as_mut() {
+                before.h.iter_mut().zip(&g.state.h).for_each(|(b, h)| b.assign(h));
+            }
             g.inputs.set(&envs, t, g.incoming.as_deref(), &g.previous);
             self.online
                 .step(g.inputs.input(bs), &mut g.state, &mut g.cache, &mut g.scratch);
-            if let (Some(before), Some(inc)) = (before, g.incoming.clone()) {
-                self.intervene(&mut g, before, &envs, t, &inc, out);
+            if g.incoming.is_some() && g.flipped.is_some() {
+                self.intervene(&mut g, &envs, t, out);
             }
             let q = g.cache.out.view();
             let x = Array2::from_shape_fn((bs, 1), |(b, _)| q[[envs[b].room_on(t) * bs + b, 2]]);
@@ -115,7 +125,7 @@ impl SwitchTrainer {
                     continue;
                 }
                 let room = env.room_on(t);
-                let a = greedy2(q, room * bs + b);
+                let a = greedy_action(q, room * bs + b);
                 let incoming = g.incoming.as_deref().map_or(0, |inc| 1 + bit_of(inc[b]));
                 let row = table_row(t, env.visited_before_today(room), incoming, a);
                 out.sent[[row, bit_of(m[[b, 0]])]] += 1;
@@ -136,30 +146,23 @@ impl SwitchTrainer {
     }
 
     /// The room agents' greedy actions of day `t` with the incoming bit as
-    /// heard and flipped, from the state before the day (the batch norm sees
-    /// the flipped batch).
-    fn intervene(
-        &self,
-        g: &mut Greedy,
-        before: RecurrentState,
-        envs: &[SwitchRiddle],
-        t: usize,
-        inc: &[f32],
-        out: &mut SwitchPlayed,
-    ) {
+    /// heard and flipped, from the state before the day (kept in
+    /// `g.flipped`; the batch norm sees the flipped batch).
+    fn intervene(&self, g: &mut Greedy, envs: &[SwitchRiddle], t: usize, out: &mut SwitchPlayed) {
         let bs = envs.len();
+        let (Some(inc), Some((inputs, state, cache))) = (g.incoming.as_deref(), g.flipped.as_mut()) else {
+            return;
+        };
         let flipped: Vec<f32> = inc.iter().map(|&m| 1.0 - bit_of(m) as f32).collect();
-        let mut inputs = g.inputs.clone();
+        inputs.clone_from(&g.inputs);
         inputs.set_messages(envs, t, Some(&flipped));
-        let (mut state, mut cache) = (before, g.cache.clone());
-        self.online
-            .step(inputs.input(bs), &mut state, &mut cache, &mut g.scratch);
+        self.online.step(inputs.input(bs), state, cache, &mut g.scratch);
         for (b, env) in envs.iter().enumerate() {
             if env.is_done() {
                 continue;
             }
             let r = env.room_on(t) * bs + b;
-            let (heard, other) = (greedy2(g.cache.out.view(), r), greedy2(cache.out.view(), r));
+            let (heard, other) = (greedy_action(g.cache.out.view(), r), greedy_action(cache.out.view(), r));
             out.interventions.push(if bit_of(inc[b]) == 0 {
                 vec![heard, other]
             } else {

@@ -4,11 +4,6 @@
 
 use super::*;
 
-/// The greedy one of None (0) and Tell (1), None on a tie.
-pub(super) fn greedy2(q: ArrayView2<f32>, r: usize) -> usize {
-    usize::from(q[[r, 1]] > q[[r, 0]])
-}
-
 /// The room agents' message logits of a day (one per episode), `nudge` added.
 fn room_logits(out: &Array2<f32>, envs: &[SwitchRiddle], t: usize, nudge: Option<Nudge>) -> Array2<f32> {
     let bs = envs.len();
@@ -19,12 +14,30 @@ fn room_logits(out: &Array2<f32>, envs: &[SwitchRiddle], t: usize, nudge: Option
     x
 }
 
-/// The target network's side of a rollout: its state, buffers and messages.
-struct TargetPlay {
+/// The target network's side of a rollout: its state, buffers and messages
+/// (kept by the trainer between iterations, so no iteration allocates them).
+pub(super) struct TargetPlay {
     state: RecurrentState,
     cache: StepCache,
     scratch: RecurrentScratch,
     incoming: Option<Vec<f32>>,
+}
+
+impl TargetPlay {
+    fn new(spec: &RecurrentSpec, rows: usize) -> Self {
+        Self {
+            state: RecurrentState::zeros(spec, rows),
+            cache: StepCache::new(spec, rows),
+            scratch: RecurrentScratch::new(spec, rows),
+            incoming: None,
+        }
+    }
+
+    /// Day 1 again: zero state, no message yet.
+    fn restart(&mut self) {
+        self.state.clear();
+        self.incoming = None;
+    }
 }
 
 impl SwitchTrainer {
@@ -44,12 +57,8 @@ impl SwitchTrainer {
             self.caches.resize_with(days, || StepCache::new(&spec, rows));
         }
         let mut state = RecurrentState::zeros(&spec, rows);
-        let mut target = TargetPlay {
-            state: RecurrentState::zeros(&spec, rows),
-            cache: StepCache::new(&spec, rows),
-            scratch: RecurrentScratch::new(&spec, rows),
-            incoming: None,
-        };
+        let mut target = self.target_play.take().unwrap_or_else(|| TargetPlay::new(&spec, rows));
+        target.restart();
         let mut inputs = DayInputs::new(n, bs);
         let mut previous = vec![vec![0usize; n]; bs];
         let mut incoming: Option<Vec<f32>> = None;
@@ -98,6 +107,7 @@ impl SwitchTrainer {
         }
         roll.amplitude = amp / sent.max(1) as f64;
         roll.normalised = normalised(reward, oracle);
+        self.target_play = Some(target);
         Ok(roll)
     }
 
@@ -116,7 +126,7 @@ impl SwitchTrainer {
             actions[r] = if rng.random_bool(eps) {
                 rng.random_range(0..2)
             } else {
-                greedy2(q, r)
+                greedy_action(q, r)
             };
         }
         actions
@@ -145,7 +155,7 @@ impl SwitchTrainer {
                 if envs[b].room_on(t) != r / bs {
                     tq[[r, 0]]
                 } else if self.cfg.double_q {
-                    tq[[r, greedy2(q, r)]]
+                    tq[[r, greedy_action(q, r)]]
                 } else {
                     tq[[r, 0]].max(tq[[r, 1]])
                 }
