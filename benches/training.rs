@@ -79,7 +79,12 @@ fn bench(e: Experiment, regime: Regime, dueling: Option<usize>, dial: Option<&[f
     let cfg = &fig.train;
     let complex_flops = flops_per_iteration(&registry::COMPLEX_MATRIX, cfg);
     let iterations = timed_iterations(e);
+    let args: Vec<String> = std::env::args().collect();
+    let only_unit = args.iter().position(|a| a == "--unit").and_then(|i| args.get(i + 1));
     for unit in UnitKind::ALL {
+        if only_unit.is_some_and(|u| u != unit.name()) {
+            continue;
+        }
         let mut t = fig.task.build(cfg, unit, 1).expect("valid setup");
         let mut window = TrainWindow::new(fig.ewma_alpha);
         for _ in 0..warmup_iterations(e, cfg) {
@@ -154,7 +159,64 @@ fn bench_switch(e: Experiment, warmup: usize, timed: usize) {
     }
 }
 
+/// GFLOP/s of the suite's product kernels against ndarray's (`matrixmultiply`)
+/// on the Complex Matrix step's shapes, each instruction set this CPU has.
+fn bench_kernels() {
+    use disco::nn::gemm::{matmul_with, Init, Isa};
+    use ndarray::{linalg::general_mat_mul, Array2};
+    println!("\nProduct kernels on the Complex Matrix step's shapes (m x k times k x n; GFLOP/s, one thread):");
+    let shapes = [
+        ("A-Net hidden forward", 160, 64, 64, false, false),
+        ("A-Net message forward", 160, 32, 64, false, false),
+        ("A-Net hidden dW = X^T dY", 64, 160, 64, true, false),
+        ("A-Net hidden dX = dY W^T", 160, 64, 64, false, true),
+        ("C-Net output forward", 160, 64, 8, false, false),
+        ("GRU input map (Switch)", 96, 128, 384, false, false),
+    ];
+    for (what, m, k, n, ta, tb) in shapes {
+        let a_store = if ta {
+            Array2::from_elem((k, m), 0.5f32)
+        } else {
+            Array2::from_elem((m, k), 0.5f32)
+        };
+        let b_store = if tb {
+            Array2::from_elem((n, k), 0.25f32)
+        } else {
+            Array2::from_elem((k, n), 0.25f32)
+        };
+        let a = if ta { a_store.t() } else { a_store.view() };
+        let b = if tb { b_store.t() } else { b_store.view() };
+        let mut c = Array2::zeros((m, n));
+        let flops = 2.0 * (m * k * n) as f64;
+        let reps = (2e9 / flops) as usize;
+        let time = |f: &mut dyn FnMut()| {
+            for _ in 0..reps / 10 {
+                f();
+            }
+            let t0 = Instant::now();
+            for _ in 0..reps {
+                f();
+            }
+            flops * reps as f64 / t0.elapsed().as_secs_f64() / 1e9
+        };
+        let mut line = format!("  {what:<26} {m:>3}x{k:>3}x{n:>3}");
+        line += &format!(
+            "   matrixmultiply {:>6.1}",
+            time(&mut || general_mat_mul(1.0, &a, &b, 0.0, &mut c))
+        );
+        for isa in Isa::available() {
+            let g = time(&mut || matmul_with(isa, a, b, &mut c.view_mut(), Init::Zero, false));
+            line += &format!("   {isa:?} {g:>6.1}");
+        }
+        println!("{line}");
+    }
+}
+
 fn main() {
+    if std::env::args().any(|a| a == "--kernels") {
+        bench_kernels();
+        return;
+    }
     let fig7 = std::env::args().any(|a| a == "--fig7");
     let switch = || {
         println!("\nSwitch Riddle step (32 episodes x n agents per day, hidden 128, two GRU layers; FLOPs of the days played):");
@@ -180,8 +242,17 @@ fn main() {
     println!("  {:.2} MFLOP per iteration in dense products", f / 1e6);
     println!("  one core's f32 peak with AVX2 FMA: 32 FLOP/cycle (about 96 GFLOP/s at 3 GHz)\n");
     let mut dial = Vec::new();
+    let args: Vec<String> = std::env::args().collect();
+    let only = args.iter().position(|a| a == "--only").and_then(|i| args.get(i + 1));
     for e in Experiment::ALL {
+        if only.is_some_and(|name| name != e.entry().name) {
+            dial.push(Vec::new());
+            continue;
+        }
         dial.push(bench(e, Regime::Dial, None, None));
+    }
+    if args.iter().any(|a| a == "--dial") || only.is_some() {
+        return;
     }
     println!(
         "\n--regime rllib (an iteration: {} timesteps, one update of {} replayed transitions, dueling head 256):",

@@ -11,7 +11,6 @@
 //! linear layer for vector observations. The C-Net is a `Net` without message
 //! input; the A-Net has one.
 
-use ndarray::linalg::general_mat_mul;
 use ndarray::{Array1, Array2, ArrayView2, ArrayViewMut2};
 use ndarray_rand::rand_distr::Uniform;
 use ndarray_rand::RandomExt;
@@ -20,7 +19,10 @@ use serde::{Deserialize, Serialize};
 use crate::error::{DiscoError, Result};
 use crate::rng::Rng;
 
+pub mod gemm;
 pub mod recurrent;
+
+use gemm::{matmul, Init};
 
 /// A linear layer `y = x W (+ b)` stored at offsets in a flat parameter vector.
 /// W is `n_in x n_out`, row-major.
@@ -61,14 +63,26 @@ impl Linear {
             .expect("layer shape fits its slice")
     }
 
-    /// `y = x W + b` (or `y += x W` into an existing output when accumulating).
+    /// `y = x W + b` (or `y += x W` into an existing output when accumulating;
+    /// a bias is then added after the product).
     pub fn forward_into(&self, p: &[f32], x: ArrayView2<f32>, y: &mut Array2<f32>, accumulate: bool) {
-        let beta = if accumulate { 1.0 } else { 0.0 };
-        general_mat_mul(1.0, &x, &self.w(p), beta, y);
-        if let Some(b) = self.b {
-            let bias = ndarray::ArrayView1::from(&p[b..b + self.n_out]);
-            y.rows_mut().into_iter().for_each(|mut r| r += &bias);
+        if accumulate {
+            matmul(x, self.w(p), &mut y.view_mut(), Init::Keep, false);
+            if let Some(b) = self.b {
+                add_rows(y, &p[b..b + self.n_out]);
+            }
+        } else {
+            self.forward_act(p, x, y, false);
         }
+    }
+
+    /// `y = x W + b`, then a ReLU when `relu`, in one pass (the sum starts from the bias).
+    pub fn forward_act(&self, p: &[f32], x: ArrayView2<f32>, y: &mut Array2<f32>, relu: bool) {
+        let init = match self.b {
+            Some(b) => Init::Bias(&p[b..b + self.n_out]),
+            None => Init::Zero,
+        };
+        matmul(x, self.w(p), &mut y.view_mut(), init, relu);
     }
 
     /// Forward with its cache.
@@ -91,17 +105,16 @@ impl Linear {
             let mut gw =
                 ArrayViewMut2::from_shape((self.n_in, self.n_out), &mut g[self.w..self.w + self.n_in * self.n_out])
                     .expect("layer shape fits its slice");
-            general_mat_mul(1.0, &x.t(), &dy, 1.0, &mut gw);
+            matmul(x.t(), dy, &mut gw, Init::Keep, false);
         }
         if let Some(b) = self.b {
-            let gb = &mut g[b..b + self.n_out];
-            for row in dy.rows() {
-                for (gbi, &d) in gb.iter_mut().zip(row.iter()) {
-                    *gbi += d;
-                }
-            }
+            add_column_sums(&mut g[b..b + self.n_out], dy);
         }
-        want_dx.then(|| dy.dot(&self.w(p).t()))
+        want_dx.then(|| {
+            let mut dx = Array2::zeros((dy.nrows(), self.n_in));
+            matmul(dy, self.w(p).t(), &mut dx.view_mut(), Init::Zero, false);
+            dx
+        })
     }
 
     /// Initialises W and b uniformly in +-1/sqrt(fan_in) (PyTorch's default).
@@ -249,8 +262,7 @@ impl Dueling {
 
     fn stream(hidden: &Linear, out: &Linear, p: &[f32], x: ArrayView2<f32>) -> (Array2<f32>, Array2<f32>) {
         let mut h = Array2::zeros((x.nrows(), hidden.n_out));
-        hidden.forward_into(p, x, &mut h, false);
-        h.mapv_inplace(|v| v.max(0.0));
+        hidden.forward_act(p, x, &mut h, true);
         let mut y = Array2::zeros((x.nrows(), out.n_out));
         out.forward_into(p, h.view(), &mut y, false);
         (h, y)
@@ -443,22 +455,28 @@ impl Net {
         let rows = obs.rows();
         let h0 = self.spec.hidden[0];
         let p = &self.params;
+        // z = b0 + enc(obs) + msg W_m, then the ReLU (fused into the last product).
+        let b0 = &p[self.b0..self.b0 + h0];
         let mut z = Array2::zeros((rows, h0));
+        let has_msg = self.msg.is_some();
         match (&self.encoder, &obs) {
-            (Encoder::OneHot(e), Obs::Index(idx)) => e.forward_add(p, idx, &mut z),
-            (Encoder::Dense(l), Obs::Dense(x)) => l.forward_into(p, x.view(), &mut z, true),
+            (Encoder::OneHot(e), Obs::Index(idx)) => {
+                for mut r in z.rows_mut() {
+                    r.as_slice_mut().expect("row-major").copy_from_slice(b0);
+                }
+                e.forward_add(p, idx, &mut z);
+                if !has_msg {
+                    z.mapv_inplace(|v| if v > 0.0 { v } else { 0.0 });
+                }
+            }
+            (Encoder::Dense(l), Obs::Dense(x)) => matmul(x.view(), l.w(p), &mut z.view_mut(), Init::Bias(b0), !has_msg),
             _ => panic!("observation kind does not match the network's input spec"),
         }
         match (&self.msg, &msg) {
-            (Some(l), Some(m)) => l.forward_into(p, m.view(), &mut z, true),
+            (Some(l), Some(m)) => matmul(m.view(), l.w(p), &mut z.view_mut(), Init::Keep, true),
             (None, None) => {}
             _ => panic!("message input given to a network without one, or missing"),
         }
-        let b0 = ndarray::ArrayView1::from(&p[self.b0..self.b0 + h0]);
-        for mut r in z.rows_mut() {
-            r += &b0;
-        }
-        z.mapv_inplace(|v| v.max(0.0));
         let mut acts = vec![z];
         // Without a dueling head the trunk's last layer is the output (no ReLU).
         let last = if self.dueling.is_some() {
@@ -470,9 +488,8 @@ impl Net {
         for (i, l) in self.trunk.iter().enumerate() {
             let x = acts.last().expect("at least one activation");
             let mut y = Array2::zeros((rows, l.n_out));
-            l.forward_into(p, x.view(), &mut y, false);
+            l.forward_act(p, x.view(), &mut y, i < last);
             if i < last {
-                y.mapv_inplace(|v| v.max(0.0));
                 acts.push(y);
             } else {
                 out = Some(y);
@@ -523,14 +540,7 @@ impl Net {
         }
         // d is now dL/dz0 (pre-activation of the first hidden layer).
         let h0 = self.spec.hidden[0];
-        {
-            let gb = &mut g[self.b0..self.b0 + h0];
-            for row in d.rows() {
-                for (gbi, &v) in gb.iter_mut().zip(row.iter()) {
-                    *gbi += v;
-                }
-            }
-        }
+        add_column_sums(&mut g[self.b0..self.b0 + h0], d.view());
         match (&self.encoder, &cache.obs) {
             (Encoder::OneHot(e), Obs::Index(idx)) => e.backward(idx, d.view(), g),
             (Encoder::Dense(l), Obs::Dense(x)) => {
@@ -588,6 +598,29 @@ impl Net {
     }
 }
 
+/// Adds `bias` to every row of `y`.
+pub(crate) fn add_rows(y: &mut Array2<f32>, bias: &[f32]) {
+    for mut row in y.rows_mut() {
+        row.iter_mut().zip(bias).for_each(|(v, &b)| *v += b);
+    }
+}
+
+/// Adds the column sums of `d` into `g` (a bias's gradient), row by row.
+pub(crate) fn add_column_sums(g: &mut [f32], d: ArrayView2<f32>) {
+    match d.as_slice() {
+        Some(all) if d.ncols() == g.len() && !g.is_empty() => dispatch_simd(|| {
+            for row in all.chunks_exact(g.len()) {
+                g.iter_mut().zip(row).for_each(|(gv, &v)| *gv += v);
+            }
+        }),
+        _ => {
+            for row in d.rows() {
+                g.iter_mut().zip(row.iter()).for_each(|(gv, &v)| *gv += v);
+            }
+        }
+    }
+}
+
 /// dL/dz = dL/dx where the ReLU's output x is positive, 0 elsewhere (in place).
 fn relu_backward(d: &mut Array2<f32>, x: &Array2<f32>) {
     match (d.as_slice_mut(), x.as_slice()) {
@@ -609,19 +642,51 @@ pub fn soft_update(target: &mut [f32], online: &[f32], tau: f32) {
     }
 }
 
+/// Lanes of [`sum_of_squares`]: as many partial sums as an AVX-512 register holds.
+const SUM_LANES: usize = 16;
+
+/// The sum of `v * v` over `g` as 16 interleaved partial sums (lane l adds
+/// elements l, l + 16, ...), combined pairwise at the end. Every lane does the
+/// same IEEE operations in the same order on every instruction set, so the
+/// result does not depend on which one runs; a sequential sum would be a chain
+/// of 40k dependent additions (about 10% of a Complex Matrix iteration).
+pub fn sum_of_squares(g: &[f32]) -> f32 {
+    let mut acc = [0.0f32; SUM_LANES];
+    let chunks = g.chunks_exact(SUM_LANES);
+    let rest = chunks.remainder();
+    dispatch_simd(|| {
+        for c in chunks {
+            for (a, &v) in acc.iter_mut().zip(c) {
+                *a += v * v;
+            }
+        }
+    });
+    for (a, &v) in acc.iter_mut().zip(rest) {
+        *a += v * v;
+    }
+    let mut width = SUM_LANES;
+    while width > 1 {
+        width /= 2;
+        for l in 0..width {
+            acc[l] += acc[l + width];
+        }
+    }
+    acc[0]
+}
+
 /// Scales `g` so that its L2 norm is at most `max_norm`; returns the norm before.
 pub fn clip_grad_norm(g: &mut [f32], max_norm: f32) -> f32 {
-    let norm = g.iter().map(|v| v * v).sum::<f32>().sqrt();
+    let norm = sum_of_squares(g).sqrt();
     if norm > max_norm && norm > 0.0 {
         let s = max_norm / norm;
-        g.iter_mut().for_each(|v| *v *= s);
+        dispatch_simd(|| g.iter_mut().for_each(|v| *v *= s));
     }
     norm
 }
 
 /// Clamps every component of `g` to [-max_abs, max_abs] (DIAL's own clipping).
 pub fn clip_grad_value(g: &mut [f32], max_abs: f32) {
-    g.iter_mut().for_each(|v| *v = v.clamp(-max_abs, max_abs));
+    dispatch_simd(|| g.iter_mut().for_each(|v| *v = v.clamp(-max_abs, max_abs)));
 }
 
 /// How `--grad-clip` limits a gradient.

@@ -22,13 +22,13 @@
 //! The three input maps are one `n_in x 3H` matrix and the two hidden maps
 //! one `H x 2H` matrix, so a layer costs three products.
 
-use ndarray::linalg::general_mat_mul;
 use ndarray::{s, Array2, ArrayView2, ArrayViewMut2};
 use rand::Rng as _;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
-use super::{dispatch_simd, Embedding, Linear};
+use super::gemm::{matmul, Init};
+use super::{add_column_sums, dispatch_simd, Embedding, Linear};
 use crate::error::{DiscoError, Result};
 use crate::rng::Rng;
 
@@ -75,20 +75,6 @@ fn view<'a>(p: &'a [f32], off: usize, rows: usize, cols: usize) -> ArrayView2<'a
 
 fn view_mut<'a>(p: &'a mut [f32], off: usize, rows: usize, cols: usize) -> ArrayViewMut2<'a, f32> {
     ArrayViewMut2::from_shape((rows, cols), &mut p[off..off + rows * cols]).expect("shape fits its slice")
-}
-
-/// Adds `bias` to every row of `y`.
-fn add_rows(y: &mut ArrayViewMut2<f32>, bias: &[f32]) {
-    for mut row in y.rows_mut() {
-        row.iter_mut().zip(bias).for_each(|(v, &b)| *v += b);
-    }
-}
-
-/// Adds the column sums of `d` into `g` (a bias's gradient).
-fn add_column_sums(g: &mut [f32], d: ArrayView2<f32>) {
-    for row in d.rows() {
-        g.iter_mut().zip(row.iter()).for_each(|(gv, &v)| *gv += v);
-    }
 }
 
 /// A GRU layer's parameters at offsets in a flat vector.
@@ -211,16 +197,23 @@ impl Gru {
         let h = self.hidden;
         let rows = cache.rows();
         scratch.fit(rows, h);
-        general_mat_mul(
-            1.0,
-            &cache.x,
-            &view(p, self.wx, self.n_in, 3 * h),
-            0.0,
-            &mut cache.gates,
+        let bias = |off: usize, w: usize| Init::Bias(&p[off..off + w]);
+        let wx = view(p, self.wx, self.n_in, 3 * h);
+        matmul(
+            cache.x.view(),
+            wx,
+            &mut cache.gates.view_mut(),
+            bias(self.bx, 3 * h),
+            false,
         );
-        add_rows(&mut cache.gates.view_mut(), &p[self.bx..self.bx + 3 * h]);
-        general_mat_mul(1.0, &cache.h, &view(p, self.uh, h, 2 * h), 0.0, &mut scratch.gh);
-        add_rows(&mut scratch.gh.view_mut(), &p[self.bh..self.bh + 2 * h]);
+        let uh = view(p, self.uh, h, 2 * h);
+        matmul(
+            cache.h.view(),
+            uh,
+            &mut scratch.gh.view_mut(),
+            bias(self.bh, 2 * h),
+            false,
+        );
         let gates = cache.gates.as_slice_mut().expect("row-major");
         let gh = scratch.gh.as_slice().expect("row-major");
         let hv = cache.h.as_slice().expect("row-major");
@@ -239,7 +232,13 @@ impl Gru {
                 }
             }
         });
-        general_mat_mul(1.0, &cache.rh, &view(p, self.uc, h, h), 0.0, &mut scratch.gc);
+        matmul(
+            cache.rh.view(),
+            view(p, self.uc, h, h),
+            &mut scratch.gc.view_mut(),
+            Init::Zero,
+            false,
+        );
         let bc = &p[self.bc..self.bc + h];
         let gc = scratch.gc.as_slice().expect("row-major");
         let out = cache.h_new.as_slice_mut().expect("row-major");
@@ -300,8 +299,14 @@ impl Gru {
         }
         // The candidate's hidden map: d(r h) = d(pre-c) U_c^T, then the reset gate.
         let dc = scratch.dg.slice(s![.., 2 * h..]);
-        general_mat_mul(1.0, &dc, &view(p, self.uc, h, h).t(), 0.0, &mut scratch.drh);
-        general_mat_mul(1.0, &cache.rh.t(), &dc, 1.0, &mut view_mut(g, self.uc, h, h));
+        matmul(
+            dc,
+            view(p, self.uc, h, h).t(),
+            &mut scratch.drh.view_mut(),
+            Init::Zero,
+            false,
+        );
+        matmul(cache.rh.t(), dc, &mut view_mut(g, self.uc, h, h), Init::Keep, false);
         add_column_sums(&mut g[self.bc..self.bc + h], dc);
         {
             let drh = scratch.drh.as_slice().expect("row-major");
@@ -327,13 +332,31 @@ impl Gru {
         // The input maps (all three gates) and the hidden maps (u and r).
         let dg = scratch.dg.view();
         let dgh = dg.slice(s![.., ..2 * h]);
-        general_mat_mul(1.0, &cache.x.t(), &dg, 1.0, &mut view_mut(g, self.wx, self.n_in, 3 * h));
+        matmul(
+            cache.x.t(),
+            dg,
+            &mut view_mut(g, self.wx, self.n_in, 3 * h),
+            Init::Keep,
+            false,
+        );
         add_column_sums(&mut g[self.bx..self.bx + 3 * h], dg);
-        general_mat_mul(1.0, &cache.h.t(), &dgh, 1.0, &mut view_mut(g, self.uh, h, 2 * h));
+        matmul(cache.h.t(), dgh, &mut view_mut(g, self.uh, h, 2 * h), Init::Keep, false);
         add_column_sums(&mut g[self.bh..self.bh + 2 * h], dgh);
-        general_mat_mul(1.0, &dgh, &view(p, self.uh, h, 2 * h).t(), 1.0, dh);
+        matmul(
+            dgh,
+            view(p, self.uh, h, 2 * h).t(),
+            &mut dh.view_mut(),
+            Init::Keep,
+            false,
+        );
         if let Some(dx) = dx {
-            general_mat_mul(1.0, &dg, &view(p, self.wx, self.n_in, 3 * h).t(), 0.0, dx);
+            matmul(
+                dg,
+                view(p, self.wx, self.n_in, 3 * h).t(),
+                &mut dx.view_mut(),
+                Init::Zero,
+                false,
+            );
         }
     }
 }

@@ -1,0 +1,523 @@
+//! The suite's dense products, written for its small matrices (tens to a few
+//! hundred rows, widths 2-384) instead of `matrixmultiply`'s large-matrix
+//! blocking, which spends a quarter of its time packing operands this small.
+//!
+//! `C = init + A B`, where `A` may have any (non-negative) strides, so `X^T`
+//! for a weight gradient is read in place, `B` is row-major (a transposed `B`,
+//! `dY W^T` for an input gradient, is copied once into a reused buffer) and
+//! `C` is row-major. The kernels keep a block of C in registers (6 rows x 64
+//! columns with AVX-512, 4 x 24 with AVX2) and, for every `k`, broadcast one
+//! element of A per row and multiply-add it with a row of B: no packing.
+//!
+//! **Every path computes the same bits.** Each element of C is one chain of
+//! fused multiply-adds `acc = fma(a[i][k], b[k][j], acc)` for k = 0, 1, ... in
+//! order, starting from its `init` (0, the old C, or the bias); a ReLU, when
+//! asked, is applied to the final sum. The AVX-512 kernel, the AVX2 + FMA
+//! kernel and the portable loop (`f32::mul_add`, software-emulated where the
+//! CPU has no FMA) only differ in how many chains run side by side, so which
+//! one runs never changes a result (tested: `every_path_gives_the_same_bits`).
+
+use std::cell::RefCell;
+
+use ndarray::{ArrayView2, ArrayViewMut2};
+
+/// What the sum starts from.
+#[derive(Debug, Clone, Copy)]
+pub enum Init<'a> {
+    /// `C = A B`.
+    Zero,
+    /// `C += A B` (the chain starts from C's current value).
+    Keep,
+    /// `C = bias + A B`, the bias broadcast over rows (one value per column).
+    Bias(&'a [f32]),
+}
+
+/// The instruction set a product runs with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Isa {
+    /// 16 lanes (AVX-512F).
+    Avx512,
+    /// 8 lanes (AVX2 with FMA).
+    Avx2,
+    /// Scalar `f32::mul_add`.
+    Portable,
+}
+
+impl Isa {
+    /// The widest instruction set this CPU has.
+    pub fn detect() -> Isa {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                return Isa::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+                return Isa::Avx2;
+            }
+        }
+        Isa::Portable
+    }
+
+    /// Every instruction set this CPU can run, widest first (for tests and benchmarks).
+    pub fn available() -> Vec<Isa> {
+        let best = Isa::detect();
+        [Isa::Avx512, Isa::Avx2, Isa::Portable]
+            .into_iter()
+            .skip_while(|&i| i != best)
+            .collect()
+    }
+}
+
+/// One product's operands as raw parts, checked against their slices by [`Job::new`].
+struct Job<'a> {
+    a: *const f32,
+    a_rs: usize,
+    a_cs: usize,
+    b: *const f32,
+    ldb: usize,
+    c: *mut f32,
+    ldc: usize,
+    m: usize,
+    n: usize,
+    k: usize,
+    init: Init<'a>,
+    relu: bool,
+}
+
+impl<'a> Job<'a> {
+    /// The product of `a` (m x k, any non-negative strides) and `b` (k x n,
+    /// unit column stride) into `c` (m x n, unit column stride). Panics on
+    /// shapes that do not fit: callers are the network layers, whose shapes
+    /// are fixed when the network is built.
+    fn new(a: &ArrayView2<f32>, b: &ArrayView2<f32>, c: &mut ArrayViewMut2<f32>, init: Init<'a>, relu: bool) -> Self {
+        let (m, k) = a.dim();
+        let (kb, n) = b.dim();
+        assert_eq!(k, kb, "inner dimensions of a product");
+        assert_eq!(c.dim(), (m, n), "output shape of a product");
+        if let Init::Bias(bias) = init {
+            assert_eq!(bias.len(), n, "bias width");
+        }
+        let nonneg = |s: &[isize]| -> Vec<usize> {
+            s.iter()
+                .map(|&v| usize::try_from(v).expect("products take non-negative strides"))
+                .collect()
+        };
+        let (sa, sb, sc) = (nonneg(a.strides()), nonneg(b.strides()), nonneg(c.strides()));
+        assert!(n <= 1 || sb[1] == 1, "B is row-major");
+        assert!(n <= 1 || sc[1] == 1, "C is row-major");
+        Job {
+            a: a.as_ptr(),
+            a_rs: sa[0],
+            a_cs: sa[1],
+            b: b.as_ptr(),
+            ldb: sb[0],
+            c: c.as_mut_ptr(),
+            ldc: sc[0],
+            m,
+            n,
+            k,
+            init,
+            relu,
+        }
+    }
+
+    /// Element (i, k) of A.
+    ///
+    /// # Safety
+    /// `i < m`, `kk < k` (the view's elements are in bounds).
+    #[inline(always)]
+    unsafe fn a_at(&self, i: usize, kk: usize) -> f32 {
+        *self.a.add(i * self.a_rs + kk * self.a_cs)
+    }
+
+    fn init_value(&self, i: usize, j: usize) -> f32 {
+        match self.init {
+            Init::Zero => 0.0,
+            // SAFETY: i < m and j < n: inside C's view.
+            Init::Keep => unsafe { *self.c.add(i * self.ldc + j) },
+            Init::Bias(b) => b[j],
+        }
+    }
+}
+
+thread_local! {
+    /// A transposed B, reused between products on this thread.
+    static TRANSPOSED: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
+}
+
+/// `c = init + a b`, then a ReLU if `relu`, on the widest instruction set this CPU has.
+pub fn matmul(a: ArrayView2<f32>, b: ArrayView2<f32>, c: &mut ArrayViewMut2<f32>, init: Init, relu: bool) {
+    matmul_with(Isa::detect(), a, b, c, init, relu);
+}
+
+/// [`matmul`] on a given instruction set (which must be one of [`Isa::available`]).
+pub fn matmul_with(
+    isa: Isa,
+    a: ArrayView2<f32>,
+    b: ArrayView2<f32>,
+    c: &mut ArrayViewMut2<f32>,
+    init: Init,
+    relu: bool,
+) {
+    let (k, n) = b.dim();
+    if n > 1 && b.strides()[1] != 1 {
+        // A transposed (or otherwise strided) B: one copy into row-major order.
+        TRANSPOSED.with(|buf| {
+            let mut buf = buf.borrow_mut();
+            transpose_into(b, &mut buf);
+            let bt = ArrayView2::from_shape((k, n), &buf[..]).expect("k x n elements");
+            run(isa, a, bt, c, init, relu);
+        });
+    } else {
+        run(isa, a, b, c, init, relu);
+    }
+}
+
+/// Copies `b` (k x n, any strides) into `buf` in row-major order. The common
+/// case, a transposed row-major matrix, reads each of its rows once.
+fn transpose_into(b: ArrayView2<f32>, buf: &mut Vec<f32>) {
+    let (k, n) = b.dim();
+    buf.clear();
+    buf.resize(k * n, 0.0);
+    let bt = b.t();
+    for (j, col) in bt.rows().into_iter().enumerate() {
+        match col.as_slice() {
+            Some(col) => {
+                for (kk, &v) in col.iter().enumerate() {
+                    buf[kk * n + j] = v;
+                }
+            }
+            None => {
+                for (kk, &v) in col.iter().enumerate() {
+                    buf[kk * n + j] = v;
+                }
+            }
+        }
+    }
+}
+
+fn run(isa: Isa, a: ArrayView2<f32>, b: ArrayView2<f32>, c: &mut ArrayViewMut2<f32>, init: Init, relu: bool) {
+    let (m, n) = c.dim();
+    if m == 0 || n == 0 {
+        return;
+    }
+    // SAFETY (for the reborrows): the job's pointers come from views that
+    // outlive this call and are only used inside it.
+    let mut cv = c.view_mut();
+    let job = Job::new(&a, &b, &mut cv, init, relu);
+    match isa {
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => {
+            assert!(
+                std::arch::is_x86_feature_detected!("avx512f"),
+                "AVX-512 asked for on a CPU without it"
+            );
+            // SAFETY: the feature is present (checked above); the job's bounds were checked by Job::new.
+            unsafe { x86::avx512(&job) }
+        }
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => {
+            assert!(
+                std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma"),
+                "AVX2 + FMA asked for on a CPU without them"
+            );
+            // SAFETY: as above.
+            unsafe { x86::avx2(&job) }
+        }
+        _ => portable(&job),
+    }
+}
+
+/// The reference path: each element's chain of `mul_add`s in k order.
+fn portable(job: &Job) {
+    for i in 0..job.m {
+        for j in 0..job.n {
+            let mut acc = job.init_value(i, j);
+            for kk in 0..job.k {
+                // SAFETY: i < m, kk < k, j < n: inside the views Job::new checked.
+                let (a, b) = unsafe { (job.a_at(i, kk), *job.b.add(kk * job.ldb + j)) };
+                acc = a.mul_add(b, acc);
+            }
+            if job.relu {
+                acc = if acc > 0.0 { acc } else { 0.0 };
+            }
+            // SAFETY: inside C's view.
+            unsafe { *job.c.add(i * job.ldc + j) = acc };
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    //! The two SIMD kernels. Both walk C in column panels (64 columns with
+    //! AVX-512, 24 with AVX2) and, within a panel, in blocks of rows; a block
+    //! lives in registers for the whole k loop. The last vector of a panel is
+    //! masked when the width is not a multiple of the lanes.
+
+    use super::{Init, Job};
+    use std::arch::x86_64::*;
+
+    /// Rows per AVX-512 block: 6 x 4 accumulators + 4 B vectors fit the 32 registers.
+    const MR512: usize = 6;
+    /// Rows per AVX2 block: 4 x 3 accumulators + 3 B vectors fit the 16 registers.
+    const MR256: usize = 4;
+
+    /// # Safety
+    /// AVX-512F must be available; the job's views must be valid.
+    #[target_feature(enable = "avx512f,fma")]
+    pub(super) unsafe fn avx512(job: &Job) {
+        let mut j0 = 0;
+        while j0 < job.n {
+            let width = (job.n - j0).min(64);
+            let nv = width.div_ceil(16);
+            let tail_lanes = width - 16 * (nv - 1);
+            let tail: __mmask16 = if tail_lanes == 16 {
+                0xFFFF
+            } else {
+                (1u16 << tail_lanes) - 1
+            };
+            let mut i0 = 0;
+            while i0 < job.m {
+                let rows = (job.m - i0).min(MR512);
+                macro_rules! block {
+                    ($($r:literal),*) => {
+                        match (rows, nv) {
+                            $(
+                                ($r, 1) => block512::<$r, 1>(job, i0, j0, tail),
+                                ($r, 2) => block512::<$r, 2>(job, i0, j0, tail),
+                                ($r, 3) => block512::<$r, 3>(job, i0, j0, tail),
+                                ($r, 4) => block512::<$r, 4>(job, i0, j0, tail),
+                            )*
+                            _ => unreachable!("rows <= MR512 and nv <= 4"),
+                        }
+                    };
+                }
+                block!(1, 2, 3, 4, 5, 6);
+                i0 += rows;
+            }
+            j0 += width;
+        }
+    }
+
+    #[target_feature(enable = "avx512f,fma")]
+    #[inline]
+    unsafe fn block512<const MR: usize, const NV: usize>(job: &Job, i0: usize, j0: usize, tail: __mmask16) {
+        let mask = |v: usize| if v + 1 == NV { tail } else { 0xFFFF };
+        let mut acc = [[_mm512_setzero_ps(); NV]; MR];
+        for (r, row) in acc.iter_mut().enumerate() {
+            for (v, a) in row.iter_mut().enumerate() {
+                let at = (i0 + r) * job.ldc + j0 + 16 * v;
+                *a = match job.init {
+                    Init::Zero => _mm512_setzero_ps(),
+                    Init::Keep => _mm512_maskz_loadu_ps(mask(v), job.c.add(at)),
+                    Init::Bias(b) => _mm512_maskz_loadu_ps(mask(v), b.as_ptr().add(j0 + 16 * v)),
+                };
+            }
+        }
+        for kk in 0..job.k {
+            let brow = job.b.add(kk * job.ldb + j0);
+            let mut bv = [_mm512_setzero_ps(); NV];
+            for (v, b) in bv.iter_mut().enumerate() {
+                *b = _mm512_maskz_loadu_ps(mask(v), brow.add(16 * v));
+            }
+            for (r, row) in acc.iter_mut().enumerate() {
+                let a = _mm512_set1_ps(job.a_at(i0 + r, kk));
+                for (acc_v, &b) in row.iter_mut().zip(&bv) {
+                    *acc_v = _mm512_fmadd_ps(a, b, *acc_v);
+                }
+            }
+        }
+        let zero = _mm512_setzero_ps();
+        for (r, row) in acc.iter().enumerate() {
+            for (v, &a) in row.iter().enumerate() {
+                // max(x, 0) returns 0 for NaN and for -0, as the portable path's `x > 0 ? x : 0`.
+                let out = if job.relu { _mm512_max_ps(a, zero) } else { a };
+                _mm512_mask_storeu_ps(job.c.add((i0 + r) * job.ldc + j0 + 16 * v), mask(v), out);
+            }
+        }
+    }
+
+    /// # Safety
+    /// AVX2 and FMA must be available; the job's views must be valid.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn avx2(job: &Job) {
+        let mut j0 = 0;
+        while j0 < job.n {
+            let width = (job.n - j0).min(24);
+            let nv = width.div_ceil(8);
+            let tail_lanes = (width - 8 * (nv - 1)) as i32;
+            let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+            let tail = _mm256_cmpgt_epi32(_mm256_set1_epi32(tail_lanes), lanes);
+            let mut i0 = 0;
+            while i0 < job.m {
+                let rows = (job.m - i0).min(MR256);
+                macro_rules! block {
+                    ($($r:literal),*) => {
+                        match (rows, nv) {
+                            $(
+                                ($r, 1) => block256::<$r, 1>(job, i0, j0, tail),
+                                ($r, 2) => block256::<$r, 2>(job, i0, j0, tail),
+                                ($r, 3) => block256::<$r, 3>(job, i0, j0, tail),
+                            )*
+                            _ => unreachable!("rows <= MR256 and nv <= 3"),
+                        }
+                    };
+                }
+                block!(1, 2, 3, 4);
+                i0 += rows;
+            }
+            j0 += width;
+        }
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    unsafe fn block256<const MR: usize, const NV: usize>(job: &Job, i0: usize, j0: usize, tail: __m256i) {
+        let all = _mm256_set1_epi32(-1);
+        let mask = |v: usize| if v + 1 == NV { tail } else { all };
+        let mut acc = [[_mm256_setzero_ps(); NV]; MR];
+        for (r, row) in acc.iter_mut().enumerate() {
+            for (v, a) in row.iter_mut().enumerate() {
+                let at = (i0 + r) * job.ldc + j0 + 8 * v;
+                *a = match job.init {
+                    Init::Zero => _mm256_setzero_ps(),
+                    Init::Keep => _mm256_maskload_ps(job.c.add(at), mask(v)),
+                    Init::Bias(b) => _mm256_maskload_ps(b.as_ptr().add(j0 + 8 * v), mask(v)),
+                };
+            }
+        }
+        for kk in 0..job.k {
+            let brow = job.b.add(kk * job.ldb + j0);
+            let mut bv = [_mm256_setzero_ps(); NV];
+            for (v, b) in bv.iter_mut().enumerate() {
+                *b = _mm256_maskload_ps(brow.add(8 * v), mask(v));
+            }
+            for (r, row) in acc.iter_mut().enumerate() {
+                let a = _mm256_set1_ps(job.a_at(i0 + r, kk));
+                for (acc_v, &b) in row.iter_mut().zip(&bv) {
+                    *acc_v = _mm256_fmadd_ps(a, b, *acc_v);
+                }
+            }
+        }
+        let zero = _mm256_setzero_ps();
+        for (r, row) in acc.iter().enumerate() {
+            for (v, &a) in row.iter().enumerate() {
+                let out = if job.relu { _mm256_max_ps(a, zero) } else { a };
+                _mm256_maskstore_ps(job.c.add((i0 + r) * job.ldc + j0 + 8 * v), mask(v), out);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::rng_from_seed;
+    use ndarray::Array2;
+    use rand::Rng as _;
+
+    fn random(rows: usize, cols: usize, rng: &mut crate::rng::Rng) -> Array2<f32> {
+        Array2::from_shape_fn((rows, cols), |_| rng.random_range(-2.0f32..2.0))
+    }
+
+    /// Every instruction set this CPU has gives the portable path's bits, for
+    /// shapes that exercise every block size and mask (widths 1-70 cross the
+    /// 8-, 16-, 24- and 64-lane panels), a transposed A and B, each init and
+    /// the ReLU; and the portable path agrees with an f64 product.
+    #[test]
+    fn every_path_gives_the_same_bits() {
+        let mut rng = rng_from_seed(5);
+        let isas = Isa::available();
+        assert_eq!(isas.last(), Some(&Isa::Portable));
+        let mut cases = 0;
+        for &(m, k, n) in &[
+            (1, 1, 1),
+            (7, 3, 70),
+            (13, 64, 64),
+            (160, 32, 64),
+            (5, 160, 2),
+            (6, 9, 17),
+            (25, 8, 24),
+            (11, 2, 33),
+        ] {
+            for transpose_a in [false, true] {
+                for transpose_b in [false, true] {
+                    for (init_kind, relu) in [(0, false), (1, true), (2, false), (2, true)] {
+                        let a_store = if transpose_a {
+                            random(k, m, &mut rng)
+                        } else {
+                            random(m, k, &mut rng)
+                        };
+                        let b_store = if transpose_b {
+                            random(n, k, &mut rng)
+                        } else {
+                            random(k, n, &mut rng)
+                        };
+                        let a = if transpose_a { a_store.t() } else { a_store.view() };
+                        let b = if transpose_b { b_store.t() } else { b_store.view() };
+                        let c0 = random(m, n, &mut rng);
+                        let bias: Vec<f32> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+                        let init = match init_kind {
+                            0 => Init::Zero,
+                            1 => Init::Keep,
+                            _ => Init::Bias(&bias),
+                        };
+                        let mut outs = Vec::new();
+                        for &isa in &isas {
+                            let mut c = c0.clone();
+                            matmul_with(isa, a, b, &mut c.view_mut(), init, relu);
+                            outs.push(c.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+                        }
+                        assert!(outs.windows(2).all(|w| w[0] == w[1]), "{m}x{k}x{n} {isas:?} differ");
+                        let got = Array2::from_shape_vec((m, n), outs[0].iter().map(|&b| f32::from_bits(b)).collect())
+                            .unwrap();
+                        for i in 0..m {
+                            for j in 0..n {
+                                let mut want = match init_kind {
+                                    0 => 0.0,
+                                    1 => f64::from(c0[[i, j]]),
+                                    _ => f64::from(bias[j]),
+                                };
+                                for kk in 0..k {
+                                    want += f64::from(a[[i, kk]]) * f64::from(b[[kk, j]]);
+                                }
+                                if relu {
+                                    want = want.max(0.0);
+                                }
+                                let tol = 1e-5 * (k as f64 + 1.0) * 4.0;
+                                assert!((f64::from(got[[i, j]]) - want).abs() < tol, "({i},{j}) of {m}x{k}x{n}");
+                            }
+                        }
+                        cases += 1;
+                    }
+                }
+            }
+        }
+        assert_eq!(cases, 8 * 4 * 4);
+    }
+
+    /// A sliced B (a row stride wider than its width) and a sliced C are read
+    /// and written in place, leaving C's other columns alone.
+    #[test]
+    fn strided_views_are_read_and_written_in_place() {
+        let mut rng = rng_from_seed(6);
+        let a = random(9, 5, &mut rng);
+        let wide_b = random(5, 30, &mut rng);
+        let b = wide_b.slice(ndarray::s![.., 3..20]);
+        let mut wide_c = random(9, 40, &mut rng);
+        let before = wide_c.clone();
+        for isa in Isa::available() {
+            let mut c = wide_c.slice_mut(ndarray::s![.., 10..27]);
+            matmul_with(isa, a.view(), b, &mut c, Init::Zero, false);
+            let want = a.dot(&b);
+            for (x, y) in c.iter().zip(want.iter()) {
+                assert!((x - y).abs() < 1e-4);
+            }
+            for i in 0..9 {
+                for j in (0..10).chain(27..40) {
+                    assert_eq!(wide_c[[i, j]], before[[i, j]]);
+                }
+            }
+        }
+    }
+}
