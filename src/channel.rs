@@ -19,6 +19,7 @@ use rand::Rng as _;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{DiscoError, Result};
+use crate::nn::fit;
 use crate::rng::Rng;
 
 /// A communication channel.
@@ -41,7 +42,7 @@ pub enum Channel {
 
 /// What the channel's backward needs: the derivative of each received bit with
 /// respect to the sent bit (1, -1 for a flip, 0 when cut).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct ChannelCache {
     /// Same shape as the messages.
     pub dm_out_dm_in: Array2<f32>,
@@ -71,25 +72,39 @@ impl Channel {
 
     /// Sends `m` (rows x slots*bits) through the channel.
     pub fn forward(&self, m: ArrayView2<f32>, bits: usize, rng: &mut Rng) -> (Array2<f32>, ChannelCache) {
+        let mut out = Array2::zeros((0, 0));
+        let mut cache = ChannelCache::default();
+        self.forward_into(m, bits, rng, &mut out, &mut cache);
+        (out, cache)
+    }
+
+    /// [`Channel::forward`] into reused arrays (resized when their shape differs).
+    pub fn forward_into(
+        &self,
+        m: ArrayView2<f32>,
+        bits: usize,
+        rng: &mut Rng,
+        out: &mut Array2<f32>,
+        cache: &mut ChannelCache,
+    ) {
         debug_assert_eq!(m.ncols() % bits, 0);
+        let (rows, cols) = m.dim();
+        let out = fit(out, rows, cols);
+        let sign = fit(&mut cache.dm_out_dm_in, rows, cols);
         match *self {
-            Channel::Identity => (
-                m.to_owned(),
-                ChannelCache {
-                    dm_out_dm_in: Array2::ones(m.raw_dim()),
-                },
-            ),
-            Channel::Cut => (
-                Array2::zeros(m.raw_dim()),
-                ChannelCache {
-                    dm_out_dm_in: Array2::zeros(m.raw_dim()),
-                },
-            ),
+            Channel::Identity => {
+                out.assign(&m);
+                sign.fill(1.0);
+            }
+            Channel::Cut => {
+                out.fill(0.0);
+                sign.fill(0.0);
+            }
             Channel::BitFlip { p, k } => {
-                let mut out = m.to_owned();
-                let mut sign = Array2::ones(m.raw_dim());
-                let slots = m.ncols() / bits;
-                for r in 0..m.nrows() {
+                out.assign(&m);
+                sign.fill(1.0);
+                let slots = cols / bits;
+                for r in 0..rows {
                     for s in 0..slots {
                         if rng.random_bool(p) {
                             for pos in sample(rng, bits, k).iter() {
@@ -100,7 +115,6 @@ impl Channel {
                         }
                     }
                 }
-                (out, ChannelCache { dm_out_dm_in: sign })
             }
         }
     }
@@ -108,6 +122,15 @@ impl Channel {
     /// dL/dm from dL/dm'.
     pub fn backward(&self, cache: &ChannelCache, d_out: ArrayView2<f32>) -> Array2<f32> {
         &d_out * &cache.dm_out_dm_in
+    }
+
+    /// [`Channel::backward`] into a reused array.
+    pub fn backward_into(&self, cache: &ChannelCache, d_out: ArrayView2<f32>, d_in: &mut Array2<f32>) {
+        let (rows, cols) = d_out.dim();
+        ndarray::Zip::from(fit(d_in, rows, cols))
+            .and(d_out)
+            .and(&cache.dm_out_dm_in)
+            .for_each(|o, &g, &d| *o = g * d);
     }
 
     /// A short label for tables and recordings.

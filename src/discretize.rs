@@ -37,17 +37,68 @@ use serde::{Deserialize, Serialize};
 
 use crate::channel::Channel;
 use crate::error::{DiscoError, Result};
+use crate::nn::dispatch_simd;
+use crate::nn::recurrent::sigmoid_f32;
 use crate::rng::Rng;
 
-/// The logistic sigmoid.
-#[inline]
+/// The logistic sigmoid, `1 / (1 + e^-x)` through [`exp_f32`] (relative error
+/// below 3e-7; exactly 0 < s <= 1 for every finite x), so that loops of it
+/// vectorise and give the same bits in every build.
+#[inline(always)]
 pub fn sigmoid(x: f32) -> f32 {
-    if x >= 0.0 {
-        1.0 / (1.0 + (-x).exp())
+    sigmoid_f32(x)
+}
+
+/// ln x for a positive normal f32 without a library call (so loops of it
+/// vectorise): x = 2^e m with m in [sqrt(1/2), sqrt(2)), ln(m) by Cephes'
+/// logf polynomial of degree 9 in m - 1 (relative error about 1e-7), plus e
+/// ln 2 in two parts. Plain IEEE operations in a fixed order: the same bits in
+/// every build.
+#[inline(always)]
+#[allow(clippy::excessive_precision)] // Cephes' coefficients as published
+pub fn ln_f32(x: f32) -> f32 {
+    const SQRT_HALF: f32 = std::f32::consts::FRAC_1_SQRT_2;
+    let bits = x.to_bits();
+    let mut e = ((bits >> 23) & 0xff) as i32 - 126;
+    // The mantissa as a float in [0.5, 1).
+    let m = f32::from_bits((bits & 0x007f_ffff) | 0x3f00_0000);
+    let f = if m < SQRT_HALF {
+        e -= 1;
+        m + m - 1.0
     } else {
-        let e = x.exp();
-        e / (1.0 + e)
-    }
+        m - 1.0
+    };
+    let e = e as f32;
+    let z = f * f;
+    let poly = ((((((((7.037_683_6e-2 * f - 1.151_461_0e-1) * f + 1.167_699_9e-1) * f - 1.242_014_1e-1) * f
+        + 1.424_932_3e-1)
+        * f
+        - 1.666_805_8e-1)
+        * f
+        + 2.000_071_4e-1)
+        * f
+        - 2.499_999_4e-1)
+        * f
+        + 3.333_333_1e-1)
+        * f
+        * z;
+    let y = poly + -2.121_944_4e-4 * e + -0.5 * z;
+    (f + y) + 0.693_359_4 * e
+}
+
+/// A uniform draw on the open interval (0, 1) from 23 random bits: (k + 1/2) / 2^23,
+/// so u and 1 - u are both exact and never 0.
+#[inline(always)]
+pub fn uniform_open(rng: &mut Rng) -> f32 {
+    let k = rng.random::<u32>() >> 9;
+    (k as f32 + 0.5) * (1.0 / 8_388_608.0)
+}
+
+/// Logistic(0, 1) from a uniform u in (0, 1): ln(u) - ln(1 - u), the difference
+/// of two independent Gumbel(0, 1) draws (|value| < 16.7 from [`uniform_open`]).
+#[inline(always)]
+pub fn logistic_from_uniform(u: f32) -> f32 {
+    ln_f32(u) - ln_f32(1.0 - u)
 }
 
 /// The Heaviside step, with H(0) = 0 (a bit is 1 only for a strictly positive input).
@@ -122,6 +173,36 @@ pub trait Discretizer: Send + Sync + std::fmt::Debug {
     /// Evaluation forward: exactly 0 or 1 for the paper's units (GS and ST-GS
     /// still sample here); the continuous baseline stays real-valued.
     fn eval(&self, x: f32, rng: &mut Rng) -> f32;
+    /// The random part of one noise draw, taken from the generator in order;
+    /// [`Discretizer::shape_noise`] of it is [`Discretizer::draw_noise`]. The
+    /// default is the whole draw. Splitting the two lets a batch take its raw
+    /// draws in one sequential pass and shape them in a vectorised one.
+    fn draw_raw(&self, rng: &mut Rng) -> f32 {
+        self.draw_noise(rng)
+    }
+    /// The noise a raw draw gives (the default: the draw itself).
+    #[inline(always)]
+    fn shape_noise(&self, raw: f32) -> f32 {
+        raw
+    }
+    /// Training forward of a batch (row-major), one noise draw per element in
+    /// order: the noise, the outputs and the surrogate derivatives. Built on
+    /// the methods above (called statically inside, one dynamic call per
+    /// batch: a default method is compiled for each unit): the raw draws first, one by one, then shaping and the forward
+    /// element-wise in a loop the compiler vectorises. The values are those
+    /// of [`Discretizer::draw_noise`] and [`Discretizer::train`] element by
+    /// element (tested for every unit).
+    fn train_batch(&self, x: &[f32], rng: &mut Rng, noise: &mut [f32], out: &mut [f32], deriv: &mut [f32]) {
+        for n in noise.iter_mut() {
+            *n = self.draw_raw(rng);
+        }
+        dispatch_simd(|| {
+            for (((&x, n), o), d) in x.iter().zip(noise.iter_mut()).zip(out.iter_mut()).zip(deriv.iter_mut()) {
+                *n = self.shape_noise(*n);
+                (*o, *d) = self.train(x, *n);
+            }
+        });
+    }
 }
 
 /// The continuous baseline: sigmoid(x) in both modes, its derivative backward.
@@ -214,9 +295,7 @@ impl Discretizer for StDru {
 /// exactly Logistic(0, 1), so it is drawn as one: ln(u) - ln(1 - u), u uniform on
 /// (0, 1) (two logarithms instead of the four that two Gumbel draws take).
 fn gumbel_difference(rng: &mut Rng) -> f32 {
-    let u: f64 = rng.random::<f64>();
-    let u = u.clamp(f64::MIN_POSITIVE, 1.0 - f64::EPSILON);
-    (u.ln() - (-u).ln_1p()) as f32
+    logistic_from_uniform(uniform_open(rng))
 }
 
 /// The Gumbel-max sample for one bit: 1 when class 0 (probability sigmoid(x)) wins.
@@ -234,6 +313,13 @@ pub struct Gs {
 impl Discretizer for Gs {
     fn draw_noise(&self, rng: &mut Rng) -> f32 {
         gumbel_difference(rng)
+    }
+    fn draw_raw(&self, rng: &mut Rng) -> f32 {
+        uniform_open(rng)
+    }
+    #[inline(always)]
+    fn shape_noise(&self, u: f32) -> f32 {
+        logistic_from_uniform(u)
     }
     fn train(&self, x: f32, noise: f32) -> (f32, f32) {
         let y = sigmoid((x + noise) / self.tau);
@@ -257,6 +343,13 @@ pub struct StGs {
 impl Discretizer for StGs {
     fn draw_noise(&self, rng: &mut Rng) -> f32 {
         gumbel_difference(rng)
+    }
+    fn draw_raw(&self, rng: &mut Rng) -> f32 {
+        uniform_open(rng)
+    }
+    #[inline(always)]
+    fn shape_noise(&self, u: f32) -> f32 {
+        logistic_from_uniform(u)
     }
     fn train(&self, x: f32, noise: f32) -> (f32, f32) {
         let y = sigmoid((x + noise) / self.tau);
@@ -403,10 +496,12 @@ impl std::fmt::Display for UnitKind {
 
 /// What a unit's backward needs from its training forward: dm/dx per element, at
 /// the noise that was drawn.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct UnitCache {
     /// The surrogate derivative, same shape as the input (rows x bits).
     pub dm_dx: Array2<f32>,
+    /// The noise drawn for each element (0 for the units without noise).
+    pub noise: Array2<f32>,
 }
 
 /// A unit applied to whole batches (rows x bits).
@@ -429,16 +524,28 @@ impl DiscretizationUnit {
 
     /// Training forward with fresh noise; returns the messages and the cache for backward.
     pub fn forward_train(&self, x: ArrayView2<f32>, rng: &mut Rng) -> (Array2<f32>, UnitCache) {
-        let mut m = Array2::zeros(x.raw_dim());
-        let mut d = Array2::zeros(x.raw_dim());
-        // Row-major order of draws: the same seed gives the same noise on any machine.
-        Zip::from(&mut m).and(&mut d).and(&x).for_each(|m, d, &x| {
-            let noise = self.inner.draw_noise(rng);
-            let (out, deriv) = self.inner.train(x, noise);
-            *m = out;
-            *d = deriv;
-        });
-        (m, UnitCache { dm_dx: d })
+        let mut m = Array2::zeros((0, 0));
+        let mut cache = UnitCache::default();
+        self.forward_train_into(x, rng, &mut m, &mut cache);
+        (m, cache)
+    }
+
+    /// [`DiscretizationUnit::forward_train`] into reused arrays (resized to
+    /// `x`'s shape when they have another). Noise is drawn in row-major order:
+    /// the same seed gives the same noise on any machine.
+    pub fn forward_train_into(&self, x: ArrayView2<f32>, rng: &mut Rng, m: &mut Array2<f32>, cache: &mut UnitCache) {
+        let (rows, cols) = x.dim();
+        let x = x.as_standard_layout();
+        let m = crate::nn::fit(m, rows, cols);
+        let d = crate::nn::fit(&mut cache.dm_dx, rows, cols);
+        let noise = crate::nn::fit(&mut cache.noise, rows, cols);
+        self.inner.train_batch(
+            x.as_slice().expect("standard layout"),
+            rng,
+            noise.as_slice_mut().expect("a fresh array is contiguous"),
+            m.as_slice_mut().expect("a fresh array is contiguous"),
+            d.as_slice_mut().expect("a fresh array is contiguous"),
+        );
     }
 
     /// Training forward at given noise (same shape as `x`), for tests and analysis.
@@ -454,12 +561,27 @@ impl DiscretizationUnit {
                 *m = out;
                 *d = deriv;
             });
-        (m, UnitCache { dm_dx: d })
+        (
+            m,
+            UnitCache {
+                dm_dx: d,
+                noise: noise.to_owned(),
+            },
+        )
     }
 
     /// Surrogate backward: dL/dx = dL/dm * dm/dx (element-wise).
     pub fn backward(&self, cache: &UnitCache, dm: ArrayView2<f32>) -> Array2<f32> {
         &dm * &cache.dm_dx
+    }
+
+    /// [`DiscretizationUnit::backward`] into a reused array.
+    pub fn backward_into(&self, cache: &UnitCache, dm: ArrayView2<f32>, dx: &mut Array2<f32>) {
+        let (rows, cols) = dm.dim();
+        ndarray::Zip::from(crate::nn::fit(dx, rows, cols))
+            .and(dm)
+            .and(&cache.dm_dx)
+            .for_each(|o, &g, &d| *o = g * d);
     }
 
     /// Evaluation forward: exactly 0 or 1 everywhere for the paper's units.
@@ -509,6 +631,76 @@ mod tests {
             u.forward_eval(xs.view(), &mut rng)
         };
         m.iter().map(|&v| f64::from(v)).sum::<f64>() / DRAWS as f64
+    }
+
+    /// A batch's training forward (raw draws in one pass, shaping and the
+    /// forward vectorised in another) gives, bit for bit, what drawing and
+    /// training element by element gives, for every unit; and reused arrays
+    /// of another shape are refitted.
+    #[test]
+    fn batch_forward_equals_the_element_by_element_forward() {
+        let x = Array2::from_shape_fn((37, 5), |(i, j)| (i as f32 - 18.0) * 0.37 + j as f32 * 0.11);
+        for unit in UnitKind::ALL {
+            let u = unit.build(params()).unwrap();
+            let (mut m, mut cache) = (Array2::zeros((2, 2)), UnitCache::default());
+            u.forward_train_into(x.view(), &mut rng_from_seed(9), &mut m, &mut cache);
+            let mut rng = rng_from_seed(9);
+            for ((&xv, &mv), (&dv, &nv)) in x.iter().zip(m.iter()).zip(cache.dm_dx.iter().zip(cache.noise.iter())) {
+                let noise = u.discretizer().draw_noise(&mut rng);
+                let (want_m, want_d) = u.discretizer().train(xv, noise);
+                assert_eq!(
+                    (nv.to_bits(), mv.to_bits(), dv.to_bits()),
+                    (noise.to_bits(), want_m.to_bits(), want_d.to_bits()),
+                    "{unit:?} at x = {xv}"
+                );
+            }
+        }
+    }
+
+    /// ln_f32 against f64's ln over the normal range (relative error within
+    /// 2 float epsilons, 0 at 1), and sigmoid within 3e-7 of f64's.
+    #[test]
+    fn vectorisable_log_and_sigmoid_are_accurate() {
+        assert_eq!(ln_f32(1.0), 0.0);
+        let mut worst = 0.0f64;
+        let mut x = f32::MIN_POSITIVE;
+        while x < 1e30 {
+            for k in 0..50 {
+                let v = x * (1.0 + k as f32 * 0.0213);
+                let want = f64::from(v).ln();
+                let err = (f64::from(ln_f32(v)) - want).abs() / want.abs().max(1.0);
+                worst = worst.max(err);
+            }
+            x *= 3.7;
+        }
+        assert!(worst < 2.0 * f64::from(f32::EPSILON), "worst relative error {worst}");
+        for i in -400..=400 {
+            let x = i as f32 * 0.05;
+            let want = 1.0 / (1.0 + (-f64::from(x)).exp());
+            assert!(
+                (f64::from(sigmoid(x)) - want).abs() < 3e-7 * want.max(1e-3),
+                "sigmoid({x})"
+            );
+        }
+        assert!(sigmoid(-200.0) > 0.0 && sigmoid(200.0) == 1.0);
+    }
+
+    /// uniform_open never gives 0 or 1 and has the uniform's mean and
+    /// variance (5 sd on 20,000 draws); logistic_from_uniform of it has the
+    /// Logistic(0, 1) variance pi^2 / 3 (5 sd: the fourth moment is 7 pi^4 / 15).
+    #[test]
+    fn open_uniform_and_logistic_noise_have_their_moments() {
+        let mut rng = rng_from_seed(21);
+        let u: Vec<f64> = (0..DRAWS).map(|_| f64::from(uniform_open(&mut rng))).collect();
+        assert!(u.iter().all(|&v| v > 0.0 && v < 1.0));
+        let n = DRAWS as f64;
+        let mean = u.iter().sum::<f64>() / n;
+        assert!((mean - 0.5).abs() < 5.0 * (1.0 / 12.0 / n).sqrt(), "mean {mean}");
+        let l: Vec<f64> = u.iter().map(|&v| f64::from(logistic_from_uniform(v as f32))).collect();
+        let var = l.iter().map(|v| v * v).sum::<f64>() / n;
+        let pi2 = std::f64::consts::PI.powi(2);
+        let sd = ((7.0 * pi2 * pi2 / 15.0 - pi2 * pi2 / 9.0) / n).sqrt();
+        assert!((var - pi2 / 3.0).abs() < 5.0 * sd, "variance {var}");
     }
 
     #[test]

@@ -75,11 +75,18 @@ pub fn update(
     opt.step(params, grad);
 }
 
-/// The unit's and channel's caches of one message forward.
-#[derive(Debug)]
+/// The unit's and channel's caches of one message forward, and the message
+/// path's buffers (reused between iterations by a trainer that keeps one).
+#[derive(Debug, Default)]
 pub struct MessageCache {
     unit: UnitCache,
     channel: ChannelCache,
+    sent: Array2<f32>,
+    routed: Array2<f32>,
+    received: Array2<f32>,
+    d_routed: Array2<f32>,
+    d_sent: Array2<f32>,
+    d_logits: Array2<f32>,
 }
 
 /// Training-mode message path for messages already laid out as the receivers get
@@ -93,10 +100,41 @@ pub fn send_train(
     route: impl FnOnce(ArrayView2<f32>) -> Array2<f32>,
     rng: &mut Rng,
 ) -> (Array2<f32>, MessageCache) {
-    let (m, u) = unit.forward_train(logits, rng);
-    let routed = route(m.view());
-    let (received, c) = channel.forward(routed.view(), bits, rng);
-    (received, MessageCache { unit: u, channel: c })
+    let mut cache = MessageCache::default();
+    send_train_in(unit, channel, logits, bits, |m, out| *out = route(m), rng, &mut cache);
+    (std::mem::take(&mut cache.received), cache)
+}
+
+/// [`send_train`] in `cache`'s reused buffers; `route` writes the receivers'
+/// layout into its second argument. Returns the received messages.
+pub fn send_train_in<'c>(
+    unit: &DiscretizationUnit,
+    channel: &Channel,
+    logits: ArrayView2<f32>,
+    bits: usize,
+    route: impl FnOnce(ArrayView2<f32>, &mut Array2<f32>),
+    rng: &mut Rng,
+    cache: &'c mut MessageCache,
+) -> &'c Array2<f32> {
+    unit.forward_train_into(logits, rng, &mut cache.sent, &mut cache.unit);
+    route(cache.sent.view(), &mut cache.routed);
+    channel.forward_into(cache.routed.view(), bits, rng, &mut cache.received, &mut cache.channel);
+    &cache.received
+}
+
+/// The adjoint of [`send_train_in`], in the same buffers: dL/dlogits from
+/// dL/dreceived; `unroute` (the adjoint of `route`) writes into its second argument.
+pub fn send_backward_in<'c>(
+    unit: &DiscretizationUnit,
+    channel: &Channel,
+    cache: &'c mut MessageCache,
+    d_received: ArrayView2<f32>,
+    unroute: impl FnOnce(ArrayView2<f32>, &mut Array2<f32>),
+) -> &'c Array2<f32> {
+    channel.backward_into(&cache.channel, d_received, &mut cache.d_routed);
+    unroute(cache.d_routed.view(), &mut cache.d_sent);
+    unit.backward_into(&cache.unit, cache.d_sent.view(), &mut cache.d_logits);
+    &cache.d_logits
 }
 
 /// The adjoint of [`send_train`]: dL/dlogits from dL/dreceived; `unroute` is the

@@ -12,10 +12,10 @@ use crate::dqn::{Regime, ReplaySampler};
 use crate::env::MatrixGame;
 use crate::error::{DiscoError, Result};
 use crate::metrics::CommMetrics;
-use crate::nn::{InputSpec, Net, NetSpec, Obs};
+use crate::nn::{fit, InputSpec, Net, NetCache, NetSpec, Obs, ObsRef};
 use crate::task::{Evaluation, Protocol, Task, TrainWindow, Trainer};
 
-use super::agent::{amplitude, greedy, send_backward, send_train, Learner};
+use super::agent::{amplitude, greedy, send_backward_in, send_train, send_train_in, Learner, MessageCache};
 use crate::rng::{derive_seed, rng_from_seed, Rng};
 
 /// The environment and message side of a Matrix experiment.
@@ -132,6 +132,21 @@ pub struct MatrixTrainer {
     recv_src: Vec<usize>,
     /// The rllib regime's replay of whole (one-step) episodes.
     replay: Option<EpisodeReplay>,
+    /// The training pass's buffers, reused between iterations.
+    work: MatrixWork,
+}
+
+/// What one training pass writes, kept so that an iteration allocates nothing
+/// once the batch size is fixed: both networks' caches, the message path, dL/dQ,
+/// the actions and the batch's numbers.
+#[derive(Debug, Default)]
+struct MatrixWork {
+    c: NetCache,
+    a: NetCache,
+    msg: MessageCache,
+    dq: Array2<f32>,
+    actions: Vec<usize>,
+    numbers: Vec<usize>,
 }
 
 /// The rllib regime's replay buffer: one slot per sampled episode (a joint
@@ -231,9 +246,16 @@ fn receive_table(episodes: usize, n: usize) -> Vec<usize> {
 
 /// Copies each receiver's incoming messages into one row: rows x (N-1)*bits.
 fn gather_received(m: ArrayView2<f32>, table: &[usize], slots: usize) -> Array2<f32> {
+    let mut r = Array2::zeros((0, 0));
+    gather_received_into(m, table, slots, &mut r);
+    r
+}
+
+/// [`gather_received`] into a reused array (every element is written).
+fn gather_received_into(m: ArrayView2<f32>, table: &[usize], slots: usize, r: &mut Array2<f32>) {
     let bits = m.ncols();
     let rows = table.len() / slots;
-    let mut r = Array2::zeros((rows, slots * bits));
+    let r = fit(r, rows, slots * bits);
     for (row, srcs) in table.chunks_exact(slots).enumerate() {
         let mut out = r.row_mut(row);
         let out = out.as_slice_mut().expect("row-major");
@@ -244,12 +266,25 @@ fn gather_received(m: ArrayView2<f32>, table: &[usize], slots: usize) -> Array2<
             }
         }
     }
-    r
 }
 
 /// The adjoint of [`gather_received`]: sums each copy's gradient into its sender's row.
+#[cfg(test)]
 fn scatter_received(d: ArrayView2<f32>, table: &[usize], slots: usize, senders: usize, bits: usize) -> Array2<f32> {
-    let mut dm = Array2::zeros((senders, bits));
+    let mut dm = Array2::zeros((0, 0));
+    scatter_received_into(d, table, (slots, senders, bits), &mut dm);
+    dm
+}
+
+/// [`scatter_received`] into a reused array.
+fn scatter_received_into(
+    d: ArrayView2<f32>,
+    table: &[usize],
+    (slots, senders, bits): (usize, usize, usize),
+    dm: &mut Array2<f32>,
+) {
+    let dm = fit(dm, senders, bits);
+    dm.fill(0.0);
     for (row, srcs) in table.chunks_exact(slots).enumerate() {
         let d_row = d.row(row);
         for (s, &src) in srcs.iter().enumerate() {
@@ -259,14 +294,11 @@ fn scatter_received(d: ArrayView2<f32>, table: &[usize], slots: usize, senders: 
             }
         }
     }
-    dm
 }
 
 /// The TD loss of one batch of one-step episodes against the team reward (no
 /// bootstrap), each episode weighted (importance weights; 1 without).
 struct TeamTd {
-    /// dL/dQ, nonzero at the actions taken.
-    dq: Array2<f32>,
     /// The summed weighted loss.
     loss: f64,
     /// The summed team return.
@@ -282,11 +314,14 @@ fn team_td(
     actions: &[usize],
     weights: Option<&[f32]>,
     q: ArrayView2<f32>,
+    dq: &mut Array2<f32>,
 ) -> TeamTd {
     let rows = numbers.len();
     let mut rewards = vec![0.0f32; n];
+    // dL/dQ, nonzero at the actions taken.
+    let dq = fit(dq, rows, 2);
+    dq.fill(0.0);
     let mut out = TeamTd {
-        dq: Array2::zeros((rows, 2)),
         loss: 0.0,
         total_return: 0.0,
         td_abs: Vec::with_capacity(rows / n),
@@ -304,7 +339,7 @@ fn team_td(
             let err = q[[r, actions[r]]] - team;
             let (l, g) = kind.value_and_grad(err);
             out.loss += f64::from(w * l);
-            out.dq[[r, actions[r]]] = w * g * scale;
+            dq[[r, actions[r]]] = w * g * scale;
             abs += f64::from(err.abs());
         }
         out.td_abs.push(abs / n as f64);
@@ -351,6 +386,7 @@ impl MatrixTrainer {
         )?;
         Ok(Self {
             replay: (cfg.regime == Regime::Rllib).then(|| EpisodeReplay::new(setup.agents, &cfg)),
+            work: MatrixWork::default(),
             recv_src: receive_table(cfg.batch, setup.agents),
             rng: rng_from_seed(derive_seed(seed, &["train"])),
             setup,
@@ -386,45 +422,63 @@ impl MatrixTrainer {
         if self.recv_src.len() != rows * slots {
             self.recv_src = receive_table(episodes, n);
         }
-        let (x, c_cache) = self.c.net.forward(Obs::Index(numbers.to_vec()), None);
-        let amp = amplitude(&x);
+        let MatrixWork {
+            c: c_cache,
+            a: a_cache,
+            msg,
+            dq,
+            actions,
+            ..
+        } = &mut self.work;
+        let x = self.c.net.forward_in(ObsRef::Index(numbers), None, c_cache);
+        let amp = amplitude(x);
         let table = &self.recv_src;
-        let (received, m_cache) = send_train(
+        let received = send_train_in(
             &self.unit,
             &self.setup.channel,
             x.view(),
             bits,
-            |m| gather_received(m, table, slots),
+            |m, out| gather_received_into(m, table, slots, out),
             &mut self.rng,
+            msg,
         );
-        let (q, a_cache) = self.a.net.forward(Obs::Index(numbers.to_vec()), Some(received));
+        let q = self
+            .a
+            .net
+            .forward_in(ObsRef::Index(numbers), Some(received.view()), a_cache);
 
-        let (actions, weights) = match act {
+        actions.clear();
+        let weights = match act {
             Act::Explore(eps) => {
-                let mut actions = vec![0usize; rows];
-                for (r, a) in actions.iter_mut().enumerate() {
-                    *a = if self.rng.random::<f32>() < eps {
+                for r in 0..rows {
+                    actions.push(if self.rng.random::<f32>() < eps {
                         self.rng.random_range(0..2)
                     } else {
                         greedy(q.view(), r)
-                    };
+                    });
                 }
-                (actions, None)
+                None
             }
-            Act::Replayed { actions, weights } => (actions.to_vec(), Some(weights)),
+            Act::Replayed {
+                actions: taken,
+                weights,
+            } => {
+                actions.extend_from_slice(taken);
+                Some(weights)
+            }
         };
-        let td = team_td(self.cfg.loss, n, numbers, &actions, weights, q.view());
+        let td = team_td(self.cfg.loss, n, numbers, actions, weights, q.view(), dq);
         self.a.zero_grad();
         self.c.zero_grad();
         let d_received = self
             .a
             .net
-            .backward(&a_cache, td.dq.view(), &mut self.a.grad, true)
+            .backward_in(a_cache, dq.view(), &mut self.a.grad, true)
             .expect("the A-Net has a message input");
-        let dx = send_backward(&self.unit, &self.setup.channel, &m_cache, d_received.view(), |d| {
-            scatter_received(d, table, slots, rows, bits)
+        let dx = send_backward_in(&self.unit, &self.setup.channel, msg, d_received.view(), |d, out| {
+            scatter_received_into(d, table, (slots, rows, bits), out)
         });
-        self.c.net.backward(&c_cache, dx.view(), &mut self.c.grad, false);
+        self.c.net.backward_in(c_cache, dx.view(), &mut self.c.grad, false);
 
         Pass {
             stats: IterStats {
@@ -449,12 +503,14 @@ impl MatrixTrainer {
     /// The dial regime's iteration: a fresh batch of episodes, one gradient step on both nets.
     fn dial_step(&mut self) -> IterStats {
         let n = self.setup.agents;
-        let mut numbers = vec![0usize; self.cfg.batch * n];
+        let mut numbers = std::mem::take(&mut self.work.numbers);
+        numbers.resize(self.cfg.batch * n, 0);
         for ep in numbers.chunks_exact_mut(n) {
             MatrixGame::sample_into(n, self.setup.numbers, &mut self.rng, ep);
         }
         let eps = self.cfg.epsilon(self.iteration);
         let stats = self.forward_backward(&numbers, Act::Explore(eps)).stats;
+        self.work.numbers = numbers;
         self.a.step(self.cfg.grad_clip);
         self.c.step(self.cfg.grad_clip);
         stats

@@ -101,6 +101,20 @@ impl Linear {
         g: &mut [f32],
         want_dx: bool,
     ) -> Option<Array2<f32>> {
+        let mut dx = want_dx.then(|| Array2::zeros((dy.nrows(), self.n_in)));
+        self.backward_into(p, x, dy, g, dx.as_mut().map(|d| d.view_mut()));
+        dx
+    }
+
+    /// [`Linear::backward`] writing dL/dx (when given a place for it) into `dx`.
+    pub fn backward_into(
+        &self,
+        p: &[f32],
+        x: ArrayView2<f32>,
+        dy: ArrayView2<f32>,
+        g: &mut [f32],
+        dx: Option<ArrayViewMut2<f32>>,
+    ) {
         {
             let mut gw =
                 ArrayViewMut2::from_shape((self.n_in, self.n_out), &mut g[self.w..self.w + self.n_in * self.n_out])
@@ -110,11 +124,9 @@ impl Linear {
         if let Some(b) = self.b {
             add_column_sums(&mut g[b..b + self.n_out], dy);
         }
-        want_dx.then(|| {
-            let mut dx = Array2::zeros((dy.nrows(), self.n_in));
-            matmul(dy, self.w(p).t(), &mut dx.view_mut(), Init::Zero, false);
-            dx
-        })
+        if let Some(mut dx) = dx {
+            matmul(dy, self.w(p).t(), &mut dx, Init::Zero, false);
+        }
     }
 
     /// Initialises W and b uniformly in +-1/sqrt(fan_in) (PyTorch's default).
@@ -319,14 +331,83 @@ pub enum Obs {
     Dense(Array2<f32>),
 }
 
+impl Default for Obs {
+    fn default() -> Self {
+        Obs::Index(Vec::new())
+    }
+}
+
 impl Obs {
     /// Number of rows.
     pub fn rows(&self) -> usize {
+        self.as_ref().rows()
+    }
+
+    /// A borrowed view.
+    pub fn as_ref(&self) -> ObsRef<'_> {
         match self {
-            Obs::Index(v) => v.len(),
-            Obs::Dense(a) => a.nrows(),
+            Obs::Index(v) => ObsRef::Index(v),
+            Obs::Dense(a) => ObsRef::Dense(a.view()),
         }
     }
+
+    /// Becomes a copy of `obs`, reusing this one's storage when the kind matches.
+    fn copy_from(&mut self, obs: ObsRef) {
+        match (self, obs) {
+            (Obs::Index(v), ObsRef::Index(src)) => {
+                v.clear();
+                v.extend_from_slice(src);
+            }
+            (Obs::Dense(a), ObsRef::Dense(src)) => a.fit_copy(src),
+            (me, ObsRef::Index(src)) => *me = Obs::Index(src.to_vec()),
+            (me, ObsRef::Dense(src)) => *me = Obs::Dense(src.to_owned()),
+        }
+    }
+}
+
+/// A batch of observations, borrowed.
+#[derive(Debug, Clone, Copy)]
+pub enum ObsRef<'a> {
+    /// One category per row.
+    Index(&'a [usize]),
+    /// One dense vector per row.
+    Dense(ArrayView2<'a, f32>),
+}
+
+impl ObsRef<'_> {
+    /// Number of rows.
+    pub fn rows(&self) -> usize {
+        match self {
+            ObsRef::Index(v) => v.len(),
+            ObsRef::Dense(a) => a.nrows(),
+        }
+    }
+}
+
+/// An array resized (not cleared: its next writer overwrites every element; a
+/// new one starts at zeros) to
+/// `rows x cols` if it has another shape; returned for writing.
+pub fn fit(a: &mut Array2<f32>, rows: usize, cols: usize) -> &mut Array2<f32> {
+    if a.dim() != (rows, cols) {
+        *a = Array2::zeros((rows, cols));
+    }
+    a
+}
+
+/// Copies a view into an owned array, reusing its storage.
+trait FitCopy {
+    fn fit_copy(&mut self, src: ArrayView2<f32>);
+}
+
+impl FitCopy for Array2<f32> {
+    fn fit_copy(&mut self, src: ArrayView2<f32>) {
+        fit(self, src.nrows(), src.ncols()).assign(&src);
+    }
+}
+
+/// max(x, 0) in place, 0 for NaN (as the product kernels' fused ReLU).
+fn relu_in_place(a: &mut Array2<f32>) {
+    a.mapv_inplace(|v| if v > 0.0 { v } else { 0.0 });
 }
 
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -349,8 +430,9 @@ pub struct Net {
     pub params: Vec<f32>,
 }
 
-/// Cache of a [`Net`] forward.
-#[derive(Debug, Clone)]
+/// Cache of a [`Net`] forward, and the backward's buffers. Kept by a trainer
+/// between iterations, its arrays are reused whenever the batch keeps its size.
+#[derive(Debug, Clone, Default)]
 pub struct NetCache {
     obs: Obs,
     msg: Option<Array2<f32>>,
@@ -358,9 +440,20 @@ pub struct NetCache {
     /// head, the head's input last).
     acts: Vec<Array2<f32>>,
     head: Option<DuelingCache>,
+    /// The output of the last forward.
+    out: Array2<f32>,
+    /// The backward's gradients at each trunk layer's input (pre-ReLU).
+    d: Vec<Array2<f32>>,
+    /// dL/dmsg of the last backward that asked for it.
+    dmsg: Array2<f32>,
 }
 
 impl NetCache {
+    /// The output of the last forward.
+    pub fn output(&self) -> &Array2<f32> {
+        &self.out
+    }
+
     /// The first hidden layer's activations (rows x hidden\[0\]).
     pub fn first_hidden(&self) -> &Array2<f32> {
         &self.acts[0]
@@ -452,59 +545,68 @@ impl Net {
 
     /// Forward pass; `msg` is required exactly when the spec has a message input.
     pub fn forward(&self, obs: Obs, msg: Option<Array2<f32>>) -> (Array2<f32>, NetCache) {
+        let mut cache = NetCache::default();
+        self.forward_in(obs.as_ref(), msg.as_ref().map(|m| m.view()), &mut cache);
+        (cache.out.clone(), cache)
+    }
+
+    /// Forward pass into `cache`, whose buffers are reused from the last call
+    /// (a trainer keeps one per network: no allocation once the batch size is
+    /// fixed). Returns the output, which stays in the cache.
+    pub fn forward_in<'c>(
+        &self,
+        obs: ObsRef,
+        msg: Option<ArrayView2<f32>>,
+        cache: &'c mut NetCache,
+    ) -> &'c Array2<f32> {
         let rows = obs.rows();
         let h0 = self.spec.hidden[0];
         let p = &self.params;
+        cache.obs.copy_from(obs);
+        match msg {
+            Some(m) => cache.msg.get_or_insert_with(|| Array2::zeros((0, 0))).fit_copy(m),
+            None => cache.msg = None,
+        }
+        let layers = self.trunk.len() + usize::from(self.dueling.is_some());
+        cache.acts.resize_with(layers, || Array2::zeros((0, 0)));
         // z = b0 + enc(obs) + msg W_m, then the ReLU (fused into the last product).
         let b0 = &p[self.b0..self.b0 + h0];
-        let mut z = Array2::zeros((rows, h0));
         let has_msg = self.msg.is_some();
-        match (&self.encoder, &obs) {
+        let z = fit(&mut cache.acts[0], rows, h0);
+        match (&self.encoder, &cache.obs) {
             (Encoder::OneHot(e), Obs::Index(idx)) => {
                 for mut r in z.rows_mut() {
                     r.as_slice_mut().expect("row-major").copy_from_slice(b0);
                 }
-                e.forward_add(p, idx, &mut z);
+                e.forward_add(p, idx, z);
                 if !has_msg {
-                    z.mapv_inplace(|v| if v > 0.0 { v } else { 0.0 });
+                    relu_in_place(z);
                 }
             }
             (Encoder::Dense(l), Obs::Dense(x)) => matmul(x.view(), l.w(p), &mut z.view_mut(), Init::Bias(b0), !has_msg),
             _ => panic!("observation kind does not match the network's input spec"),
         }
-        match (&self.msg, &msg) {
+        match (&self.msg, &cache.msg) {
             (Some(l), Some(m)) => matmul(m.view(), l.w(p), &mut z.view_mut(), Init::Keep, true),
             (None, None) => {}
             _ => panic!("message input given to a network without one, or missing"),
         }
-        let mut acts = vec![z];
         // Without a dueling head the trunk's last layer is the output (no ReLU).
-        let last = if self.dueling.is_some() {
-            self.trunk.len()
-        } else {
-            self.trunk.len() - 1
-        };
-        let mut out = None;
         for (i, l) in self.trunk.iter().enumerate() {
-            let x = acts.last().expect("at least one activation");
-            let mut y = Array2::zeros((rows, l.n_out));
-            l.forward_act(p, x.view(), &mut y, i < last);
-            if i < last {
-                acts.push(y);
-            } else {
-                out = Some(y);
+            let (below, above) = cache.acts.split_at_mut(i + 1);
+            let x = below[i].view();
+            match above.first_mut() {
+                Some(y) => l.forward_act(p, x, fit(y, rows, l.n_out), true),
+                None => l.forward_act(p, x, fit(&mut cache.out, rows, l.n_out), false),
             }
         }
-        let mut head = None;
+        cache.head = None;
         if let Some(d) = &self.dueling {
-            let (q, c) = d.forward(p, acts.last().expect("at least one activation").view());
-            out = Some(q);
-            head = Some(c);
+            let (q, c) = d.forward(p, cache.acts.last().expect("at least one activation").view());
+            cache.out = q;
+            cache.head = Some(c);
         }
-        (
-            out.expect("trunk or head has a last layer"),
-            NetCache { obs, msg, acts, head },
-        )
+        &cache.out
     }
 
     /// Forward without keeping a cache (evaluation).
@@ -521,35 +623,57 @@ impl Net {
         g: &mut [f32],
         want_dmsg: bool,
     ) -> Option<Array2<f32>> {
+        let mut cache = cache.clone();
+        self.backward_in(&mut cache, dout, g, want_dmsg).cloned()
+    }
+
+    /// [`Net::backward`] with the layers' gradients in the cache's reused
+    /// buffers; dL/dmsg (when asked) stays there too.
+    pub fn backward_in<'c>(
+        &self,
+        cache: &'c mut NetCache,
+        dout: ArrayView2<f32>,
+        g: &mut [f32],
+        want_dmsg: bool,
+    ) -> Option<&'c Array2<f32>> {
         let p = &self.params;
-        let mut d = match (&self.dueling, &cache.head) {
+        let rows = dout.nrows();
+        let head_d = match (&self.dueling, &cache.head) {
             (Some(head), Some(hc)) => {
                 let features = cache.acts.last().expect("at least one activation");
                 let mut d = head.backward(p, features.view(), hc, dout, g);
                 relu_backward(&mut d, features);
-                d
+                Some(d)
             }
-            _ => dout.to_owned(),
+            _ => None,
         };
+        let top = head_d.as_ref().map_or(dout, |d| d.view());
+        // d[i]: dL/d(pre-activation of acts[i]), from trunk layer i's backward and acts[i]'s ReLU.
+        cache.d.resize_with(self.trunk.len(), || Array2::zeros((0, 0)));
         for (i, l) in self.trunk.iter().enumerate().rev() {
+            let (below, above) = cache.d.split_at_mut(i + 1);
+            let dy = above.first().map_or(top, |d| d.view());
             let x = &cache.acts[i];
-            let dx = l.backward(p, x.view(), d.view(), g, true).expect("asked for dx");
-            // Through the ReLU that produced x.
-            d = dx;
-            relu_backward(&mut d, x);
+            let dx = fit(&mut below[i], rows, l.n_in);
+            l.backward_into(p, x.view(), dy, g, Some(dx.view_mut()));
+            relu_backward(dx, x);
         }
-        // d is now dL/dz0 (pre-activation of the first hidden layer).
+        // A dueling head right on the first hidden layer leaves no trunk: its gradient is d0.
+        let d = cache.d.first().map_or(top, |d| d.view());
         let h0 = self.spec.hidden[0];
-        add_column_sums(&mut g[self.b0..self.b0 + h0], d.view());
+        add_column_sums(&mut g[self.b0..self.b0 + h0], d);
         match (&self.encoder, &cache.obs) {
-            (Encoder::OneHot(e), Obs::Index(idx)) => e.backward(idx, d.view(), g),
-            (Encoder::Dense(l), Obs::Dense(x)) => {
-                l.backward(p, x.view(), d.view(), g, false);
-            }
+            (Encoder::OneHot(e), Obs::Index(idx)) => e.backward(idx, d, g),
+            (Encoder::Dense(l), Obs::Dense(x)) => l.backward_into(p, x.view(), d, g, None),
             _ => unreachable!("checked in forward"),
         }
         match (&self.msg, &cache.msg) {
-            (Some(l), Some(m)) => l.backward(p, m.view(), d.view(), g, want_dmsg),
+            (Some(l), Some(m)) => {
+                let dm = want_dmsg.then(|| fit(&mut cache.dmsg, rows, l.n_in).view_mut());
+                let wanted = dm.is_some();
+                l.backward_into(p, m.view(), d, g, dm);
+                wanted.then_some(&cache.dmsg)
+            }
             _ => None,
         }
     }
@@ -1056,6 +1180,55 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    /// A cache reused across batches of other sizes and contents gives the
+    /// bits a fresh cache gives (outputs, parameter gradients, dL/dmsg): no
+    /// stale buffer leaks into a pass. Plain, dueling and dense networks.
+    #[test]
+    fn reused_caches_give_the_bits_of_fresh_ones() {
+        let specs = [
+            (InputSpec::OneHot(6), 4, vec![5, 4], 0),
+            (InputSpec::OneHot(6), 3, vec![5], 7),
+            (InputSpec::Dense(3), 0, vec![6, 6], 0),
+        ];
+        for (input, msg_in, hidden, dueling) in specs {
+            let spec = NetSpec {
+                input,
+                msg_in,
+                hidden,
+                out: 3,
+                dueling,
+            };
+            let net = Net::new(spec.clone(), &mut rng_from_seed(2)).unwrap();
+            let batch = |rows: usize, salt: usize| {
+                let obs = match input {
+                    InputSpec::OneHot(n) => Obs::Index((0..rows).map(|r| (r * 5 + salt) % n).collect()),
+                    InputSpec::Dense(w) => Obs::Dense(Array2::from_shape_fn((rows, w), |(i, j)| {
+                        ((i + j + salt) % 4) as f32 - 1.5
+                    })),
+                };
+                let msg = (msg_in > 0)
+                    .then(|| Array2::from_shape_fn((rows, msg_in), |(i, j)| ((i * j + salt) % 3) as f32 * 0.4));
+                let dout = Array2::from_shape_fn((rows, 3), |(i, j)| ((i + 2 * j + salt) % 5) as f32 * 0.2 - 0.4);
+                (obs, msg, dout)
+            };
+            let pass = |cache: &mut NetCache, (obs, msg, dout): &(Obs, Option<Array2<f32>>, Array2<f32>)| {
+                let out = net
+                    .forward_in(obs.as_ref(), msg.as_ref().map(|m| m.view()), cache)
+                    .clone();
+                let mut g = net.zero_grad();
+                let dmsg = net.backward_in(cache, dout.view(), &mut g, true).cloned();
+                (out, g, dmsg)
+            };
+            let (a, b) = (batch(7, 0), batch(4, 1));
+            let fresh = pass(&mut NetCache::default(), &a);
+            let mut reused = NetCache::default();
+            pass(&mut reused, &b);
+            pass(&mut reused, &a);
+            assert_eq!(pass(&mut reused, &a), fresh, "{spec:?}");
+            assert_ne!(pass(&mut reused, &b).0, fresh.0);
         }
     }
 
