@@ -39,14 +39,17 @@ fn flops_per_iteration(setup: &MatrixSetup, cfg: &TrainConfig) -> f64 {
     c + an
 }
 
+/// Timed blocks per unit; the median block's speed is reported.
+const BLOCKS: usize = 5;
+
 /// Iterations timed per experiment (a few seconds each on one core).
 fn timed_iterations(e: Experiment) -> usize {
     match e {
-        Experiment::SimpleMatrix => 20_000,
-        Experiment::SpeakerListener => 10_000,
+        Experiment::SimpleMatrix => 40_000,
+        Experiment::SpeakerListener => 30_000,
         Experiment::SwitchRiddle => 100,
         Experiment::SwitchRiddle4 => 20,
-        _ => 5_000,
+        _ => 10_000,
     }
 }
 
@@ -90,11 +93,20 @@ fn bench(e: Experiment, regime: Regime, dueling: Option<usize>, dial: Option<&[f
         for _ in 0..warmup_iterations(e, cfg) {
             t.train_iteration(&mut window).expect("trains");
         }
-        let t0 = Instant::now();
-        for _ in 0..iterations {
-            t.train_iteration(&mut window).expect("trains");
-        }
-        let ips = iterations as f64 / t0.elapsed().as_secs_f64();
+        // Five timed blocks: this virtual machine's speed drifts by 20% over
+        // seconds, so the median block is reported, with the fastest beside it.
+        let block = iterations / BLOCKS;
+        let mut rates: Vec<f64> = (0..BLOCKS)
+            .map(|_| {
+                let t0 = Instant::now();
+                for _ in 0..block {
+                    t.train_iteration(&mut window).expect("trains");
+                }
+                block as f64 / t0.elapsed().as_secs_f64()
+            })
+            .collect();
+        rates.sort_by(f64::total_cmp);
+        let (ips, best) = (rates[BLOCKS / 2], rates[BLOCKS - 1]);
         // The communication metrics run once per evaluation (every eval_every iterations).
         let mut rng = disco::rng::rng_from_seed(2);
         let reps = 20;
@@ -110,7 +122,7 @@ fn bench(e: Experiment, regime: Regime, dueling: Option<usize>, dial: Option<&[f
             _ => String::new(),
         };
         println!(
-            "{:<16} {:<5} {:<10} {ips:>9.0} it/s{products}   metrics {:>6.2} ms per evaluation = {overhead:.1}% of training",
+            "{:<16} {:<5} {:<10} {ips:>9.0} it/s (best {best:>6.0}){products}   metrics {:>6.2} ms per evaluation = {overhead:.1}% of training",
             e.entry().name,
             regime.name(),
             unit.label(),
@@ -212,9 +224,35 @@ fn bench_kernels() {
     }
 }
 
+/// Microseconds per call of the step's element-wise parts over the Complex
+/// Matrix's 39,818 parameters (C-Net and A-Net together).
+fn bench_parts() {
+    use disco::nn::{clip_grad_norm, Optimizer, OptimizerKind};
+    let n = 39_818;
+    let mut p: Vec<f32> = (0..n).map(|i| (i % 97) as f32 * 0.01 - 0.5).collect();
+    let g: Vec<f32> = (0..n).map(|i| (i % 89) as f32 * 1e-3 - 0.04).collect();
+    let mut opt = Optimizer::new(OptimizerKind::Adam, 1e-3, n);
+    let reps = 20_000;
+    let time = |f: &mut dyn FnMut()| {
+        let t0 = Instant::now();
+        for _ in 0..reps {
+            f();
+        }
+        t0.elapsed().as_secs_f64() / reps as f64 * 1e6
+    };
+    let adam = time(&mut || opt.step(&mut p, &g));
+    let mut gc = g.clone();
+    let clip = time(&mut || {
+        std::hint::black_box(clip_grad_norm(&mut gc, 1e9));
+    });
+    let zero = time(&mut || gc.iter_mut().for_each(|v| *v = 0.0));
+    println!("\nElement-wise parts over {n} parameters: Adam step {adam:.2} us, norm clip {clip:.2} us, zeroing {zero:.2} us");
+}
+
 fn main() {
     if std::env::args().any(|a| a == "--kernels") {
         bench_kernels();
+        bench_parts();
         return;
     }
     let fig7 = std::env::args().any(|a| a == "--fig7");

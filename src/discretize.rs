@@ -37,8 +37,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::channel::Channel;
 use crate::error::{DiscoError, Result};
-use crate::nn::dispatch_simd;
 use crate::nn::recurrent::sigmoid_f32;
+use crate::nn::{dispatch_simd, SimdKernel};
 use crate::rng::Rng;
 
 /// The logistic sigmoid, `1 / (1 + e^-x)` through [`exp_f32`] (relative error
@@ -102,7 +102,7 @@ pub fn logistic_from_uniform(u: f32) -> f32 {
 }
 
 /// The Heaviside step, with H(0) = 0 (a bit is 1 only for a strictly positive input).
-#[inline]
+#[inline(always)]
 pub fn heaviside(x: f32) -> f32 {
     if x > 0.0 {
         1.0
@@ -196,12 +196,40 @@ pub trait Discretizer: Send + Sync + std::fmt::Debug {
         for n in noise.iter_mut() {
             *n = self.draw_raw(rng);
         }
-        dispatch_simd(|| {
-            for (((&x, n), o), d) in x.iter().zip(noise.iter_mut()).zip(out.iter_mut()).zip(deriv.iter_mut()) {
-                *n = self.shape_noise(*n);
-                (*o, *d) = self.train(x, *n);
-            }
+        dispatch_simd(ShapeAndTrain {
+            unit: self,
+            x,
+            noise,
+            out,
+            deriv,
         });
+    }
+}
+
+/// The vectorised pass of [`Discretizer::train_batch`], a kernel that
+/// [`dispatch_simd`] compiles into each SIMD build.
+struct ShapeAndTrain<'a, D: ?Sized> {
+    unit: &'a D,
+    x: &'a [f32],
+    noise: &'a mut [f32],
+    out: &'a mut [f32],
+    deriv: &'a mut [f32],
+}
+
+impl<D: Discretizer + ?Sized> SimdKernel for ShapeAndTrain<'_, D> {
+    #[inline(always)]
+    fn run(self) {
+        let unit = self.unit;
+        for (((&x, n), o), d) in self
+            .x
+            .iter()
+            .zip(self.noise.iter_mut())
+            .zip(self.out.iter_mut())
+            .zip(self.deriv.iter_mut())
+        {
+            *n = unit.shape_noise(*n);
+            (*o, *d) = unit.train(x, *n);
+        }
     }
 }
 
@@ -213,6 +241,7 @@ impl Discretizer for Continuous {
     fn draw_noise(&self, _rng: &mut Rng) -> f32 {
         0.0
     }
+    #[inline(always)]
     fn train(&self, x: f32, _noise: f32) -> (f32, f32) {
         let s = sigmoid(x);
         (s, s * (1.0 - s))
@@ -233,6 +262,7 @@ impl Discretizer for Ste {
     fn draw_noise(&self, _rng: &mut Rng) -> f32 {
         0.0
     }
+    #[inline(always)]
     fn train(&self, x: f32, _noise: f32) -> (f32, f32) {
         (heaviside(x), 1.0)
     }
@@ -256,6 +286,7 @@ impl Discretizer for Dru {
         let n: f32 = StandardNormal.sample(rng);
         self.sigma * n
     }
+    #[inline(always)]
     fn train(&self, x: f32, noise: f32) -> (f32, f32) {
         let s = sigmoid(x + noise);
         (s, s * (1.0 - s))
@@ -279,6 +310,7 @@ impl Discretizer for StDru {
     fn draw_noise(&self, rng: &mut Rng) -> f32 {
         Dru { sigma: self.sigma }.draw_noise(rng)
     }
+    #[inline(always)]
     fn train(&self, x: f32, noise: f32) -> (f32, f32) {
         let s = sigmoid(x + noise);
         (heaviside(x + noise), s * (1.0 - s))
@@ -321,6 +353,7 @@ impl Discretizer for Gs {
     fn shape_noise(&self, u: f32) -> f32 {
         logistic_from_uniform(u)
     }
+    #[inline(always)]
     fn train(&self, x: f32, noise: f32) -> (f32, f32) {
         let y = sigmoid((x + noise) / self.tau);
         (y, y * (1.0 - y) / self.tau)
@@ -351,6 +384,7 @@ impl Discretizer for StGs {
     fn shape_noise(&self, u: f32) -> f32 {
         logistic_from_uniform(u)
     }
+    #[inline(always)]
     fn train(&self, x: f32, noise: f32) -> (f32, f32) {
         let y = sigmoid((x + noise) / self.tau);
         (gumbel_max(x, noise), y * (1.0 - y) / self.tau)

@@ -254,17 +254,12 @@ fn gather_received(m: ArrayView2<f32>, table: &[usize], slots: usize) -> Array2<
 /// [`gather_received`] into a reused array (every element is written).
 fn gather_received_into(m: ArrayView2<f32>, table: &[usize], slots: usize, r: &mut Array2<f32>) {
     let bits = m.ncols();
-    let rows = table.len() / slots;
-    let r = fit(r, rows, slots * bits);
-    for (row, srcs) in table.chunks_exact(slots).enumerate() {
-        let mut out = r.row_mut(row);
-        let out = out.as_slice_mut().expect("row-major");
-        for (s, &src) in srcs.iter().enumerate() {
-            let m_row = m.row(src);
-            for (o, &v) in out[s * bits..(s + 1) * bits].iter_mut().zip(m_row.iter()) {
-                *o = v;
-            }
-        }
+    let m = m.as_standard_layout();
+    let src = m.as_slice().expect("standard layout");
+    let r = fit(r, table.len() / slots, slots * bits);
+    // One chunk of `bits` per (receiving row, slot), in the table's order.
+    for (out, &from) in r.as_slice_mut().expect("row-major").chunks_exact_mut(bits).zip(table) {
+        out.copy_from_slice(&src[from * bits..(from + 1) * bits]);
     }
 }
 
@@ -283,15 +278,14 @@ fn scatter_received_into(
     (slots, senders, bits): (usize, usize, usize),
     dm: &mut Array2<f32>,
 ) {
+    debug_assert_eq!(d.ncols(), slots * bits);
+    let d = d.as_standard_layout();
     let dm = fit(dm, senders, bits);
     dm.fill(0.0);
-    for (row, srcs) in table.chunks_exact(slots).enumerate() {
-        let d_row = d.row(row);
-        for (s, &src) in srcs.iter().enumerate() {
-            let mut out = dm.row_mut(src);
-            for b in 0..bits {
-                out[b] += d_row[s * bits + b];
-            }
+    let out = dm.as_slice_mut().expect("row-major");
+    for (chunk, &to) in d.as_slice().expect("standard layout").chunks_exact(bits).zip(table) {
+        for (o, &v) in out[to * bits..(to + 1) * bits].iter_mut().zip(chunk) {
+            *o += v;
         }
     }
 }

@@ -174,31 +174,67 @@ pub fn matmul_with(
 }
 
 /// Copies `b` (k x n, any strides) into `buf` in row-major order. The common
-/// case, a transposed row-major matrix, reads each of its rows once.
+/// case, a transposed row-major matrix, reads each of its rows once (they are
+/// b's columns) and writes them down a column of `buf`.
 fn transpose_into(b: ArrayView2<f32>, buf: &mut Vec<f32>) {
     let (k, n) = b.dim();
     buf.clear();
     buf.resize(k * n, 0.0);
-    let bt = b.t();
-    for (j, col) in bt.rows().into_iter().enumerate() {
+    for (j, col) in b.t().rows().into_iter().enumerate() {
         match col.as_slice() {
             Some(col) => {
-                for (kk, &v) in col.iter().enumerate() {
-                    buf[kk * n + j] = v;
+                for (out, &v) in buf[j..].iter_mut().step_by(n).zip(col) {
+                    *out = v;
                 }
             }
             None => {
-                for (kk, &v) in col.iter().enumerate() {
-                    buf[kk * n + j] = v;
+                for (out, &v) in buf[j..].iter_mut().step_by(n).zip(col.iter()) {
+                    *out = v;
                 }
             }
         }
     }
 }
 
+thread_local! {
+    /// The transposed output of a narrow product computed as `C^T = B^T A^T`.
+    static NARROW_OUT: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
+}
+
+/// Below this many columns a product whose A is column-major (`X^T`, a weight
+/// gradient) is computed as `C^T = B^T A^T`: its rows fill the vector lanes
+/// that C's few columns would leave empty. Each element's chain of FMAs is the
+/// same products in the same order, so the bits do not change.
+const NARROW: usize = 16;
+
 fn run(isa: Isa, a: ArrayView2<f32>, b: ArrayView2<f32>, c: &mut ArrayViewMut2<f32>, init: Init, relu: bool) {
     let (m, n) = c.dim();
     if m == 0 || n == 0 {
+        return;
+    }
+    if n < NARROW && m > n && a.strides()[0] == 1 && m > 1 {
+        NARROW_OUT.with(|buf| {
+            let mut buf = buf.borrow_mut();
+            buf.clear();
+            buf.resize(n * m, 0.0);
+            let mut t = ArrayViewMut2::from_shape((n, m), &mut buf[..]).expect("n x m elements");
+            match init {
+                Init::Zero => {}
+                Init::Keep => t.assign(&c.t()),
+                Init::Bias(bias) => {
+                    for (mut row, &v) in t.rows_mut().into_iter().zip(bias) {
+                        row.fill(v);
+                    }
+                }
+            }
+            let init_t = if matches!(init, Init::Zero) {
+                Init::Zero
+            } else {
+                Init::Keep
+            };
+            run(isa, b.t(), a.t(), &mut t, init_t, relu);
+            c.assign(&t.t());
+        });
         return;
     }
     // SAFETY (for the reborrows): the job's pointers come from views that
@@ -420,10 +456,12 @@ mod tests {
         Array2::from_shape_fn((rows, cols), |_| rng.random_range(-2.0f32..2.0))
     }
 
-    /// Every instruction set this CPU has gives the portable path's bits, for
+    /// Every instruction set this CPU has gives the bits of each element's FMA
+    /// chain in k order (computed here one element at a time), for
     /// shapes that exercise every block size and mask (widths 1-70 cross the
     /// 8-, 16-, 24- and 64-lane panels), a transposed A and B, each init and
-    /// the ReLU; and the portable path agrees with an f64 product.
+    /// the ReLU, and narrow products (computed transposed); and the result
+    /// agrees with an f64 product.
     #[test]
     fn every_path_gives_the_same_bits() {
         let mut rng = rng_from_seed(5);
@@ -439,6 +477,8 @@ mod tests {
             (6, 9, 17),
             (25, 8, 24),
             (11, 2, 33),
+            (64, 160, 2),
+            (64, 160, 8),
         ] {
             for transpose_a in [false, true] {
                 for transpose_b in [false, true] {
@@ -493,7 +533,7 @@ mod tests {
                 }
             }
         }
-        assert_eq!(cases, 8 * 4 * 4);
+        assert_eq!(cases, 10 * 4 * 4);
     }
 
     /// A sliced B (a row stride wider than its width) and a sliced C are read

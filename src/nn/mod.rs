@@ -172,22 +172,36 @@ impl Embedding {
 
     /// Adds row `idx[r]` of the table to row r of `y`.
     pub fn forward_add(&self, p: &[f32], idx: &[usize], y: &mut Array2<f32>) {
-        for (r, &i) in idx.iter().enumerate() {
-            let row = &p[self.w + i * self.dim..self.w + (i + 1) * self.dim];
-            let mut out = y.row_mut(r);
-            for (o, &v) in out.iter_mut().zip(row) {
-                *o += v;
+        let dim = self.dim;
+        let table = &p[self.w..self.w + self.n * dim];
+        match y.as_slice_mut() {
+            Some(out) => {
+                for (out, &i) in out.chunks_exact_mut(dim).zip(idx) {
+                    out.iter_mut()
+                        .zip(&table[i * dim..(i + 1) * dim])
+                        .for_each(|(o, &v)| *o += v);
+                }
+            }
+            None => {
+                for (mut out, &i) in y.rows_mut().into_iter().zip(idx) {
+                    out.iter_mut()
+                        .zip(&table[i * dim..(i + 1) * dim])
+                        .for_each(|(o, &v)| *o += v);
+                }
             }
         }
     }
 
     /// Scatter-adds dL/dy rows into the gradient of the gathered table rows.
     pub fn backward(&self, idx: &[usize], dy: ArrayView2<f32>, g: &mut [f32]) {
-        for (r, &i) in idx.iter().enumerate() {
-            let gr = &mut g[self.w + i * self.dim..self.w + (i + 1) * self.dim];
-            for (gv, &d) in gr.iter_mut().zip(dy.row(r).iter()) {
-                *gv += d;
-            }
+        let dim = self.dim;
+        let table = &mut g[self.w..self.w + self.n * dim];
+        let dy = dy.as_standard_layout();
+        for (d, &i) in dy.as_slice().expect("standard layout").chunks_exact(dim).zip(idx) {
+            table[i * dim..(i + 1) * dim]
+                .iter_mut()
+                .zip(d)
+                .for_each(|(gv, &v)| *gv += v);
         }
     }
 
@@ -766,25 +780,18 @@ pub fn soft_update(target: &mut [f32], online: &[f32], tau: f32) {
     }
 }
 
-/// Lanes of [`sum_of_squares`]: as many partial sums as an AVX-512 register holds.
-const SUM_LANES: usize = 16;
+/// Lanes of [`sum_of_squares`]: four AVX-512 registers of partial sums (one would wait on its own additions).
+const SUM_LANES: usize = 64;
 
-/// The sum of `v * v` over `g` as 16 interleaved partial sums (lane l adds
-/// elements l, l + 16, ...), combined pairwise at the end. Every lane does the
+/// The sum of `v * v` over `g` as 64 interleaved partial sums (lane l adds
+/// elements l, l + 64, ...), combined pairwise at the end. Every lane does the
 /// same IEEE operations in the same order on every instruction set, so the
 /// result does not depend on which one runs; a sequential sum would be a chain
 /// of 40k dependent additions (about 10% of a Complex Matrix iteration).
 pub fn sum_of_squares(g: &[f32]) -> f32 {
     let mut acc = [0.0f32; SUM_LANES];
-    let chunks = g.chunks_exact(SUM_LANES);
-    let rest = chunks.remainder();
-    dispatch_simd(|| {
-        for c in chunks {
-            for (a, &v) in acc.iter_mut().zip(c) {
-                *a += v * v;
-            }
-        }
-    });
+    let (chunks, rest) = g.as_chunks::<SUM_LANES>();
+    dispatch_simd(LaneSquares { acc: &mut acc, chunks });
     for (a, &v) in acc.iter_mut().zip(rest) {
         *a += v * v;
     }
@@ -796,6 +803,26 @@ pub fn sum_of_squares(g: &[f32]) -> f32 {
         }
     }
     acc[0]
+}
+
+/// The lane-parallel part of [`sum_of_squares`] (a [`SimdKernel`]).
+struct LaneSquares<'a> {
+    acc: &'a mut [f32; SUM_LANES],
+    chunks: &'a [[f32; SUM_LANES]],
+}
+
+impl SimdKernel for LaneSquares<'_> {
+    #[inline(always)]
+    fn run(self) {
+        // In registers for the loop, not through the reference.
+        let mut lanes = *self.acc;
+        for c in self.chunks {
+            for l in 0..SUM_LANES {
+                lanes[l] += c[l] * c[l];
+            }
+        }
+        *self.acc = lanes;
+    }
 }
 
 /// Scales `g` so that its L2 norm is at most `max_norm`; returns the norm before.
@@ -906,11 +933,11 @@ impl Optimizer {
                     step: *lr / (1.0 - B1.powi(*t)),
                     inv_c2s: 1.0 / (1.0 - B2.powi(*t)).sqrt(),
                 };
-                dispatch_simd(|| adam_kernel(&k, params, g, m, v));
+                dispatch_simd(AdamKernel { k: &k, params, g, m, v });
             }
             Optimizer::Rmsprop { lr, v } => {
                 let lr = *lr;
-                dispatch_simd(|| rmsprop_kernel(lr, params, g, v));
+                dispatch_simd(RmspropKernel { lr, params, g, v });
             }
             Optimizer::Sgd { lr } => {
                 let lr = *lr;
@@ -947,46 +974,100 @@ fn flush(v: f32) -> f32 {
     }
 }
 
-#[inline(always)]
-fn adam_kernel(k: &AdamStep, params: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]) {
-    for (((p, &gi), mi), vi) in params.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
-        *mi = flush(k.b1 * *mi + (1.0 - k.b1) * gi);
-        *vi = flush(k.b2 * *vi + (1.0 - k.b2) * gi * gi);
-        *p -= k.step * *mi / (vi.sqrt() * k.inv_c2s + OPT_EPS);
+/// One Adam step over a flat vector (a [`SimdKernel`]).
+struct AdamKernel<'a> {
+    k: &'a AdamStep,
+    params: &'a mut [f32],
+    g: &'a [f32],
+    m: &'a mut [f32],
+    v: &'a mut [f32],
+}
+
+impl SimdKernel for AdamKernel<'_> {
+    #[inline(always)]
+    fn run(self) {
+        let k = self.k;
+        for (((p, &gi), mi), vi) in self
+            .params
+            .iter_mut()
+            .zip(self.g)
+            .zip(self.m.iter_mut())
+            .zip(self.v.iter_mut())
+        {
+            *mi = flush(k.b1 * *mi + (1.0 - k.b1) * gi);
+            *vi = flush(k.b2 * *vi + (1.0 - k.b2) * gi * gi);
+            *p -= k.step * *mi / (vi.sqrt() * k.inv_c2s + OPT_EPS);
+        }
     }
 }
 
-#[inline(always)]
-fn rmsprop_kernel(lr: f32, params: &mut [f32], g: &[f32], v: &mut [f32]) {
-    const ALPHA: f32 = 0.99;
-    for ((p, &gi), vi) in params.iter_mut().zip(g).zip(v.iter_mut()) {
-        *vi = flush(ALPHA * *vi + (1.0 - ALPHA) * gi * gi);
-        *p -= lr * gi / (vi.sqrt() + OPT_EPS);
+/// One RMSprop step over a flat vector (a [`SimdKernel`]).
+struct RmspropKernel<'a> {
+    lr: f32,
+    params: &'a mut [f32],
+    g: &'a [f32],
+    v: &'a mut [f32],
+}
+
+impl SimdKernel for RmspropKernel<'_> {
+    #[inline(always)]
+    fn run(self) {
+        const ALPHA: f32 = 0.99;
+        for ((p, &gi), vi) in self.params.iter_mut().zip(self.g).zip(self.v.iter_mut()) {
+            *vi = flush(ALPHA * *vi + (1.0 - ALPHA) * gi * gi);
+            *p -= self.lr * gi / (vi.sqrt() + OPT_EPS);
+        }
     }
 }
 
-/// Runs an element-wise kernel compiled for AVX2 when the CPU has it (the same
-/// arithmetic, 8 lanes wide instead of SSE2's 4), else the portable build.
-/// FMA is deliberately not enabled: Rust never contracts `a * b + c` into a
-/// fused multiply-add by itself, so it would buy nothing here, and a fused
-/// operation rounds once where the portable path rounds twice. Every lane does
-/// the same IEEE operations in the same order, so results do not depend on
-/// which path ran (tested: `simd_and_portable_kernels_agree_bit_for_bit`).
+/// An element-wise loop that [`dispatch_simd`] compiles once per instruction
+/// set. A closure is one; a large loop is better a struct whose `run` is
+/// `#[inline(always)]`: a closure's body is a function of its own, which the
+/// compiler may keep out of line (and so compiled for SSE2 only) when it is
+/// large and called from every path.
+pub(crate) trait SimdKernel: Sized {
+    /// The loop.
+    fn run(self);
+}
+
+impl<F: FnOnce()> SimdKernel for F {
+    #[inline(always)]
+    fn run(self) {
+        self()
+    }
+}
+
+/// Runs an element-wise kernel compiled for AVX-512 or AVX2 when the CPU has
+/// it (the same arithmetic, 16 or 8 lanes wide instead of SSE2's 4), else the
+/// portable build. FMA is deliberately not enabled: Rust never contracts `a * b
+/// + c` into a fused multiply-add by itself, so it would buy nothing here, and
+/// a fused operation rounds once where the portable path rounds twice. Every
+/// lane does the same IEEE operations in the same order, so results do not
+/// depend on which path ran (tested: `simd_and_portable_kernels_agree_bit_for_bit`).
 #[inline(always)]
-pub(crate) fn dispatch_simd(f: impl FnOnce()) {
+pub(crate) fn dispatch_simd(kernel: impl SimdKernel) {
     #[cfg(target_arch = "x86_64")]
     {
+        #[target_feature(enable = "avx512f")]
+        unsafe fn avx512(kernel: impl SimdKernel) {
+            kernel.run()
+        }
         #[target_feature(enable = "avx2")]
-        unsafe fn avx2(f: impl FnOnce()) {
-            f()
+        unsafe fn avx2(kernel: impl SimdKernel) {
+            kernel.run()
+        }
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the feature was detected on this CPU just above.
+            unsafe { avx512(kernel) };
+            return;
         }
         if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the feature was detected on this CPU just above.
-            unsafe { avx2(f) };
+            // SAFETY: as above.
+            unsafe { avx2(kernel) };
             return;
         }
     }
-    f()
+    kernel.run()
 }
 
 #[cfg(test)]
@@ -1078,16 +1159,40 @@ mod tests {
             inv_c2s: 1.0 / (1.0 - 0.999f32.powi(3)).sqrt(),
         };
         let (mut pa, mut ma, mut va) = (p0.clone(), m0.clone(), v0.clone());
-        adam_kernel(&k, &mut pa, &g, &mut ma, &mut va);
+        AdamKernel {
+            k: &k,
+            params: &mut pa,
+            g: &g,
+            m: &mut ma,
+            v: &mut va,
+        }
+        .run();
         let (mut pb, mut mb, mut vb) = (p0.clone(), m0.clone(), v0.clone());
-        dispatch_simd(|| adam_kernel(&k, &mut pb, &g, &mut mb, &mut vb));
+        dispatch_simd(AdamKernel {
+            k: &k,
+            params: &mut pb,
+            g: &g,
+            m: &mut mb,
+            v: &mut vb,
+        });
         let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!((bits(&pa), bits(&ma), bits(&va)), (bits(&pb), bits(&mb), bits(&vb)));
         assert_ne!(bits(&pa), bits(&p0), "the kernel moved the parameters");
         let (mut pa, mut va) = (p0.clone(), v0.clone());
-        rmsprop_kernel(1e-3, &mut pa, &g, &mut va);
+        RmspropKernel {
+            lr: 1e-3,
+            params: &mut pa,
+            g: &g,
+            v: &mut va,
+        }
+        .run();
         let (mut pb, mut vb) = (p0.clone(), v0.clone());
-        dispatch_simd(|| rmsprop_kernel(1e-3, &mut pb, &g, &mut vb));
+        dispatch_simd(RmspropKernel {
+            lr: 1e-3,
+            params: &mut pb,
+            g: &g,
+            v: &mut vb,
+        });
         assert_eq!((bits(&pa), bits(&va)), (bits(&pb), bits(&vb)));
         let x = Array2::from_shape_vec((n, 1), p0.clone()).unwrap();
         let mut da = Array2::from_shape_vec((n, 1), g.clone()).unwrap();
