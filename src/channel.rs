@@ -14,7 +14,6 @@
 //!   no-communication baseline).
 
 use ndarray::{Array2, ArrayView2};
-use rand::seq::index::sample;
 use rand::Rng as _;
 use serde::{Deserialize, Serialize};
 
@@ -52,6 +51,13 @@ impl Channel {
     /// Checks the channel against the message size.
     pub fn check(&self, bits: usize) -> Result<()> {
         if let Channel::BitFlip { p, k } = *self {
+            if bits > crate::dial::MAX_BITS {
+                return Err(DiscoError::invalid(
+                    "bits",
+                    bits,
+                    format!("a bit-flip channel carries at most {} bits", crate::dial::MAX_BITS),
+                ));
+            }
             if !(0.0..=1.0).contains(&p) || !p.is_finite() {
                 return Err(DiscoError::invalid(
                     "flip-prob",
@@ -103,15 +109,22 @@ impl Channel {
             Channel::BitFlip { p, k } => {
                 out.assign(&m);
                 sign.fill(1.0);
-                let slots = cols / bits;
-                for r in 0..rows {
-                    for s in 0..slots {
-                        if rng.random_bool(p) {
-                            for pos in sample(rng, bits, k).iter() {
-                                let c = s * bits + pos;
-                                out[[r, c]] = 1.0 - out[[r, c]];
-                                sign[[r, c]] = -1.0;
-                            }
+                let out = out.as_slice_mut().expect("a fitted array is contiguous");
+                let sign = sign.as_slice_mut().expect("a fitted array is contiguous");
+                let mut positions = [0usize; crate::dial::MAX_BITS];
+                // Copies in row-major order: one Bernoulli(p) draw each, then (if
+                // corrupted) k distinct positions by a partial Fisher-Yates shuffle.
+                for (copy_out, copy_sign) in out.chunks_exact_mut(bits).zip(sign.chunks_exact_mut(bits)) {
+                    if rng.random_bool(p) {
+                        for (i, v) in positions[..bits].iter_mut().enumerate() {
+                            *v = i;
+                        }
+                        for i in 0..k {
+                            let j = rng.random_range(i..bits);
+                            positions.swap(i, j);
+                            let c = positions[i];
+                            copy_out[c] = 1.0 - copy_out[c];
+                            copy_sign[c] = -1.0;
                         }
                     }
                 }
