@@ -249,7 +249,51 @@ fn bench_parts() {
     println!("\nElement-wise parts over {n} parameters: Adam step {adam:.2} us, norm clip {clip:.2} us, zeroing {zero:.2} us");
 }
 
+/// Our Complex Matrix step beside the independent PyTorch DIAL of the same
+/// configuration (`../shared/tools/peer/torch_dial_matrix.py`), both on one
+/// thread, one after the other: `-- --peer PYTHON` with the Python that has torch.
+fn bench_peer(python: &str) {
+    let e = Experiment::ComplexMatrix;
+    let mut sweep = SweepArgs::defaults(&std::env::temp_dir());
+    let fig = e.figure(e.task(), &mut sweep, &TrainArgs::default()).expect("valid");
+    let mut t = fig.task.build(&fig.train, UnitKind::Ste, 1).expect("valid setup");
+    let mut window = TrainWindow::new(fig.ewma_alpha);
+    for _ in 0..2_000 {
+        t.train_iteration(&mut window).expect("trains");
+    }
+    let iterations = 20_000;
+    let t0 = Instant::now();
+    for _ in 0..iterations {
+        t.train_iteration(&mut window).expect("trains");
+    }
+    let ours = iterations as f64 / t0.elapsed().as_secs_f64();
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/tools/peer/torch_dial_matrix.py");
+    let out = std::process::Command::new(python)
+        .arg(&script)
+        .args(["--unit", "ste", "--iters", "20000", "--threads", "1"])
+        .env("OMP_NUM_THREADS", "1")
+        .output()
+        .unwrap_or_else(|e| panic!("running {python} {}: {e}", script.display()));
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text.lines().find(|l| l.contains("it/s")).unwrap_or_else(|| panic!("no speed in the peer's output: {text}"));
+    let theirs: f64 = line
+        .split(" = ")
+        .nth(1)
+        .and_then(|r| r.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("cannot read the peer's speed from: {line}"));
+    println!("\nComplex Matrix, STE, one thread, 20k iterations each:");
+    println!("  disco   {ours:>8.0} it/s");
+    println!("  PyTorch {theirs:>8.0} it/s   ({line})");
+    println!("  ratio   {:>8.1} x", ours / theirs);
+}
+
 fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    if let Some(python) = args.iter().position(|a| a == "--peer").and_then(|i| args.get(i + 1)) {
+        bench_peer(python);
+        return;
+    }
     if std::env::args().any(|a| a == "--kernels") {
         bench_kernels();
         bench_parts();
