@@ -275,7 +275,10 @@ fn bench_peer(python: &str) {
         .output()
         .unwrap_or_else(|e| panic!("running {python} {}: {e}", script.display()));
     let text = String::from_utf8_lossy(&out.stdout);
-    let line = text.lines().find(|l| l.contains("it/s")).unwrap_or_else(|| panic!("no speed in the peer's output: {text}"));
+    let line = text
+        .lines()
+        .find(|l| l.contains("it/s"))
+        .unwrap_or_else(|| panic!("no speed in the peer's output: {text}"));
     let theirs: f64 = line
         .split(" = ")
         .nth(1)

@@ -170,68 +170,129 @@ fn finished_from_record(job: &Job, rec: RunRecord, path: &Path) -> Result<Finish
     })
 }
 
-/// Runs a figure's sweep: every selected (unit, seed) that is not already on
-/// disk, in parallel; recorded and tabled. Runs found on disk with the same key
-/// are loaded instead (resume); `--shard I/N` takes one slice of the jobs.
+/// Runs one figure's sweep: see the module doc.
 pub fn run_sweep(fig: &Figure, sweep: &SweepArgs) -> Result<SweepOutcome> {
-    sweep.check()?;
-    let start = Instant::now();
-    let plan = Plan::new(fig, sweep);
-    // Every run is looked up before anything is trained or written.
-    let (found, to_train) = plan.look_up(&plan.jobs, sweep.overwrite)?;
-    plan.prepare()?;
-    let log = RunLog::open(fig, sweep, &plan.jobs)?;
-    for r in &found {
-        log.loaded_run(r)?;
-    }
-    if !found.is_empty() {
-        println!(
-            "{}: {} of {} runs found on disk (same config), {} to train",
-            fig.binary,
-            found.len(),
-            plan.jobs.len(),
-            to_train.len()
-        );
-    }
-    let trained = train_missing(&plan, &to_train, sweep.thread_count(), &log)?;
-    let n_trained = trained.len();
-    let runs = plan.in_job_order(found, trained)?;
-    let summary = summarise(&plan, &runs, &sweep.units, &log)?;
-    let seconds = start.elapsed().as_secs_f64();
-    let outcome = outcome_markdown(fig, &summary, &runs, n_trained, seconds, sweep.thread_count());
-    log.notebook(fig, sweep, &plan.jobs, Some(&outcome))?;
-    let table_path = write_whole_figure(&plan, sweep, &runs)?;
-    let recording_path = log.finish()?;
-    Ok(SweepOutcome {
-        runs,
-        table_path,
-        recording_path,
-        seconds,
-        summary,
-        trained: n_trained,
-    })
+    Ok(run_sweeps(&[(fig, sweep)])?
+        .pop()
+        .expect("one sweep in, one outcome out"))
 }
 
-/// Stage 3: trains the missing jobs in parallel, with progress bars, each run
-/// logged as it goes and committed as soon as it finishes.
-fn train_missing(plan: &Plan<'_>, to_train: &[Job], threads: usize, log: &RunLog) -> Result<Vec<FinishedRun>> {
-    let iterations = plan.fig.train.iterations;
+/// One sweep between planning and summary: its plan, its recording, the runs
+/// found on disk and the jobs left to train.
+struct Staged<'a> {
+    plan: Plan<'a>,
+    sweep: &'a SweepArgs,
+    log: RunLog,
+    found: Vec<FinishedRun>,
+    to_train: Vec<Job>,
+}
+
+/// Several sweeps (`reproduce`'s figures, `search`'s configs) with one queue
+/// of training jobs: every sweep is planned, looked up and opened first (a
+/// bad flag fails before anything trains), then all missing runs are trained
+/// on the largest of the sweeps' thread counts, the most expensive first
+/// (iterations x [`crate::task::Task::cost_per_iteration`]), so short runs of
+/// one figure fill the cores while the last long runs of another finish;
+/// then each sweep is summarised and written as [`run_sweep`] would. Each
+/// outcome's `seconds` is the whole queue's wall time.
+pub fn run_sweeps(sweeps: &[(&Figure, &SweepArgs)]) -> Result<Vec<SweepOutcome>> {
+    let start = Instant::now();
+    let mut staged = Vec::with_capacity(sweeps.len());
+    for &(fig, sweep) in sweeps {
+        sweep.check()?;
+        let plan = Plan::new(fig, sweep);
+        // Every run is looked up before anything is trained or written.
+        let (found, to_train) = plan.look_up(&plan.jobs, sweep.overwrite)?;
+        plan.prepare()?;
+        let log = RunLog::open(fig, sweep, &plan.jobs)?;
+        for r in &found {
+            log.loaded_run(r)?;
+        }
+        if !found.is_empty() {
+            println!(
+                "{}: {} of {} runs found on disk (same config), {} to train",
+                fig.binary,
+                found.len(),
+                plan.jobs.len(),
+                to_train.len()
+            );
+        }
+        staged.push(Staged {
+            plan,
+            sweep,
+            log,
+            found,
+            to_train,
+        });
+    }
+    let threads = sweeps.iter().map(|(_, s)| s.thread_count()).max().unwrap_or(1);
+    let mut trained = train_missing(&staged, threads)?;
+    let mut outcomes = Vec::with_capacity(staged.len());
+    for (st, ran) in staged.into_iter().zip(trained.iter_mut()) {
+        let ran = std::mem::take(ran);
+        let (fig, sweep, plan, log) = (st.plan.fig, st.sweep, &st.plan, &st.log);
+        let n_trained = ran.len();
+        let runs = plan.in_job_order(st.found, ran)?;
+        let summary = summarise(plan, &runs, &sweep.units, log)?;
+        let seconds = start.elapsed().as_secs_f64();
+        let outcome = outcome_markdown(fig, &summary, &runs, n_trained, seconds, threads);
+        log.notebook(fig, sweep, &plan.jobs, Some(&outcome))?;
+        let table_path = write_whole_figure(plan, sweep, &runs)?;
+        let recording_path = st.log.finish()?;
+        outcomes.push(SweepOutcome {
+            runs,
+            table_path,
+            recording_path,
+            seconds,
+            summary,
+            trained: n_trained,
+        });
+    }
+    Ok(outcomes)
+}
+
+/// Stage 3: trains every sweep's missing jobs from one queue, most expensive
+/// first, with progress bars, each run logged as it goes and committed as
+/// soon as it finishes. Returns each sweep's new runs.
+fn train_missing(staged: &[Staged<'_>], threads: usize) -> Result<Vec<Vec<FinishedRun>>> {
+    let queue: Vec<(usize, Job)> = staged
+        .iter()
+        .enumerate()
+        .flat_map(|(i, st)| st.to_train.iter().map(move |j| (i, *j)))
+        .collect();
+    let iterations = |i: usize| staged[i].plan.fig.train.iterations;
     let multi = MultiProgress::new();
-    let overall = multi.add(ProgressBar::new((to_train.len() * iterations) as u64));
+    let total: usize = queue.iter().map(|&(i, _)| iterations(i)).sum();
+    let overall = multi.add(ProgressBar::new(total as u64));
     overall.set_style(
         ProgressStyle::with_template("{prefix:>14} [{bar:40}] {percent:>3}% {elapsed_precise} eta {eta}")
             .expect("valid template")
             .progress_chars("=> "),
     );
-    overall.set_prefix(plan.fig.binary);
+    let names: Vec<&str> = staged.iter().map(|st| st.plan.fig.binary).collect();
+    overall.set_prefix(if names.len() == 1 {
+        names[0].to_string()
+    } else {
+        format!("{} sweeps", names.len())
+    });
     let run_style = ProgressStyle::with_template("{prefix:>14} [{bar:30}] {pos}/{len} it, {per_sec} {msg}")
         .expect("valid template")
         .progress_chars("=> ");
-    let ran = run_parallel(to_train, threads, |job| {
-        let bar = multi.add(ProgressBar::new(iterations as u64));
+    let cost = |&(i, _): &(usize, Job)| {
+        let fig = staged[i].plan.fig;
+        fig.train.iterations as f64 * fig.task.cost_per_iteration(&fig.train)
+    };
+    let ran = run_parallel(&queue, threads, cost, |&(i, job)| {
+        let (plan, log) = (&staged[i].plan, &staged[i].log);
+        let bar = multi.add(ProgressBar::new(iterations(i) as u64));
         bar.set_style(run_style.clone());
-        bar.set_prefix(format!("{}#{}", job.unit, job.seed_index));
-        let run = train_one(plan, job, log, |it, ret| {
+        let fig_tag = if names.len() == 1 {
+            String::new()
+        } else {
+            format!("{} ", plan.fig.experiment)
+        };
+        bar.set_prefix(format!("{fig_tag}{}#{}", job.unit, job.seed_index));
+        let run = train_one(plan, &job, log, |it, ret| {
             let delta = (it as u64).saturating_sub(bar.position());
             bar.inc(delta);
             overall.inc(delta);
@@ -239,10 +300,14 @@ fn train_missing(plan: &Plan<'_>, to_train: &[Job], threads: usize, log: &RunLog
         })?;
         plan.commit(&run)?;
         bar.finish_and_clear();
-        Ok(run)
+        Ok((i, run))
     })?;
     overall.finish_and_clear();
-    Ok(ran)
+    let mut per_sweep: Vec<Vec<FinishedRun>> = staged.iter().map(|_| Vec::new()).collect();
+    for (i, run) in ran {
+        per_sweep[i].push(run);
+    }
+    Ok(per_sweep)
 }
 
 /// Trains one job: logs every evaluation (and seed 0's scenes), counts the

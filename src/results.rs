@@ -32,7 +32,11 @@ use crate::schema::EvalPoint;
 /// Format version of [`RunRecord`].
 /// 3: the units' `sigma` and `tau` are top-level fields of the trainer config in
 /// the key (format 2 nested them under `unit`); the numbers are the same.
-pub const RECORD_FORMAT: u32 = 3;
+/// 4: the numbers changed (the speed issue): products are our kernels' FMA
+/// chains, sigmoid and ln are our own, Gumbel noise comes from 23 uniform bits
+/// and the bit-flip channel draws its positions by a partial shuffle; a format
+/// 3 run is not what this build would train.
+pub const RECORD_FORMAT: u32 = 4;
 
 /// Everything a run's result depends on, as JSON (compared field by field).
 pub type RunKey = serde_json::Value;

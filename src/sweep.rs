@@ -7,7 +7,6 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use rayon::prelude::*;
 use serde::ser::SerializeStruct;
 use serde::Serialize;
 
@@ -144,17 +143,54 @@ pub fn jobs(experiment: &str, base_seed: u64, units: &[UnitKind], seeds: usize) 
         .collect()
 }
 
-/// Runs `f` on every job on `threads` workers; results come back in job order.
-pub fn run_parallel<T: Send>(
-    jobs: &[Job],
+/// Runs `f` on every job on `threads` workers, taking the jobs from one queue
+/// ordered by `cost`, most expensive first (equal costs keep their order), so
+/// that the cheap jobs fill the end and no worker idles while another finishes
+/// a long one. Results come back in the jobs' order. After a job fails no new
+/// job starts, and the first error is returned.
+pub fn run_parallel<J: Sync, T: Send>(
+    jobs: &[J],
     threads: usize,
-    f: impl Fn(&Job) -> Result<T> + Sync + Send,
+    cost: impl Fn(&J) -> f64,
+    f: impl Fn(&J) -> Result<T> + Sync,
 ) -> Result<Vec<T>> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads.max(1))
-        .build()
-        .map_err(|e| DiscoError::invalid("threads", threads, e.to_string()))?;
-    pool.install(|| jobs.par_iter().map(&f).collect())
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    let mut order: Vec<usize> = (0..jobs.len()).collect();
+    order.sort_by(|&a, &b| cost(&jobs[b]).total_cmp(&cost(&jobs[a])));
+    let next = AtomicUsize::new(0);
+    let failed = AtomicBool::new(false);
+    let results: Vec<std::sync::Mutex<Option<Result<T>>>> = jobs.iter().map(|_| std::sync::Mutex::new(None)).collect();
+    std::thread::scope(|scope| {
+        for _ in 0..threads.clamp(1, jobs.len().max(1)) {
+            scope.spawn(|| {
+                while !failed.load(Ordering::Relaxed) {
+                    let Some(&i) = order.get(next.fetch_add(1, Ordering::Relaxed)) else {
+                        break;
+                    };
+                    let r = f(&jobs[i]);
+                    if r.is_err() {
+                        failed.store(true, Ordering::Relaxed);
+                    }
+                    *results[i].lock().expect("a worker panicked") = Some(r);
+                }
+            });
+        }
+    });
+    let mut out = Vec::with_capacity(jobs.len());
+    let mut first_error = None;
+    for r in results {
+        match r.into_inner().expect("a worker panicked") {
+            Some(Ok(v)) => out.push(v),
+            Some(Err(e)) => {
+                first_error.get_or_insert(e);
+            }
+            None => {}
+        }
+    }
+    match first_error {
+        Some(e) => Err(e),
+        None => Ok(out),
+    }
 }
 
 /// Everything that defines a figure's sweep.
@@ -284,4 +320,54 @@ pub fn runs_dir(out_dir: &Path, binary: &str) -> PathBuf {
 /// one `<unit>-seed<k>.json` per run ([`crate::task::Trainer::save`]).
 pub fn networks_dir(out_dir: &Path, binary: &str) -> PathBuf {
     out_dir.join("data").join("networks").join(binary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Mutex;
+
+    /// One worker takes the jobs most expensive first (ties in their order);
+    /// results come back in the jobs' order whatever the thread count.
+    #[test]
+    fn the_queue_runs_the_longest_jobs_first_and_returns_in_job_order() {
+        let costs = [1.0, 5.0, 3.0, 5.0, 0.5];
+        let started = Mutex::new(Vec::new());
+        let out = run_parallel(
+            &[0usize, 1, 2, 3, 4],
+            1,
+            |&j| costs[j],
+            |&j| {
+                started.lock().unwrap().push(j);
+                Ok(j * 10)
+            },
+        )
+        .unwrap();
+        assert_eq!(*started.lock().unwrap(), vec![1, 3, 2, 0, 4]);
+        assert_eq!(out, vec![0, 10, 20, 30, 40]);
+        let jobs: Vec<usize> = (0..40).collect();
+        let two = run_parallel(&jobs, 2, |&j| (j % 7) as f64, |&j| Ok(j * j)).unwrap();
+        assert_eq!(two, jobs.iter().map(|j| j * j).collect::<Vec<_>>());
+    }
+
+    /// After a failing job no new job starts, and its error is returned.
+    #[test]
+    fn a_failed_job_stops_the_queue() {
+        let started = Mutex::new(Vec::new());
+        let r = run_parallel(
+            &[0usize, 1, 2, 3],
+            1,
+            |_| 1.0,
+            |&j| {
+                started.lock().unwrap().push(j);
+                if j == 1 {
+                    Err(DiscoError::invalid("job", j, "fails"))
+                } else {
+                    Ok(j)
+                }
+            },
+        );
+        assert!(r.unwrap_err().to_string().contains("fails"));
+        assert_eq!(*started.lock().unwrap(), vec![0, 1]);
+    }
 }

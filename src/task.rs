@@ -95,6 +95,10 @@ pub trait Task: Debug + Send + Sync {
     fn protocol_axes(&self) -> [&'static str; 2];
     /// Whether the channel corrupts messages (then the protocol is also shown as received).
     fn noisy_channel(&self) -> bool;
+    /// An estimate of one training iteration's cost: the multiply-adds of its
+    /// dense products, forward and backward. Only its ratios matter: sweeps
+    /// order their queue of runs by iterations x this, longest first.
+    fn cost_per_iteration(&self, train: &TrainConfig) -> f64;
     /// Whether evaluations draw a scene ([`Evaluation::scenes`]).
     fn has_scenes(&self) -> bool {
         false

@@ -148,6 +148,11 @@ impl Trainer for CoinTrainer {
 }
 
 impl Task for CoinGame {
+    fn cost_per_iteration(&self, train: &TrainConfig) -> f64 {
+        // Two scalar weights per episode of the batch.
+        2.0 * train.batch as f64
+    }
+
     fn describe(&self) -> String {
         format!("coin game (two agents, one bit), receiver lr {}", self.lr)
     }

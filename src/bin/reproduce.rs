@@ -26,7 +26,7 @@ use clap::Parser;
 use disco::analysis::{table4, table4_document, table4_markdown};
 use disco::claims::{document, judge, markdown, Evidence};
 use disco::config::{TrainArgs, TrainConfig};
-use disco::experiment::{print_outcome, run_sweep};
+use disco::experiment::{print_outcome, run_sweeps};
 use disco::figures::{comm_amplitude, confusion_matrices, ProtocolArgs};
 use disco::registry::response_figures;
 use disco::registry::Experiment;
@@ -102,24 +102,28 @@ fn configure(args: &Args) -> anyhow::Result<Vec<(Experiment, Figure, SweepArgs)>
 }
 
 /// The DIAL experiments at the paper's budgets (or --quick), every unit and
-/// baseline; returns those whose sweep is whole on disk, and a line each.
+/// baseline, trained from one queue (the longest runs first, so both cores
+/// stay busy to the end); returns those whose sweep is whole on disk, and a
+/// line each.
 fn experiments(planned: &[(Experiment, Figure, SweepArgs)]) -> anyhow::Result<(Vec<Experiment>, Vec<String>)> {
     let (mut complete, mut report) = (Vec::new(), Vec::new());
-    for (e, fig, sweep) in planned {
-        let t0 = Instant::now();
-        let outcome = run_sweep(fig, sweep).with_context(|| format!("running {}", fig.binary))?;
-        println!("\n== {} ({:.0} s)", fig.title, t0.elapsed().as_secs_f64());
-        print_outcome(fig, &outcome);
+    let sweeps: Vec<(&Figure, &SweepArgs)> = planned.iter().map(|(_, f, s)| (f, s)).collect();
+    let outcomes = run_sweeps(&sweeps).context("running the experiments")?;
+    for ((e, fig, _), outcome) in planned.iter().zip(&outcomes) {
+        println!("\n== {}", fig.title);
+        print_outcome(fig, outcome);
         report.push(format!(
-            "{}: {} runs, {} trained in {:.0} s",
+            "{}: {} runs, {} trained",
             fig.binary,
             outcome.runs.len(),
-            outcome.trained,
-            outcome.seconds
+            outcome.trained
         ));
         if outcome.table_path.is_some() {
             complete.push(*e);
         }
+    }
+    if let Some(o) = outcomes.first() {
+        report.push(format!("training queue: {:.0} s wall", o.seconds));
     }
     Ok((complete, report))
 }

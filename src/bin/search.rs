@@ -25,11 +25,11 @@ use disco::analysis::{table4, Table4Row};
 use disco::claims::{about, judge, Evidence, Judgement};
 use disco::config::TrainArgs;
 use disco::discretize::UnitKind;
-use disco::experiment::run_sweep;
+use disco::experiment::run_sweeps;
 use disco::plot::{heatmaps_png, HeatPanel};
 use disco::registry::Experiment;
 use disco::search::{config_dir, kendall_w, ranks, read_space, SearchConfig};
-use disco::sweep::SweepArgs;
+use disco::sweep::{Figure, SweepArgs};
 use disco::tables::write_atomic;
 
 /// Run a hyperparameter search (identical for every unit) on one experiment and summarise it.
@@ -99,9 +99,10 @@ fn run(args: Args) -> anyhow::Result<()> {
         configs.len() * sweep.units.len() * sweep.seeds
     );
 
-    // Training: each config is one sweep in its own folder (resumable, shardable).
-    for (i, (c, fig)) in configs.iter().zip(&figures).enumerate() {
-        println!("\n[{}/{}] {} ({})", i + 1, configs.len(), c.id, c.label());
+    // Training: each config is one sweep in its own folder (resumable,
+    // shardable), all trained from one queue.
+    let mut per_config = Vec::with_capacity(configs.len());
+    for c in &configs {
         let mut s = sweep.clone();
         s.out_dir = config_dir(&sweep.out_dir, name, &c.id);
         s.no_recording = !args.record;
@@ -113,8 +114,13 @@ fn run(args: Args) -> anyhow::Result<()> {
                     .join(format!("{}.rrd", c.id)),
             );
         }
-        run_sweep(fig, &s).with_context(|| format!("config {} ({})", c.id, c.label()))?;
+        per_config.push(s);
     }
+    for (i, c) in configs.iter().enumerate() {
+        println!("[{}/{}] {} ({})", i + 1, configs.len(), c.id, c.label());
+    }
+    let sweeps: Vec<(&Figure, &SweepArgs)> = figures.iter().zip(&per_config).collect();
+    run_sweeps(&sweeps).context("training the search's configs")?;
     if !sweep.shard.is_whole() {
         println!(
             "\nslice {} done; the summary waits for every slice (rerun without --shard once all are done)",

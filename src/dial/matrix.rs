@@ -825,6 +825,20 @@ impl Trainer for MatrixTrainer {
 }
 
 impl Task for MatrixSetup {
+    fn cost_per_iteration(&self, train: &TrainConfig) -> f64 {
+        // Per row: C-Net hidden -> bits; A-Net messages -> hidden -> hidden -> 2
+        // (forward, weight gradient, input gradient); the rllib regime adds its
+        // timesteps' forwards and a 4x wider head, roughly.
+        let (c, a) = (train.c_hidden as f64, train.a_hidden as f64);
+        let per_row = c * self.bits as f64 + self.received_width() as f64 * a + a * a + 2.0 * a;
+        let rows = (train.batch * self.agents) as f64;
+        let regime = match train.regime {
+            Regime::Dial => 1.0,
+            Regime::Rllib => 4.0,
+        };
+        3.0 * rows * per_row * regime
+    }
+
     fn describe(&self) -> String {
         format!(
             "Matrix game N = {}, M = {}, {} bits, channel {}",

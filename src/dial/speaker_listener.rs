@@ -592,6 +592,20 @@ impl Trainer for SlTrainer {
 }
 
 impl Task for SlSetup {
+    fn cost_per_iteration(&self, train: &TrainConfig) -> f64 {
+        // Speaker: observation -> hidden -> bits; listener: observation and
+        // message -> hidden -> hidden -> actions; one replayed batch per step
+        // (the rllib regime: four environment steps and a wider head, roughly).
+        let (c, a) = (train.c_hidden as f64, train.a_hidden as f64);
+        let speaker = (SPEAKER_OBS as f64 + self.bits as f64) * c;
+        let listener = (LISTENER_OBS + self.bits) as f64 * a + a * a + a * LISTENER_ACTIONS as f64;
+        let regime = match train.regime {
+            crate::dqn::Regime::Dial => 1.0,
+            crate::dqn::Regime::Rllib => 4.0,
+        };
+        3.0 * train.batch as f64 * (speaker + listener) * regime
+    }
+
     fn describe(&self) -> String {
         format!(
             "speaker-listener ({:?} integration), {} bits, channel {}",

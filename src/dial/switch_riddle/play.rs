@@ -281,6 +281,15 @@ impl Trainer for SwitchTrainer {
 }
 
 impl Task for SwitchSetup {
+    fn cost_per_iteration(&self, train: &TrainConfig) -> f64 {
+        // Every day: two GRU layers (six H x H maps each) and the head, for
+        // every agent of every episode, online and target forward plus the
+        // backward (about 4 x the forward).
+        let h = train.a_hidden as f64;
+        let per_row = 2.0 * 6.0 * h * h + h * h + 3.0 * h;
+        4.0 * (self.days() * self.agents * train.batch) as f64 * per_row
+    }
+
     fn describe(&self) -> String {
         format!(
             "Switch Riddle n = {} ({} days), {}-bit switch, channel {}",
