@@ -299,6 +299,12 @@ fn train_missing(staged: &[Staged<'_>], threads: usize) -> Result<Vec<Vec<Finish
             bar.set_message(format!("return {ret:.3}"));
         })?;
         plan.commit(&run)?;
+        // Its messages are in the record and the recording now; a queue of many
+        // sweeps would otherwise hold every run's until the last one finishes.
+        let run = FinishedRun {
+            eval_messages: Vec::new(),
+            ..run
+        };
         bar.finish_and_clear();
         Ok((i, run))
     })?;
