@@ -39,6 +39,50 @@ fn flops_per_iteration(setup: &MatrixSetup, cfg: &TrainConfig) -> f64 {
     c + an
 }
 
+/// One core's f32 peak: 64 FLOP per cycle (two AVX-512 FMA units of 16 lanes) at 3 GHz.
+const PEAK_GFLOPS: f64 = 192.0;
+
+/// Markdown rows of every trainer speed printed, for `-- --markdown PATH`.
+static ROWS: std::sync::Mutex<Vec<String>> = std::sync::Mutex::new(Vec::new());
+
+fn markdown_row(cells: &[String]) {
+    ROWS.lock()
+        .expect("one thread")
+        .push(format!("| {} |", cells.join(" | ")));
+}
+
+/// The machine, for the speed table's header: CPU model, cores, compiler.
+fn machine() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    let isa = format!("{:?}", disco::nn::gemm::Isa::detect());
+    format!("{cpu}, {cores} cores, products on {isa}")
+}
+
+/// Writes the speed table (every trainer line of this run) to `path`.
+fn write_markdown(path: &str, started: &str) {
+    let mut md = format!(
+        "# Training speed, one thread\n\nWritten by `cargo bench --bench training -- --markdown {path}` on {started} (UTC), on {}. \
+         Each speed is the median of five timed blocks (the fastest beside it): this virtual machine's speed drifts by up to 2x over minutes. \
+         GFLOP/s counts the Complex Matrix step's dense products (6.51 MFLOP per iteration) against a peak of 64 FLOP per cycle with AVX-512 FMA (192 GFLOP/s at 3 GHz).\n\n\
+         | experiment | regime | unit | iterations/s | fastest block | GFLOP/s in products | metrics per evaluation |\n|---|---|---|---|---|---|---|\n",
+        machine()
+    );
+    for r in ROWS.lock().expect("one thread").iter() {
+        md.push_str(r);
+        md.push('\n');
+    }
+    std::fs::write(path, md).unwrap_or_else(|e| panic!("writing {path}: {e}"));
+    println!("\nwritten: {path}");
+}
+
 /// Timed blocks per unit; the median block's speed is reported.
 const BLOCKS: usize = 5;
 
@@ -128,6 +172,23 @@ fn bench(e: Experiment, regime: Regime, dueling: Option<usize>, dial: Option<&[f
             unit.label(),
             metric_s * 1e3
         );
+        markdown_row(&[
+            e.entry().name.to_string(),
+            if dueling == Some(0) {
+                format!("{} --dueling 0", regime.name())
+            } else {
+                regime.name().to_string()
+            },
+            unit.label().to_string(),
+            format!("{ips:.0}"),
+            format!("{best:.0}"),
+            if e == Experiment::ComplexMatrix && dial.is_none() {
+                format!("{:.1}", complex_flops * ips / 1e9)
+            } else {
+                String::new()
+            },
+            format!("{:.2} ms ({overhead:.1}% of training)", metric_s * 1e3),
+        ]);
         speeds.push(ips);
     }
     speeds
@@ -161,13 +222,22 @@ fn bench_switch(e: Experiment, warmup: usize, timed: usize) {
         let gflops = days * t.flops_per_day() / s / 1e9;
         let per_episode = t.flops_per_day() * setup.days() as f64 / fig.train.batch as f64 / 1e6;
         println!(
-            "{:<16} {:<7} {episodes:>7.0} episodes/s ({:.1} it/s)   {:.1} days per batch   {gflops:>5.1} GFLOP/s = {:.0}% of 96 GFLOP/s   ({per_episode:.1} MFLOP per full-length episode)",
+            "{:<16} {:<7} {episodes:>7.0} episodes/s ({:.1} it/s)   {:.1} days per batch   {gflops:>5.1} GFLOP/s = {:.0}% of 192 GFLOP/s   ({per_episode:.1} MFLOP per full-length episode)",
             e.entry().name,
             unit.label(),
             timed as f64 / s,
             days / timed as f64,
-            gflops / 96.0 * 100.0
+            gflops / PEAK_GFLOPS * 100.0
         );
+        markdown_row(&[
+            e.entry().name.to_string(),
+            "dial".into(),
+            unit.label().to_string(),
+            format!("{:.1}", timed as f64 / s),
+            String::new(),
+            format!("{gflops:.1} (the GRU net's products; {episodes:.0} episodes/s)"),
+            String::new(),
+        ]);
     }
 }
 
@@ -302,13 +372,32 @@ fn main() {
         bench_parts();
         return;
     }
-    let fig7 = std::env::args().any(|a| a == "--fig7");
+    let markdown = args
+        .iter()
+        .position(|a| a == "--markdown")
+        .and_then(|i| args.get(i + 1))
+        .cloned();
+    let started = std::process::Command::new("date")
+        .args(["-u", "+%Y-%m-%d %H:%M"])
+        .output()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_else(|_| "an unknown date".into());
+    trainers(&args);
+    if let Some(path) = markdown {
+        write_markdown(&path, &started);
+    }
+}
+
+/// Every trainer's step (dial, rllib, the Switch Riddle; `--only NAME`,
+/// `--unit NAME`, `--dial` and `--switch` select), then `--fig7`'s sweep.
+fn trainers(args: &[String]) {
+    let fig7 = args.iter().any(|a| a == "--fig7");
     let switch = || {
         println!("\nSwitch Riddle step (32 episodes x n agents per day, hidden 128, two GRU layers; FLOPs of the days played):");
         bench_switch(Experiment::SwitchRiddle, 300, 200);
         bench_switch(Experiment::SwitchRiddle4, 100, 40);
     };
-    if std::env::args().any(|a| a == "--switch") {
+    if args.iter().any(|a| a == "--switch") {
         switch();
         return;
     }
@@ -325,9 +414,8 @@ fn main() {
         cfg.a_hidden
     );
     println!("  {:.2} MFLOP per iteration in dense products", f / 1e6);
-    println!("  one core's f32 peak with AVX2 FMA: 32 FLOP/cycle (about 96 GFLOP/s at 3 GHz)\n");
+    println!("  one core's f32 peak with AVX-512 FMA: 64 FLOP/cycle (192 GFLOP/s at 3 GHz; AVX2: half)\n");
     let mut dial = Vec::new();
-    let args: Vec<String> = std::env::args().collect();
     let only = args.iter().position(|a| a == "--only").and_then(|i| args.get(i + 1));
     for e in Experiment::ALL {
         if only.is_some_and(|name| name != e.entry().name) {
