@@ -11,7 +11,7 @@
 //! | module | owns |
 //! |---|---|
 //! | [`discretize`] | the five units (DRU, STE, GS, ST-DRU, ST-GS) and two baselines (no-comm, continuous): train forward, surrogate backward, eval forward |
-//! | [`nn`] | linear layers, one-hot gathers, the two-input network (plain or dueling head), Adam, RMSprop and SGD, target updates; [`nn::recurrent`]: a GRU layer, a grouped batch norm and DIAL's recurrent Q-network, with backward through time |
+//! | [`nn`] | linear layers, one-hot gathers, the two-input network (plain or dueling head) with caches reused between iterations, Adam, RMSprop and SGD, target updates, the element-wise SIMD kernels; [`nn::gemm`]: the product kernels (AVX-512, AVX2 + FMA, portable: the same bits); [`nn::recurrent`]: a GRU layer, a grouped batch norm and DIAL's recurrent Q-network, with backward through time |
 //! | [`dqn`] | the training regimes' DQN mechanisms: TD losses, double-Q targets, prioritized replay, the target schedule |
 //! | [`env`](mod@env) | the environments (`MatrixGame`, `SpeakerListener`, `SwitchRiddle`), PettingZoo-style parallel API |
 //! | [`channel`] | what happens to a message between sender and receiver (identity, bit flips, cut) |

@@ -99,28 +99,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         configs.len() * sweep.units.len() * sweep.seeds
     );
 
-    // Training: each config is one sweep in its own folder (resumable,
-    // shardable), all trained from one queue.
-    let mut per_config = Vec::with_capacity(configs.len());
-    for c in &configs {
-        let mut s = sweep.clone();
-        s.out_dir = config_dir(&sweep.out_dir, name, &c.id);
-        s.no_recording = !args.record;
-        if args.record {
-            s.recording = Some(
-                args.recordings_dir
-                    .join("search")
-                    .join(name)
-                    .join(format!("{}.rrd", c.id)),
-            );
-        }
-        per_config.push(s);
-    }
-    for (i, c) in configs.iter().enumerate() {
-        println!("[{}/{}] {} ({})", i + 1, configs.len(), c.id, c.label());
-    }
-    let sweeps: Vec<(&Figure, &SweepArgs)> = figures.iter().zip(&per_config).collect();
-    run_sweeps(&sweeps).context("training the search's configs")?;
+    train_configs(&args, name, &sweep, &configs, &figures)?;
     if !sweep.shard.is_whole() {
         println!(
             "\nslice {} done; the summary waits for every slice (rerun without --shard once all are done)",
@@ -149,6 +128,36 @@ fn run(args: Args) -> anyhow::Result<()> {
     write_atomic(&md_path, md.as_bytes())?;
     print!("\n{md}");
     println!("written: {} and {}", md_path.display(), png_path.display());
+    Ok(())
+}
+
+/// Trains every config: each is one sweep in its own folder (resumable,
+/// shardable), all trained from one queue, the longest runs first.
+fn train_configs(
+    args: &Args,
+    name: &str,
+    sweep: &SweepArgs,
+    configs: &[SearchConfig],
+    figures: &[Figure],
+) -> anyhow::Result<()> {
+    let mut per_config = Vec::with_capacity(configs.len());
+    for (i, c) in configs.iter().enumerate() {
+        println!("[{}/{}] {} ({})", i + 1, configs.len(), c.id, c.label());
+        let mut s = sweep.clone();
+        s.out_dir = config_dir(&sweep.out_dir, name, &c.id);
+        s.no_recording = !args.record;
+        if args.record {
+            s.recording = Some(
+                args.recordings_dir
+                    .join("search")
+                    .join(name)
+                    .join(format!("{}.rrd", c.id)),
+            );
+        }
+        per_config.push(s);
+    }
+    let sweeps: Vec<(&Figure, &SweepArgs)> = figures.iter().zip(&per_config).collect();
+    run_sweeps(&sweeps).context("training the search's configs")?;
     Ok(())
 }
 

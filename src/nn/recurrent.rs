@@ -28,7 +28,7 @@ use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 use super::gemm::{matmul, Init};
-use super::{add_column_sums, dispatch_simd, Embedding, Linear};
+use super::{add_column_sums, dispatch_simd, Embedding, Linear, SimdKernel};
 use crate::error::{DiscoError, Result};
 use crate::rng::Rng;
 
@@ -218,20 +218,7 @@ impl Gru {
         let gh = scratch.gh.as_slice().expect("row-major");
         let hv = cache.h.as_slice().expect("row-major");
         let rh = cache.rh.as_slice_mut().expect("row-major");
-        dispatch_simd(|| {
-            for r in 0..rows {
-                let g = &mut gates[r * 3 * h..(r + 1) * 3 * h];
-                let ghr = &gh[r * 2 * h..(r + 1) * 2 * h];
-                for (gv, &x) in g[..2 * h].iter_mut().zip(ghr) {
-                    *gv = sigmoid_f32(*gv + x);
-                }
-                let resets = &g[h..2 * h];
-                let rhr = &mut rh[r * h..(r + 1) * h];
-                for ((o, &reset), &hj) in rhr.iter_mut().zip(resets).zip(&hv[r * h..(r + 1) * h]) {
-                    *o = reset * hj;
-                }
-            }
-        });
+        dispatch_simd(UpdateResetGates { h, gates, gh, hv, rh });
         matmul(
             cache.rh.view(),
             view(p, self.uc, h, h),
@@ -242,19 +229,13 @@ impl Gru {
         let bc = &p[self.bc..self.bc + h];
         let gc = scratch.gc.as_slice().expect("row-major");
         let out = cache.h_new.as_slice_mut().expect("row-major");
-        dispatch_simd(|| {
-            for r in 0..rows {
-                let g = &mut gates[r * 3 * h..(r + 1) * 3 * h];
-                let (u, c) = g.split_at_mut(2 * h);
-                let hr = &hv[r * h..(r + 1) * h];
-                let gcr = &gc[r * h..(r + 1) * h];
-                let o = &mut out[r * h..(r + 1) * h];
-                for j in 0..h {
-                    let cj = tanh_f32(c[j] + gcr[j] + bc[j]);
-                    c[j] = cj;
-                    o[j] = u[j] * cj + (1.0 - u[j]) * hr[j];
-                }
-            }
+        dispatch_simd(Candidate {
+            h,
+            gates,
+            hv,
+            gc,
+            bc,
+            out,
         });
     }
 
@@ -276,27 +257,14 @@ impl Gru {
         let gates = cache.gates.as_slice().expect("row-major");
         let hv = cache.h.as_slice().expect("row-major");
         let dhn = dh_new.as_slice().expect("row-major");
-        {
-            let dg = scratch.dg.as_slice_mut().expect("row-major");
-            let dhs = dh.as_slice_mut().expect("row-major");
-            dispatch_simd(|| {
-                for r in 0..rows {
-                    let gt = &gates[r * 3 * h..(r + 1) * 3 * h];
-                    let d = &mut dg[r * 3 * h..(r + 1) * 3 * h];
-                    let (hr, dnr, dhr) = (
-                        &hv[r * h..(r + 1) * h],
-                        &dhn[r * h..(r + 1) * h],
-                        &mut dhs[r * h..(r + 1) * h],
-                    );
-                    for j in 0..h {
-                        let (u, c, dj) = (gt[j], gt[2 * h + j], dnr[j]);
-                        d[j] = dj * (c - hr[j]) * u * (1.0 - u);
-                        d[2 * h + j] = dj * u * (1.0 - c * c);
-                        dhr[j] = dj * (1.0 - u);
-                    }
-                }
-            });
-        }
+        dispatch_simd(GateGrads {
+            h,
+            gates,
+            hv,
+            dhn,
+            dg: scratch.dg.as_slice_mut().expect("row-major"),
+            dh: dh.as_slice_mut().expect("row-major"),
+        });
         // The candidate's hidden map: d(r h) = d(pre-c) U_c^T, then the reset gate.
         let dc = scratch.dg.slice(s![.., 2 * h..]);
         matmul(
@@ -308,34 +276,22 @@ impl Gru {
         );
         matmul(cache.rh.t(), dc, &mut view_mut(g, self.uc, h, h), Init::Keep, false);
         add_column_sums(&mut g[self.bc..self.bc + h], dc);
-        {
-            let drh = scratch.drh.as_slice().expect("row-major");
-            let dg = scratch.dg.as_slice_mut().expect("row-major");
-            let dhs = dh.as_slice_mut().expect("row-major");
-            dispatch_simd(|| {
-                for r in 0..rows {
-                    let gt = &gates[r * 3 * h + h..r * 3 * h + 2 * h];
-                    let d = &mut dg[r * 3 * h + h..r * 3 * h + 2 * h];
-                    let (hr, drr, dhr) = (
-                        &hv[r * h..(r + 1) * h],
-                        &drh[r * h..(r + 1) * h],
-                        &mut dhs[r * h..(r + 1) * h],
-                    );
-                    for j in 0..h {
-                        let reset = gt[j];
-                        d[j] = drr[j] * hr[j] * reset * (1.0 - reset);
-                        dhr[j] += drr[j] * reset;
-                    }
-                }
-            });
-        }
+        dispatch_simd(ResetGrads {
+            h,
+            gates,
+            hv,
+            drh: scratch.drh.as_slice().expect("row-major"),
+            dg: scratch.dg.as_slice_mut().expect("row-major"),
+            dh: dh.as_slice_mut().expect("row-major"),
+        });
         // The input maps (all three gates) and the hidden maps (u and r).
         let dg = scratch.dg.view();
         let dgh = dg.slice(s![.., ..2 * h]);
+        let wx = self.wx;
         matmul(
             cache.x.t(),
             dg,
-            &mut view_mut(g, self.wx, self.n_in, 3 * h),
+            &mut view_mut(g, wx, self.n_in, 3 * h),
             Init::Keep,
             false,
         );
@@ -350,13 +306,128 @@ impl Gru {
             false,
         );
         if let Some(dx) = dx {
-            matmul(
-                dg,
-                view(p, self.wx, self.n_in, 3 * h).t(),
-                &mut dx.view_mut(),
-                Init::Zero,
-                false,
-            );
+            let w = view(p, self.wx, self.n_in, 3 * h);
+            matmul(dg, w.t(), &mut dx.view_mut(), Init::Zero, false);
+        }
+    }
+}
+
+/// The GRU forward's gates: u and r = sigmoid(x W + h U + b), then r h, row
+/// by row (a [`SimdKernel`]).
+struct UpdateResetGates<'a> {
+    h: usize,
+    gates: &'a mut [f32],
+    gh: &'a [f32],
+    hv: &'a [f32],
+    rh: &'a mut [f32],
+}
+
+impl SimdKernel for UpdateResetGates<'_> {
+    #[inline(always)]
+    fn run(self) {
+        let h = self.h;
+        for r in 0..self.hv.len() / h {
+            let g = &mut self.gates[r * 3 * h..(r + 1) * 3 * h];
+            let ghr = &self.gh[r * 2 * h..(r + 1) * 2 * h];
+            for (gv, &x) in g[..2 * h].iter_mut().zip(ghr) {
+                *gv = sigmoid_f32(*gv + x);
+            }
+            let resets = &g[h..2 * h];
+            let rhr = &mut self.rh[r * h..(r + 1) * h];
+            for ((o, &reset), &hj) in rhr.iter_mut().zip(resets).zip(&self.hv[r * h..(r + 1) * h]) {
+                *o = reset * hj;
+            }
+        }
+    }
+}
+
+/// The GRU forward's candidate c = tanh(x W_c + (r h) U_c + b) and the new
+/// state h' = u c + (1 - u) h, row by row (a [`SimdKernel`]).
+struct Candidate<'a> {
+    h: usize,
+    gates: &'a mut [f32],
+    hv: &'a [f32],
+    gc: &'a [f32],
+    bc: &'a [f32],
+    out: &'a mut [f32],
+}
+
+impl SimdKernel for Candidate<'_> {
+    #[inline(always)]
+    fn run(self) {
+        let h = self.h;
+        for r in 0..self.hv.len() / h {
+            let g = &mut self.gates[r * 3 * h..(r + 1) * 3 * h];
+            let (u, c) = g.split_at_mut(2 * h);
+            let hr = &self.hv[r * h..(r + 1) * h];
+            let gcr = &self.gc[r * h..(r + 1) * h];
+            let o = &mut self.out[r * h..(r + 1) * h];
+            for j in 0..h {
+                let cj = tanh_f32(c[j] + gcr[j] + self.bc[j]);
+                c[j] = cj;
+                o[j] = u[j] * cj + (1.0 - u[j]) * hr[j];
+            }
+        }
+    }
+}
+
+/// The GRU backward through h' = u c + (1 - u) h and c = tanh(.): d(pre-u),
+/// d(pre-c) and dh's direct part, row by row (a [`SimdKernel`]).
+struct GateGrads<'a> {
+    h: usize,
+    gates: &'a [f32],
+    hv: &'a [f32],
+    dhn: &'a [f32],
+    dg: &'a mut [f32],
+    dh: &'a mut [f32],
+}
+
+impl SimdKernel for GateGrads<'_> {
+    #[inline(always)]
+    fn run(self) {
+        let h = self.h;
+        let rows = self.hv.len() / h;
+        for r in 0..rows {
+            let gt = &self.gates[r * 3 * h..(r + 1) * 3 * h];
+            let d = &mut self.dg[r * 3 * h..(r + 1) * 3 * h];
+            let (hr, dnr) = (&self.hv[r * h..(r + 1) * h], &self.dhn[r * h..(r + 1) * h]);
+            let dhr = &mut self.dh[r * h..(r + 1) * h];
+            for j in 0..h {
+                let (u, c, dj) = (gt[j], gt[2 * h + j], dnr[j]);
+                d[j] = dj * (c - hr[j]) * u * (1.0 - u);
+                d[2 * h + j] = dj * u * (1.0 - c * c);
+                dhr[j] = dj * (1.0 - u);
+            }
+        }
+    }
+}
+
+/// The GRU backward through the reset gate: d(pre-r) from d(r h), and dh's
+/// part through r h (a [`SimdKernel`]).
+struct ResetGrads<'a> {
+    h: usize,
+    gates: &'a [f32],
+    hv: &'a [f32],
+    drh: &'a [f32],
+    dg: &'a mut [f32],
+    dh: &'a mut [f32],
+}
+
+impl SimdKernel for ResetGrads<'_> {
+    #[inline(always)]
+    fn run(self) {
+        let h = self.h;
+        let rows = self.hv.len() / h;
+        for r in 0..rows {
+            let gt = &self.gates[r * 3 * h + h..r * 3 * h + 2 * h];
+            let d = &mut self.dg[r * 3 * h + h..r * 3 * h + 2 * h];
+            let (hr, drr) = (&self.hv[r * h..(r + 1) * h], &self.drh[r * h..(r + 1) * h]);
+            let dhr = &mut self.dh[r * h..(r + 1) * h];
+            for j in 0..h {
+                let reset = gt[j];
+                d[j] = drr[j] * hr[j] * reset * (1.0 - reset);
+                dhr[j] += drr[j] * reset;
+            }
         }
     }
 }
