@@ -140,6 +140,11 @@ impl Channel {
     /// [`Channel::backward`] into a reused array.
     pub fn backward_into(&self, cache: &ChannelCache, d_out: ArrayView2<f32>, d_in: &mut Array2<f32>) {
         let (rows, cols) = d_out.dim();
+        if *self == Channel::Identity {
+            // Its derivative is all ones: the gradient passes as it is.
+            fit(d_in, rows, cols).assign(&d_out);
+            return;
+        }
         ndarray::Zip::from(fit(d_in, rows, cols))
             .and(d_out)
             .and(&cache.dm_out_dm_in)

@@ -375,14 +375,14 @@ pub struct StGs {
 
 impl Discretizer for StGs {
     fn draw_noise(&self, rng: &mut Rng) -> f32 {
-        gumbel_difference(rng)
+        Gs { tau: self.tau }.draw_noise(rng)
     }
     fn draw_raw(&self, rng: &mut Rng) -> f32 {
-        uniform_open(rng)
+        Gs { tau: self.tau }.draw_raw(rng)
     }
     #[inline(always)]
     fn shape_noise(&self, u: f32) -> f32 {
-        logistic_from_uniform(u)
+        Gs { tau: self.tau }.shape_noise(u)
     }
     #[inline(always)]
     fn train(&self, x: f32, noise: f32) -> (f32, f32) {

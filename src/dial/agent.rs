@@ -118,10 +118,6 @@ pub fn send_train_in<'c>(
 ) -> &'c Array2<f32> {
     unit.forward_train_into(logits, rng, &mut cache.sent, &mut cache.unit);
     route(cache.sent.view(), &mut cache.routed);
-    if *channel == Channel::Identity {
-        // m' = m: the routed messages are what arrives (no copy, no derivative of ones).
-        return &cache.routed;
-    }
     channel.forward_into(cache.routed.view(), bits, rng, &mut cache.received, &mut cache.channel);
     &cache.received
 }
@@ -135,12 +131,8 @@ pub fn send_backward_in<'c>(
     d_received: ArrayView2<f32>,
     unroute: impl FnOnce(ArrayView2<f32>, &mut Array2<f32>),
 ) -> &'c Array2<f32> {
-    if *channel == Channel::Identity {
-        unroute(d_received, &mut cache.d_sent);
-    } else {
-        channel.backward_into(&cache.channel, d_received, &mut cache.d_routed);
-        unroute(cache.d_routed.view(), &mut cache.d_sent);
-    }
+    channel.backward_into(&cache.channel, d_received, &mut cache.d_routed);
+    unroute(cache.d_routed.view(), &mut cache.d_sent);
     unit.backward_into(&cache.unit, cache.d_sent.view(), &mut cache.d_logits);
     &cache.d_logits
 }
@@ -154,12 +146,7 @@ pub fn send_backward(
     d_received: ArrayView2<f32>,
     unroute: impl FnOnce(ArrayView2<f32>) -> Array2<f32>,
 ) -> Array2<f32> {
-    let dm = if *channel == Channel::Identity {
-        // The forward skipped the identity channel (see send_train_in).
-        unroute(d_received)
-    } else {
-        unroute(channel.backward(&cache.channel, d_received).view())
-    };
+    let dm = unroute(channel.backward(&cache.channel, d_received).view());
     unit.backward(&cache.unit, dm.view())
 }
 

@@ -181,17 +181,8 @@ fn transpose_into(b: ArrayView2<f32>, buf: &mut Vec<f32>) {
     buf.clear();
     buf.resize(k * n, 0.0);
     for (j, col) in b.t().rows().into_iter().enumerate() {
-        match col.as_slice() {
-            Some(col) => {
-                for (out, &v) in buf[j..].iter_mut().step_by(n).zip(col) {
-                    *out = v;
-                }
-            }
-            None => {
-                for (out, &v) in buf[j..].iter_mut().step_by(n).zip(col.iter()) {
-                    *out = v;
-                }
-            }
+        for (out, &v) in buf[j..].iter_mut().step_by(n).zip(col.iter()) {
+            *out = v;
         }
     }
 }
