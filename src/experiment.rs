@@ -32,7 +32,7 @@ use crate::sweep::{
     jobs, networks_dir, run_parallel, run_stem, runs_dir, Figure, FinishedRun, Job, ResolvedConfig, SweepArgs,
 };
 use crate::tables;
-use crate::task::train_run;
+use crate::task::{train_run, TrainedRun};
 
 /// What a figure's sweep produced.
 #[derive(Debug)]
@@ -322,7 +322,11 @@ fn train_one(plan: &Plan<'_>, job: &Job, log: &RunLog, progress: impl Fn(usize, 
     let fig = plan.fig;
     let t0 = Instant::now();
     let mut eval_messages = Vec::new();
-    let (points, trainer) = train_run(&*fig.task, &fig.train, job.unit, job.seed, fig.ewma_alpha, |p, ev| {
+    let TrainedRun {
+        points,
+        trainer,
+        final_eval,
+    } = train_run(&*fig.task, &fig.train, job.unit, job.seed, fig.ewma_alpha, |p, ev| {
         progress(p.iteration, p.eval_return);
         eval_messages.push(ev.messages.clone());
         log.point(job, p, &ev.messages)?;
@@ -333,7 +337,9 @@ fn train_one(plan: &Plan<'_>, job: &Job, log: &RunLog, progress: impl Fn(usize, 
     })?;
     let mut prng = rng_from_seed(derive_seed(job.seed, &["protocol"]));
     let proto = trainer.protocol(fig.protocol_episodes, &mut prng)?;
-    trainer.save(&plan.nets_dir.join(format!("{}.json", run_stem(job))))?;
+    let stem = run_stem(job);
+    trainer.save(&plan.nets_dir.join(format!("{stem}.json")))?;
+    crate::tables::write_json(&plan.nets_dir.join(format!("{stem}.final_eval.json")), &final_eval)?;
     Ok(FinishedRun {
         job: *job,
         points,
@@ -454,6 +460,7 @@ pub fn protocol_metrics(runs: &[FinishedRun], unit: UnitKind) -> (f64, f64) {
 /// Prints what a sweep produced: the summary beside the paper's Table 4, the
 /// wall time and where the table and the recording went.
 pub fn print_outcome(fig: &Figure, out: &SweepOutcome) {
+    println!("{}: {}", fig.binary, fig.task.describe());
     print_summary(fig.experiment, &out.summary);
     println!("final protocols, mean over seeds: message entropy H(m) / speaker consistency I(input; m), bits");
     for row in &out.summary {

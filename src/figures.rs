@@ -13,7 +13,7 @@ use crate::config::TrainArgs;
 use crate::discretize::UnitKind;
 use crate::error::{DiscoError, Result};
 use crate::plot::{curves_png, heatmaps_png, CurvePanel, HeatPanel, Series};
-use crate::record::Recorder;
+use crate::record::{Recorder, RecordingInfo, ViewProperties, ViewerArgs};
 use crate::registry::{fig8_paper_reading, Experiment, FIG11_PAPER_WORDS, FIG8_PAPER_WORDS};
 use crate::rng::{derive_seed, rng_from_seed};
 use crate::runlog::Entities;
@@ -21,10 +21,41 @@ use crate::sweep::{networks_dir, Figure, FinishedRun, SweepArgs};
 use crate::tables::write_atomic;
 use crate::task::train_run;
 
+/// A protocol's column names: each message's bits (`000` ... `111`, bit 0
+/// first, as the tables' message index) when there are at most 16, else none
+/// (the indices).
+fn message_ticks(messages: usize) -> Vec<String> {
+    if messages > 16 {
+        return Vec::new();
+    }
+    let bits = messages.trailing_zeros() as usize;
+    (0..messages)
+        .map(|m| {
+            (0..bits)
+                .map(|b| if m >> (bits - 1 - b) & 1 == 1 { '1' } else { '0' })
+                .collect()
+        })
+        .collect()
+}
+
+/// The name and properties of a figure drawn from another's runs.
+fn derived_info(binary: &str, experiment: &str, units: &[UnitKind], source: &Path) -> RecordingInfo {
+    let units: Vec<&str> = units.iter().map(|u| u.name()).collect();
+    RecordingInfo {
+        name: binary.to_string(),
+        properties: vec![
+            ("binary", binary.to_string()),
+            ("experiment", experiment.to_string()),
+            ("units", units.join(",")),
+            ("source", source.display().to_string()),
+        ],
+    }
+}
+
 /// Fig. 8 from Fig. 7's table: the amplitude EWMA, mean over seeds per unit, as a
 /// recording at `recording` (if any) and `figures_dir/fig8_comm_amplitude.png`.
 /// Returns the outcome table (Markdown).
-pub fn comm_amplitude(table: &Path, recording: Option<&Path>, figures_dir: &Path) -> Result<String> {
+pub fn comm_amplitude(table: &Path, recording: Option<(&ViewerArgs, &Path)>, figures_dir: &Path) -> Result<String> {
     let df = crate::tables::read_runs(&[table.to_path_buf()])?;
     let curves = Curves::of(&df)?;
     let mut units: Vec<UnitKind> = crate::tables::strings(&df, "unit")?
@@ -33,15 +64,24 @@ pub fn comm_amplitude(table: &Path, recording: Option<&Path>, figures_dir: &Path
         .collect::<Result<_>>()?;
     units.sort();
     units.dedup();
-    let blueprint = Blueprint::new(Horizontal::new([
-        TextDocumentView::new("Notebook").with_origin("/notebook").into(),
+    let mut props = ViewProperties::default();
+    let amplitude = props.series(
         TimeSeriesView::new("Communication amplitude (EWMA, alpha = 5e-5), mean over seeds")
-            .with_origin("/comm/amplitude_ewma")
-            .into(),
-    ]))
-    .with_auto_views(false);
+            .with_origin("/comm/amplitude_ewma"),
+        true,
+    );
+    let blueprint = props.layout(
+        Blueprint::new(Horizontal::new([
+            TextDocumentView::new("Notebook").with_origin("/notebook").into(),
+            amplitude,
+        ]))
+        .with_auto_views(false),
+    );
     let rec = match recording {
-        Some(p) => Recorder::create("fig8_comm_amplitude", p, blueprint)?,
+        Some((viewer, p)) => {
+            let info = derived_info("fig8_comm_amplitude", "complex_matrix", &units, table);
+            Recorder::open(viewer, p, &info, blueprint)?
+        }
         None => Recorder::disabled(),
     };
     let mut outcome = String::from("| unit | max (ours) | final (ours) | paper |\n|---|---|---|---|\n");
@@ -118,6 +158,8 @@ pub struct ProtocolArgs {
     pub out_dir: PathBuf,
     /// The recording, if any.
     pub recording: Option<PathBuf>,
+    /// Rerun's options (a live viewer instead of the file).
+    pub viewer: ViewerArgs,
     /// Trainer flags for runs trained here.
     pub train: TrainArgs,
 }
@@ -156,8 +198,10 @@ pub fn confusion_matrices(args: &ProtocolArgs) -> Result<String> {
             heat.push(HeatPanel {
                 title: format!("{} {}", u.label(), stage(what)),
                 values: m.mapv(|c| c as f64),
-                x_label: format!("message (0..{}, bit 0 most significant)", m.ncols() - 1),
+                x_label: "message (bit 0 first)".into(),
                 y_label: "input number".into(),
+                x_ticks: message_ticks(m.ncols()),
+                y_ticks: Vec::new(),
             });
         }
         summary.push_str(&format!(
@@ -219,7 +263,12 @@ fn fig11_recording(args: &ProtocolArgs) -> Result<Recorder> {
     ]))
     .with_auto_views(false);
     match &args.recording {
-        Some(p) => Recorder::create("fig11_confusion_matrices", p, blueprint),
+        Some(p) => {
+            let source = args.out_dir.join("data");
+            let mut info = derived_info("fig11_confusion_matrices", "error_correction", &args.units, &source);
+            info.properties.push(("seed_index", args.seed_index.to_string()));
+            Recorder::open(&args.viewer, p, &info, blueprint)
+        }
         None => Ok(Recorder::disabled()),
     }
 }
@@ -245,7 +294,7 @@ fn fig10_run(args: &ProtocolArgs, unit: UnitKind) -> Result<(Box<dyn crate::task
         unit.label(),
         file.display()
     );
-    let (_, trainer) = train_run(&*fig.task, &fig.train, unit, seed, fig.ewma_alpha, |_, _| Ok(()))?;
+    let trainer = train_run(&*fig.task, &fig.train, unit, seed, fig.ewma_alpha, |_, _| Ok(()))?.trainer;
     trainer.save(&file)?;
     Ok((trainer, seed, format!("trained here ({iterations} iterations)")))
 }
@@ -274,15 +323,17 @@ pub fn sweep_figures(fig: &Figure, runs: &[&FinishedRun], df: DataFrame, figures
     let seeds = runs.iter().map(|r| r.job.seed_index).max().map_or(0, |k| k + 1);
     let mut written = Vec::new();
     let path = figures_dir.join(format!("{}.png", fig.binary));
+    let whole = panel(
+        "evaluation return (greedy, units in evaluation mode)",
+        "return",
+        false,
+        "eval_return",
+    );
+    let panels: Vec<CurvePanel> = std::iter::once(whole.clone()).chain(zoomed(&whole)).collect();
     curves_png(
         &path,
         &format!("{} (mean ± std over {seeds} seeds)", fig.title),
-        &[panel(
-            "evaluation return (greedy, units in evaluation mode)",
-            "return",
-            false,
-            "eval_return",
-        )],
+        &panels,
         1,
     )?;
     written.push(path);
@@ -334,8 +385,14 @@ fn protocol_figure(fig: &Figure, runs: &[&FinishedRun], figures_dir: &Path) -> R
             heat.push(HeatPanel {
                 title: format!("{} ({what})", r.job.unit.label()),
                 values: m.mapv(|c| c as f64),
-                x_label: format!("message (0..{})", m.ncols().saturating_sub(1)),
+                x_label: if m.ncols() <= 16 {
+                    "message (bit 0 first)".into()
+                } else {
+                    format!("message (index 0..{})", m.ncols().saturating_sub(1))
+                },
                 y_label: rows_label.into(),
+                x_ticks: message_ticks(m.ncols()),
+                y_ticks: Vec::new(),
             });
         }
     }
@@ -346,6 +403,43 @@ fn protocol_figure(fig: &Figure, runs: &[&FinishedRun], figures_dir: &Path) -> R
     let cols = if noisy { 2 } else { 4 };
     heatmaps_png(&path, &format!("{}: final protocols of seed 0", fig.title), &heat, cols)?;
     Ok(Some(path))
+}
+
+/// When the untrained start stretches a panel's y axis (its whole range more
+/// than 3 times that of the curves after the first 10% of training, as
+/// Fig. 9's -400 start flattens the -40 to -15 where the units differ), the
+/// same curves from 10% of training on, on an axis fitted to them.
+fn zoomed(whole: &CurvePanel) -> Option<CurvePanel> {
+    let last = whole
+        .series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|p| p.0))
+        .fold(0.0f64, f64::max);
+    let from = last / 10.0;
+    let span = |keep: &dyn Fn(f64) -> bool| {
+        let (lo, hi) = whole
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter())
+            .filter(|p| keep(p.0) && p.1.is_finite())
+            .fold((f64::MAX, f64::MIN), |(lo, hi), p| {
+                (lo.min(p.1 - p.2), hi.max(p.1 + p.2))
+            });
+        hi - lo
+    };
+    let (all, late) = (span(&|_| true), span(&|x| x >= from));
+    if !(late > 0.0 && all > 3.0 * late) {
+        return None;
+    }
+    let mut z = whole.clone();
+    z.title = format!(
+        "the same from iteration {} on (10% of training), y axis fitted to it",
+        crate::plot::thousands(from)
+    );
+    for s in &mut z.series {
+        s.points.retain(|p| p.0 >= from);
+    }
+    Some(z)
 }
 
 /// One panel of per-unit curves of `column` (mean ± std over seeds), smoothed
@@ -454,4 +548,60 @@ pub fn switch_protocols(
     }
     write_atomic(path, md.as_bytes())?;
     Ok(md)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plot::Series;
+
+    fn panel(points: Vec<(f64, f64, f64)>) -> CurvePanel {
+        CurvePanel {
+            title: "t".into(),
+            x_label: "x".into(),
+            y_label: "y".into(),
+            log_y: false,
+            series: vec![Series {
+                label: "a".into(),
+                color: [0, 0, 0],
+                points,
+            }],
+        }
+    }
+
+    #[test]
+    fn an_untrained_start_that_stretches_the_axis_gets_a_zoomed_panel() {
+        // Fig. 9's shape: -400 at the start, then between -40 and -15.
+        let pts: Vec<_> = (0..=200)
+            .map(|i| {
+                let x = f64::from(i) * 100.0;
+                (
+                    x,
+                    if x < 1500.0 {
+                        -400.0
+                    } else {
+                        -40.0 + 25.0 * x / 20_000.0
+                    },
+                    2.0,
+                )
+            })
+            .collect();
+        let z = zoomed(&panel(pts)).expect("a zoomed panel");
+        assert!(z.series[0].points.iter().all(|p| p.0 >= 2000.0));
+        assert_eq!(z.series[0].points.len(), 181);
+        assert!(z.title.contains("2k"), "{}", z.title);
+        // A curve that spans its axis evenly gets none.
+        let even: Vec<_> = (0..=100).map(|i| (f64::from(i), f64::from(i), 0.0)).collect();
+        assert!(zoomed(&panel(even)).is_none());
+    }
+
+    #[test]
+    fn message_ticks_are_bit_strings_with_bit_0_first() {
+        let t = message_ticks(8);
+        assert_eq!(t, ["000", "001", "010", "011", "100", "101", "110", "111"]);
+        // The tables' message index reads bit 0 as the most significant.
+        assert_eq!(crate::dial::message_index(&[1.0, 0.0, 0.0]), 4);
+        assert_eq!(message_ticks(4), ["00", "01", "10", "11"]);
+        assert!(message_ticks(256).is_empty());
+    }
 }

@@ -95,7 +95,19 @@ pub struct HeatPanel {
     pub x_label: String,
     /// y-axis label (rows).
     pub y_label: String,
+    /// Column names, written under the cells' centres (empty: 0, 1, ...).
+    pub x_ticks: Vec<String>,
+    /// Row names, beside the cells' centres (empty: 0, 1, ...).
+    pub y_ticks: Vec<String>,
 }
+
+/// The name of cell `i` on an axis: `ticks[i]`, or `i` when there are none.
+fn tick(ticks: &[String], i: usize) -> String {
+    ticks.get(i).cloned().unwrap_or_else(|| i.to_string())
+}
+
+/// Most tick labels per heat-map axis (a 256-column protocol gets every 32nd).
+const MAX_TICKS: usize = 16;
 
 /// Draws `panels` on a grid of `cols` columns under a title and writes the PNG.
 fn figure<T>(
@@ -209,13 +221,7 @@ where
         .configure_mesh()
         .x_desc(p.x_label.as_str())
         .y_desc(p.y_label.as_str())
-        .x_label_formatter(&|x| {
-            if x.abs() >= 1000.0 {
-                format!("{}k", x / 1000.0)
-            } else {
-                format!("{x}")
-            }
-        })
+        .x_label_formatter(&|x| thousands(*x))
         .label_style((FONT, 13))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
@@ -248,6 +254,15 @@ where
         .border_style(RGBColor(180, 180, 180))
         .draw()
         .map_err(plot_err)
+}
+
+/// An iteration count as the axes write it: `2k` from 1,000 on.
+pub fn thousands(x: f64) -> String {
+    if x.abs() >= 1000.0 {
+        format!("{}k", x / 1000.0)
+    } else {
+        format!("{x}")
+    }
 }
 
 /// A centred moving average of (x, mean, std) points over `window` points (odd
@@ -321,18 +336,26 @@ pub fn heatmaps_png(path: &Path, title: &str, panels: &[HeatPanel], cols: usize)
     figure(path, title, panels, cols, |area, p| {
         let (r, c) = p.values.dim();
         let max = p.values.iter().copied().fold(0.0f64, f64::max).max(1e-12);
+        // Segmented axes put each label at its cell's centre; rows run top
+        // to bottom, so row i is drawn in segment r - 1 - i.
         let mut chart = panel_builder(area, &p.title)
-            .build_cartesian_2d(0.0..c as f64, r as f64..0.0)
+            .build_cartesian_2d((0..c as u32).into_segmented(), (0..r as u32).into_segmented())
             .map_err(plot_err)?;
-        // Cell (i, j) spans [j, j + 1) x [i, i + 1): whole-number ticks mark the
-        // cells' left (top) edges.
+        let x_name = |v: &SegmentValue<u32>| match *v {
+            SegmentValue::CenterOf(j) if (j as usize) < c => tick(&p.x_ticks, j as usize),
+            _ => String::new(),
+        };
+        let y_name = |v: &SegmentValue<u32>| match *v {
+            SegmentValue::CenterOf(i) if (i as usize) < r => tick(&p.y_ticks, r - 1 - i as usize),
+            _ => String::new(),
+        };
         chart
             .configure_mesh()
             .disable_mesh()
-            .x_labels((c + 1).min(9))
-            .y_labels((r + 1).min(9))
-            .x_label_formatter(&|v| format!("{v:.0}"))
-            .y_label_formatter(&|v| format!("{v:.0}"))
+            .x_labels(c.min(MAX_TICKS))
+            .y_labels(r.min(MAX_TICKS))
+            .x_label_formatter(&x_name)
+            .y_label_formatter(&y_name)
             .x_desc(p.x_label.as_str())
             .y_desc(p.y_label.as_str())
             .label_style((FONT, 13))
@@ -343,7 +366,12 @@ pub fn heatmaps_png(path: &Path, title: &str, panels: &[HeatPanel], cols: usize)
                 let t = (v / max).clamp(0.0, 1.0);
                 let shade = |from: f64, to: f64| (from + (to - from) * t).round() as u8;
                 let color = RGBColor(shade(255.0, 8.0), shade(255.0, 48.0), shade(255.0, 107.0));
-                Rectangle::new([(j as f64, i as f64), (j as f64 + 1.0, i as f64 + 1.0)], color.filled())
+                let (x, y) = (j as u32, (r - 1 - i) as u32);
+                let corners = [
+                    (SegmentValue::Exact(x), SegmentValue::Exact(y + 1)),
+                    (SegmentValue::Exact(x + 1), SegmentValue::Exact(y)),
+                ];
+                Rectangle::new(corners, color.filled())
             }))
             .map_err(plot_err)?;
         Ok(())
@@ -433,6 +461,8 @@ mod tests {
             values: Array2::from_shape_fn((2, 8), |(i, j)| (i * j) as f64),
             x_label: "message".into(),
             y_label: "input".into(),
+            x_ticks: Vec::new(),
+            y_ticks: Vec::new(),
         };
         heatmaps_png(&dir.join("d.png"), "Heat", &[heat], 1).unwrap();
         // The maximum is drawn in the scale's darkest colour.

@@ -6,13 +6,20 @@
 //! - The recording id is derived from the run name (same run, same id), and the
 //!   wall-clock `log_time` timeline is off: the data depend only on the seed.
 //! - Time is the `iteration` sequence timeline (training iterations done).
+//! - Every recording carries a name (the binary) and a `disco` property group
+//!   (binary, experiment, units, seeds, config hash), so a viewer lists it by name.
+//! - Rerun's own command-line options ([`ViewerArgs`], the `rerun` crate's clap
+//!   integration) send it live instead: `--connect`, `--spawn`, `--serve`;
+//!   `--save PATH` is our `--recording PATH` (and `--stdout` is refused: our
+//!   tables go to stdout).
 //! - Entity paths name a metric the same way the tables do (`eval/return` here,
 //!   `eval_return` as a column): see [`metric_path`].
 
 use std::path::{Path, PathBuf};
 
-use rerun::blueprint::Blueprint;
+use rerun::blueprint::{Blueprint, ContainerLike};
 use rerun::datatypes::{TensorBuffer, TensorData};
+use rerun::AsComponents as _;
 use rerun::RecordingStream;
 
 use crate::error::{DiscoError, Result};
@@ -48,6 +55,218 @@ pub fn recording_id(run_name: &str) -> String {
     )
 }
 
+/// Rerun's standard recording options (`rerun::clap::RerunArgs`, flattened
+/// into every binary that records), plus which of them the user gave: with
+/// none of `--connect`, `--spawn`, `--serve` and `--stdout`, the recording is
+/// a file as before (Rerun's own default would spawn a viewer).
+/// `--stdout` is refused, as the binaries print their tables there.
+#[derive(Debug, Clone, Default)]
+pub struct ViewerArgs {
+    /// Rerun's options, kept when a live one was given.
+    live: Option<(rerun::clap::RerunArgs, &'static str)>,
+    /// `--save PATH`: the file to write (our `--recording PATH` by another name).
+    pub save: Option<PathBuf>,
+}
+
+/// The live options of [`rerun::clap::RerunArgs`] (clap ids = its field
+/// names); its `--stdout` is refused (see `from_arg_matches`).
+const LIVE_OPTIONS: [&str; 3] = ["connect", "spawn", "serve"];
+
+impl ViewerArgs {
+    /// The live option given (`connect`, `spawn` or `serve`), if any.
+    pub fn live(&self) -> Option<&'static str> {
+        self.live.as_ref().map(|(_, name)| *name)
+    }
+
+    /// The file to write: `--recording`, or `--save`; both naming different
+    /// files, or either beside a live option, is an error.
+    pub fn file(&self, recording: Option<&Path>) -> Result<Option<PathBuf>> {
+        let path = match (recording, self.save.as_deref()) {
+            (Some(a), Some(b)) if a != b => {
+                return Err(DiscoError::invalid(
+                    "save",
+                    b.display(),
+                    format!("--recording already names {}: give one of the two", a.display()),
+                ))
+            }
+            (a, b) => a.or(b).map(Path::to_path_buf),
+        };
+        if let (Some(p), Some(live)) = (&path, self.live()) {
+            return Err(DiscoError::invalid(
+                live,
+                "given",
+                format!(
+                    "--{live} sends the recording to a viewer, and {} names a file: choose one",
+                    p.display()
+                ),
+            ));
+        }
+        Ok(path)
+    }
+}
+
+impl clap::FromArgMatches for ViewerArgs {
+    fn from_arg_matches(m: &clap::ArgMatches) -> std::result::Result<Self, clap::Error> {
+        let given = |id: &str| m.value_source(id) == Some(clap::parser::ValueSource::CommandLine);
+        if given("stdout") {
+            // Our tables and outcome go to stdout, which would corrupt the stream.
+            return Err(clap::Error::raw(
+                clap::error::ErrorKind::ArgumentConflict,
+                "--stdout: this binary prints its tables on stdout, which would mix with the recording; \
+                 use --connect (to a viewer started with `rerun`), --spawn, --serve or --save\n",
+            ));
+        }
+        let live = match LIVE_OPTIONS.into_iter().find(|id| given(id)) {
+            Some(name) => Some((rerun::clap::RerunArgs::from_arg_matches(m)?, name)),
+            None => None,
+        };
+        Ok(Self {
+            live,
+            save: m.get_one::<PathBuf>("save").cloned(),
+        })
+    }
+
+    fn update_from_arg_matches(&mut self, m: &clap::ArgMatches) -> std::result::Result<(), clap::Error> {
+        *self = Self::from_arg_matches(m)?;
+        Ok(())
+    }
+}
+
+impl clap::Args for ViewerArgs {
+    fn augment_args(cmd: clap::Command) -> clap::Command {
+        let about = cmd.get_about().cloned();
+        let cmd = rerun::clap::RerunArgs::augment_args(cmd.next_help_heading("Rerun viewer"))
+            .mut_arg("stdout", |a| a.hide(true))
+            .next_help_heading(None::<&'static str>);
+        // RerunArgs carries rerun's own `about`: keep the binary's.
+        match about {
+            Some(a) => cmd.about(a),
+            None => cmd,
+        }
+    }
+
+    fn augment_args_for_update(cmd: clap::Command) -> clap::Command {
+        Self::augment_args(cmd)
+    }
+}
+
+/// What a recording is, for the viewer's list: its name and properties.
+#[derive(Debug, Clone, Default)]
+pub struct RecordingInfo {
+    /// The name the viewer lists (the binary, or `<binary> shard i/n`).
+    pub name: String,
+    /// `disco` property fields, in order (binary, experiment, units, seeds, config hash, ...).
+    pub properties: Vec<(&'static str, String)>,
+}
+
+/// The recordings this process serves with `--serve` (the first one's server
+/// carries the rest), kept until [`keep_serving`].
+static SERVING: std::sync::Mutex<Vec<(RecordingStream, rerun::clap::ServeGuard)>> = std::sync::Mutex::new(Vec::new());
+
+/// With `--serve`, blocks (serving the web viewer until Ctrl-C) once the
+/// binary's work is done; otherwise returns at once. Every binary that records
+/// calls it last.
+pub fn keep_serving() {
+    let serving = std::mem::take(&mut *SERVING.lock().unwrap_or_else(|e| e.into_inner()));
+    // The streams (whose sinks hold the gRPC server) outlive the guards,
+    // whose drop sleeps until Ctrl-C; Rerun's log above gave the address.
+    let (streams, guards): (Vec<_>, Vec<_>) = serving.into_iter().unzip();
+    drop(guards);
+    drop(streams);
+}
+
+/// A recording's layout: Rerun's [`Blueprint`] plus view properties that its
+/// Rust builder does not set (a time-series view's x range and legend),
+/// logged into the same blueprint under each view's path.
+#[derive(Debug)]
+pub struct Layout {
+    blueprint: Blueprint,
+    properties: Vec<(String, Vec<rerun::SerializedComponentBatch>)>,
+}
+
+impl From<Blueprint> for Layout {
+    fn from(blueprint: Blueprint) -> Self {
+        Self {
+            blueprint,
+            properties: Vec::new(),
+        }
+    }
+}
+
+/// Collects the properties of the views of a [`Layout`] while it is built.
+#[derive(Debug, Default)]
+pub struct ViewProperties(Vec<(String, Vec<rerun::SerializedComponentBatch>)>);
+
+impl ViewProperties {
+    /// A time-series view that shows whole runs (its x axis spans the whole
+    /// timeline, not the viewer's trailing window), its legend shown in the
+    /// upper-left corner or, for views of many series, hidden (hovering a
+    /// curve names it).
+    pub fn series(&mut self, view: rerun::blueprint::TimeSeriesView, legend: bool) -> ContainerLike {
+        use rerun::external::re_sdk_types::blueprint::archetypes::{PlotLegend, TimeAxis};
+        use rerun::external::re_sdk_types::blueprint::components::{Corner2D, TimeRange};
+        let container: ContainerLike = view.into();
+        if let ContainerLike::View(v) = &container {
+            let path = v.blueprint_path().to_string();
+            let axis = TimeAxis::new().with_view_range(TimeRange(rerun::datatypes::TimeRange::EVERYTHING));
+            let legend = PlotLegend::new().with_visible(legend).with_corner(Corner2D::LeftTop);
+            self.0.push((format!("{path}/TimeAxis"), axis.as_serialized_batches()));
+            self.0
+                .push((format!("{path}/PlotLegend"), legend.as_serialized_batches()));
+        }
+        container
+    }
+
+    /// The layout of `blueprint` with these properties.
+    pub fn layout(self, blueprint: Blueprint) -> Layout {
+        Layout {
+            blueprint,
+            properties: self.0,
+        }
+    }
+}
+
+/// Sends `layout` to `rec` as one blueprint: Rerun's messages for the
+/// blueprint (captured from an in-memory stream), then the view properties in
+/// the same blueprint store, then the activation.
+fn send_layout(rec: &RecordingStream, layout: Layout) -> Result<()> {
+    use rerun::external::re_log_types::LogMsg;
+    let activation = rerun::blueprint::BlueprintActivation {
+        make_active: true,
+        make_default: true,
+    };
+    let (mem, storage) = rerun::RecordingStreamBuilder::new(APP_ID).memory().map_err(rec_err)?;
+    layout.blueprint.send(&mem, activation).map_err(rec_err)?;
+    let captured = storage.take();
+    let mut msgs = Vec::new();
+    let mut command = None;
+    for msg in captured {
+        match msg {
+            LogMsg::BlueprintActivationCommand(cmd) => command = Some(cmd),
+            m if m.store_id().kind() == rerun::StoreKind::Blueprint => msgs.push(m),
+            _ => {}
+        }
+    }
+    let command = command.ok_or_else(|| DiscoError::Recording("the blueprint was not captured".into()))?;
+    if !layout.properties.is_empty() {
+        let (props, storage) = rerun::RecordingStreamBuilder::new(APP_ID)
+            .recording_id(command.blueprint_id.recording_id().clone())
+            .blueprint()
+            .memory()
+            .map_err(rec_err)?;
+        props.set_time_sequence("blueprint", 0);
+        for (path, batches) in &layout.properties {
+            props
+                .log_serialized_batches(path.as_str(), false, batches.iter().cloned())
+                .map_err(rec_err)?;
+        }
+        props.flush_blocking().map_err(rec_err)?;
+        msgs.extend(storage.take().into_iter().filter(|m| matches!(m, LogMsg::ArrowMsg(..))));
+    }
+    rec.send_blueprint(msgs, command);
+    Ok(())
+}
+
 /// An open recording.
 pub struct Recorder {
     rec: RecordingStream,
@@ -77,7 +296,7 @@ fn rec_err(e: impl std::fmt::Display) -> DiscoError {
 
 impl Recorder {
     /// Opens `path` for a run named `run_name`, with a blueprint that lays out the views.
-    pub fn create(run_name: &str, path: &Path, blueprint: Blueprint) -> Result<Self> {
+    pub fn create(run_name: &str, path: &Path, layout: impl Into<Layout>) -> Result<Self> {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(|e| DiscoError::io("create folder", dir, e))?;
         }
@@ -96,15 +315,67 @@ impl Recorder {
         let rec = rerun::RecordingStreamBuilder::new(APP_ID)
             .recording_id(recording_id(run_name))
             .batcher_config(FILE_BATCHING)
-            .with_blueprint(blueprint)
             .save(&partial)
             .map_err(|e| DiscoError::io("write recording", &partial, std::io::Error::other(e.to_string())))?;
         rec.set_log_time_enabled(false);
+        send_layout(&rec, layout.into())?;
         Ok(Self {
             rec,
             partial: Some(partial),
             path: Some(path.to_path_buf()),
         })
+    }
+
+    /// Opens a recording named by `info`: live when `viewer` has a live option,
+    /// else the file `file` (see [`Recorder::create`]).
+    pub fn open(viewer: &ViewerArgs, file: &Path, info: &RecordingInfo, layout: impl Into<Layout>) -> Result<Self> {
+        let this = match &viewer.live {
+            None => Self::create(&info.name, file, layout)?,
+            Some((args, name)) => Self::live(args, name, layout.into())?,
+        };
+        this.describe(info)?;
+        Ok(this)
+    }
+
+    fn live(args: &rerun::clap::RerunArgs, option: &str, layout: Layout) -> Result<Self> {
+        // Rerun's own messages (the web viewer's address, a connection lost) to stderr.
+        static LOGGING: std::sync::Once = std::sync::Once::new();
+        LOGGING.call_once(rerun::external::re_log::setup_logging);
+        let mut serving = SERVING.lock().unwrap_or_else(|e| e.into_inner());
+        let rec = if option == "serve" && !serving.is_empty() {
+            // One server per process: later recordings join the first one's.
+            let url = rerun::DEFAULT_CONNECT_URL;
+            let rec = rerun::RecordingStreamBuilder::new(APP_ID)
+                .connect_grpc_opts(url)
+                .map_err(rec_err)?;
+            serving.push((rec.clone(), Default::default()));
+            rec
+        } else {
+            let (rec, guard) = args
+                .init(APP_ID)
+                .map_err(|e| DiscoError::Recording(format!("--{option}: {e:#}")))?;
+            if option == "serve" {
+                serving.push((rec.clone(), guard));
+            }
+            rec
+        };
+        rec.set_log_time_enabled(false);
+        send_layout(&rec, layout)?;
+        Ok(Self {
+            rec,
+            partial: None,
+            path: None,
+        })
+    }
+
+    /// Sends the recording's name and its `disco` property group.
+    fn describe(&self, info: &RecordingInfo) -> Result<()> {
+        self.rec.send_recording_name(info.name.clone()).map_err(rec_err)?;
+        let mut values = rerun::AnyValues::default();
+        for (field, value) in &info.properties {
+            values = values.with_component::<rerun::components::Text>(*field, [value.as_str()]);
+        }
+        self.rec.send_property("disco", &values).map_err(rec_err)
     }
 
     /// A recorder that drops everything (for tests and `--no-recording`).

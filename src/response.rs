@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use crate::discretize::{UnitKind, UnitParams};
 use crate::error::{DiscoError, Result};
-use crate::record::Recorder;
+use crate::record::{Recorder, RecordingInfo, ViewerArgs};
 pub use crate::registry::ResponseFigure;
 use crate::rng::{derive_seed, rng_from_seed};
 
@@ -171,6 +171,9 @@ pub struct ResponseArgs {
     /// Folder for the Markdown table (`<out>/<binary>.md`)
     #[arg(long, default_value = "analysis")]
     pub out_dir: std::path::PathBuf,
+    /// Rerun's own options: send the histograms to a viewer instead of a file
+    #[command(flatten)]
+    pub viewer: ViewerArgs,
 }
 
 impl ResponseArgs {
@@ -183,6 +186,7 @@ impl ResponseArgs {
             seed: 0,
             recording: None,
             out_dir: "analysis".into(),
+            viewer: ViewerArgs::default(),
         }
     }
 }
@@ -196,10 +200,21 @@ pub fn run_figure(fig: &ResponseFigure, args: &ResponseArgs) -> Result<Vec<Histo
     params.check()?;
     let hists = histograms(fig.unit, params, args.draws, args.seed)?;
     let path = args
-        .recording
-        .clone()
+        .viewer
+        .file(args.recording.as_deref())?
         .unwrap_or_else(|| crate::record::default_path(fig.binary));
-    let rec = Recorder::create(fig.binary, &path, blueprint())?;
+    let info = RecordingInfo {
+        name: fig.binary.to_string(),
+        properties: vec![
+            ("binary", fig.binary.to_string()),
+            ("unit", fig.unit.name().to_string()),
+            ("draws", args.draws.to_string()),
+            ("sigma", args.sigma.to_string()),
+            ("tau", args.tau.to_string()),
+            ("seed", args.seed.to_string()),
+        ],
+    };
+    let rec = Recorder::open(&args.viewer, &path, &info, blueprint())?;
     log(&rec, fig.unit, &hists)?;
     let words = if fig.paper_words.is_empty() {
         "The paper describes this unit but does not plot it.".to_string()

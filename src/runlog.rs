@@ -13,7 +13,7 @@ use rerun::datatypes::{TensorBuffer, TensorData};
 
 use crate::discretize::UnitKind;
 use crate::error::{DiscoError, Result};
-use crate::record::{config_markdown, Recorder, TIMELINE};
+use crate::record::{config_markdown, Layout, Recorder, RecordingInfo, ViewProperties, TIMELINE};
 use crate::schema::{EvalPoint, Metric, METRICS};
 use crate::sweep::{Figure, FinishedRun, Job, SweepArgs};
 use crate::task::Scene;
@@ -98,10 +98,29 @@ fn rec_err(e: impl std::fmt::Display) -> DiscoError {
     DiscoError::Recording(e.to_string())
 }
 
+/// Most evaluation points per run whose scalars the recording keeps (the
+/// tables keep every one): 250 points draw a run's shape, and a 100k-iteration
+/// figure of 35 runs stays a recording of a few MB that opens in seconds.
+pub const RECORDED_POINTS: usize = 250;
+
+/// Most evaluations per run whose messages the recording keeps (the final
+/// protocols are always kept whole).
+pub const RECORDED_MESSAGES: usize = 100;
+
 /// A sweep's open recording.
 #[derive(Debug)]
 pub struct RunLog {
     rec: Recorder,
+    /// Iterations between the evaluation points kept (scalars, messages).
+    strides: (usize, usize),
+    /// The runs' last iteration (always kept).
+    last: usize,
+}
+
+/// The stride, in iterations, that keeps at most `keep` of a run's evaluations.
+fn stride(iterations: usize, eval_every: usize, keep: usize) -> usize {
+    let evaluations = iterations.div_ceil(eval_every.max(1));
+    eval_every.max(1) * evaluations.div_ceil(keep.max(1)).max(1)
 }
 
 impl RunLog {
@@ -111,7 +130,7 @@ impl RunLog {
         let rec = if sweep.no_recording {
             Recorder::disabled()
         } else {
-            let path = sweep.recording.clone().unwrap_or_else(|| {
+            let path = sweep.viewer.file(sweep.recording.as_deref())?.unwrap_or_else(|| {
                 if sweep.shard.is_whole() {
                     crate::record::default_path(fig.binary)
                 } else {
@@ -119,9 +138,18 @@ impl RunLog {
                     crate::record::default_path(&name)
                 }
             });
-            Recorder::create(fig.binary, &path, blueprint(fig, &sweep.units))?
+            let info = recording_info(fig, sweep);
+            Recorder::open(&sweep.viewer, &path, &info, blueprint(fig, &sweep.units))?
         };
-        let log = Self { rec };
+        let (its, every) = (fig.train.iterations, fig.train.eval_every);
+        let log = Self {
+            rec,
+            strides: (
+                stride(its, every, RECORDED_POINTS),
+                stride(its, every, RECORDED_MESSAGES),
+            ),
+            last: its,
+        };
         log.notebook(fig, sweep, jobs, None)?;
         log.styles(&sweep.units, sweep.seeds)?;
         Ok(log)
@@ -168,16 +196,28 @@ impl RunLog {
     }
 
     /// One evaluation point of a run being trained, with its messages.
+    /// Only every [`RECORDED_POINTS`]-th share of the points (and of the
+    /// messages, [`RECORDED_MESSAGES`]) is kept, and always the last.
     pub fn point(&self, job: &Job, p: &EvalPoint, messages: &ndarray::Array2<u8>) -> Result<()> {
         let (u, k) = (job.unit, job.seed_index);
         self.rec.set_iteration(p.iteration);
-        for m in METRICS {
-            let v = (m.get)(p);
-            if v.is_finite() {
-                self.rec.scalar(&Entities::run_metric(m, u, k), v)?;
+        if self.kept(p.iteration, self.strides.0) {
+            for m in METRICS {
+                let v = (m.get)(p);
+                if v.is_finite() {
+                    self.rec.scalar(&Entities::run_metric(m, u, k), v)?;
+                }
             }
         }
-        self.message_tensor(&Entities::messages(u, k), messages)
+        if self.kept(p.iteration, self.strides.1) {
+            self.message_tensor(&Entities::messages(u, k), messages)?;
+        }
+        Ok(())
+    }
+
+    /// Whether the evaluation at `iteration` is kept at `stride`.
+    fn kept(&self, iteration: usize, stride: usize) -> bool {
+        iteration.is_multiple_of(stride) || iteration == self.last
     }
 
     fn message_tensor(&self, path: &str, messages: &ndarray::Array2<u8>) -> Result<()> {
@@ -200,6 +240,7 @@ impl RunLog {
             let (its, vals): (Vec<i64>, Vec<f64>) = run
                 .points
                 .iter()
+                .filter(|p| self.kept(p.iteration, self.strides.0))
                 .map(|p| (p.iteration as i64, (m.get)(p)))
                 .filter(|(_, v)| v.is_finite())
                 .unzip();
@@ -213,10 +254,14 @@ impl RunLog {
                 .map_err(rec_err)?;
         }
         let n = run.eval_messages.len().min(run.points.len());
-        if n > 0 {
-            let its: Vec<i64> = run.points[..n].iter().map(|p| p.iteration as i64).collect();
-            let data: Vec<TensorData> = run.eval_messages[..n]
+        let kept: Vec<usize> = (0..n)
+            .filter(|&i| self.kept(run.points[i].iteration, self.strides.1))
+            .collect();
+        if !kept.is_empty() {
+            let its: Vec<i64> = kept.iter().map(|&i| run.points[i].iteration as i64).collect();
+            let data: Vec<TensorData> = kept
                 .iter()
+                .map(|&i| &run.eval_messages[i])
                 .map(|m| {
                     TensorData::new(
                         vec![m.nrows() as u64, m.ncols() as u64],
@@ -256,7 +301,7 @@ impl RunLog {
 
     /// A unit's evaluation-return curve over seeds (iteration, mean, std).
     pub fn return_curve(&self, unit: UnitKind, curve: &[(usize, f64, f64)]) -> Result<()> {
-        for &(it, mean, sd) in curve {
+        for &(it, mean, sd) in curve.iter().filter(|c| self.kept(c.0, self.strides.0)) {
             self.rec.set_iteration(it);
             self.rec.scalar(&Entities::summary("eval_return", unit, "mean"), mean)?;
             self.rec
@@ -269,7 +314,7 @@ impl RunLog {
 
     /// A unit's amplitude (EWMA) curve, mean over seeds.
     pub fn amplitude_curve(&self, unit: UnitKind, curve: &[(usize, f64, f64)]) -> Result<()> {
-        for &(it, mean, _) in curve {
+        for &(it, mean, _) in curve.iter().filter(|c| self.kept(c.0, self.strides.0)) {
             self.rec.set_iteration(it);
             self.rec
                 .scalar(&Entities::summary_mean("comm_amplitude_ewma", unit), mean)?;
@@ -337,13 +382,19 @@ fn tensor_tabs(units: &[UnitKind], root: &str, title: &str) -> Tabs {
     )
 }
 
-fn series_view(title: &str, origin: String) -> ContainerLike {
-    TimeSeriesView::new(title).with_origin(origin).into()
+/// A time-series view of whole runs; per-run views (a series per unit and
+/// seed, 35 in a figure) hide their legend, whose entries would cover the
+/// curves (hovering a curve names it; colours are the units').
+fn series_view(props: &mut ViewProperties, title: &str, origin: String) -> ContainerLike {
+    let per_run = !origin.starts_with("/summary");
+    props.series(TimeSeriesView::new(title).with_origin(origin), !per_run)
 }
 
 /// The sweep's layout: notebook and mean curves, per-run curves, the
 /// communication metrics, then messages, protocols and (if any) scenes.
-fn blueprint(fig: &Figure, units: &[UnitKind]) -> Blueprint {
+fn blueprint(fig: &Figure, units: &[UnitKind]) -> Layout {
+    let mut props = ViewProperties::default();
+    let p = &mut props;
     let mut bottom: Vec<ContainerLike> = vec![
         tensor_tabs(
             units,
@@ -364,10 +415,11 @@ fn blueprint(fig: &Figure, units: &[UnitKind]) -> Blueprint {
             .collect();
         bottom.push(Tabs::new(views).into());
     }
-    Blueprint::new(Vertical::new([
+    let blueprint = Blueprint::new(Vertical::new([
         Horizontal::new([
             TextDocumentView::new("Notebook").with_origin("/notebook").into(),
             series_view(
+                p,
                 "Evaluation return, mean ± std over seeds",
                 "/summary/eval/return".into(),
             ),
@@ -375,24 +427,28 @@ fn blueprint(fig: &Figure, units: &[UnitKind]) -> Blueprint {
         .with_column_shares([1.0, 1.4])
         .into(),
         Horizontal::new([
-            series_view("Evaluation return per run", Entities::metric_root("eval_return")),
+            series_view(p, "Evaluation return per run", Entities::metric_root("eval_return")),
             series_view(
+                p,
                 "Communication amplitude mean |x| (EWMA), mean over seeds",
                 "/summary/comm/amplitude_ewma".into(),
             ),
-            series_view("TD loss per run", Entities::metric_root("train_loss")),
+            series_view(p, "TD loss per run", Entities::metric_root("train_loss")),
         ])
         .into(),
         Horizontal::new([
             series_view(
+                p,
                 "Message entropy H(m), bits, per run",
                 Entities::metric_root("message_entropy"),
             ),
             series_view(
+                p,
                 "Speaker consistency I(observation; m), bits, per run",
                 Entities::metric_root("speaker_consistency"),
             ),
             series_view(
+                p,
                 "Causal influence of a message on the action, bits, per run",
                 Entities::metric_root("causal_influence"),
             ),
@@ -400,7 +456,35 @@ fn blueprint(fig: &Figure, units: &[UnitKind]) -> Blueprint {
         .into(),
         Horizontal::new(bottom).into(),
     ]))
-    .with_auto_views(false)
+    .with_auto_views(false);
+    props.layout(blueprint)
+}
+
+/// A sweep recording's name and properties: the binary (and shard), the
+/// experiment, units, seeds and a hash of the figure's config.
+pub fn recording_info(fig: &Figure, sweep: &SweepArgs) -> RecordingInfo {
+    let name = if sweep.shard.is_whole() {
+        fig.binary.to_string()
+    } else {
+        format!("{} shard {}/{}", fig.binary, sweep.shard.index, sweep.shard.count)
+    };
+    let units: Vec<&str> = sweep.units.iter().map(|u| u.name()).collect();
+    let config = serde_json::to_string(fig).unwrap_or_default();
+    RecordingInfo {
+        name,
+        properties: vec![
+            ("binary", fig.binary.to_string()),
+            ("experiment", fig.experiment.to_string()),
+            ("task", fig.task.describe()),
+            ("units", units.join(",")),
+            ("seeds", sweep.seeds.to_string()),
+            ("base_seed", sweep.base_seed.to_string()),
+            (
+                "config_hash",
+                format!("{:016x}", crate::rng::derive_seed(0, &[&config])),
+            ),
+        ],
+    }
 }
 
 /// The figure's notebook page.
@@ -444,3 +528,22 @@ const READING_GUIDE: &str = "- **Communication amplitude**: mean |x| of the C-Ne
 - **Communication metrics** (Lowe et al. 2019), at every evaluation: message entropy H(m), speaker consistency I(observation; m), and the causal influence of one message on its receiver's greedy action (the message set by intervention to each observation's message in turn), all in bits.\n\
 - **Protocol**: for each input number (rows), how often each message (columns, bit 0 most significant) was sent at the end of training. The outcome table gives its message entropy and speaker consistency (final protocol) and the final-10% causal influence, mean over seeds.\n\
 - **Baselines**: `No comm.` (channel cut: the floor) and `Continuous` (sigmoid(x), no discretization: the ceiling) run through the same trainer.\n\n";
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn strides_keep_at_most_the_recorded_share_of_evaluations() {
+        // fig7: 100k iterations, every 100: 1,000 evaluations.
+        let s = stride(100_000, 100, RECORDED_POINTS);
+        assert_eq!(s, 400);
+        assert!(100_000 / s <= RECORDED_POINTS);
+        assert_eq!(stride(100_000, 100, RECORDED_MESSAGES), 1000);
+        // Short runs keep every evaluation.
+        assert_eq!(stride(2_000, 100, RECORDED_POINTS), 100);
+        // 1,001 evaluations: the stride rounds up, never keeping more.
+        let s = stride(100_100, 100, RECORDED_POINTS);
+        assert!(100_100 / s <= RECORDED_POINTS, "{s}");
+    }
+}

@@ -59,6 +59,9 @@ pub struct SweepArgs {
     /// Retrain runs that are already on disk (and replace results from another config) instead of resuming
     #[arg(long)]
     pub overwrite: bool,
+    /// Rerun's own options: watch the sweep live (`--connect`, `--spawn`, `--serve`) instead of writing a file
+    #[command(flatten)]
+    pub viewer: crate::record::ViewerArgs,
 }
 
 fn parse_shard(s: &str) -> std::result::Result<Shard, String> {
@@ -80,12 +83,14 @@ impl SweepArgs {
             no_recording: true,
             shard: Shard::WHOLE,
             overwrite: false,
+            viewer: Default::default(),
         }
     }
 
     /// Checks the values that clap cannot: at least one unit and seed, and a
     /// thread count no larger than the runs of the sweep (or [`MAX_THREADS`]).
     pub fn check(&self) -> Result<()> {
+        self.viewer.file(self.recording.as_deref())?;
         if self.seeds == 0 {
             return Err(DiscoError::invalid("seeds", 0, "must be at least 1"));
         }

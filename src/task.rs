@@ -75,6 +75,58 @@ pub trait Trainer: Send {
     fn protocol(&self, episodes: usize, rng: &mut Rng) -> Result<Protocol>;
     /// Writes the trained networks to `path` (JSON, atomically).
     fn save(&self, path: &Path) -> Result<()>;
+    /// Replaces the channel between senders and receivers (the `evaluate`
+    /// binary's `--flip-prob`/`--flip-bits`); checked against the message size.
+    fn set_channel(&mut self, _channel: crate::channel::Channel) -> Result<()> {
+        Err(crate::error::DiscoError::invalid(
+            "channel",
+            "given",
+            "this task's trainer cannot change its channel",
+        ))
+    }
+}
+
+/// Where a run's final evaluation drew its episodes from: the run's
+/// evaluation stream (seeded from its seed) at the word it had reached, so
+/// that a saved run's final evaluation can be replayed exactly (`evaluate
+/// --final`). Saved beside the networks as `<run>.final_eval.json`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FinalEvaluation {
+    /// The iteration it was made at (the run's last).
+    pub iteration: usize,
+    /// Its episodes.
+    pub episodes: usize,
+    /// The evaluation stream's seed.
+    pub stream_seed: u64,
+    /// The stream's ChaCha word position before it (decimal: JSON numbers stop at 2^53).
+    pub word_pos: String,
+    /// Its mean return, as the run record has it.
+    pub eval_return: f64,
+}
+
+impl FinalEvaluation {
+    /// The evaluation stream where the final evaluation began.
+    pub fn stream(&self) -> Result<Rng> {
+        let pos: u128 = self
+            .word_pos
+            .parse()
+            .map_err(|_| crate::error::DiscoError::invalid("word_pos", &self.word_pos, "not a stream position"))?;
+        let mut rng = rng_from_seed(self.stream_seed);
+        rng.set_word_pos(pos);
+        Ok(rng)
+    }
+}
+
+/// A trained run: its evaluation points, its trainer and where its final
+/// evaluation drew from.
+pub struct TrainedRun {
+    /// One point per evaluation.
+    pub points: Vec<EvalPoint>,
+    /// The trained networks.
+    pub trainer: Box<dyn Trainer>,
+    /// The final evaluation's stream.
+    pub final_eval: FinalEvaluation,
 }
 
 /// An environment with its message size and channel: what a figure trains on.
@@ -122,23 +174,40 @@ pub fn train_run(
     seed: u64,
     ewma_alpha: f64,
     mut on_eval: impl FnMut(&EvalPoint, &Evaluation) -> Result<()>,
-) -> Result<(Vec<EvalPoint>, Box<dyn Trainer>)> {
+) -> Result<TrainedRun> {
     let mut trainer = task.build(train, unit, seed)?;
-    let mut eval_rng = rng_from_seed(derive_seed(seed, &["eval"]));
+    let stream_seed = derive_seed(seed, &["eval"]);
+    let mut eval_rng = rng_from_seed(stream_seed);
+    let mut final_eval = None;
     let mut metric_rng = rng_from_seed(derive_seed(seed, &["metrics"]));
     let mut points = Vec::with_capacity(train.iterations / train.eval_every + 1);
     let mut window = TrainWindow::new(ewma_alpha);
     for it in 1..=train.iterations {
         trainer.train_iteration(&mut window)?;
         if it % train.eval_every == 0 || it == train.iterations {
+            let word_pos = eval_rng.get_word_pos();
             let ev = trainer.evaluate(train.eval_episodes, &mut eval_rng)?;
+            if it == train.iterations {
+                final_eval = Some(FinalEvaluation {
+                    iteration: it,
+                    episodes: train.eval_episodes,
+                    stream_seed,
+                    word_pos: word_pos.to_string(),
+                    eval_return: ev.mean_return,
+                });
+            }
             let comm = trainer.comm_metrics(&mut metric_rng)?;
             let p = window.point(it, ev.mean_return, ev.amplitude, f64::from(train.epsilon(it)), comm);
             on_eval(&p, &ev)?;
             points.push(p);
         }
     }
-    Ok((points, trainer))
+    let final_eval = final_eval.expect("the last iteration is always evaluated");
+    Ok(TrainedRun {
+        points,
+        trainer,
+        final_eval,
+    })
 }
 
 /// Reads a saved run from `path` (JSON): a missing file, or one that is not a

@@ -21,7 +21,7 @@ fn simple_cfg(iterations: usize) -> Checked<TrainConfig> {
 }
 
 fn points(setup: &MatrixSetup, cfg: &Checked<TrainConfig>, unit: UnitKind, seed: u64) -> Vec<EvalPoint> {
-    train_run(setup, cfg, unit, seed, 5e-5, |_, _| Ok(())).unwrap().0
+    train_run(setup, cfg, unit, seed, 5e-5, |_, _| Ok(())).unwrap().points
 }
 
 /// The final-10% mean of a run, as Table 4 computes it.

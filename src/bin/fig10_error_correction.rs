@@ -8,12 +8,12 @@
 //! each message copy corrupted with probability 1/2 by one flipped bit (in training and evaluation); (5 units + 2 baselines) x 5 seeds x 50k iterations, in parallel over the cores;
 //! `--quick` runs 10k iterations x 2 seeds in about a minute. The README's "Results" has our numbers.
 //!
-//! `cargo run --release --bin fig10_error_correction`, then `rerun recordings/fig10_error_correction.rrd`;
-//! `cargo run --release --bin table4` summarises every table in `analysis/data/`.
+//! `cargo run --bin fig10_error_correction`, then `rerun recordings/fig10_error_correction.rrd`;
+//! `cargo run --bin table4` summarises every table in `analysis/data/`.
 
 use clap::Parser;
-use disco::channel::Channel;
 use disco::config::TrainArgs;
+use disco::dial::MatrixArgs;
 use std::sync::Arc;
 
 use disco::experiment::{print_outcome, run_sweep};
@@ -31,29 +31,16 @@ struct Args {
     sweep: SweepArgs,
     #[command(flatten)]
     train: TrainArgs,
-    /// Bits per message [default: 3]
-    #[arg(long)]
-    bits: Option<usize>,
-    /// Probability that a message copy is corrupted [default: 0.5]
-    #[arg(long)]
-    flip_prob: Option<f64>,
-    /// Bits flipped per corruption [default: 1]
-    #[arg(long)]
-    flip_bits: Option<usize>,
+    /// The game: agents, numbers, bits and the channel's bit flips
+    #[command(flatten)]
+    game: MatrixArgs,
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
     // Config: the experiment, the shared trainer defaults with this figure's
     // budget, then the user's flags.
     let mut sweep = args.sweep.clone();
-    let mut setup = registry::ERROR_CORRECTION;
-    if let Some(b) = args.bits {
-        setup.bits = b;
-    }
-    if let Channel::BitFlip { p, k } = &mut setup.channel {
-        *p = args.flip_prob.unwrap_or(*p);
-        *k = args.flip_bits.unwrap_or(*k);
-    }
+    let setup = args.game.apply(registry::ERROR_CORRECTION)?;
     let fig = Experiment::ErrorCorrection.figure(Arc::new(setup), &mut sweep, &args.train)?;
 
     // Training, recording and tables: every (unit, seed) run in parallel.
@@ -65,5 +52,8 @@ fn run(args: Args) -> anyhow::Result<()> {
 
 fn main() -> anyhow::Result<()> {
     disco::cli::init();
-    run(Args::parse())
+    run(Args::parse())?;
+    // With --serve, the web viewer stays up until Ctrl-C.
+    disco::record::keep_serving();
+    Ok(())
 }

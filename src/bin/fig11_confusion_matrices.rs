@@ -12,7 +12,7 @@
 //! (`analysis/data/networks/fig10_error_correction/<unit>-seed<k>.json`), or
 //! trains its own runs when they are missing.
 //!
-//! `cargo run --release --bin fig11_confusion_matrices`, then
+//! `cargo run --bin fig11_confusion_matrices`, then
 //! `rerun recordings/fig11_confusion_matrices.rrd`.
 
 use std::path::PathBuf;
@@ -47,12 +47,15 @@ struct Args {
     recording: Option<PathBuf>,
     #[command(flatten)]
     train: TrainArgs,
+    /// Rerun's own options: send the protocols to a viewer instead of a file
+    #[command(flatten)]
+    viewer: disco::record::ViewerArgs,
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
     let recording = args
-        .recording
-        .clone()
+        .viewer
+        .file(args.recording.as_deref())?
         .unwrap_or_else(|| disco::record::default_path("fig11_confusion_matrices"));
     let summary = confusion_matrices(&ProtocolArgs {
         units: args.units,
@@ -62,6 +65,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         out_dir: args.out_dir.clone(),
         recording: Some(recording.clone()),
         train: args.train,
+        viewer: args.viewer.clone(),
     })?;
     print!("{summary}");
     println!("written: {}", args.out_dir.join("fig11_protocols.md").display());
@@ -72,11 +76,16 @@ fn run(args: Args) -> anyhow::Result<()> {
             .join("fig11_confusion_matrices.png")
             .display()
     );
-    println!("recording: {}", recording.display());
+    if args.viewer.live().is_none() {
+        println!("recording: {}", recording.display());
+    }
     Ok(())
 }
 
 fn main() -> anyhow::Result<()> {
     disco::cli::init();
-    run(Args::parse())
+    run(Args::parse())?;
+    // With --serve, the web viewer stays up until Ctrl-C.
+    disco::record::keep_serving();
+    Ok(())
 }

@@ -4,7 +4,7 @@
 //! Expected (sigma = 2, tau = 1, 10 bins of [0, 1]): in training, a Bernoulli(Phi(x / 2)) sample: 52% at +-0.1, 84% at +-2; in evaluation, H(x) exactly.
 //! Runs in well under a second.
 //!
-//! `cargo run --release --bin fig4_st_dru_response`, then `rerun recordings/fig4_st_dru_response.rrd`.
+//! `cargo run --bin fig4_st_dru_response`, then `rerun recordings/fig4_st_dru_response.rrd`.
 
 use clap::Parser;
 use disco::response::{run_figure, ResponseArgs};
@@ -26,5 +26,8 @@ fn run(args: Args) -> anyhow::Result<()> {
 
 fn main() -> anyhow::Result<()> {
     disco::cli::init();
-    run(Args::parse())
+    run(Args::parse())?;
+    // With --serve, the web viewer stays up until Ctrl-C.
+    disco::record::keep_serving();
+    Ok(())
 }

@@ -4,7 +4,7 @@
 //! Expected (sigma = 2, tau = 1, 10 bins of [0, 1]): a Bernoulli(sigmoid(x)) sample in both modes: 52.5% at +-0.1, 88% at +-2.
 //! Runs in well under a second.
 //!
-//! `cargo run --release --bin fig5_st_gs_response`, then `rerun recordings/fig5_st_gs_response.rrd`.
+//! `cargo run --bin fig5_st_gs_response`, then `rerun recordings/fig5_st_gs_response.rrd`.
 
 use clap::Parser;
 use disco::response::{run_figure, ResponseArgs};
@@ -26,5 +26,8 @@ fn run(args: Args) -> anyhow::Result<()> {
 
 fn main() -> anyhow::Result<()> {
     disco::cli::init();
-    run(Args::parse())
+    run(Args::parse())?;
+    // With --serve, the web viewer stays up until Ctrl-C.
+    disco::record::keep_serving();
+    Ok(())
 }

@@ -7,11 +7,12 @@
 //! a perfect channel; (5 units + 2 baselines) x 5 seeds x 80k iterations, in parallel over the cores;
 //! `--quick` runs 20k iterations x 2 seeds in about a minute. The README's "Results" has our numbers.
 //!
-//! `cargo run --release --bin fig6_simple_matrix`, then `rerun recordings/fig6_simple_matrix.rrd`;
-//! `cargo run --release --bin table4` summarises every table in `analysis/data/`.
+//! `cargo run --bin fig6_simple_matrix`, then `rerun recordings/fig6_simple_matrix.rrd`;
+//! `cargo run --bin table4` summarises every table in `analysis/data/`.
 
 use clap::Parser;
 use disco::config::TrainArgs;
+use disco::dial::MatrixArgs;
 use std::sync::Arc;
 
 use disco::experiment::{print_outcome, run_sweep};
@@ -29,19 +30,16 @@ struct Args {
     sweep: SweepArgs,
     #[command(flatten)]
     train: TrainArgs,
-    /// Bits per message [default: the paper's]
-    #[arg(long)]
-    bits: Option<usize>,
+    /// The game: agents, numbers, bits and the channel's bit flips
+    #[command(flatten)]
+    game: MatrixArgs,
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
     // Config: the experiment, the shared trainer defaults with this figure's
     // budget, then the user's flags.
     let mut sweep = args.sweep.clone();
-    let mut setup = registry::SIMPLE_MATRIX;
-    if let Some(b) = args.bits {
-        setup.bits = b;
-    }
+    let setup = args.game.apply(registry::SIMPLE_MATRIX)?;
     let fig = Experiment::SimpleMatrix.figure(Arc::new(setup), &mut sweep, &args.train)?;
 
     // Training, recording and tables: every (unit, seed) run in parallel.
@@ -53,5 +51,8 @@ fn run(args: Args) -> anyhow::Result<()> {
 
 fn main() -> anyhow::Result<()> {
     disco::cli::init();
-    run(Args::parse())
+    run(Args::parse())?;
+    // With --serve, the web viewer stays up until Ctrl-C.
+    disco::record::keep_serving();
+    Ok(())
 }

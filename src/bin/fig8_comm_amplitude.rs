@@ -8,7 +8,7 @@
 //! `comm_amplitude_ewma` column); otherwise runs the Complex Matrix sweep first,
 //! with the same flags as `fig7_complex_matrix`.
 //!
-//! `cargo run --release --bin fig8_comm_amplitude`, then
+//! `cargo run --bin fig8_comm_amplitude`, then
 //! `rerun recordings/fig8_comm_amplitude.rrd`.
 
 use clap::Parser;
@@ -48,20 +48,24 @@ fn run(args: Args) -> anyhow::Result<()> {
         run_sweep(&fig, &sweep)?;
     }
 
-    let path = args
-        .sweep
-        .recording
-        .clone()
+    let viewer = &args.sweep.viewer;
+    let path = viewer
+        .file(args.sweep.recording.as_deref())?
         .unwrap_or_else(|| disco::record::default_path("fig8_comm_amplitude"));
     let figures = args.sweep.out_dir.join("figures");
-    let outcome = comm_amplitude(&table, Some(&path), &figures)?;
+    let outcome = comm_amplitude(&table, Some((viewer, &path)), &figures)?;
     print!("{outcome}");
-    println!("recording: {}", path.display());
+    if viewer.live().is_none() {
+        println!("recording: {}", path.display());
+    }
     println!("figure: {}", figures.join("fig8_comm_amplitude.png").display());
     Ok(())
 }
 
 fn main() -> anyhow::Result<()> {
     disco::cli::init();
-    run(Args::parse())
+    run(Args::parse())?;
+    // With --serve, the web viewer stays up until Ctrl-C.
+    disco::record::keep_serving();
+    Ok(())
 }

@@ -12,7 +12,7 @@
 //! update each), 10 evaluation episodes every 50 iterations. The recording draws
 //! the listener's path in evaluation episodes.
 //!
-//! `cargo run --release --bin fig9_speaker_listener`, then
+//! `cargo run --bin fig9_speaker_listener`, then
 //! `rerun recordings/fig9_speaker_listener.rrd`.
 
 use clap::Parser;
@@ -65,5 +65,8 @@ fn run(args: Args) -> anyhow::Result<()> {
 
 fn main() -> anyhow::Result<()> {
     disco::cli::init();
-    run(Args::parse())
+    run(Args::parse())?;
+    // With --serve, the web viewer stays up until Ctrl-C.
+    disco::record::keep_serving();
+    Ok(())
 }

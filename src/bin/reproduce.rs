@@ -16,7 +16,7 @@
 //! Expect (README "Results"): about 19 minutes on 2 cores at the paper's
 //! budgets (5 seeds x 7 units x 4 experiments); `--quick` in about 90 seconds.
 //!
-//! `cargo run --release --bin reproduce`
+//! `cargo run --bin reproduce`
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -76,6 +76,7 @@ fn responses(args: &Args) -> anyhow::Result<()> {
         let mut response = ResponseArgs::defaults();
         // (A response figure always records: it is its only output besides the table.)
         response.recording = Some(args.recordings_dir.join(format!("{binary}.rrd")));
+        response.viewer = args.sweep.viewer.clone();
         response.out_dir = args.sweep.out_dir.clone();
         run_figure(&fig, &response).with_context(|| format!("drawing {binary}"))?;
     }
@@ -92,7 +93,10 @@ fn configure(args: &Args) -> anyhow::Result<Vec<(Experiment, Figure, SweepArgs)>
             let fig = e
                 .figure(e.task(), &mut sweep, &args.train)
                 .with_context(|| format!("configuring {}", e.entry().binary))?;
-            sweep.recording = rec_path(args, fig.binary);
+            if args.sweep.viewer.live().is_none() {
+                // (Live, every figure's recording goes to the viewer.)
+                sweep.recording = rec_path(args, fig.binary);
+            }
             sweep
                 .check()
                 .with_context(|| format!("configuring {}", e.entry().binary))?;
@@ -135,7 +139,8 @@ fn derived_figures(args: &Args, complete: &[Experiment]) -> anyhow::Result<()> {
         let binary = Experiment::ComplexMatrix.entry().binary;
         let table = out.join("data").join(format!("{binary}.csv"));
         let rec = rec_path(args, "fig8_comm_amplitude");
-        let md = comm_amplitude(&table, rec.as_deref(), &out.join("figures")).context("drawing Figure 8")?;
+        let rec = rec.as_deref().map(|p| (&args.sweep.viewer, p));
+        let md = comm_amplitude(&table, rec, &out.join("figures")).context("drawing Figure 8")?;
         println!("\n== Figure 8: communication amplitude\n{md}");
     }
     if complete.contains(&Experiment::ErrorCorrection) {
@@ -147,6 +152,7 @@ fn derived_figures(args: &Args, complete: &[Experiment]) -> anyhow::Result<()> {
             out_dir: out.clone(),
             recording: rec_path(args, "fig11_confusion_matrices"),
             train: args.train.clone(),
+            viewer: args.sweep.viewer.clone(),
         })
         .context("drawing Figure 11")?;
         println!("\n== Figure 11: protocols of the error-correction game\n{summary}");
@@ -184,8 +190,10 @@ fn write_table4(args: &Args, complete: &[Experiment]) -> anyhow::Result<()> {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    if args.sweep.recording.is_some() {
-        anyhow::bail!("--recording names one file; reproduce writes one recording per figure: use --recordings-dir");
+    if args.sweep.recording.is_some() || args.sweep.viewer.save.is_some() {
+        anyhow::bail!(
+            "--recording/--save name one file; reproduce writes one recording per figure: use --recordings-dir"
+        );
     }
     if args.experiments.is_empty() {
         anyhow::bail!("--experiments: name at least one experiment");
@@ -211,5 +219,8 @@ fn run(args: Args) -> anyhow::Result<()> {
 
 fn main() -> anyhow::Result<()> {
     disco::cli::init();
-    run(Args::parse())
+    run(Args::parse())?;
+    // With --serve, the web viewer stays up until Ctrl-C.
+    disco::record::keep_serving();
+    Ok(())
 }

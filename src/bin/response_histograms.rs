@@ -1,7 +1,7 @@
 //! Response histograms for any unit, including the STE, which the paper describes
 //! but does not plot (its training output is H(x), like the DRU in evaluation).
 //!
-//! `cargo run --release --bin response_histograms -- --unit ste`, then
+//! `cargo run --bin response_histograms -- --unit ste`, then
 //! `rerun recordings/response_ste.rrd`.
 
 use clap::Parser;
@@ -42,5 +42,8 @@ fn run(args: Args) -> anyhow::Result<()> {
 
 fn main() -> anyhow::Result<()> {
     disco::cli::init();
-    run(Args::parse())
+    run(Args::parse())?;
+    // With --serve, the web viewer stays up until Ctrl-C.
+    disco::record::keep_serving();
+    Ok(())
 }

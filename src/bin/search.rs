@@ -15,7 +15,7 @@
 //!
 //! Nothing is tuned per unit: a config applies to all of them. The README's
 //! "What the claims depend on" has the study we ran and its commands, e.g.
-//! `cargo run --release --bin search -- --experiment complex_matrix --space analysis/search/complex_matrix.json --iterations 30000 --seeds 3`.
+//! `cargo run --bin search -- --experiment complex_matrix --space analysis/search/complex_matrix.json --iterations 30000 --seeds 3`.
 
 use std::path::PathBuf;
 
@@ -301,7 +301,9 @@ fn heatmap(e: Experiment, units: &[UnitKind], outcomes: &[Outcome], png: &std::p
             ),
             values: scaled,
             x_label: "unit".into(),
-            y_label: "config # - 1".into(),
+            y_label: "config #".into(),
+            x_ticks: units.iter().map(|u| u.label().to_string()).collect(),
+            y_ticks: (1..=values.nrows()).map(|i| i.to_string()).collect(),
         }],
         1,
     )?;
@@ -310,5 +312,8 @@ fn heatmap(e: Experiment, units: &[UnitKind], outcomes: &[Outcome], png: &std::p
 
 fn main() -> anyhow::Result<()> {
     disco::cli::init();
-    run(Args::parse())
+    run(Args::parse())?;
+    // With --serve, the web viewer stays up until Ctrl-C.
+    disco::record::keep_serving();
+    Ok(())
 }

@@ -9,7 +9,7 @@
 //! and the final communication metrics; then judges the paper's claims on the
 //! same runs (`disco::claims`) and writes `analysis/claims.md`.
 //!
-//! `cargo run --release --bin table4`
+//! `cargo run --bin table4`
 
 use std::path::PathBuf;
 

@@ -32,6 +32,59 @@ pub struct MatrixSetup {
     pub channel: Channel,
 }
 
+/// A Matrix game from the command line: each flag replaces the experiment's
+/// value (every Matrix binary takes them), so a new configuration needs no
+/// code. The result is checked as the paper's setups are: enough messages for
+/// the numbers, a valid channel.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct MatrixArgs {
+    /// N, the number of agents [default: the experiment's]
+    #[arg(long)]
+    pub agents: Option<usize>,
+    /// M, the numbers each agent can get [default: the experiment's]
+    #[arg(long)]
+    pub numbers: Option<usize>,
+    /// Bits per message (2^bits must be at least M) [default: the experiment's]
+    #[arg(long)]
+    pub bits: Option<usize>,
+    /// Probability that a message copy is corrupted by bit flips, in [0, 1] (a perfect channel becomes a bit-flip one) [default: the experiment's]
+    #[arg(long)]
+    pub flip_prob: Option<f64>,
+    /// Bits flipped per corruption, 1..=bits [default: the experiment's, or 1]
+    #[arg(long)]
+    pub flip_bits: Option<usize>,
+}
+
+impl MatrixArgs {
+    /// `base` with the flags given, checked.
+    pub fn apply(&self, base: MatrixSetup) -> Result<MatrixSetup> {
+        let mut setup = base;
+        setup.agents = self.agents.unwrap_or(setup.agents);
+        setup.numbers = self.numbers.unwrap_or(setup.numbers);
+        setup.bits = self.bits.unwrap_or(setup.bits);
+        match (&mut setup.channel, self.flip_prob, self.flip_bits) {
+            (Channel::BitFlip { p, k }, prob, flips) => {
+                *p = prob.unwrap_or(*p);
+                *k = flips.unwrap_or(*k);
+            }
+            (Channel::Identity, Some(p), k) => setup.channel = Channel::BitFlip { p, k: k.unwrap_or(1) },
+            (Channel::Identity, None, Some(k)) => {
+                return Err(DiscoError::invalid(
+                    "flip-bits",
+                    k,
+                    "this experiment's channel is perfect: give --flip-prob too",
+                ))
+            }
+            (Channel::Identity | Channel::Cut, None, None) => {}
+            (Channel::Cut, ..) => {
+                return Err(DiscoError::invalid("flip-prob", "given", "the channel is cut"));
+            }
+        }
+        setup.check()?;
+        Ok(setup)
+    }
+}
+
 /// Largest message size we accept (2^16 distinct messages).
 pub const MAX_BITS: usize = 16;
 
@@ -86,6 +139,8 @@ pub struct Played {
     pub sent: Array2<f32>,
     /// The messages received, one row per (episode, receiver): its N - 1 slots.
     pub received: Array2<f32>,
+    /// The greedy answers, one per (episode, agent) row.
+    pub actions: Vec<usize>,
 }
 
 impl Played {
@@ -625,6 +680,7 @@ impl MatrixTrainer {
             numbers,
             sent: m,
             received,
+            actions,
         }
     }
 
@@ -821,6 +877,14 @@ impl Trainer for MatrixTrainer {
 
     fn save(&self, path: &std::path::Path) -> Result<()> {
         crate::tables::write_json(path, &self.to_saved())
+    }
+
+    /// The no-communication baseline's channel stays cut.
+    fn set_channel(&mut self, channel: Channel) -> Result<()> {
+        let channel = self.unit.kind().channel(channel);
+        channel.check(self.setup.bits)?;
+        self.setup.channel = channel;
+        Ok(())
     }
 }
 
@@ -1140,7 +1204,9 @@ mod tests {
         }
         .checked()
         .unwrap();
-        let (_, trainer) = crate::task::train_run(&setup, &cfg, UnitKind::StGs, 4, 5e-5, |_, _| Ok(())).unwrap();
+        let trainer = crate::task::train_run(&setup, &cfg, UnitKind::StGs, 4, 5e-5, |_, _| Ok(()))
+            .unwrap()
+            .trainer;
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("run.json");
         trainer.save(&path).unwrap();

@@ -19,7 +19,7 @@
 //! new priorities |TD| + 1e-6), double-Q targets, the Huber loss and the
 //! target networks copied every `target_update_every` timesteps.
 
-use ndarray::Array2;
+use ndarray::{Array2, ArrayView2};
 use rand::Rng as _;
 use serde::{Deserialize, Serialize};
 
@@ -30,11 +30,11 @@ use crate::dqn::{bootstrap_value, Regime, ReplaySampler, TargetSchedule, TargetU
 use crate::env::{Integration, SpeakerListener, EPISODE_STEPS, LISTENER_ACTIONS, LISTENER_OBS, SPEAKER_OBS};
 use crate::error::{DiscoError, Result};
 use crate::metrics::CommMetrics;
-use crate::nn::{InputSpec, Net, NetSpec, Obs};
+use crate::nn::{InputSpec, Net, NetCache, NetSpec, Obs, ObsRef};
 use crate::rng::{derive_seed, rng_from_seed, Rng};
 use crate::task::{Evaluation, Protocol, Scene, Task, TrainWindow, Trainer};
 
-use super::agent::{amplitude, greedy, send_backward, send_train, Learner};
+use super::agent::{amplitude, greedy, send_backward_in, send_train, send_train_in, Learner, MessageCache};
 use super::matrix::{message_index, MAX_BITS};
 
 /// The environment and message side of a speaker-listener experiment.
@@ -169,6 +169,8 @@ pub struct SlTrainer {
     targets: TargetSchedule,
     episode_return: f64,
     finished_returns: Vec<f64>,
+    /// The update's buffers (both networks' caches, the message path), reused.
+    work: (NetCache, NetCache, MessageCache),
 }
 
 impl std::fmt::Debug for SlTrainer {
@@ -234,6 +236,7 @@ impl SlTrainer {
             iteration: 0,
             episode_return: 0.0,
             finished_returns: Vec::new(),
+            work: Default::default(),
         })
     }
 
@@ -311,17 +314,20 @@ impl SlTrainer {
             .double_q
             .then(|| next_q(path, (&self.c.net, &self.a.net), &s2, &l2, &mut self.rng));
         // Online: messages recomputed from the stored speaker observations.
-        let (x, c_cache) = self.c.net.forward(Obs::Dense(s), None);
-        let amp = amplitude(&x);
-        let (m, m_cache) = send_train(
+        let (c_cache, a_cache, msg) = &mut self.work;
+        let x = self.c.net.forward_in(ObsRef::Dense(s.view()), None, c_cache);
+        let amp = amplitude(x);
+        let route = |m: ArrayView2<f32>, out: &mut Array2<f32>| *out = m.to_owned();
+        let m = send_train_in(
             &self.unit,
             &self.setup.channel,
             x.view(),
             bits,
-            |m| m.to_owned(),
+            route,
             &mut self.rng,
+            msg,
         );
-        let (q, a_cache) = self.a.net.forward(Obs::Dense(l), Some(m));
+        let q = self.a.net.forward_in(ObsRef::Dense(l.view()), Some(m.view()), a_cache);
         let mut dq = Array2::zeros(q.raw_dim());
         let mut loss = 0.0f64;
         let mut td_abs = Vec::with_capacity(b);
@@ -344,10 +350,11 @@ impl SlTrainer {
         let dm = self
             .a
             .net
-            .backward(&a_cache, dq.view(), &mut self.a.grad, true)
+            .backward_in(a_cache, dq.view(), &mut self.a.grad, true)
             .expect("the A-Net has a message input");
-        let dx = send_backward(&self.unit, &self.setup.channel, &m_cache, dm.view(), |d| d.to_owned());
-        self.c.net.backward(&c_cache, dx.view(), &mut self.c.grad, false);
+        let unroute = |d: ArrayView2<f32>, out: &mut Array2<f32>| *out = d.to_owned();
+        let dx = send_backward_in(&self.unit, &self.setup.channel, msg, dm.view(), unroute);
+        self.c.net.backward_in(c_cache, dx.view(), &mut self.c.grad, false);
         (loss / b as f64, amp)
     }
 
@@ -509,6 +516,11 @@ pub struct SavedSlRun {
 }
 
 impl SlTrainer {
+    /// Its message size, channel and physics.
+    pub fn setup(&self) -> &SlSetup {
+        &self.setup
+    }
+
     /// Loads a run saved by [`Trainer::save`]; a missing, corrupt or
     /// ill-shaped file is a clear error naming it.
     pub fn load(path: &std::path::Path) -> Result<Self> {
@@ -588,6 +600,14 @@ impl Trainer for SlTrainer {
                 listener: self.a.net.to_saved(),
             },
         )
+    }
+
+    /// The no-communication baseline's channel stays cut.
+    fn set_channel(&mut self, channel: Channel) -> Result<()> {
+        let channel = self.unit.kind().channel(channel);
+        channel.check(self.setup.bits)?;
+        self.setup.channel = channel;
+        Ok(())
     }
 }
 

@@ -278,6 +278,14 @@ impl Trainer for SwitchTrainer {
             },
         )
     }
+
+    /// The no-communication baseline's channel stays cut.
+    fn set_channel(&mut self, channel: Channel) -> Result<()> {
+        let channel = self.unit.kind().channel(channel);
+        channel.check(self.setup.bits)?;
+        self.setup.channel = channel;
+        Ok(())
+    }
 }
 
 impl Task for SwitchSetup {
