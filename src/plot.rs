@@ -106,6 +106,12 @@ fn tick(ticks: &[String], i: usize) -> String {
     ticks.get(i).cloned().unwrap_or_else(|| i.to_string())
 }
 
+/// The last value of a segmented axis of `n` cells (plotters' integer ranges
+/// include their end: `0..n - 1` makes `n` segments).
+fn last(n: usize) -> u32 {
+    n.saturating_sub(1) as u32
+}
+
 /// Most tick labels per heat-map axis (a 256-column protocol gets every 32nd).
 const MAX_TICKS: usize = 16;
 
@@ -339,7 +345,7 @@ pub fn heatmaps_png(path: &Path, title: &str, panels: &[HeatPanel], cols: usize)
         // Segmented axes put each label at its cell's centre; rows run top
         // to bottom, so row i is drawn in segment r - 1 - i.
         let mut chart = panel_builder(area, &p.title)
-            .build_cartesian_2d((0..c as u32).into_segmented(), (0..r as u32).into_segmented())
+            .build_cartesian_2d((0..last(c)).into_segmented(), (0..last(r)).into_segmented())
             .map_err(plot_err)?;
         let x_name = |v: &SegmentValue<u32>| match *v {
             SegmentValue::CenterOf(j) if (j as usize) < c => tick(&p.x_ticks, j as usize),
@@ -367,9 +373,17 @@ pub fn heatmaps_png(path: &Path, title: &str, panels: &[HeatPanel], cols: usize)
                 let shade = |from: f64, to: f64| (from + (to - from) * t).round() as u8;
                 let color = RGBColor(shade(255.0, 8.0), shade(255.0, 48.0), shade(255.0, 107.0));
                 let (x, y) = (j as u32, (r - 1 - i) as u32);
+                // A cell's far edge is the next segment's start, or the axis' end.
+                let edge = |v: u32, n: usize| {
+                    if v + 1 >= n as u32 {
+                        SegmentValue::Last
+                    } else {
+                        SegmentValue::Exact(v + 1)
+                    }
+                };
                 let corners = [
-                    (SegmentValue::Exact(x), SegmentValue::Exact(y + 1)),
-                    (SegmentValue::Exact(x + 1), SegmentValue::Exact(y)),
+                    (SegmentValue::Exact(x), edge(y, r)),
+                    (edge(x, c), SegmentValue::Exact(y)),
                 ];
                 Rectangle::new(corners, color.filled())
             }))
