@@ -506,6 +506,19 @@ impl UnitKind {
         }
     }
 
+    /// Its colour's name, for legends written in words (the recordings' notebooks).
+    pub fn color_name(self) -> &'static str {
+        match self {
+            UnitKind::Dru => "blue",
+            UnitKind::Ste => "orange",
+            UnitKind::Gs => "green",
+            UnitKind::StDru => "red",
+            UnitKind::StGs => "purple",
+            UnitKind::NoComm => "grey",
+            UnitKind::Continuous => "black",
+        }
+    }
+
     /// Builds the unit with checked parameters.
     pub fn build(self, params: UnitParams) -> Result<DiscretizationUnit> {
         params.check()?;

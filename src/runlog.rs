@@ -382,12 +382,15 @@ fn tensor_tabs(units: &[UnitKind], root: &str, title: &str) -> Tabs {
     )
 }
 
-/// A time-series view of whole runs; per-run views (a series per unit and
-/// seed, 35 in a figure) hide their legend, whose entries would cover the
-/// curves (hovering a curve names it; colours are the units').
+/// A time-series view of whole runs; views of many series (per run: one per
+/// unit and seed, 35 in a figure; mean ± std: 21) hide their legend, whose
+/// entries would cover the curves (hovering a curve names it; the notebook
+/// names each unit's colour).
 fn series_view(props: &mut ViewProperties, title: &str, origin: String) -> ContainerLike {
-    let per_run = !origin.starts_with("/summary");
-    props.series(TimeSeriesView::new(title).with_origin(origin), !per_run)
+    // Only the amplitude's one curve per unit keeps a legend (7 entries); the
+    // return's mean ± std is 21 series, its colours named in the notebook.
+    let legend = origin == "/summary/comm/amplitude_ewma";
+    props.series(TimeSeriesView::new(title).with_origin(origin), legend)
 }
 
 /// The sweep's layout: notebook and mean curves, per-run curves, the
@@ -503,6 +506,15 @@ fn notebook(fig: &Figure, sweep: &SweepArgs, jobs: &[Job], outcome: Option<&str>
         "\n## How to read this recording\n\n- **Evaluation return**: greedy actions, units in evaluation mode, every \
          {} iterations over {} episodes. The top-right view is the mean over seeds (thick) with mean ± std (thin).\n",
         fig.train.eval_every, fig.train.eval_episodes
+    ));
+    s.push_str(&format!(
+        "- **Colours** (every view; hover a curve for its unit and seed): {}.\n",
+        sweep
+            .units
+            .iter()
+            .map(|u| format!("{} {}", u.label(), u.color_name()))
+            .collect::<Vec<_>>()
+            .join(", ")
     ));
     s.push_str(READING_GUIDE);
     s.push_str(&format!(
