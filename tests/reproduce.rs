@@ -71,7 +71,11 @@ fn files(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
         if p.is_dir() {
             out.extend(files(&p));
         } else {
-            let bytes = fs::read(&p).unwrap();
+            // (While a sweep runs, a temporary can be renamed between the
+            // listing and the read: it is not a result yet.)
+            let Ok(bytes) = fs::read(&p) else {
+                continue;
+            };
             out.push((p, bytes));
         }
     }
