@@ -191,6 +191,21 @@ impl ResponseArgs {
     }
 }
 
+/// A response figure's recording name and properties.
+fn recording_info(fig: &ResponseFigure, args: &ResponseArgs) -> RecordingInfo {
+    RecordingInfo {
+        name: fig.binary.to_string(),
+        properties: vec![
+            ("binary", fig.binary.to_string()),
+            ("unit", fig.unit.name().to_string()),
+            ("draws", args.draws.to_string()),
+            ("sigma", args.sigma.to_string()),
+            ("tau", args.tau.to_string()),
+            ("seed", args.seed.to_string()),
+        ],
+    }
+}
+
 /// Draws, prints, records and writes one response figure; returns the histograms.
 pub fn run_figure(fig: &ResponseFigure, args: &ResponseArgs) -> Result<Vec<Histogram>> {
     let params = UnitParams {
@@ -203,18 +218,7 @@ pub fn run_figure(fig: &ResponseFigure, args: &ResponseArgs) -> Result<Vec<Histo
         .viewer
         .file(args.recording.as_deref())?
         .unwrap_or_else(|| crate::record::default_path(fig.binary));
-    let info = RecordingInfo {
-        name: fig.binary.to_string(),
-        properties: vec![
-            ("binary", fig.binary.to_string()),
-            ("unit", fig.unit.name().to_string()),
-            ("draws", args.draws.to_string()),
-            ("sigma", args.sigma.to_string()),
-            ("tau", args.tau.to_string()),
-            ("seed", args.seed.to_string()),
-        ],
-    };
-    let rec = Recorder::open(&args.viewer, &path, &info, blueprint())?;
+    let rec = Recorder::open(&args.viewer, &path, &recording_info(fig, args), blueprint())?;
     log(&rec, fig.unit, &hists)?;
     let words = if fig.paper_words.is_empty() {
         "The paper describes this unit but does not plot it.".to_string()
