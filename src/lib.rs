@@ -25,14 +25,17 @@
 //! | [`experiment`] | the sweep driver, in stages: plan, look up, train what is missing, commit, log, summarise |
 //! | [`results`] | finished runs on disk: records, resume, shards |
 //! | [`runlog`] | every Rerun entity path, the sweep's blueprint, notebook and logging |
-//! | [`record`] | the Rerun recording file: timelines, helpers |
+//! | [`record`] | the Rerun recording: a file or live through Rerun's own options, its name and properties, the blueprint with view properties, timelines, helpers |
 //! | [`metrics`] | communication metrics: message entropy, speaker consistency, causal influence |
 //! | [`tables`] | result tables on disk: the tidy frame, atomic CSV and JSON writes, checked reads |
 //! | [`analysis`] | every summary of the tables (polars): Table 4, curves over seeds, IQM and bootstrap confidence intervals |
+//! | [`seeds`] | per-seed outcomes beside Table 4: working protocols with Wilson intervals, the probability of improvement, the marl-eval export |
 //! | [`claims`] | the paper's eight claims and the authors' later finding, each judged by a written rule from the result tables |
 //! | [`figures`] | the figures' pictures, and figures made from other figures' results (Figs. 8 and 11) |
 //! | [`plot`] | PNG figures (plotters) |
 //! | [`response`] | the units' response histograms (Figs. 2-5) |
+//! | [`saved`] | a saved run of any task, and where its final evaluation drew from |
+//! | [`evaluate`](mod@evaluate) | what the `evaluate` binary reports and records of a saved run |
 //! | [`rng`] | the one seeded RNG type and per-run seed derivation |
 //! | [`cli`] | what every binary does before its work |
 //! | [`error`] | the typed errors |
@@ -66,6 +69,7 @@ pub mod runlog;
 pub mod saved;
 pub mod schema;
 pub mod search;
+pub mod seeds;
 pub mod sweep;
 pub mod tables;
 pub mod task;

@@ -96,6 +96,35 @@ fn union_of_shards_equals_the_whole() {
     run_ok(&small(&whole, 300, &[]));
     let want = table_rows(&whole);
     assert!(want.contains("| simple_matrix | ste |") && want.contains("| error_correction | no-comm |"));
+    // The per-seed outcomes and comparisons beside Table 4.
+    let doc = fs::read_to_string(whole.join("table4.md")).unwrap();
+    assert!(
+        doc.contains("## Per-seed outcomes") && doc.contains("### error_correction"),
+        "{doc}"
+    );
+    // Every run in marl-eval's layout: 6 evaluations (300 iterations, every 50),
+    // the final-10% score (here the last evaluation alone) as the absolute metric.
+    let export: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(whole.join("marl_eval.json")).unwrap()).unwrap();
+    for experiment in ["simple_matrix", "error_correction"] {
+        for unit in ["ste", "no-comm"] {
+            for seed in 0..2 {
+                let run = &export["disco"][experiment][unit][format!("run_{seed}")];
+                let steps: Vec<&serde_json::Value> = (0..6).map(|k| &run[format!("step_{k}")]).collect();
+                assert!(
+                    steps.iter().all(|s| s["episode_return"].is_array()),
+                    "{experiment} {unit} {seed}: {run}"
+                );
+                assert_eq!(steps[0]["step_count"], 50);
+                assert_eq!(steps[5]["step_count"], 300);
+                assert!(run["step_6"].is_null());
+                assert_eq!(
+                    run["absolute_metrics"]["episode_return"][0],
+                    steps[5]["episode_return"][0]
+                );
+            }
+        }
+    }
     // Every figure of the selected experiments, as PNGs.
     for name in [
         "fig6_simple_matrix",

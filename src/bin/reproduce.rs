@@ -23,7 +23,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use clap::Parser;
-use disco::analysis::{table4, table4_document, table4_markdown};
+use disco::analysis::{read_all, table4_document, table4_markdown, table4_rows};
 use disco::claims::{document, judge, markdown, Evidence};
 use disco::config::{TrainArgs, TrainConfig};
 use disco::experiment::{print_outcome, run_sweeps};
@@ -171,10 +171,14 @@ fn write_table4(args: &Args, complete: &[Experiment]) -> anyhow::Result<()> {
     }
     let out = &args.sweep.out_dir;
     let data = out.join("data");
-    let rows = table4(std::slice::from_ref(&data)).context("computing Table 4")?;
+    let all = read_all(std::slice::from_ref(&data)).context("reading the runs")?;
+    let rows = table4_rows(all.clone()).context("computing Table 4")?;
     let md = table4_document(&rows, &data.display().to_string());
     let path = out.join("table4.md");
     write_atomic(&path, md.as_bytes())?;
+    let export = out.join("marl_eval.json");
+    disco::tables::write_json(&export, &disco::seeds::marl_eval_json(&all, &rows)?)?;
+    println!("written: {}", export.display());
     println!("\n== Table 4\n{}", table4_markdown(&rows));
     println!("written: {}", path.display());
     let mut train = TrainConfig::default();

@@ -15,7 +15,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Parser;
-use disco::analysis::{table4, table4_document, table4_markdown};
+use disco::analysis::{read_all, table4_document, table4_markdown, table4_rows};
 use disco::claims::{document, judge, markdown, Evidence};
 use disco::config::TrainConfig;
 use disco::tables::write_atomic;
@@ -33,6 +33,9 @@ struct Args {
     /// Where to write the claims' verdicts (Markdown) [default: claims.md beside --output]
     #[arg(long)]
     claims: Option<PathBuf>,
+    /// Where to write every run's scores in marl-eval's JSON layout [default: marl_eval.json beside --output]
+    #[arg(long)]
+    marl_eval: Option<PathBuf>,
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
@@ -42,11 +45,19 @@ fn run(args: Args) -> anyhow::Result<()> {
         .map(|d| d.display().to_string())
         .collect::<Vec<_>>()
         .join("`, `");
-    let rows = table4(&args.data_dir).with_context(|| format!("computing Table 4 from `{dirs}`"))?;
+    let all = read_all(&args.data_dir).with_context(|| format!("reading the runs in `{dirs}`"))?;
+    let rows = table4_rows(all.clone()).with_context(|| format!("computing Table 4 from `{dirs}`"))?;
     let md = table4_document(&rows, &dirs);
     write_atomic(&args.output, md.as_bytes()).context("writing the Markdown table")?;
     print!("{}", table4_markdown(&rows));
     println!("written: {}", args.output.display());
+    let export = args
+        .marl_eval
+        .clone()
+        .unwrap_or_else(|| args.output.with_file_name("marl_eval.json"));
+    disco::tables::write_json(&export, &disco::seeds::marl_eval_json(&all, &rows)?)
+        .context("writing the marl-eval export")?;
+    println!("written: {}", export.display());
     let evidence = Evidence::read(&args.data_dir, TrainConfig::default().unit_params())
         .with_context(|| format!("reading the runs in `{dirs}` to judge the claims"))?;
     let judged = judge(&evidence);
