@@ -29,6 +29,7 @@
 //! | [`metrics`] | communication metrics: message entropy, speaker consistency, causal influence |
 //! | [`tables`] | result tables on disk: the tidy frame, atomic CSV and JSON writes, checked reads |
 //! | [`analysis`] | every summary of the tables (polars): Table 4, curves over seeds, IQM and bootstrap confidence intervals |
+//! | [`noise`] | the noise-robustness sweep: channels, return and information against p, the BSC capacity |
 //! | [`seeds`] | per-seed outcomes beside Table 4: working protocols with Wilson intervals, the probability of improvement, the marl-eval export |
 //! | [`claims`] | the paper's eight claims and the authors' later finding, each judged by a written rule from the result tables |
 //! | [`figures`] | the figures' pictures, and figures made from other figures' results (Figs. 8 and 11) |
@@ -59,6 +60,7 @@ pub mod experiment;
 pub mod figures;
 pub mod metrics;
 pub mod nn;
+pub mod noise;
 pub mod plot;
 pub mod record;
 pub mod registry;

@@ -424,3 +424,57 @@ fn sweep_recording_shows_whole_runs_and_keeps_a_bounded_share_of_points() {
     let table = fs::read_to_string(d.join("data/runs/fig6_simple_matrix/ste-seed0.csv")).unwrap();
     assert_eq!(table.lines().count(), 301);
 }
+
+/// `noise_sweep`: one sweep per channel (p = 0 once), a table and a figure,
+/// resumable (a rerun trains nothing), and bad channels refused first.
+#[test]
+fn noise_sweep_tabulates_every_channel_and_resumes() {
+    let bin = env!("CARGO_BIN_EXE_noise_sweep");
+    let d = common::tmp("disco-eco-noise");
+    let out = d.to_str().unwrap();
+    let base = [
+        "--units",
+        "ste,no-comm",
+        "--seeds",
+        "1",
+        "--iterations",
+        "200",
+        "--no-recording",
+        "--out-dir",
+        out,
+    ];
+    for (args, word) in [
+        (&["--flips", "4"][..], "flip-bits"),
+        (&["--probs", "1.5"][..], "flip-prob"),
+    ] {
+        let mut a = args.to_vec();
+        a.extend(base);
+        let (ok, _, stderr) = run_in(&d, bin, &a);
+        assert!(!ok && stderr.contains(word), "{args:?}: {stderr}");
+    }
+    assert!(!d.join("data").exists(), "a refused sweep wrote results");
+    let mut a = vec!["--probs", "0,0.5", "--flips", "1,2"];
+    a.extend(base);
+    let (ok, stdout, stderr) = run_in(&d, bin, &a);
+    assert!(ok, "{stderr}");
+    let md = fs::read_to_string(d.join("noise_sweep.md")).unwrap();
+    // p = 0 once, p = 0.5 with k = 1 and 2; two units each.
+    let rows: Vec<&str> = md.lines().filter(|l| l.starts_with("| 0")).collect();
+    assert_eq!(rows.len(), 6, "{md}");
+    assert!(md.contains("| 0.5 | 2 | 0.000 | ste |"), "{md}");
+    assert!(d.join("figures/noise_sweep.png").exists());
+    assert!(d.join("data/noise_p0.5_k2.csv").exists(), "{stdout}");
+    let (ok, again, stderr) = run_in(&d, bin, &a);
+    assert!(ok, "{stderr}");
+    for name in ["noise_p0_k1", "noise_p0.5_k1", "noise_p0.5_k2"] {
+        assert!(
+            again.contains(&format!("{name}: 2 of 2 runs found on disk (same config), 0 to train")),
+            "{again}"
+        );
+    }
+    assert_eq!(
+        fs::read_to_string(d.join("noise_sweep.md")).unwrap(),
+        md,
+        "a resumed sweep changed its table"
+    );
+}
