@@ -262,12 +262,19 @@ where
         .map_err(plot_err)
 }
 
-/// An iteration count as the axes write it: `2k` from 1,000 on.
+/// An axis value as the axes write it: `2k` from 1,000 on, else at most three
+/// decimals without trailing zeros (`0.15`, not `0.15000000000000002`).
 pub fn thousands(x: f64) -> String {
     if x.abs() >= 1000.0 {
         format!("{}k", x / 1000.0)
     } else {
-        format!("{x}")
+        let s = format!("{x:.3}");
+        let s = s.trim_end_matches('0').trim_end_matches('.');
+        if s == "-0" {
+            "0".into()
+        } else {
+            s.into()
+        }
     }
 }
 
@@ -417,6 +424,15 @@ mod tests {
                 points: (1..50).map(|i| (i as f64, (i as f64).exp2(), 2.0)).collect(),
             }],
         }
+    }
+
+    #[test]
+    fn axis_values_are_written_short() {
+        assert_eq!(thousands(0.15000000000000002), "0.15");
+        assert_eq!(thousands(500.0), "500");
+        assert_eq!(thousands(2000.0), "2k");
+        assert_eq!(thousands(-0.0001), "0");
+        assert_eq!(thousands(0.35), "0.35");
     }
 
     #[test]
