@@ -69,7 +69,7 @@ fn machine() -> String {
 /// Writes the speed table (every trainer line of this run) to `path`.
 fn write_markdown(path: &str, started: &str) {
     let mut md = format!(
-        "# Training speed, one thread\n\nWritten by `cargo bench --bench training -- --markdown {path}` on {started} (UTC), on {}. \
+        "# Training speed, one thread\n\nWritten by `cargo bench --profile dev --bench training -- --markdown {path}` on {started} (UTC), on {}. \
          Each speed is the median of five timed blocks (the fastest beside it): this virtual machine's speed drifts by up to 2x over minutes. \
          GFLOP/s counts the Complex Matrix step's dense products (6.51 MFLOP per iteration) against a peak of 64 FLOP per cycle with AVX-512 FMA (192 GFLOP/s at 3 GHz).\n\n\
          | experiment | regime | unit | iterations/s | fastest block | GFLOP/s in products | metrics per evaluation |\n|---|---|---|---|---|---|---|\n",
