@@ -233,15 +233,6 @@ impl Recording {
     fn scene(&self, k: usize, scene: &Scene, message: &str) -> Result<()> {
         let stream = self.rec.stream();
         let root = format!("episodes/episode{k}");
-        let to_u8 = |c: f64| (c * 255.0) as u8;
-        let colors: Vec<rerun::Color> = scene
-            .colors
-            .iter()
-            .map(|c| rerun::Color::from_rgb(to_u8(c[0]), to_u8(c[1]), to_u8(c[2])))
-            .collect();
-        let radii: Vec<f32> = (0..scene.landmarks.len())
-            .map(|i| if i == scene.goal { 0.08 } else { 0.04 })
-            .collect();
         let labels: Vec<String> = (0..scene.landmarks.len())
             .map(|i| if i == scene.goal { "goal".into() } else { String::new() })
             .collect();
@@ -249,10 +240,7 @@ impl Recording {
         stream
             .log_static(
                 format!("{root}/landmarks"),
-                &rerun::Points2D::new(scene.landmarks.iter().map(|p| (p[0], p[1])))
-                    .with_colors(colors)
-                    .with_radii(radii)
-                    .with_labels(labels),
+                &crate::runlog::landmark_points(scene).with_labels(labels),
             )
             .map_err(err)?;
         for (step, pos) in scene.path.iter().enumerate() {

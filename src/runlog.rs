@@ -325,23 +325,9 @@ impl RunLog {
     /// Draws a scene: landmarks (the goal larger), the listener's path and its end.
     pub fn scene(&self, job: &Job, scene: &Scene) -> Result<()> {
         let path = Entities::scene(job.unit, job.seed_index);
-        let to_u8 = |c: f64| (c * 255.0) as u8;
-        let colors: Vec<rerun::Color> = scene
-            .colors
-            .iter()
-            .map(|c| rerun::Color::from_rgb(to_u8(c[0]), to_u8(c[1]), to_u8(c[2])))
-            .collect();
-        let radii: Vec<f32> = (0..scene.landmarks.len())
-            .map(|i| if i == scene.goal { 0.08 } else { 0.04 })
-            .collect();
         let stream = self.rec.stream();
         stream
-            .log(
-                format!("{path}/landmarks"),
-                &rerun::Points2D::new(scene.landmarks.iter().map(|p| (p[0], p[1])))
-                    .with_colors(colors)
-                    .with_radii(radii),
-            )
+            .log(format!("{path}/landmarks"), &landmark_points(scene))
             .map_err(rec_err)?;
         stream
             .log(
@@ -380,6 +366,22 @@ fn tensor_tabs(units: &[UnitKind], root: &str, title: &str) -> Tabs {
             })
             .collect::<Vec<_>>(),
     )
+}
+
+/// A scene's landmarks in their colours, the goal drawn larger.
+pub fn landmark_points(scene: &Scene) -> rerun::Points2D {
+    let to_u8 = |c: f64| (c * 255.0) as u8;
+    let colors: Vec<rerun::Color> = scene
+        .colors
+        .iter()
+        .map(|c| rerun::Color::from_rgb(to_u8(c[0]), to_u8(c[1]), to_u8(c[2])))
+        .collect();
+    let radii: Vec<f32> = (0..scene.landmarks.len())
+        .map(|i| if i == scene.goal { 0.08 } else { 0.04 })
+        .collect();
+    rerun::Points2D::new(scene.landmarks.iter().map(|p| (p[0], p[1])))
+        .with_colors(colors)
+        .with_radii(radii)
 }
 
 /// A time-series view of whole runs; views of many series (per run: one per
