@@ -10,6 +10,7 @@ use ndarray::Array2;
 use rerun::blueprint::{Blueprint, Horizontal, Spatial2DView, TensorView, TextDocumentView, Vertical};
 
 use crate::channel::Channel;
+use crate::dial::{message_bits, message_index};
 use crate::error::{DiscoError, Result};
 use crate::record::{Recorder, RecordingInfo, ViewerArgs};
 use crate::rng::Rng;
@@ -76,14 +77,6 @@ impl EvaluationReport {
     }
 }
 
-/// A message index as its bit string, most significant bit first (`011`).
-pub fn bit_string(index: usize, bits: usize) -> String {
-    (0..bits)
-        .rev()
-        .map(|b| if index >> b & 1 == 1 { '1' } else { '0' })
-        .collect()
-}
-
 /// One line per observation (the first `limit`) of a protocol's counts: its
 /// most frequent message as bits and that message's share.
 pub fn protocol_lines(counts: &Array2<u64>, limit: usize) -> Vec<String> {
@@ -97,7 +90,11 @@ pub fn protocol_lines(counts: &Array2<u64>, limit: usize) -> Vec<String> {
             .max_by_key(|(_, &c)| c)
             .map_or((0, 0), |(i, &c)| (i, c));
         let share = if total == 0 { 0.0 } else { n as f64 / total as f64 };
-        out.push(format!("{obs:>4}: {} ({:.1}%)", bit_string(best, bits), 100.0 * share));
+        out.push(format!(
+            "{obs:>4}: {} ({:.1}%)",
+            message_bits(best, bits),
+            100.0 * share
+        ));
     }
     if counts.nrows() > limit {
         out.push(format!("... ({} more observations)", counts.nrows() - limit));
@@ -161,17 +158,9 @@ impl Recording {
             SavedRun::Matrix(t) => self.matrix_episodes(t, show, rng),
             SavedRun::SpeakerListener(_) => {
                 for (k, scene) in report.evaluation.scenes.iter().enumerate().take(show) {
-                    let bits = report.evaluation.messages.ncols();
-                    let message: String = (0..bits)
-                        .map(|b| {
-                            if report.evaluation.messages[[k, b]] == 1 {
-                                '1'
-                            } else {
-                                '0'
-                            }
-                        })
-                        .collect();
-                    self.scene(k, scene, &message)?;
+                    let row = report.evaluation.messages.row(k);
+                    let sent = row.iter().fold(0, |acc, &b| (acc << 1) | usize::from(b));
+                    self.scene(k, scene, &message_bits(sent, row.len()))?;
                 }
                 Ok(())
             }
@@ -207,9 +196,8 @@ impl Recording {
             stream.set_time_sequence("episode", ep as i64);
             let mut md = String::from("| agent | number | message sent | answer | reward |\n|---|---|---|---|---|\n");
             for (a, r) in rows.clone().enumerate() {
-                let msg: String = (0..bits)
-                    .map(|b| if played.sent[[r, b]] > 0.5 { '1' } else { '0' })
-                    .collect();
+                let row = played.sent.row(r);
+                let msg = message_bits(message_index(row.as_slice().expect("row-major")), bits);
                 let _ = writeln!(
                     md,
                     "| {a} | {} | `{msg}` | {} | {} |",

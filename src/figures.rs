@@ -29,13 +29,7 @@ fn message_ticks(messages: usize) -> Vec<String> {
         return Vec::new();
     }
     let bits = messages.trailing_zeros() as usize;
-    (0..messages)
-        .map(|m| {
-            (0..bits)
-                .map(|b| if m >> (bits - 1 - b) & 1 == 1 { '1' } else { '0' })
-                .collect()
-        })
-        .collect()
+    (0..messages).map(|m| crate::dial::message_bits(m, bits)).collect()
 }
 
 /// The name and properties of a figure drawn from another's runs.

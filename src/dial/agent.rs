@@ -150,6 +150,15 @@ pub fn send_backward(
     unit.backward(&cache.unit, dm.view())
 }
 
+/// The channel a trained run of `unit` gets when given `channel` (the
+/// `evaluate` binary's flags): the no-communication baseline's stays cut; the
+/// channel is checked against the message size.
+pub fn channel_for(unit: crate::discretize::UnitKind, channel: Channel, bits: usize) -> Result<Channel> {
+    let channel = unit.channel(channel);
+    channel.check(bits)?;
+    Ok(channel)
+}
+
 /// Mean |x| of a batch of logits (the paper's communication amplitude).
 pub fn amplitude(x: &Array2<f32>) -> f64 {
     f64::from(x.iter().map(|v| v.abs()).sum::<f32>()) / x.len().max(1) as f64

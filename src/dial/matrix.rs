@@ -125,6 +125,15 @@ pub fn message_index(bits: &[f32]) -> usize {
     bits.iter().fold(0, |acc, &b| (acc << 1) | usize::from(b > 0.5))
 }
 
+/// A message index as its bit string, bit 0 (the most significant, as
+/// [`message_index`] reads it) first: `message_bits(4, 3)` is `100`.
+pub fn message_bits(index: usize, bits: usize) -> String {
+    (0..bits)
+        .rev()
+        .map(|b| if index >> b & 1 == 1 { '1' } else { '0' })
+        .collect()
+}
+
 /// The raw outcome of greedy evaluation episodes: what [`MatrixTrainer::play`]
 /// returns, from which the evaluation and the protocol counts are read.
 #[derive(Debug, Clone)]
@@ -881,9 +890,7 @@ impl Trainer for MatrixTrainer {
 
     /// The no-communication baseline's channel stays cut.
     fn set_channel(&mut self, channel: Channel) -> Result<()> {
-        let channel = self.unit.kind().channel(channel);
-        channel.check(self.setup.bits)?;
-        self.setup.channel = channel;
+        self.setup.channel = super::agent::channel_for(self.unit.kind(), channel, self.setup.bits)?;
         Ok(())
     }
 }

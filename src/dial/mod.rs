@@ -12,7 +12,9 @@ mod speaker_listener;
 mod switch_riddle;
 
 pub use agent::{amplitude, greedy, send_backward, send_train, update, Learner, MessageCache};
-pub use matrix::{message_index, MatrixArgs, MatrixSetup, MatrixTrainer, Played, SavedMatrixRun, MAX_BITS};
+pub use matrix::{
+    message_bits, message_index, MatrixArgs, MatrixSetup, MatrixTrainer, Played, SavedMatrixRun, MAX_BITS,
+};
 pub use speaker_listener::{SavedSlRun, SlEvalOutcome, SlSetup, SlTrainer};
 pub use switch_riddle::{
     agreement, decisions, normalised, table_key, table_row, Agreement, Decision, SavedSwitchRun, SwitchPlayed,

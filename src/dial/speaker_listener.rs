@@ -604,9 +604,7 @@ impl Trainer for SlTrainer {
 
     /// The no-communication baseline's channel stays cut.
     fn set_channel(&mut self, channel: Channel) -> Result<()> {
-        let channel = self.unit.kind().channel(channel);
-        channel.check(self.setup.bits)?;
-        self.setup.channel = channel;
+        self.setup.channel = super::agent::channel_for(self.unit.kind(), channel, self.setup.bits)?;
         Ok(())
     }
 }
