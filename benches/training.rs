@@ -5,8 +5,9 @@
 //! driven through the trainer interface (`Task::build`, `Trainer::train_iteration`)
 //! as the sweeps drive it, so a new task is benchmarked without a change here;
 //! the FLOPs per iteration of the Complex Matrix's matrix products against the
-//! core's peak; and the cost of the per-evaluation communication metrics as a
-//! share of training; then the same for `--regime rllib` beside the dial
+//! core's peak; and the cost of the per-evaluation communication metrics, the
+//! gradient diagnostics and the train-mode return's episodes as shares of
+//! training at the figure's evaluation interval; then the same for `--regime rllib` beside the dial
 //! regime's speed (the claims issue's target: no less than half of it on the
 //! Complex Matrix at the same batch size); then the Switch Riddle's step in
 //! episodes per second with the FLOPs of the days played against the core's
@@ -72,7 +73,7 @@ fn write_markdown(path: &str, started: &str) {
         "# Training speed, one thread\n\nWritten by `cargo bench --profile dev --bench training -- --markdown {path}` on {started} (UTC), on {}. \
          Each speed is the median of five timed blocks (the fastest beside it): this virtual machine's speed drifts by up to 2x over minutes. \
          GFLOP/s counts the Complex Matrix step's dense products (6.51 MFLOP per iteration) against a peak of 64 FLOP per cycle with AVX-512 FMA (192 GFLOP/s at 3 GHz).\n\n\
-         | experiment | regime | unit | iterations/s | fastest block | GFLOP/s in products | metrics per evaluation |\n|---|---|---|---|---|---|---|\n",
+         | experiment | regime | unit | iterations/s | fastest block | GFLOP/s in products | metrics per evaluation | diagnostics per evaluation |\n|---|---|---|---|---|---|---|---|\n",
         machine()
     );
     for r in ROWS.lock().expect("one thread").iter() {
@@ -160,13 +161,33 @@ fn bench(e: Experiment, regime: Regime, dueling: Option<usize>, dial: Option<&[f
         }
         let metric_s = t1.elapsed().as_secs_f64() / reps as f64;
         let overhead = 100.0 * metric_s / (cfg.eval_every as f64 / ips);
+        // The mechanism columns (issue 15), also once per evaluation: the
+        // gradient diagnostics and the train-mode return's episodes.
+        let t2 = Instant::now();
+        for _ in 0..reps {
+            std::hint::black_box(t.gradient_diagnostics(&mut rng).expect("measures"));
+        }
+        let grad_s = t2.elapsed().as_secs_f64() / reps as f64;
+        let t3 = Instant::now();
+        for _ in 0..reps {
+            std::hint::black_box(t.train_mode_return(cfg.eval_episodes, &mut rng).expect("plays"));
+        }
+        let gap_s = t3.elapsed().as_secs_f64() / reps as f64;
+        let share = |s: f64| 100.0 * s / (cfg.eval_every as f64 / ips);
+        let mechanism = format!(
+            "gradients {:.2} ms ({:.1}%), train mode {:.2} ms ({:.1}%)",
+            grad_s * 1e3,
+            share(grad_s),
+            gap_s * 1e3,
+            share(gap_s)
+        );
         let products = match (e == Experiment::ComplexMatrix, dial) {
             (true, None) => format!("   {:>6.2} GFLOP/s in products", complex_flops * ips / 1e9),
             (_, Some(d)) if !d.is_empty() => format!("   {:>5.2} x the dial regime", ips / d[speeds.len()]),
             _ => String::new(),
         };
         println!(
-            "{:<16} {:<5} {:<10} {ips:>9.0} it/s (best {best:>6.0}){products}   metrics {:>6.2} ms per evaluation = {overhead:.1}% of training",
+            "{:<16} {:<5} {:<10} {ips:>9.0} it/s (best {best:>6.0}){products}   metrics {:>6.2} ms per evaluation = {overhead:.1}% of training; {mechanism}",
             e.entry().name,
             regime.name(),
             unit.label(),
@@ -188,6 +209,7 @@ fn bench(e: Experiment, regime: Regime, dueling: Option<usize>, dial: Option<&[f
                 String::new()
             },
             format!("{:.2} ms ({overhead:.1}% of training)", metric_s * 1e3),
+            mechanism,
         ]);
         speeds.push(ips);
     }

@@ -151,6 +151,29 @@ impl Channel {
             .for_each(|o, &g, &d| *o = g * d);
     }
 
+    /// E[L(m') | m sent] for every message m, from `loss[m']` at every
+    /// received message m' (indices of `bits`-bit messages): what the
+    /// channel's corruption makes of a loss, exactly. `None` when cut (no
+    /// message arrives, so the loss does not depend on it).
+    pub fn expected_over_outcomes(&self, bits: usize, loss: &[f64]) -> Option<Vec<f64>> {
+        let n = 1usize << bits;
+        assert_eq!(loss.len(), n, "one loss per message");
+        match *self {
+            Channel::Identity => Some(loss.to_vec()),
+            Channel::Cut => None,
+            Channel::BitFlip { p, k } => {
+                // A corruption flips k distinct positions, each set of k equally likely.
+                let flips: Vec<usize> = (0..n).filter(|f| f.count_ones() as usize == k).collect();
+                let each = p / flips.len() as f64;
+                Some(
+                    (0..n)
+                        .map(|m| (1.0 - p) * loss[m] + each * flips.iter().map(|f| loss[m ^ f]).sum::<f64>())
+                        .collect(),
+                )
+            }
+        }
+    }
+
     /// A short label for tables and recordings.
     pub fn label(&self) -> String {
         match self {
@@ -229,6 +252,33 @@ mod tests {
         assert!(o.iter().all(|&v| v == 0.0));
         let g = Channel::Cut.backward(&c, Array2::ones((3, 6)).view());
         assert!(g.iter().all(|&v| v == 0.0));
+    }
+
+    /// The exact expectation agrees with the sampled channel: the mean of a
+    /// loss over many corrupted copies of each message, within 5 standard errors.
+    #[test]
+    fn expected_loss_over_outcomes_matches_sampled_copies() {
+        let bits = 3;
+        let loss: Vec<f64> = (0..8).map(|m| f64::from(m * m) * 0.1 - 1.0).collect();
+        assert_eq!(Channel::Identity.expected_over_outcomes(bits, &loss).unwrap(), loss);
+        assert!(Channel::Cut.expected_over_outcomes(bits, &loss).is_none());
+        for ch in [Channel::BitFlip { p: 0.3, k: 1 }, Channel::BitFlip { p: 0.8, k: 2 }] {
+            let exact = ch.expected_over_outcomes(bits, &loss).unwrap();
+            let copies = 20_000;
+            for (m, &e) in exact.iter().enumerate() {
+                let sent = Array2::from_shape_fn((copies, bits), |(_, b)| ((m >> (bits - 1 - b)) & 1) as f32);
+                let (out, _) = ch.forward(sent.view(), bits, &mut rng_from_seed(m as u64));
+                let vals: Vec<f64> = out
+                    .rows()
+                    .into_iter()
+                    .map(|r| loss[r.iter().fold(0, |acc, &b| (acc << 1) | usize::from(b > 0.5))])
+                    .collect();
+                let mean = vals.iter().sum::<f64>() / copies as f64;
+                let var = vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / copies as f64;
+                let se = (var / copies as f64).sqrt();
+                assert!((mean - e).abs() < 5.0 * se + 1e-12, "{ch:?} m {m}: {mean} vs {e}");
+            }
+        }
     }
 
     #[test]

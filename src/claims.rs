@@ -612,6 +612,7 @@ mod tests {
             message_entropy: 0.0,
             speaker_consistency: 0.0,
             causal_influence: 0.0,
+            mechanism: Default::default(),
         }
     }
 

@@ -206,6 +206,10 @@ hyperparameters! {
     metric_draws: usize = 4, "metric-draws", "4", positive;
     /// Receiver contexts averaged for the causal influence at each evaluation
     metric_contexts: usize = 8, "metric-contexts", "8", positive;
+    /// Episodes of the fixed probe batch whose senders' gradient estimates are compared with the exact gradient at each evaluation (the Matrix games; 0 switches the gradient diagnostics off)
+    grad_probe_episodes: usize = 1, "grad-probe-episodes", "1", any;
+    /// Draws of the unit's gradient estimate per probe sender at each evaluation (at least 2: they measure its variance)
+    grad_draws: usize = 32, "grad-draws", "32", positive;
 }
 
 impl TrainConfig {
@@ -231,6 +235,13 @@ impl TrainConfig {
                     "learning would start after more transitions than the replay buffer holds ({}), so it never would",
                     self.replay
                 ),
+            ));
+        }
+        if self.grad_draws < 2 {
+            return Err(DiscoError::invalid(
+                "grad-draws",
+                self.grad_draws,
+                "the gradient diagnostics need at least 2 draws to measure a variance",
             ));
         }
         self.unit_params().check()
@@ -282,6 +293,8 @@ impl TrainConfig {
             tau: self.tau,
             metric_draws: self.metric_draws,
             metric_contexts: self.metric_contexts,
+            grad_probe_episodes: self.grad_probe_episodes,
+            grad_draws: self.grad_draws,
             ..base
         };
     }
@@ -329,6 +342,7 @@ mod tests {
             (Box::new(|c| c.target_tau = 0.0), "target-tau"),
             (Box::new(|c| c.learning_starts = 50_001), "learning-starts"),
             (Box::new(|c| c.batch = 0), "batch"),
+            (Box::new(|c| c.grad_draws = 1), "grad-draws"),
             (Box::new(|c| c.replay = 8), "replay"),
             (Box::new(|c| c.metric_draws = 0), "metric-draws"),
             (Box::new(|c| c.metric_contexts = 0), "metric-contexts"),
@@ -407,6 +421,8 @@ mod tests {
             "--learning-starts=19",
             "--metric-draws=23",
             "--metric-contexts=29",
+            "--grad-probe-episodes=3",
+            "--grad-draws=41",
             "--clip=value",
         ]);
         let mut c = TrainConfig::default();
@@ -443,6 +459,8 @@ mod tests {
             learning_starts: 19,
             metric_draws: 23,
             metric_contexts: 29,
+            grad_probe_episodes: 3,
+            grad_draws: 41,
         };
         assert_eq!(c, want);
     }

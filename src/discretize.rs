@@ -120,6 +120,30 @@ pub fn gumbel(rng: &mut Rng) -> f32 {
     (-(-u.ln()).ln()) as f32
 }
 
+/// The standard normal density.
+pub fn phi_pdf(z: f64) -> f64 {
+    (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt()
+}
+
+/// The standard normal CDF, by Marsaglia's series Phi(z) = 1/2 + phi(z) (z +
+/// z^3/3 + z^5/(3 5) + ...), whose terms are all of one sign (no
+/// cancellation: about 1e-15 absolute); 0 and 1 beyond |z| = 9.
+pub fn phi_cdf(z: f64) -> f64 {
+    if z <= -9.0 {
+        return 0.0;
+    }
+    if z >= 9.0 {
+        return 1.0;
+    }
+    let (mut term, mut sum, mut k) = (z, z, 1.0);
+    while term.abs() > 1e-17 * sum.abs().max(1e-300) {
+        k += 2.0;
+        term *= z * z / k;
+        sum += term;
+    }
+    (0.5 + phi_pdf(z) * sum).clamp(0.0, 1.0)
+}
+
 /// The parameters every unit may use. Defaults: sigma = 2 (DIAL's value), tau = 1
 /// (the paper's Figure 3).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -551,6 +575,17 @@ pub struct UnitCache {
     pub noise: Array2<f32>,
 }
 
+/// Which of a unit's forwards a greedy play uses: evaluation mode (hard
+/// messages; every evaluation return) or training mode (noise and relaxation
+/// on, as training sends them; the train/eval gap's other return).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum UnitMode {
+    /// [`Discretizer::eval`].
+    Eval,
+    /// [`Discretizer::train`]'s output.
+    Train,
+}
+
 /// A unit applied to whole batches (rows x bits).
 #[derive(Debug)]
 pub struct DiscretizationUnit {
@@ -629,6 +664,15 @@ impl DiscretizationUnit {
             .and(dm)
             .and(&cache.dm_dx)
             .for_each(|o, &g, &d| *o = g * d);
+    }
+
+    /// The forward of `mode`, messages only (playing, not training):
+    /// [`DiscretizationUnit::forward_eval`] or the training forward's messages.
+    pub fn forward_mode(&self, mode: UnitMode, x: ArrayView2<f32>, rng: &mut Rng) -> Array2<f32> {
+        match mode {
+            UnitMode::Eval => self.forward_eval(x, rng),
+            UnitMode::Train => self.forward_train(x, rng).0,
+        }
     }
 
     /// Evaluation forward: exactly 0 or 1 everywhere for the paper's units.

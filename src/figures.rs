@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use polars::prelude::DataFrame;
+use polars::prelude::{ChunkApply, DataFrame};
 use rerun::blueprint::{Blueprint, Grid, Horizontal, TensorView, TextDocumentView, TimeSeriesView};
 
 use crate::analysis::{confusable_share, overlap_share, protocol_markdown, stray_share, Curves};
@@ -359,10 +359,85 @@ pub fn sweep_figures(fig: &Figure, runs: &[&FinishedRun], df: DataFrame, figures
         2,
     )?;
     written.push(path);
+    written.push(mechanism_figure(fig, &units, window, seeds, &df, figures_dir)?);
     if let Some(path) = protocol_figure(fig, runs, figures_dir)? {
         written.push(path);
     }
     Ok(written)
+}
+
+/// `<binary>_mechanism.png`: the greedy return with the units in training
+/// mode beside the evaluation-mode one, and, where the task has them, the
+/// gradient diagnostics (cosine; bias and variance as log10, so the mean over
+/// seeds is a geometric one and a rare blow-up where ||g|| ~ 0 does not rule
+/// the curve).
+fn mechanism_figure(
+    fig: &Figure,
+    units: &[UnitKind],
+    window: usize,
+    seeds: usize,
+    df: &DataFrame,
+    figures_dir: &Path,
+) -> Result<PathBuf> {
+    let mut df = df.clone();
+    for c in ["grad_bias", "grad_variance"] {
+        let logged = df
+            .column(c)?
+            .cast(&polars::prelude::DataType::Float64)?
+            .f64()?
+            .apply_values(|v| if v > 0.0 { v.log10() } else { f64::NAN })
+            .with_name(c.into());
+        df.with_column(polars::prelude::IntoColumn::into_column(logged))?;
+    }
+    let curves = Curves::of(&df)?;
+    let panel = |title: &str, y: &str, column: &str| curve_panel(&curves, units, window, (title, y, false), column);
+    let mut panels = vec![
+        panel(
+            "evaluation return, units in evaluation mode (hard messages)",
+            "return",
+            "eval_return",
+        ),
+        panel(
+            "the same play with the units in training mode (noise, relaxation)",
+            "return",
+            "eval_train_mode_return",
+        ),
+    ];
+    let has_gradients = units
+        .iter()
+        .any(|u| curves.get(u.name(), "grad_cosine").iter().any(|p| p.1.is_finite()));
+    if has_gradients {
+        panels.extend([
+            panel(
+                "gradient estimate vs exact: cosine of the mean estimate",
+                "cosine",
+                "grad_cosine",
+            ),
+            panel(
+                "bias: log10 ||E g_est - g|| / ||g||",
+                "log10 relative bias",
+                "grad_bias",
+            ),
+            panel(
+                "variance: log10 tr Cov(g_est) / ||g||^2 (STE: 0, not drawn)",
+                "log10 relative variance",
+                "grad_variance",
+            ),
+            panel("exact gradient norm ||g|| per sender", "norm", "grad_norm"),
+        ]);
+    }
+    let path = figures_dir.join(format!("{}_mechanism.png", fig.binary));
+    curves_png(
+        &path,
+        &format!(
+            "{}: train/eval gap{} (mean ± std over {seeds} seeds)",
+            fig.title,
+            if has_gradients { " and gradient diagnostics" } else { "" }
+        ),
+        &panels,
+        2,
+    )?;
+    Ok(path)
 }
 
 /// Seed 0's final protocols, one heat map per unit (and per stage on a noisy channel).

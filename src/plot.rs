@@ -168,8 +168,11 @@ fn panel_builder<'a, 'b>(
     b
 }
 
+/// A y range with 5% margins; (0, 1) when there is nothing finite to show
+/// (a panel of NaN only leaves `lo > hi`, and plotters would search for ticks
+/// on a range of 1e308 forever).
 fn padded(lo: f64, hi: f64) -> (f64, f64) {
-    if !(lo.is_finite() && hi.is_finite()) {
+    if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
         return (0.0, 1.0);
     }
     let pad = ((hi - lo) * 0.05).max(1e-6);
@@ -402,6 +405,14 @@ pub fn heatmaps_png(path: &Path, title: &str, panels: &[HeatPanel], cols: usize)
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_panel_with_nothing_finite_gets_the_unit_range() {
+        assert_eq!(padded(f64::MAX, f64::MIN), (0.0, 1.0));
+        assert_eq!(padded(f64::NAN, 1.0), (0.0, 1.0));
+        let (lo, hi) = padded(1.0, 3.0);
+        assert!((lo - 0.9).abs() < 1e-12 && (hi - 3.1).abs() < 1e-12);
+    }
 
     fn decode(path: &Path) -> (u32, u32, Vec<u8>) {
         let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));

@@ -36,7 +36,10 @@ use crate::schema::EvalPoint;
 /// chains, sigmoid and ln are our own, Gumbel noise comes from 23 uniform bits
 /// and the bit-flip channel draws its positions by a partial shuffle; a format
 /// 3 run is not what this build would train.
-pub const RECORD_FORMAT: u32 = 4;
+/// 5: the train/eval gap and the gradient diagnostics are columns
+/// (`eval_train_mode_return`, `grad_*`); they draw from streams of their own,
+/// so every other number of a format 4 run is unchanged.
+pub const RECORD_FORMAT: u32 = 5;
 
 /// Everything a run's result depends on, as JSON (compared field by field).
 pub type RunKey = serde_json::Value;

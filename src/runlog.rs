@@ -395,6 +395,36 @@ fn series_view(props: &mut ViewProperties, title: &str, origin: String) -> Conta
     props.series(TimeSeriesView::new(title).with_origin(origin), legend)
 }
 
+/// The train/eval gap's view and, where the task has them, the gradient
+/// diagnostics' (issue 15: why the units differ).
+fn mechanism_views(p: &mut ViewProperties, fig: &Figure) -> Vec<ContainerLike> {
+    let mut views = vec![series_view(
+        p,
+        "Return with the units in training mode (train/eval gap), per run",
+        Entities::metric_root("eval_train_mode_return"),
+    )];
+    if fig.task.has_gradient_diagnostics() {
+        views.extend([
+            series_view(
+                p,
+                "Gradient estimate vs exact: cosine, per run",
+                Entities::metric_root("grad_cosine"),
+            ),
+            series_view(
+                p,
+                "Gradient bias ||E g_est - g|| / ||g||, per run",
+                Entities::metric_root("grad_bias"),
+            ),
+            series_view(
+                p,
+                "Gradient variance tr Cov / ||g||^2, per run",
+                Entities::metric_root("grad_variance"),
+            ),
+        ]);
+    }
+    views
+}
+
 /// The sweep's layout: notebook and mean curves, per-run curves, the
 /// communication metrics, then messages, protocols and (if any) scenes.
 fn blueprint(fig: &Figure, units: &[UnitKind]) -> Layout {
@@ -459,6 +489,7 @@ fn blueprint(fig: &Figure, units: &[UnitKind]) -> Layout {
             ),
         ])
         .into(),
+        Horizontal::new(mechanism_views(p, fig)).into(),
         Horizontal::new(bottom).into(),
     ]))
     .with_auto_views(false);

@@ -40,6 +40,13 @@ pub fn entity_of(column: &str) -> String {
     column.replacen('_', "/", 1)
 }
 
+/// A measured value as the run records hold it: JSON has no NaN, so serde
+/// writes a NaN (a column a unit or task does not measure) as `null`, read
+/// back here as NaN.
+fn float_or_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
 macro_rules! eval_point {
     ($( $(#[doc = $doc:literal])+ $field:ident, )+) => {
         /// One row of a run's result table: the measurements at one evaluation point.
@@ -48,7 +55,7 @@ macro_rules! eval_point {
         pub struct EvalPoint {
             /// Training iterations done.
             pub iteration: usize,
-            $( $(#[doc = $doc])+ pub $field: f64, )+
+            $( $(#[doc = $doc])+ #[serde(deserialize_with = "float_or_null")] pub $field: f64, )+
         }
 
         /// Every measured column of [`EvalPoint`], in table order.
@@ -86,6 +93,16 @@ eval_point! {
     speaker_consistency,
     /// One-step causal influence of a message on the receiver's action, bits.
     causal_influence,
+    /// Mean return of fresh greedy episodes with the units in training mode (noise and relaxation on, no exploration): beside eval_return, the train/eval gap.
+    eval_train_mode_return,
+    /// Cosine similarity of the unit's mean gradient estimate with the exact gradient of the discrete objective (probe batch; NaN for the baselines and tasks without the diagnostics).
+    grad_cosine,
+    /// Bias of the unit's gradient estimate, ||E g_est - g|| / ||g|| (its sampling part removed).
+    grad_bias,
+    /// Variance of one gradient estimate, tr Cov(g_est) / ||g||^2.
+    grad_variance,
+    /// Norm of the exact gradient per probe sender, ||g|| (the loss's scale: small when the objective is flat).
+    grad_norm,
 }
 
 /// The columns that label a run in a table: experiment, unit, seed index.
@@ -134,6 +151,19 @@ mod tests {
         assert_eq!((Metric::by_column("causal_influence").unwrap().get)(&p), 0.25);
         assert_eq!(columns().len(), 3 + 1 + METRICS.len());
         assert_eq!(&columns()[..4], ["experiment", "unit", "seed", "iteration"]);
+    }
+
+    /// A column that is not measured (NaN) is `null` on disk and NaN again when read.
+    #[test]
+    fn unmeasured_columns_round_trip_through_null() {
+        let mut p = EvalPoint::zero(3);
+        p.grad_cosine = f64::NAN;
+        p.eval_return = 2.5;
+        let text = serde_json::to_string(&p).unwrap();
+        assert!(text.contains("\"grad_cosine\":null"), "{text}");
+        let back: EvalPoint = serde_json::from_str(&text).unwrap();
+        assert!(back.grad_cosine.is_nan());
+        assert_eq!(back.eval_return, 2.5);
     }
 
     #[test]

@@ -17,6 +17,7 @@ use std::path::Path;
 use ndarray::Array2;
 
 use crate::config::{Checked, TrainConfig};
+use crate::diagnostics::GradientDiagnostics;
 use crate::discretize::UnitKind;
 use crate::error::Result;
 use crate::metrics::CommMetrics;
@@ -69,6 +70,16 @@ pub trait Trainer: Send {
     fn train_iteration(&mut self, window: &mut TrainWindow) -> Result<()>;
     /// Greedy evaluation over `episodes` fresh episodes, units in evaluation mode.
     fn evaluate(&self, episodes: usize, rng: &mut Rng) -> Result<Evaluation>;
+    /// The mean return over `episodes` fresh greedy episodes with the units in
+    /// training mode (noise and relaxation on, no exploration): beside
+    /// [`Trainer::evaluate`]'s, the train/eval gap.
+    fn train_mode_return(&self, episodes: usize, rng: &mut Rng) -> Result<f64>;
+    /// Each unit's gradient estimate against the exact gradient
+    /// ([`crate::diagnostics`]); `None` where the task has none (the default) or
+    /// the unit none (the baselines).
+    fn gradient_diagnostics(&self, _rng: &mut Rng) -> Result<Option<GradientDiagnostics>> {
+        Ok(None)
+    }
     /// The communication metrics of the current networks (their own stream `rng`).
     fn comm_metrics(&self, rng: &mut Rng) -> Result<CommMetrics>;
     /// The protocol: observation x message counts over `episodes` evaluation episodes.
@@ -151,6 +162,11 @@ pub trait Task: Debug + Send + Sync {
     /// dense products, forward and backward. Only its ratios matter: sweeps
     /// order their queue of runs by iterations x this, longest first.
     fn cost_per_iteration(&self, train: &TrainConfig) -> f64;
+    /// Whether its trainers measure the gradient diagnostics
+    /// ([`Trainer::gradient_diagnostics`]; the recordings lay out their views).
+    fn has_gradient_diagnostics(&self) -> bool {
+        false
+    }
     /// Whether evaluations draw a scene ([`Evaluation::scenes`]).
     fn has_scenes(&self) -> bool {
         false
@@ -180,6 +196,8 @@ pub fn train_run(
     let mut eval_rng = rng_from_seed(stream_seed);
     let mut final_eval = None;
     let mut metric_rng = rng_from_seed(derive_seed(seed, &["metrics"]));
+    let mut train_mode_rng = rng_from_seed(derive_seed(seed, &["train-mode"]));
+    let mut gradient_rng = rng_from_seed(derive_seed(seed, &["gradient"]));
     let mut points = Vec::with_capacity(train.iterations / train.eval_every + 1);
     let mut window = TrainWindow::new(ewma_alpha);
     for it in 1..=train.iterations {
@@ -196,8 +214,17 @@ pub fn train_run(
                     eval_return: ev.mean_return,
                 });
             }
-            let comm = trainer.comm_metrics(&mut metric_rng)?;
-            let p = window.point(it, ev.mean_return, ev.amplitude, f64::from(train.epsilon(it)), comm);
+            let measured = Measured {
+                eval_return: ev.mean_return,
+                eval_amplitude: ev.amplitude,
+                train_mode_return: trainer.train_mode_return(train.eval_episodes, &mut train_mode_rng)?,
+                epsilon: f64::from(train.epsilon(it)),
+                comm: trainer.comm_metrics(&mut metric_rng)?,
+                gradient: trainer
+                    .gradient_diagnostics(&mut gradient_rng)?
+                    .unwrap_or(GradientDiagnostics::NONE),
+            };
+            let p = window.point(it, &measured);
             on_eval(&p, &ev)?;
             points.push(p);
         }
@@ -230,6 +257,24 @@ pub fn expect_setup<S: Task + PartialEq>(path: &Path, saved: &S, wanted: &S) -> 
         path: path.to_path_buf(),
         why: format!("a run of {}, not of {}", saved.describe(), wanted.describe()),
     })
+}
+
+/// What one evaluation point measured beside training: every column of an
+/// [`crate::schema::EvalPoint`] that is not the training window's.
+#[derive(Debug, Clone)]
+pub struct Measured {
+    /// Mean greedy return, units in evaluation mode.
+    pub eval_return: f64,
+    /// Mean |x| in those episodes.
+    pub eval_amplitude: f64,
+    /// Mean greedy return, units in training mode.
+    pub train_mode_return: f64,
+    /// Exploration epsilon.
+    pub epsilon: f64,
+    /// The communication metrics.
+    pub comm: CommMetrics,
+    /// The gradient diagnostics ([`GradientDiagnostics::NONE`] where there are none).
+    pub gradient: GradientDiagnostics,
 }
 
 /// What training measured between two evaluations, and the per-update EWMA of the
@@ -277,36 +322,36 @@ impl TrainWindow {
         self.returns += 1;
     }
 
-    /// The evaluation point at `iteration`; starts the next window (the EWMA goes on).
-    pub fn point(
-        &mut self,
-        iteration: usize,
-        eval_return: f64,
-        eval_amplitude: f64,
-        epsilon: f64,
-        comm: crate::metrics::CommMetrics,
-    ) -> crate::schema::EvalPoint {
+    /// The evaluation point at `iteration` with what the evaluation
+    /// measured; starts the next window (the EWMA goes on).
+    pub fn point(&mut self, iteration: usize, m: &Measured) -> crate::schema::EvalPoint {
         let c = self.updates.max(1) as f64;
+        let comm = &m.comm;
         let p = crate::schema::EvalPoint {
             iteration,
-            eval_return,
+            eval_return: m.eval_return,
             comm_amplitude: self.amp / c,
             comm_amplitude_ewma: if self.ew_den > 0.0 {
                 self.ew_num / self.ew_den
             } else {
                 0.0
             },
-            eval_amplitude,
+            eval_amplitude: m.eval_amplitude,
             train_loss: self.loss / c,
             train_return: if self.returns == 0 {
                 f64::NAN
             } else {
                 self.ret / self.returns as f64
             },
-            epsilon,
+            epsilon: m.epsilon,
             message_entropy: comm.message_entropy,
             speaker_consistency: comm.speaker_consistency,
             causal_influence: comm.causal_influence,
+            eval_train_mode_return: m.train_mode_return,
+            grad_cosine: m.gradient.cosine,
+            grad_bias: m.gradient.bias,
+            grad_variance: m.gradient.variance,
+            grad_norm: m.gradient.norm,
         };
         (self.loss, self.amp, self.updates, self.ret, self.returns) = (0.0, 0.0, 0, 0.0, 0);
         p

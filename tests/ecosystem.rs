@@ -419,7 +419,9 @@ fn sweep_recording_shows_whole_runs_and_keeps_a_bounded_share_of_points() {
         .iter()
         .filter(|p| p.starts_with("/view/") && p.ends_with("/PlotLegend"))
         .count();
-    assert_eq!((axes, legends), (7, 7), "every time-series view: {paths:?}");
+    // 7 views of returns, losses and metrics, 4 of the mechanism (train-mode
+    // return, gradient cosine, bias, variance: a Matrix game has them).
+    assert_eq!((axes, legends), (11, 11), "every time-series view: {paths:?}");
     // The table keeps every point.
     let table = fs::read_to_string(d.join("data/runs/fig6_simple_matrix/ste-seed0.csv")).unwrap();
     assert_eq!(table.lines().count(), 301);

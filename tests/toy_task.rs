@@ -15,7 +15,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use disco::config::{Checked, TrainConfig};
-use disco::discretize::{DiscretizationUnit, UnitKind};
+use disco::discretize::{DiscretizationUnit, UnitKind, UnitMode};
 use disco::experiment::run_sweep;
 use disco::metrics::CommMetrics;
 use disco::rng::{derive_seed, rng_from_seed, Rng};
@@ -52,8 +52,13 @@ impl CoinTrainer {
 
     /// The message the receiver hears for coins `coins`, units in evaluation mode.
     fn heard(&self, coins: &[usize], rng: &mut Rng) -> Array2<f32> {
+        self.heard_in(coins, rng, UnitMode::Eval)
+    }
+
+    /// The message the receiver hears for coins `coins`, units in `mode`.
+    fn heard_in(&self, coins: &[usize], rng: &mut Rng, mode: UnitMode) -> Array2<f32> {
         let x = Array2::from_shape_fn((coins.len(), 1), |(r, _)| self.logits[coins[r]]);
-        let m = self.unit.forward_eval(x.view(), rng);
+        let m = self.unit.forward_mode(mode, x.view(), rng);
         if self.cut {
             Array2::zeros(m.raw_dim())
         } else {
@@ -114,6 +119,13 @@ impl Trainer for CoinTrainer {
             messages: m.slice(ndarray::s![..episodes.min(4), ..]).mapv(|v| u8::from(v > 0.5)),
             scenes: Vec::new(),
         })
+    }
+
+    fn train_mode_return(&self, episodes: usize, rng: &mut Rng) -> Result<f64> {
+        let coins: Vec<usize> = (0..episodes).map(|_| rng.random_range(0..2)).collect();
+        let m = self.heard_in(&coins, rng, UnitMode::Train);
+        let right = (0..episodes).filter(|&r| self.greedy(m[[r, 0]]) == coins[r]).count();
+        Ok(right as f64 / episodes as f64)
     }
 
     fn comm_metrics(&self, rng: &mut Rng) -> Result<CommMetrics> {

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::channel::Channel;
 use crate::config::{Checked, TrainConfig};
-use crate::discretize::{DiscretizationUnit, UnitKind};
+use crate::discretize::{DiscretizationUnit, UnitKind, UnitMode};
 use crate::dqn::{Regime, ReplaySampler};
 use crate::env::MatrixGame;
 use crate::error::{DiscoError, Result};
@@ -17,6 +17,8 @@ use crate::task::{Evaluation, Protocol, Task, TrainWindow, Trainer};
 
 use super::agent::{amplitude, greedy, send_backward_in, send_train, send_train_in, Learner, MessageCache};
 use crate::rng::{derive_seed, rng_from_seed, Rng};
+
+mod probe;
 
 /// The environment and message side of a Matrix experiment.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -661,6 +663,11 @@ impl MatrixTrainer {
 
     /// Greedy episodes with the units in evaluation mode and the same channel.
     pub fn play(&self, episodes: usize, rng: &mut Rng) -> Played {
+        self.play_mode(episodes, rng, UnitMode::Eval)
+    }
+
+    /// Greedy episodes with the units in `mode` and the same channel.
+    pub fn play_mode(&self, episodes: usize, rng: &mut Rng, mode: UnitMode) -> Played {
         let n = self.setup.agents;
         let bits = self.setup.bits;
         let rows = episodes * n;
@@ -670,7 +677,7 @@ impl MatrixTrainer {
         }
         let x = self.c.net.predict(Obs::Index(numbers.clone()), None);
         let amp = amplitude(&x);
-        let m = self.unit.forward_eval(x.view(), rng);
+        let m = self.unit.forward_mode(mode, x.view(), rng);
         let table = receive_table(episodes, n);
         let sent = gather_received(m.view(), &table, n - 1);
         let (received, _) = self.setup.channel.forward(sent.view(), bits, rng);
@@ -870,6 +877,14 @@ impl Trainer for MatrixTrainer {
         })
     }
 
+    fn train_mode_return(&self, episodes: usize, rng: &mut Rng) -> Result<f64> {
+        Ok(self.play_mode(episodes, rng, UnitMode::Train).mean_return)
+    }
+
+    fn gradient_diagnostics(&self, rng: &mut Rng) -> Result<Option<crate::diagnostics::GradientDiagnostics>> {
+        Ok(self.probe_gradients(rng))
+    }
+
     fn comm_metrics(&self, rng: &mut Rng) -> Result<CommMetrics> {
         Ok(self.measure_comm(rng))
     }
@@ -930,6 +945,10 @@ impl Task for MatrixSetup {
 
     fn protocol_axes(&self) -> [&'static str; 2] {
         ["input number", "message"]
+    }
+
+    fn has_gradient_diagnostics(&self) -> bool {
+        true
     }
 
     fn noisy_channel(&self) -> bool {

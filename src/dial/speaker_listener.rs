@@ -25,7 +25,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::channel::Channel;
 use crate::config::{Checked, TrainConfig};
-use crate::discretize::{DiscretizationUnit, UnitKind};
+use crate::discretize::{DiscretizationUnit, UnitKind, UnitMode};
 use crate::dqn::{bootstrap_value, Regime, ReplaySampler, TargetSchedule, TargetUpdate};
 use crate::env::{Integration, SpeakerListener, EPISODE_STEPS, LISTENER_ACTIONS, LISTENER_OBS, SPEAKER_OBS};
 use crate::error::{DiscoError, Result};
@@ -36,6 +36,8 @@ use crate::task::{Evaluation, Protocol, Scene, Task, TrainWindow, Trainer};
 
 use super::agent::{amplitude, greedy, send_backward_in, send_train, send_train_in, Learner, MessageCache};
 use super::matrix::{message_index, MAX_BITS};
+
+mod probe;
 
 /// The environment and message side of a speaker-listener experiment.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -398,6 +400,17 @@ impl SlTrainer {
 
     /// Greedy evaluation with the unit in evaluation mode, on fresh episodes from `rng`.
     pub fn play(&self, episodes: usize, rng: &mut Rng, keep_scenes: usize) -> Result<SlEvalOutcome> {
+        self.play_mode(episodes, rng, keep_scenes, UnitMode::Eval)
+    }
+
+    /// [`SlTrainer::play`] with the unit in `mode`.
+    pub fn play_mode(
+        &self,
+        episodes: usize,
+        rng: &mut Rng,
+        keep_scenes: usize,
+        mode: UnitMode,
+    ) -> Result<SlEvalOutcome> {
         let bits = self.setup.bits;
         let mut env = SpeakerListener::new(self.setup.integration);
         let mut total = 0.0f64;
@@ -419,7 +432,7 @@ impl SlTrainer {
             for t in 0..EPISODE_STEPS {
                 let x = self.c.net.predict(Obs::Dense(rows(&[s])), None);
                 amp += amplitude(&x);
-                let m = self.unit.forward_eval(x.view(), rng);
+                let m = self.unit.forward_mode(mode, x.view(), rng);
                 let (received, _) = self.setup.channel.forward(m.view(), bits, rng);
                 let row = m.row(0);
                 sent_codes[[st.goal, message_index(row.as_slice().expect("row-major"))]] += 1;
@@ -573,6 +586,14 @@ impl Trainer for SlTrainer {
         })
     }
 
+    fn train_mode_return(&self, episodes: usize, rng: &mut Rng) -> Result<f64> {
+        Ok(self.play_mode(episodes, rng, 0, UnitMode::Train)?.mean_return)
+    }
+
+    fn gradient_diagnostics(&self, rng: &mut Rng) -> Result<Option<crate::diagnostics::GradientDiagnostics>> {
+        self.probe_gradients(rng)
+    }
+
     fn comm_metrics(&self, rng: &mut Rng) -> Result<CommMetrics> {
         self.measure_comm(rng)
     }
@@ -650,6 +671,10 @@ impl Task for SlSetup {
     }
 
     fn has_scenes(&self) -> bool {
+        true
+    }
+
+    fn has_gradient_diagnostics(&self) -> bool {
         true
     }
 

@@ -41,7 +41,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::channel::Channel;
 use crate::config::{Checked, TrainConfig};
-use crate::discretize::{DiscretizationUnit, UnitKind};
+use crate::discretize::{DiscretizationUnit, UnitKind, UnitMode};
 use crate::dqn::{Regime, TargetSchedule, TargetUpdate};
 use crate::env::{SwitchAction, SwitchRiddle};
 use crate::error::{DiscoError, Result};

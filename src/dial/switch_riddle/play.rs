@@ -48,6 +48,11 @@ impl SwitchTrainer {
     /// evaluation mode, the run's channel), counting the decision table; with
     /// `intervene`, also the room agent's action under both incoming bits.
     pub fn play(&self, episodes: usize, rng: &mut Rng, intervene: bool) -> Result<SwitchPlayed> {
+        self.play_mode(episodes, rng, intervene, UnitMode::Eval)
+    }
+
+    /// [`SwitchTrainer::play`] with the units in `mode`.
+    pub fn play_mode(&self, episodes: usize, rng: &mut Rng, intervene: bool, mode: UnitMode) -> Result<SwitchPlayed> {
         let (days, rows) = (self.setup.days(), self.setup.table_rows());
         let shown = episodes.min(SHOWN_EPISODES);
         let mut played = SwitchPlayed {
@@ -62,7 +67,7 @@ impl SwitchTrainer {
         let (mut done, mut sent) = (0, 0usize);
         while done < episodes {
             let bs = self.cfg.batch.min(episodes - done);
-            sent += self.play_batch(bs, done, rng, intervene, &mut played)?;
+            sent += self.play_batch(bs, done, rng, (intervene, mode), &mut played)?;
             done += bs;
         }
         played.amplitude /= sent.max(1) as f64;
@@ -76,7 +81,7 @@ impl SwitchTrainer {
         bs: usize,
         first: usize,
         rng: &mut Rng,
-        intervene: bool,
+        (intervene, mode): (bool, UnitMode),
         out: &mut SwitchPlayed,
     ) -> Result<usize> {
         let (n, days) = (self.setup.agents, self.setup.days());
@@ -117,7 +122,7 @@ impl SwitchTrainer {
             }
             let q = g.cache.out.view();
             let x = Array2::from_shape_fn((bs, 1), |(b, _)| q[[envs[b].room_on(t) * bs + b, 2]]);
-            let m = self.unit.forward_eval(x.view(), rng);
+            let m = self.unit.forward_mode(mode, x.view(), rng);
             let (received, _) = self.setup.channel.forward(m.view(), 1, rng);
             for (b, env) in envs.iter_mut().enumerate() {
                 g.previous[b].iter_mut().for_each(|p| *p = 1);
@@ -244,6 +249,11 @@ impl Trainer for SwitchTrainer {
             messages: p.messages,
             scenes: Vec::new(),
         })
+    }
+
+    /// The normalised score with the units in training mode.
+    fn train_mode_return(&self, episodes: usize, rng: &mut Rng) -> Result<f64> {
+        Ok(self.play_mode(episodes, rng, false, UnitMode::Train)?.score())
     }
 
     /// One batch of greedy episodes: H(m) and I(situation, action; m) of the
