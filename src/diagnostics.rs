@@ -109,8 +109,7 @@ pub fn every_message(bits: usize) -> Array2<f32> {
 /// One sender's exact dJ/dx when its message reaches `copies` receivers
 /// through `channel`: `loss_at` gets the received copies to score (every
 /// message once per copy, copy-major: `copies x 2^bits` rows) and returns
-/// each row's loss; each copy's corruption is averaged exactly and the
-/// copies' losses summed. `None` when the channel is cut.
+/// each row's loss ([`exact_from_losses`]).
 pub fn exact_sender_gradient(
     law: BitLaw,
     channel: &Channel,
@@ -118,43 +117,52 @@ pub fn exact_sender_gradient(
     copies: usize,
     loss_at: impl FnOnce(ArrayView2<f32>) -> Vec<f64>,
 ) -> Option<Vec<f64>> {
-    let bits = x.len();
-    let m = 1usize << bits;
-    let every = every_message(bits);
+    let every = every_message(x.len());
     let heard = ndarray::concatenate(ndarray::Axis(0), &vec![every.view(); copies]).expect("equal widths");
-    let losses = loss_at(heard.view());
-    assert_eq!(losses.len(), copies * m, "one loss per received copy");
+    exact_from_losses(law, channel, x, &loss_at(heard.view()))
+}
+
+/// One sender's exact dJ/dx from the loss of every received message at
+/// each of its copies (`losses`: copy-major, 2^bits per copy, by message
+/// index): each copy's corruption averaged exactly, the copies' losses
+/// summed. `None` when the channel is cut.
+pub fn exact_from_losses(law: BitLaw, channel: &Channel, x: &[f32], losses: &[f64]) -> Option<Vec<f64>> {
+    let m = 1usize << x.len();
+    assert_eq!(losses.len() % m, 0, "one loss per message and copy");
     let mut total = vec![0.0f64; m];
     for copy in losses.chunks_exact(m) {
-        let sent = channel.expected_over_outcomes(bits, copy)?;
+        let sent = channel.expected_over_outcomes(x.len(), copy)?;
         total.iter_mut().zip(&sent).for_each(|(t, l)| *t += l);
     }
     Some(exact_gradient(law, x, &total))
 }
 
-/// `draws` estimates of one sender's dJ/dx as training makes them, one row
-/// each: the unit's training forward of `x` (fresh noise per draw), each
-/// message sent to `copies` receivers through a channel draw per copy,
-/// `d_heard` mapping the received copies (copy-major: `copies x draws`
-/// rows) to dL/d(received), then back through the channel and the unit.
-pub fn estimated_sender_gradients(
+/// `draws` estimates of each sender's dJ/dx as training makes them: the
+/// unit's training forward of each row of `x` (senders x bits; fresh noise
+/// per draw), each message sent to `copies` receivers through a channel
+/// draw per copy, `d_heard` mapping the received copies to dL/d(received),
+/// then back through the channel and the unit. Rows, of the result and of
+/// what `d_heard` gets within each copy's block: sender-major, then draw;
+/// the copies' blocks follow one another.
+pub fn estimated_gradients(
     unit: &DiscretizationUnit,
     channel: &Channel,
-    x: &[f32],
+    x: ArrayView2<f32>,
     (draws, copies): (usize, usize),
     rng: &mut Rng,
     d_heard: impl FnOnce(ArrayView2<f32>) -> Array2<f32>,
 ) -> Array2<f32> {
-    let bits = x.len();
-    let logits = Array2::from_shape_fn((draws, bits), |(_, b)| x[b]);
+    let (senders, bits) = x.dim();
+    let rows = senders * draws;
+    let logits = Array2::from_shape_fn((rows, bits), |(r, b)| x[[r / draws, b]]);
     let (m, unit_cache) = unit.forward_train(logits.view(), rng);
     let sent = ndarray::concatenate(ndarray::Axis(0), &vec![m.view(); copies]).expect("equal widths");
     let (heard, channel_cache) = channel.forward(sent.view(), bits, rng);
     let d = d_heard(heard.view());
     let d_sent = channel.backward(&channel_cache, d.view());
-    let mut d_m = Array2::zeros((draws, bits));
+    let mut d_m = Array2::zeros((rows, bits));
     for c in 0..copies {
-        d_m += &d_sent.slice(ndarray::s![c * draws..(c + 1) * draws, ..]);
+        d_m += &d_sent.slice(ndarray::s![c * rows..(c + 1) * rows, ..]);
     }
     unit.backward(&unit_cache, d_m.view())
 }

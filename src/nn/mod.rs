@@ -460,6 +460,8 @@ pub struct NetCache {
     d: Vec<Array2<f32>>,
     /// dL/dmsg of the last backward that asked for it.
     dmsg: Array2<f32>,
+    /// The dueling head's gradient at its input (pre-ReLU), when it has one.
+    head_d: Option<Array2<f32>>,
 }
 
 impl NetCache {
@@ -575,7 +577,6 @@ impl Net {
     ) -> &'c Array2<f32> {
         let rows = obs.rows();
         let h0 = self.spec.hidden[0];
-        let p = &self.params;
         cache.obs.copy_from(obs);
         match msg {
             Some(m) => cache.msg.get_or_insert_with(|| Array2::zeros((0, 0))).fit_copy(m),
@@ -583,29 +584,47 @@ impl Net {
         }
         let layers = self.trunk.len() + usize::from(self.dueling.is_some());
         cache.acts.resize_with(layers, || Array2::zeros((0, 0)));
-        // z = b0 + enc(obs) + msg W_m, then the ReLU (fused into the last product).
+        let z = fit(&mut cache.acts[0], rows, h0);
+        self.first_layer_into(&cache.obs, cache.msg.as_ref(), z, true);
+        self.trunk_in(cache);
+        &cache.out
+    }
+
+    /// z = b0 + enc(obs) + msg W_m into `z` (rows x the first hidden width),
+    /// then the ReLU when `relu` (fused into the last product).
+    fn first_layer_into(&self, obs: &Obs, msg: Option<&Array2<f32>>, z: &mut Array2<f32>, relu: bool) {
+        let h0 = self.spec.hidden[0];
+        let p = &self.params;
         let b0 = &p[self.b0..self.b0 + h0];
         let has_msg = self.msg.is_some();
-        let z = fit(&mut cache.acts[0], rows, h0);
-        match (&self.encoder, &cache.obs) {
+        match (&self.encoder, obs) {
             (Encoder::OneHot(e), Obs::Index(idx)) => {
                 for mut r in z.rows_mut() {
                     r.as_slice_mut().expect("row-major").copy_from_slice(b0);
                 }
                 e.forward_add(p, idx, z);
-                if !has_msg {
+                if !has_msg && relu {
                     relu_in_place(z);
                 }
             }
-            (Encoder::Dense(l), Obs::Dense(x)) => matmul(x.view(), l.w(p), &mut z.view_mut(), Init::Bias(b0), !has_msg),
+            (Encoder::Dense(l), Obs::Dense(x)) => {
+                matmul(x.view(), l.w(p), &mut z.view_mut(), Init::Bias(b0), !has_msg && relu)
+            }
             _ => panic!("observation kind does not match the network's input spec"),
         }
-        match (&self.msg, &cache.msg) {
-            (Some(l), Some(m)) => matmul(m.view(), l.w(p), &mut z.view_mut(), Init::Keep, true),
+        match (&self.msg, msg) {
+            (Some(l), Some(m)) => matmul(m.view(), l.w(p), &mut z.view_mut(), Init::Keep, relu),
             (None, None) => {}
             _ => panic!("message input given to a network without one, or missing"),
         }
-        // Without a dueling head the trunk's last layer is the output (no ReLU).
+    }
+
+    /// The trunk and head from `cache.acts[0]` (the first hidden layer's
+    /// activations) to `cache.out`. Without a dueling head the trunk's last
+    /// layer is the output (no ReLU).
+    fn trunk_in(&self, cache: &mut NetCache) {
+        let p = &self.params;
+        let rows = cache.acts[0].nrows();
         for (i, l) in self.trunk.iter().enumerate() {
             let (below, above) = cache.acts.split_at_mut(i + 1);
             let x = below[i].view();
@@ -620,7 +639,37 @@ impl Net {
             cache.out = q;
             cache.head = Some(c);
         }
-        &cache.out
+    }
+
+    /// The first hidden layer's pre-activations (before its ReLU) of `obs`
+    /// hearing `msg`: b0 + enc(obs) + msg W_m. With
+    /// [`Net::message_weights`] and [`Net::forward_from_first`], a message's
+    /// many values can be scored from one such row (the first layer is
+    /// linear in the message).
+    pub fn first_preactivation(&self, obs: Obs, msg: Option<Array2<f32>>) -> Array2<f32> {
+        let mut z = Array2::zeros((obs.rows(), self.spec.hidden[0]));
+        self.first_layer_into(&obs, msg.as_ref(), &mut z, false);
+        z
+    }
+
+    /// The message input's weights W_m (message width x the first hidden
+    /// width), when the network hears a message.
+    pub fn message_weights(&self) -> Option<ArrayView2<'_, f32>> {
+        self.msg.as_ref().map(|l| l.w(&self.params))
+    }
+
+    /// The output from the first hidden layer's pre-activations `z`: its
+    /// ReLU, the trunk and the head, as [`Net::forward`] continues.
+    pub fn forward_from_first(&self, mut z: Array2<f32>) -> Array2<f32> {
+        relu_in_place(&mut z);
+        let layers = self.trunk.len() + usize::from(self.dueling.is_some());
+        let mut cache = NetCache {
+            acts: vec![z],
+            ..NetCache::default()
+        };
+        cache.acts.resize_with(layers, || Array2::zeros((0, 0)));
+        self.trunk_in(&mut cache);
+        cache.out
     }
 
     /// Forward without keeping a cache (evaluation).
@@ -650,30 +699,16 @@ impl Net {
         g: &mut [f32],
         want_dmsg: bool,
     ) -> Option<&'c Array2<f32>> {
+        self.trunk_backward_in(cache, dout, g);
         let p = &self.params;
         let rows = dout.nrows();
-        let head_d = match (&self.dueling, &cache.head) {
-            (Some(head), Some(hc)) => {
-                let features = cache.acts.last().expect("at least one activation");
-                let mut d = head.backward(p, features.view(), hc, dout, g);
-                relu_backward(&mut d, features);
-                Some(d)
-            }
-            _ => None,
-        };
-        let top = head_d.as_ref().map_or(dout, |d| d.view());
-        // d[i]: dL/d(pre-activation of acts[i]), from trunk layer i's backward and acts[i]'s ReLU.
-        cache.d.resize_with(self.trunk.len(), || Array2::zeros((0, 0)));
-        for (i, l) in self.trunk.iter().enumerate().rev() {
-            let (below, above) = cache.d.split_at_mut(i + 1);
-            let dy = above.first().map_or(top, |d| d.view());
-            let x = &cache.acts[i];
-            let dx = fit(&mut below[i], rows, l.n_in);
-            l.backward_into(p, x.view(), dy, g, Some(dx.view_mut()));
-            relu_backward(dx, x);
-        }
         // A dueling head right on the first hidden layer leaves no trunk: its gradient is d0.
-        let d = cache.d.first().map_or(top, |d| d.view());
+        let d = cache.d.first().map_or(dout, |d| d.view());
+        let d = if self.trunk.is_empty() {
+            cache.head_d.as_ref().map_or(d, |h| h.view())
+        } else {
+            d
+        };
         let h0 = self.spec.hidden[0];
         add_column_sums(&mut g[self.b0..self.b0 + h0], d);
         match (&self.encoder, &cache.obs) {
@@ -689,6 +724,62 @@ impl Net {
                 wanted.then_some(&cache.dmsg)
             }
             _ => None,
+        }
+    }
+
+    /// The head's and the trunk's backward from dL/dout: their parameter
+    /// gradients into `g`, dL/d(pre-activation of each trunk input) into
+    /// `cache.d` (and the head's input gradient into `cache.head_d`).
+    fn trunk_backward_in(&self, cache: &mut NetCache, dout: ArrayView2<f32>, g: &mut [f32]) {
+        let p = &self.params;
+        let rows = dout.nrows();
+        cache.head_d = match (&self.dueling, &cache.head) {
+            (Some(head), Some(hc)) => {
+                let features = cache.acts.last().expect("at least one activation");
+                let mut d = head.backward(p, features.view(), hc, dout, g);
+                relu_backward(&mut d, features);
+                Some(d)
+            }
+            _ => None,
+        };
+        let top = cache.head_d.as_ref().map_or(dout, |d| d.view());
+        // d[i]: dL/d(pre-activation of acts[i]), from trunk layer i's backward and acts[i]'s ReLU.
+        cache.d.resize_with(self.trunk.len(), || Array2::zeros((0, 0)));
+        for (i, l) in self.trunk.iter().enumerate().rev() {
+            let (below, above) = cache.d.split_at_mut(i + 1);
+            let dy = above.first().map_or(top, |d| d.view());
+            let x = &cache.acts[i];
+            let dx = fit(&mut below[i], rows, l.n_in);
+            l.backward_into(p, x.view(), dy, g, Some(dx.view_mut()));
+            relu_backward(dx, x);
+        }
+    }
+
+    /// dL/dz at the first hidden layer's pre-activations `z`: the forward
+    /// from `z` ([`Net::forward_from_first`]), `dout_of` its output's dL/dout,
+    /// and back (its adjoint). With [`Net::message_weights`], a message's
+    /// gradient without the first layer's products. The trunk's parameter
+    /// gradients are thrown away.
+    pub fn backward_to_first(&self, z: Array2<f32>, dout_of: impl FnOnce(&Array2<f32>) -> Array2<f32>) -> Array2<f32> {
+        let mut a = z;
+        relu_in_place(&mut a);
+        let layers = self.trunk.len() + usize::from(self.dueling.is_some());
+        let mut cache = NetCache {
+            acts: vec![a],
+            ..NetCache::default()
+        };
+        cache.acts.resize_with(layers, || Array2::zeros((0, 0)));
+        self.trunk_in(&mut cache);
+        let dout = dout_of(&cache.out);
+        let mut scratch = self.zero_grad();
+        self.trunk_backward_in(&mut cache, dout.view(), &mut scratch);
+        // A dueling head right on the first hidden layer leaves no trunk: its gradient is dL/dz.
+        match cache.d.first_mut() {
+            Some(d) => std::mem::take(d),
+            None => cache
+                .head_d
+                .take()
+                .expect("a network without a trunk has a dueling head"),
         }
     }
 
@@ -1366,6 +1457,72 @@ mod tests {
             let obs = Obs::Index(vec![0, 3, 5, 3, 1]);
             let msg = Array2::from_shape_fn((5, 3), |(i, j)| ((i + 2 * j) % 3) as f32 * 0.5);
             check_net(spec, obs, Some(msg));
+        }
+    }
+
+    /// backward_to_first is the adjoint of forward_from_first: dL/dz against
+    /// finite differences of sum(dout * out) in z, with and without a dueling head.
+    #[test]
+    fn backward_to_the_first_preactivation_matches_finite_differences() {
+        for (hidden, dueling) in [(vec![5, 4], 0), (vec![5], 6), (vec![5, 4], 3)] {
+            let spec = NetSpec {
+                input: InputSpec::OneHot(4),
+                msg_in: 2,
+                hidden,
+                out: 3,
+                dueling,
+            };
+            let net = Net::new(spec, &mut rng_from_seed(4)).unwrap();
+            let z = Array2::from_shape_fn((3, 5), |(i, j)| (i as f32 - 1.0) * 0.7 + j as f32 * 0.31 - 0.6);
+            let dout = Array2::from_shape_fn((3, 3), |(i, j)| 0.5 - (i * 3 + j) as f32 * 0.13);
+            let dz = net.backward_to_first(z.clone(), |out| {
+                assert_eq!(out, &net.forward_from_first(z.clone()));
+                dout.clone()
+            });
+            let f = |z: Array2<f32>| f64::from((net.forward_from_first(z) * &dout).sum());
+            for i in 0..3 {
+                for j in 0..5 {
+                    let h = 1e-3;
+                    let (mut up, mut down) = (z.clone(), z.clone());
+                    up[[i, j]] += h;
+                    down[[i, j]] -= h;
+                    let fd = (f(up) - f(down)) / (2.0 * f64::from(h));
+                    assert!(
+                        (fd - f64::from(dz[[i, j]])).abs() < 2e-3,
+                        "({i}, {j}): {} vs {fd}",
+                        dz[[i, j]]
+                    );
+                }
+            }
+        }
+    }
+
+    /// The first layer is linear in the message: the output from
+    /// first_preactivation(message 0) + m W_m is the forward at m, for
+    /// one-hot and dense inputs, with and without a dueling head.
+    #[test]
+    fn forward_from_the_first_preactivation_is_the_forward() {
+        for (input, dueling) in [(InputSpec::OneHot(6), 0), (InputSpec::Dense(4), 7)] {
+            let spec = NetSpec {
+                input,
+                msg_in: 3,
+                hidden: vec![5, 4],
+                out: 2,
+                dueling,
+            };
+            let net = Net::new(spec, &mut rng_from_seed(9)).unwrap();
+            let obs = match input {
+                InputSpec::OneHot(_) => Obs::Index(vec![0, 3, 5, 1]),
+                InputSpec::Dense(_) => Obs::Dense(Array2::from_shape_fn((4, 4), |(i, j)| i as f32 * 0.3 - j as f32)),
+            };
+            let msg = Array2::from_shape_fn((4, 3), |(i, j)| ((i + j) % 2) as f32);
+            let want = net.predict(obs.clone(), Some(msg.clone()));
+            let z =
+                net.first_preactivation(obs, Some(Array2::zeros((4, 3)))) + msg.dot(&net.message_weights().unwrap());
+            let got = net.forward_from_first(z);
+            for (a, b) in want.iter().zip(got.iter()) {
+                assert!((a - b).abs() < 1e-5, "{want} vs {got}");
+            }
         }
     }
 

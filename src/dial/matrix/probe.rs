@@ -19,7 +19,7 @@
 //! The draws take the run's `gradient` stream, so no other number changes.
 
 use super::*;
-use crate::diagnostics::{estimated_sender_gradients, exact_sender_gradient, summarize, BitLaw, GradientDiagnostics};
+use crate::diagnostics::{estimated_gradients, exact_sender_gradient, summarize, BitLaw, GradientDiagnostics};
 
 /// The probe batch's fixed context.
 struct Probe {
@@ -128,8 +128,7 @@ impl MatrixTrainer {
         let m = 1usize << self.setup.bits;
         let x = probe.x.row(s).to_vec();
         exact_sender_gradient(law, &self.setup.channel, &x, receivers.len(), |heard| {
-            let (numbers, inputs) = self.inputs_with(probe, s, heard);
-            let q = self.a.net.predict(Obs::Index(numbers), Some(inputs));
+            let q = self.a.net.forward_from_first(self.with_each_copy(probe, s, heard).0);
             (0..heard.nrows())
                 .map(|row| {
                     let r = receivers[row / m].0;
@@ -142,35 +141,59 @@ impl MatrixTrainer {
 
     /// `draws` estimates of sender `s`'s dJ/dx as training makes them
     /// (one row each): the unit in training mode, a channel draw per copy,
-    /// backward through the receivers' A-Net, the channel and the unit.
+    /// backward through the receivers' A-Net, the channel and the unit (the
+    /// A-Net from its first pre-activation, linear in the message).
     fn estimated_sender_gradients(&self, probe: &Probe, s: usize, draws: usize, rng: &mut Rng) -> Array2<f32> {
+        let receivers = self.receivers_of(s);
+        let x = probe.x.slice(ndarray::s![s..s + 1, ..]);
+        let path = (&self.unit, &self.setup.channel);
+        estimated_gradients(path.0, path.1, x, (draws, receivers.len()), rng, |heard| {
+            let (z, slots) = self.with_each_copy(probe, s, heard);
+            let dz = self.a.net.backward_to_first(z, |q| {
+                let mut dq = Array2::zeros(q.raw_dim());
+                for row in 0..heard.nrows() {
+                    let r = receivers[row / draws].0;
+                    let err = q[[row, probe.actions[r]]] - probe.targets[r];
+                    dq[[row, probe.actions[r]]] = self.cfg.loss.value_and_grad(err).1;
+                }
+                dq
+            });
+            let mut d_heard = Array2::zeros(heard.raw_dim());
+            for (ri, w_slot) in slots.iter().enumerate() {
+                let rows = ri * draws..(ri + 1) * draws;
+                d_heard
+                    .slice_mut(ndarray::s![rows.clone(), ..])
+                    .assign(&dz.slice(ndarray::s![rows, ..]).dot(&w_slot.t()));
+            }
+            d_heard
+        })
+    }
+
+    /// The receivers' first pre-activations with sender `s`'s copy replaced
+    /// by each row of `heard` (receiver-major, equal blocks), and each
+    /// receiver's block of the message weights that its slot of `s` meets.
+    /// The A-Net's first layer is linear in the message, so each receiver's
+    /// pre-activation is computed once with that slot silent and every
+    /// copy's contribution added to it.
+    fn with_each_copy(&self, probe: &Probe, s: usize, heard: ArrayView2<f32>) -> (Array2<f32>, Vec<Array2<f32>>) {
         let bits = self.setup.bits;
         let receivers = self.receivers_of(s);
-        let x = probe.x.row(s).to_vec();
-        let path = (&self.unit, &self.setup.channel);
-        estimated_sender_gradients(path.0, path.1, &x, (draws, receivers.len()), rng, |heard| {
-            let (numbers, inputs) = self.inputs_with(probe, s, heard);
-            let mut cache = NetCache::default();
-            let q = self
-                .a
-                .net
-                .forward_in(ObsRef::Index(&numbers), Some(inputs.view()), &mut cache);
-            let mut dq = Array2::zeros(q.raw_dim());
-            for row in 0..heard.nrows() {
-                let r = receivers[row / draws].0;
-                let err = q[[row, probe.actions[r]]] - probe.targets[r];
-                dq[[row, probe.actions[r]]] = self.cfg.loss.value_and_grad(err).1;
-            }
-            let mut scratch = self.a.net.zero_grad();
-            let d_inputs = self
-                .a
-                .net
-                .backward_in(&mut cache, dq.view(), &mut scratch, true)
-                .expect("the A-Net has a message input");
-            Array2::from_shape_fn((heard.nrows(), bits), |(row, b)| {
-                d_inputs[[row, receivers[row / draws].1 * bits + b]]
-            })
-        })
+        let per = heard.nrows() / receivers.len();
+        let w = self.a.net.message_weights().expect("the A-Net hears messages");
+        let silent = Array2::zeros((receivers.len(), bits));
+        let (numbers, inputs) = self.inputs_with(probe, s, silent.view());
+        let base = self.a.net.first_preactivation(Obs::Index(numbers), Some(inputs));
+        let mut z = Array2::zeros((heard.nrows(), base.ncols()));
+        let mut slots = Vec::with_capacity(receivers.len());
+        for (ri, &(_, slot)) in receivers.iter().enumerate() {
+            let rows = ri * per..(ri + 1) * per;
+            let w_slot = w.slice(ndarray::s![slot * bits..(slot + 1) * bits, ..]).to_owned();
+            let mut block = z.slice_mut(ndarray::s![rows.clone(), ..]);
+            block.assign(&heard.slice(ndarray::s![rows, ..]).dot(&w_slot));
+            block += &base.row(ri);
+            slots.push(w_slot);
+        }
+        (z, slots)
     }
 }
 

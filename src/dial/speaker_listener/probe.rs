@@ -2,9 +2,12 @@
 //! the unit's estimate of dJ/dx against the exact gradient, on a fixed probe
 //! of transitions.
 //!
-//! The probe is `grad_probe_episodes` episodes of 25 steps played with
-//! uniformly random listener actions from a stream of the run's seed of its
-//! own (`gradient-probe`): the same transitions at every evaluation. Each
+//! The probe is every [`PROBE_STRIDE`]-th step (0, 5, ..., 20) of
+//! `grad_probe_episodes` episodes of 25 steps played with uniformly random
+//! listener actions from a stream of the run's seed of its own
+//! (`gradient-probe`): the same transitions at every evaluation (a fifth of
+//! the steps keeps the diagnostics' cost near a tenth of training at the
+//! speaker-listener's evaluation every 50 iterations). Each probed
 //! step's speaker message is one sender with one receiver (the listener of
 //! that step). Its loss is the TD error the update differentiates, Q(l,
 //! m)[a] - y, with the target y = r + gamma * Q_target(l', m') held fixed at
@@ -14,7 +17,12 @@
 //! configured. The listener hears a 3-bit message, so all 8 are enumerated.
 
 use super::*;
-use crate::diagnostics::{estimated_sender_gradients, exact_sender_gradient, summarize, BitLaw, GradientDiagnostics};
+use crate::diagnostics::{
+    estimated_gradients, every_message, exact_from_losses, summarize, BitLaw, GradientDiagnostics,
+};
+
+/// Every how many steps of a probe episode a transition is probed.
+pub const PROBE_STRIDE: usize = 5;
 
 /// The probe's transitions and, at the current networks, their fixed parts.
 struct Probe {
@@ -37,25 +45,36 @@ impl SlTrainer {
         }
         let probe = self.probe(rng)?;
         let (senders, bits, draws) = (probe.actions.len(), self.setup.bits, self.cfg.grad_draws);
+        // Exactly: every message at every transition, in one batch.
+        let m = 1usize << bits;
+        let every = every_message(bits);
+        let heard = Array2::from_shape_fn((senders * m, bits), |(r, b)| every[[r % m, b]]);
+        let q = self.listener_q(&probe, m, heard.view());
         let mut exact = Vec::with_capacity(senders * bits);
-        let mut estimates = Array2::zeros((draws, senders * bits));
         for i in 0..senders {
+            let losses: Vec<f64> = (i * m..(i + 1) * m)
+                .map(|r| self.td_loss(q[[r, probe.actions[i]]] - probe.targets[i]).0)
+                .collect();
             let x = probe.x.row(i).to_vec();
-            let Some(g) = exact_sender_gradient(law, &self.setup.channel, &x, 1, |heard| {
-                let q = self.listener_q(&probe, i, heard);
-                (0..heard.nrows())
-                    .map(|r| self.td_loss(q[[r, probe.actions[i]]] - probe.targets[i]).0)
-                    .collect()
-            }) else {
+            let Some(g) = exact_from_losses(law, &self.setup.channel, &x, &losses) else {
                 return Ok(None);
             };
             exact.extend(g);
-            let est = estimated_sender_gradients(&self.unit, &self.setup.channel, &x, (draws, 1), rng, |heard| {
+        }
+        // As training estimates it: `draws` per transition, in one batch.
+        let est = estimated_gradients(
+            &self.unit,
+            &self.setup.channel,
+            probe.x.view(),
+            (draws, 1),
+            rng,
+            |heard| {
                 let mut cache = NetCache::default();
-                let l = self.listener_rows(&probe, i, heard.nrows());
+                let l = self.listener_rows(&probe, draws);
                 let q = self.a.net.forward_in(ObsRef::Dense(l.view()), Some(heard), &mut cache);
                 let mut dq = Array2::zeros(q.raw_dim());
                 for r in 0..heard.nrows() {
+                    let i = r / draws;
                     dq[[r, probe.actions[i]]] = self.td_loss(q[[r, probe.actions[i]]] - probe.targets[i]).1;
                 }
                 let mut scratch = self.a.net.zero_grad();
@@ -64,11 +83,11 @@ impl SlTrainer {
                     .backward_in(&mut cache, dq.view(), &mut scratch, true)
                     .expect("the listener hears a message")
                     .clone()
-            });
-            estimates
-                .slice_mut(ndarray::s![.., i * bits..(i + 1) * bits])
-                .assign(&est.mapv(f64::from));
-        }
+            },
+        );
+        let estimates = Array2::from_shape_fn((draws, senders * bits), |(d, c)| {
+            f64::from(est[[(c / bits) * draws + d, c % bits]])
+        });
         Ok(Some(summarize(&exact, &estimates, senders)))
     }
 
@@ -78,16 +97,18 @@ impl SlTrainer {
         (f64::from(l), g)
     }
 
-    /// Transition `i`'s listener observation, `n` times.
-    fn listener_rows(&self, probe: &Probe, i: usize, n: usize) -> Array2<f32> {
-        let row = probe.listener.row(i);
-        Array2::from_shape_fn((n, row.len()), |(_, c)| row[c])
+    /// Every transition's listener observation, `n` times each (transition-major).
+    fn listener_rows(&self, probe: &Probe, n: usize) -> Array2<f32> {
+        let l = &probe.listener;
+        Array2::from_shape_fn((l.nrows() * n, l.ncols()), |(r, c)| l[[r / n, c]])
     }
 
-    /// The listener's Q-values at transition `i` hearing each row of `heard`.
-    fn listener_q(&self, probe: &Probe, i: usize, heard: ArrayView2<f32>) -> Array2<f32> {
-        let l = self.listener_rows(probe, i, heard.nrows());
-        self.a.net.predict(Obs::Dense(l), Some(heard.to_owned()))
+    /// The listener's Q-values at every transition hearing, `n` rows per
+    /// transition (transition-major), the rows of `heard`.
+    fn listener_q(&self, probe: &Probe, n: usize, heard: ArrayView2<f32>) -> Array2<f32> {
+        self.a
+            .net
+            .predict(Obs::Dense(self.listener_rows(probe, n)), Some(heard.to_owned()))
     }
 
     /// Plays the probe's episodes (their own fixed stream) and fixes their
@@ -99,16 +120,21 @@ impl SlTrainer {
         let (mut actions, mut rewards) = (Vec::new(), Vec::new());
         for _ in 0..self.cfg.grad_probe_episodes {
             let (mut so, mut lo) = env.reset_with(&mut batch_rng);
-            for _ in 0..EPISODE_STEPS {
+            for step in 0..EPISODE_STEPS {
                 let a = batch_rng.random_range(0..LISTENER_ACTIONS);
                 let out = env.step(a)?;
+                let (before, after) = ((so, lo), (out.speaker_obs, out.listener_obs));
+                (so, lo) = after;
+                if step % PROBE_STRIDE != 0 {
+                    continue;
+                }
+                let (so, lo) = before;
                 s.push(f32s(so));
                 l.push(f32s(lo));
                 actions.push(a);
                 rewards.push((out.rewards[0] + out.rewards[1]) as f32);
-                (so, lo) = (out.speaker_obs, out.listener_obs);
-                s2.push(f32s(so));
-                l2.push(f32s(lo));
+                s2.push(f32s(after.0));
+                l2.push(f32s(after.1));
             }
         }
         let bits = self.setup.bits;
@@ -174,19 +200,22 @@ mod tests {
         let mut rng = rng_from_seed(8);
         let probe = t.probe(&mut rng).unwrap();
         let bits = t.setup.bits;
-        for i in [0, 7, 24] {
+        let (m, senders) = (1usize << bits, probe.actions.len());
+        let every = every_message(bits);
+        let all = Array2::from_shape_fn((senders * m, bits), |(r, b)| every[[r % m, b]]);
+        let q_all = t.listener_q(&probe, m, all.view());
+        let draws = 20_000;
+        for i in [0, 2, 4] {
             let x = probe.x.row(i).to_vec();
-            let exact = exact_sender_gradient(law, &t.setup.channel, &x, 1, |heard| {
-                let q = t.listener_q(&probe, i, heard);
-                (0..heard.nrows())
-                    .map(|r| t.td_loss(q[[r, probe.actions[i]]] - probe.targets[i]).0)
-                    .collect()
-            })
-            .unwrap();
-            let draws = 20_000;
+            let losses: Vec<f64> = (i * m..(i + 1) * m)
+                .map(|r| t.td_loss(q_all[[r, probe.actions[i]]] - probe.targets[i]).0)
+                .collect();
+            let exact = exact_from_losses(law, &t.setup.channel, &x, &losses).unwrap();
             let logits = Array2::from_shape_fn((draws, bits), |(_, b)| x[b]);
             let hard = t.unit.forward_train(logits.view(), &mut rng).0;
-            let q = t.listener_q(&probe, i, hard.view());
+            let l = probe.listener.row(i);
+            let listener = Array2::from_shape_fn((draws, l.len()), |(_, c)| l[c]);
+            let q = t.a.net.predict(Obs::Dense(listener), Some(hard.clone()));
             let losses: Vec<f64> = (0..draws)
                 .map(|d| t.td_loss(q[[d, probe.actions[i]]] - probe.targets[i]).0)
                 .collect();
