@@ -366,11 +366,16 @@ pub fn sweep_figures(fig: &Figure, runs: &[&FinishedRun], df: DataFrame, figures
     Ok(written)
 }
 
+/// The clip of the mechanism figure's log10 ratios: where the exact gradient
+/// vanishes (a unit saturated far past its noise) a ratio to it reaches
+/// 10^70, and one such seed would rule a mean over seeds.
+const LOG_RATIO_CLIP: f64 = 6.0;
+
 /// `<binary>_mechanism.png`: the greedy return with the units in training
 /// mode beside the evaluation-mode one, and, where the task has them, the
-/// gradient diagnostics (cosine; bias and variance as log10, so the mean over
-/// seeds is a geometric one and a rare blow-up where ||g|| ~ 0 does not rule
-/// the curve).
+/// gradient diagnostics (cosine; bias and variance as log10, clipped to
+/// +-[`LOG_RATIO_CLIP`], so the mean over seeds is a geometric one that a
+/// vanishing ||g|| does not rule; the exact norm beside them).
 fn mechanism_figure(
     fig: &Figure,
     units: &[UnitKind],
@@ -385,45 +390,39 @@ fn mechanism_figure(
             .column(c)?
             .cast(&polars::prelude::DataType::Float64)?
             .f64()?
-            .apply_values(|v| if v > 0.0 { v.log10() } else { f64::NAN })
+            .apply_values(|v| {
+                if v > 0.0 {
+                    v.log10().clamp(-LOG_RATIO_CLIP, LOG_RATIO_CLIP)
+                } else {
+                    f64::NAN
+                }
+            })
             .with_name(c.into());
         df.with_column(polars::prelude::IntoColumn::into_column(logged))?;
     }
     let curves = Curves::of(&df)?;
     let panel = |title: &str, y: &str, column: &str| curve_panel(&curves, units, window, (title, y, false), column);
     let mut panels = vec![
-        panel(
-            "evaluation return, units in evaluation mode (hard messages)",
-            "return",
-            "eval_return",
-        ),
-        panel(
-            "the same play with the units in training mode (noise, relaxation)",
-            "return",
-            "eval_train_mode_return",
-        ),
+        panel("return, units in evaluation mode", "return", "eval_return"),
+        panel("return, units in training mode", "return", "eval_train_mode_return"),
     ];
     let has_gradients = units
         .iter()
         .any(|u| curves.get(u.name(), "grad_cosine").iter().any(|p| p.1.is_finite()));
     if has_gradients {
         panels.extend([
+            panel("cosine(mean estimate, exact)", "cosine", "grad_cosine"),
             panel(
-                "gradient estimate vs exact: cosine of the mean estimate",
-                "cosine",
-                "grad_cosine",
-            ),
-            panel(
-                "bias: log10 ||E g_est - g|| / ||g||",
-                "log10 relative bias",
+                "bias, log10, clipped at ±6",
+                "log10 ||E g_est - g|| / ||g||",
                 "grad_bias",
             ),
             panel(
-                "variance: log10 tr Cov(g_est) / ||g||^2 (STE: 0, not drawn)",
-                "log10 relative variance",
+                "variance, log10, clipped at ±6 (STE: 0)",
+                "log10 tr Cov(g_est) / ||g||^2",
                 "grad_variance",
             ),
-            panel("exact gradient norm ||g|| per sender", "norm", "grad_norm"),
+            panel("exact gradient norm per sender", "||g||", "grad_norm"),
         ]);
     }
     let path = figures_dir.join(format!("{}_mechanism.png", fig.binary));
@@ -432,7 +431,7 @@ fn mechanism_figure(
         &format!(
             "{}: train/eval gap{} (mean ± std over {seeds} seeds)",
             fig.title,
-            if has_gradients { " and gradient diagnostics" } else { "" }
+            if has_gradients { " and gradient vs exact" } else { "" }
         ),
         &panels,
         2,

@@ -147,10 +147,13 @@ pub fn mechanisms(all: &DataFrame) -> Result<BTreeMap<(String, String), Mechanis
         .collect())
 }
 
-/// A value for the table: `–` for NaN, 3 significant digits otherwise.
+/// A value for the table: `–` for NaN, about 3 significant digits
+/// otherwise, powers of ten from 10^4 on (the ratios to a vanishing ||g||).
 fn short(v: f64) -> String {
     if v.is_nan() {
         "–".into()
+    } else if v.abs() >= 1e4 {
+        format!("{v:.1e}")
     } else if v.abs() >= 100.0 {
         format!("{v:.0}")
     } else if v.abs() >= 10.0 {
@@ -173,7 +176,10 @@ pub fn mechanism_markdown(rows: &[crate::analysis::Table4Row]) -> String {
          sigmoid(x) for GS and ST-GS) with its exact value by enumerating every message: *cos* the cosine \
          of the mean estimate with it, *bias* ||E g_est - g|| / ||g||, *var* tr Cov(g_est) / ||g||^2; \
          each the median over seeds of a run's median over its first 10% (early) and final 10% (late) \
-         of training. The Matrix games only; – where a unit or task has none.\n\n\
+         of training. Where the exact gradient vanishes (a unit whose logits have grown far past its \
+         noise: its hard message no longer depends on x) the ratios to ||g|| explode and say only that; \
+         the figures' `_mechanism.png` draw ||g|| beside them. The Matrix games and the speaker-listener; \
+         – where a unit or task has none (the baselines, the Switch Riddle).\n\n\
          | experiment | unit | eval | train mode | gap | cos early | cos late | bias early | bias late | var early | var late |\n\
          |---|---|---|---|---|---|---|---|---|---|---|\n",
     );
@@ -210,5 +216,6 @@ mod tests {
         assert_eq!(short(0.123_456), "0.12");
         assert_eq!(short(12.34), "12.3");
         assert_eq!(short(1234.5), "1234");
+        assert_eq!(short(240_362_616.0), "2.4e8");
     }
 }

@@ -572,6 +572,7 @@ const READING_GUIDE: &str = "- **Communication amplitude**: mean |x| of the C-Ne
 - **Messages**: bits sent in a few evaluation episodes (one row per agent and episode), for seed 0 of each unit; scrub the timeline to watch the code form.\n\
 - **Communication metrics** (Lowe et al. 2019), at every evaluation: message entropy H(m), speaker consistency I(observation; m), and the causal influence of one message on its receiver's greedy action (the message set by intervention to each observation's message in turn), all in bits.\n\
 - **Protocol**: for each input number (rows), how often each message (columns, bit 0 most significant) was sent at the end of training. The outcome table gives its message entropy and speaker consistency (final protocol) and the final-10% causal influence, mean over seeds.\n\
+- **Why the units differ** (the row above the messages): the greedy return with the units in training mode (noise and relaxation on) beside the evaluation return, the train/eval gap; and, on the Matrix games and the speaker-listener, each unit's gradient estimate against the exact gradient of the discrete objective on a fixed probe (every message enumerated): cosine of the mean estimate, relative bias ||E g_est - g|| / ||g||, relative variance tr Cov / ||g||^2.\n\
 - **Baselines**: `No comm.` (channel cut: the floor) and `Continuous` (sigmoid(x), no discretization: the ceiling) run through the same trainer.\n\n";
 
 #[cfg(test)]
