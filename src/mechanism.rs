@@ -17,8 +17,9 @@ use serde::Serialize;
 use crate::error::Result;
 use crate::tables::{floats, strings};
 
-/// The gradient diagnostics of one phase of training.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+/// The gradient diagnostics of one phase of training. Equality is bit for
+/// bit (NaN, not measured, equals NaN), as tables are compared across reruns.
+#[derive(Debug, Clone, Copy, Serialize)]
 pub struct GradientPhase {
     /// Cosine similarity of the mean estimate with the exact gradient.
     pub cosine: f64,
@@ -38,8 +39,8 @@ impl Default for GradientPhase {
     }
 }
 
-/// One Table 4 cell's mechanism columns.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+/// One Table 4 cell's mechanism columns (equal bit for bit, as [`GradientPhase`]).
+#[derive(Debug, Clone, Copy, Serialize)]
 pub struct Mechanism {
     /// Final-10% greedy return with the units in training mode, mean over seeds.
     pub train_mode_return: f64,
@@ -56,6 +57,23 @@ impl Default for Mechanism {
             early: GradientPhase::default(),
             late: GradientPhase::default(),
         }
+    }
+}
+
+impl PartialEq for GradientPhase {
+    fn eq(&self, other: &Self) -> bool {
+        [self.cosine, self.bias, self.variance]
+            .iter()
+            .zip([other.cosine, other.bias, other.variance])
+            .all(|(a, b)| a.to_bits() == b.to_bits())
+    }
+}
+
+impl PartialEq for Mechanism {
+    fn eq(&self, other: &Self) -> bool {
+        self.train_mode_return.to_bits() == other.train_mode_return.to_bits()
+            && self.early == other.early
+            && self.late == other.late
     }
 }
 

@@ -50,7 +50,9 @@ fn float_or_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error
 macro_rules! eval_point {
     ($( $(#[doc = $doc:literal])+ $field:ident, )+) => {
         /// One row of a run's result table: the measurements at one evaluation point.
-        #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+        /// Two points are equal when they are bit for bit the same (so a column
+        /// that is NaN in both, not measured, is equal; reruns are compared so).
+        #[derive(Debug, Clone, Serialize, Deserialize)]
         #[serde(deny_unknown_fields)]
         pub struct EvalPoint {
             /// Training iterations done.
@@ -62,6 +64,12 @@ macro_rules! eval_point {
         pub const METRICS: &[Metric] = &[
             $( Metric { column: stringify!($field), doc: concat!($($doc),+), get: |p: &EvalPoint| p.$field }, )+
         ];
+
+        impl PartialEq for EvalPoint {
+            fn eq(&self, other: &Self) -> bool {
+                self.iteration == other.iteration $( && self.$field.to_bits() == other.$field.to_bits() )+
+            }
+        }
 
         impl EvalPoint {
             /// A point at `iteration` with every measured column 0.
@@ -164,6 +172,11 @@ mod tests {
         let back: EvalPoint = serde_json::from_str(&text).unwrap();
         assert!(back.grad_cosine.is_nan());
         assert_eq!(back.eval_return, 2.5);
+        // Equality is bit for bit: the same unmeasured column is equal, another value is not.
+        assert_eq!(back, p);
+        let mut q = p.clone();
+        q.grad_cosine = 0.5;
+        assert_ne!(q, p);
     }
 
     #[test]
