@@ -660,7 +660,13 @@ impl Net {
 
     /// The output from the first hidden layer's pre-activations `z`: its
     /// ReLU, the trunk and the head, as [`Net::forward`] continues.
-    pub fn forward_from_first(&self, mut z: Array2<f32>) -> Array2<f32> {
+    pub fn forward_from_first(&self, z: Array2<f32>) -> Array2<f32> {
+        self.cache_from_first(z).out
+    }
+
+    /// The forward from the first pre-activations `z` (their ReLU, the
+    /// trunk, the head), its activations kept for a backward.
+    fn cache_from_first(&self, mut z: Array2<f32>) -> NetCache {
         relu_in_place(&mut z);
         let layers = self.trunk.len() + usize::from(self.dueling.is_some());
         let mut cache = NetCache {
@@ -669,7 +675,7 @@ impl Net {
         };
         cache.acts.resize_with(layers, || Array2::zeros((0, 0)));
         self.trunk_in(&mut cache);
-        cache.out
+        cache
     }
 
     /// Forward without keeping a cache (evaluation).
@@ -761,15 +767,7 @@ impl Net {
     /// gradient without the first layer's products. The trunk's parameter
     /// gradients are thrown away.
     pub fn backward_to_first(&self, z: Array2<f32>, dout_of: impl FnOnce(&Array2<f32>) -> Array2<f32>) -> Array2<f32> {
-        let mut a = z;
-        relu_in_place(&mut a);
-        let layers = self.trunk.len() + usize::from(self.dueling.is_some());
-        let mut cache = NetCache {
-            acts: vec![a],
-            ..NetCache::default()
-        };
-        cache.acts.resize_with(layers, || Array2::zeros((0, 0)));
-        self.trunk_in(&mut cache);
+        let mut cache = self.cache_from_first(z);
         let dout = dout_of(&cache.out);
         let mut scratch = self.zero_grad();
         self.trunk_backward_in(&mut cache, dout.view(), &mut scratch);
