@@ -27,9 +27,11 @@
 //! | [`runlog`] | every Rerun entity path, the sweep's blueprint, notebook and logging |
 //! | [`record`] | the Rerun recording: a file or live through Rerun's own options, its name and properties, the blueprint with view properties, timelines, helpers |
 //! | [`metrics`] | communication metrics: message entropy, speaker consistency, causal influence |
+//! | [`diagnostics`] | the gradient diagnostics: each unit's estimate against the exact gradient of its discrete objective (cosine, bias, variance) |
 //! | [`tables`] | result tables on disk: the tidy frame, atomic CSV and JSON writes, checked reads |
 //! | [`analysis`] | every summary of the tables (polars): Table 4, curves over seeds, IQM and bootstrap confidence intervals |
 //! | [`noise`] | the noise-robustness sweep: channels, return and information against p, the BSC capacity |
+//! | [`mechanism`] | Table 4's "why the units differ": the train/eval gap and the gradient diagnostics early and late |
 //! | [`seeds`] | per-seed outcomes beside Table 4: working protocols with Wilson intervals, the probability of improvement, the marl-eval export |
 //! | [`claims`] | the paper's eight claims and the authors' later finding, each judged by a written rule from the result tables |
 //! | [`figures`] | the figures' pictures, and figures made from other figures' results (Figs. 8 and 11) |
