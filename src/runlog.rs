@@ -395,34 +395,29 @@ fn series_view(props: &mut ViewProperties, title: &str, origin: String) -> Conta
     props.series(TimeSeriesView::new(title).with_origin(origin), legend)
 }
 
+/// One per-run time-series view per (title, table column).
+fn run_views(p: &mut ViewProperties, views: &[(&str, &str)]) -> Vec<ContainerLike> {
+    views
+        .iter()
+        .map(|&(title, column)| series_view(p, title, Entities::metric_root(column)))
+        .collect()
+}
+
 /// The train/eval gap's view and, where the task has them, the gradient
 /// diagnostics' (issue 15: why the units differ).
 fn mechanism_views(p: &mut ViewProperties, fig: &Figure) -> Vec<ContainerLike> {
-    let mut views = vec![series_view(
-        p,
+    let mut views = vec![(
         "Return with the units in training mode (train/eval gap), per run",
-        Entities::metric_root("eval_train_mode_return"),
+        "eval_train_mode_return",
     )];
     if fig.task.has_gradient_diagnostics() {
         views.extend([
-            series_view(
-                p,
-                "Gradient estimate vs exact: cosine, per run",
-                Entities::metric_root("grad_cosine"),
-            ),
-            series_view(
-                p,
-                "Gradient bias ||E g_est - g|| / ||g||, per run",
-                Entities::metric_root("grad_bias"),
-            ),
-            series_view(
-                p,
-                "Gradient variance tr Cov / ||g||^2, per run",
-                Entities::metric_root("grad_variance"),
-            ),
+            ("Gradient estimate vs exact: cosine, per run", "grad_cosine"),
+            ("Gradient bias ||E g_est - g|| / ||g||, per run", "grad_bias"),
+            ("Gradient variance tr Cov / ||g||^2, per run", "grad_variance"),
         ]);
     }
-    views
+    run_views(p, &views)
 }
 
 /// The sweep's layout: notebook and mean curves, per-run curves, the
@@ -471,23 +466,20 @@ fn blueprint(fig: &Figure, units: &[UnitKind]) -> Layout {
             series_view(p, "TD loss per run", Entities::metric_root("train_loss")),
         ])
         .into(),
-        Horizontal::new([
-            series_view(
-                p,
-                "Message entropy H(m), bits, per run",
-                Entities::metric_root("message_entropy"),
-            ),
-            series_view(
-                p,
-                "Speaker consistency I(observation; m), bits, per run",
-                Entities::metric_root("speaker_consistency"),
-            ),
-            series_view(
-                p,
-                "Causal influence of a message on the action, bits, per run",
-                Entities::metric_root("causal_influence"),
-            ),
-        ])
+        Horizontal::new(run_views(
+            p,
+            &[
+                ("Message entropy H(m), bits, per run", "message_entropy"),
+                (
+                    "Speaker consistency I(observation; m), bits, per run",
+                    "speaker_consistency",
+                ),
+                (
+                    "Causal influence of a message on the action, bits, per run",
+                    "causal_influence",
+                ),
+            ],
+        ))
         .into(),
         Horizontal::new(mechanism_views(p, fig)).into(),
         Horizontal::new(bottom).into(),
