@@ -6,7 +6,7 @@
 //! for a weight gradient is read in place, `B` is row-major (a transposed `B`,
 //! `dY W^T` for an input gradient, is copied once into a reused buffer) and
 //! `C` is row-major. The kernels keep a block of C in registers (6 rows x 64
-//! columns with AVX-512, 4 x 24 with AVX2) and, for every `k`, broadcast one
+//! columns with AVX-512, 6 x 16 with AVX2) and, for every `k`, broadcast one
 //! element of A per row and multiply-add it with a row of B: no packing.
 //!
 //! **Every path computes the same bits.** Each element of C is one chain of
@@ -277,7 +277,7 @@ fn portable(job: &Job) {
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     //! The two SIMD kernels. Both walk C in column panels (64 columns with
-    //! AVX-512, 24 with AVX2) and, within a panel, in blocks of rows; a block
+    //! AVX-512, 16 with AVX2) and, within a panel, in blocks of rows; a block
     //! lives in registers for the whole k loop. The last vector of a panel is
     //! masked when the width is not a multiple of the lanes.
 
@@ -286,8 +286,10 @@ mod x86 {
 
     /// Rows per AVX-512 block: 6 x 4 accumulators + 4 B vectors fit the 32 registers.
     const MR512: usize = 6;
-    /// Rows per AVX2 block: 4 x 3 accumulators + 3 B vectors fit the 16 registers.
-    const MR256: usize = 4;
+    /// Rows per AVX2 block: 6 x 2 accumulators, 2 B vectors, the broadcast and
+    /// the tail's mask fit the 16 registers (a 4 x 24 block left no room for
+    /// the mask and spilled an accumulator to the stack on every k).
+    const MR256: usize = 6;
 
     /// # Safety
     /// AVX-512F must be available; the job's views must be valid.
@@ -368,69 +370,93 @@ mod x86 {
     /// AVX2 and FMA must be available; the job's views must be valid.
     #[target_feature(enable = "avx2,fma")]
     pub(super) unsafe fn avx2(job: &Job) {
+        let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
         let mut j0 = 0;
         while j0 < job.n {
-            let width = (job.n - j0).min(24);
+            let width = (job.n - j0).min(16);
             let nv = width.div_ceil(8);
             let tail_lanes = (width - 8 * (nv - 1)) as i32;
-            let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+            let masked = tail_lanes != 8;
             let tail = _mm256_cmpgt_epi32(_mm256_set1_epi32(tail_lanes), lanes);
             let mut i0 = 0;
             while i0 < job.m {
                 let rows = (job.m - i0).min(MR256);
                 macro_rules! block {
                     ($($r:literal),*) => {
-                        match (rows, nv) {
+                        match (rows, nv, masked) {
                             $(
-                                ($r, 1) => block256::<$r, 1>(job, i0, j0, tail),
-                                ($r, 2) => block256::<$r, 2>(job, i0, j0, tail),
-                                ($r, 3) => block256::<$r, 3>(job, i0, j0, tail),
+                                ($r, 1, false) => block256::<$r, 1, false>(job, i0, j0, tail),
+                                ($r, 2, false) => block256::<$r, 2, false>(job, i0, j0, tail),
+                                ($r, 1, true) => block256::<$r, 1, true>(job, i0, j0, tail),
+                                ($r, 2, true) => block256::<$r, 2, true>(job, i0, j0, tail),
                             )*
-                            _ => unreachable!("rows <= MR256 and nv <= 3"),
+                            _ => unreachable!("rows <= MR256 and nv <= 2"),
                         }
                     };
                 }
-                block!(1, 2, 3, 4);
+                block!(1, 2, 3, 4, 5, 6);
                 i0 += rows;
             }
             j0 += width;
         }
     }
 
+    /// A block of `MR` rows and `NV` vectors of 8 columns; with `MASKED` the
+    /// last vector holds fewer than 8 (`tail` selects its lanes). Full vectors
+    /// are read and written with plain loads and stores: a mask for every
+    /// vector would be a 17th live register and spill an accumulator.
     #[target_feature(enable = "avx2,fma")]
     #[inline]
-    unsafe fn block256<const MR: usize, const NV: usize>(job: &Job, i0: usize, j0: usize, tail: __m256i) {
-        let all = _mm256_set1_epi32(-1);
-        let mask = |v: usize| if v + 1 == NV { tail } else { all };
+    unsafe fn block256<const MR: usize, const NV: usize, const MASKED: bool>(
+        job: &Job,
+        i0: usize,
+        j0: usize,
+        tail: __m256i,
+    ) {
+        let load = |p: *const f32, v: usize| {
+            if MASKED && v + 1 == NV {
+                _mm256_maskload_ps(p, tail)
+            } else {
+                _mm256_loadu_ps(p)
+            }
+        };
         let mut acc = [[_mm256_setzero_ps(); NV]; MR];
         for (r, row) in acc.iter_mut().enumerate() {
             for (v, a) in row.iter_mut().enumerate() {
                 let at = (i0 + r) * job.ldc + j0 + 8 * v;
                 *a = match job.init {
                     Init::Zero => _mm256_setzero_ps(),
-                    Init::Keep => _mm256_maskload_ps(job.c.add(at), mask(v)),
-                    Init::Bias(b) => _mm256_maskload_ps(b.as_ptr().add(j0 + 8 * v), mask(v)),
+                    Init::Keep => load(job.c.add(at), v),
+                    Init::Bias(b) => load(b.as_ptr().add(j0 + 8 * v), v),
                 };
             }
         }
-        for kk in 0..job.k {
-            let brow = job.b.add(kk * job.ldb + j0);
+        let mut brow = job.b.add(j0);
+        let mut arow = job.a.add(i0 * job.a_rs);
+        for _ in 0..job.k {
             let mut bv = [_mm256_setzero_ps(); NV];
             for (v, b) in bv.iter_mut().enumerate() {
-                *b = _mm256_maskload_ps(brow.add(8 * v), mask(v));
+                *b = load(brow.add(8 * v), v);
             }
             for (r, row) in acc.iter_mut().enumerate() {
-                let a = _mm256_set1_ps(job.a_at(i0 + r, kk));
+                let a = _mm256_broadcast_ss(&*arow.add(r * job.a_rs));
                 for (acc_v, &b) in row.iter_mut().zip(&bv) {
                     *acc_v = _mm256_fmadd_ps(a, b, *acc_v);
                 }
             }
+            brow = brow.add(job.ldb);
+            arow = arow.add(job.a_cs);
         }
         let zero = _mm256_setzero_ps();
         for (r, row) in acc.iter().enumerate() {
             for (v, &a) in row.iter().enumerate() {
                 let out = if job.relu { _mm256_max_ps(a, zero) } else { a };
-                _mm256_maskstore_ps(job.c.add((i0 + r) * job.ldc + j0 + 8 * v), mask(v), out);
+                let p = job.c.add((i0 + r) * job.ldc + j0 + 8 * v);
+                if MASKED && v + 1 == NV {
+                    _mm256_maskstore_ps(p, tail, out);
+                } else {
+                    _mm256_storeu_ps(p, out);
+                }
             }
         }
     }
