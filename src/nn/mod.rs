@@ -851,9 +851,13 @@ pub(crate) fn add_column_sums(g: &mut [f32], d: ArrayView2<f32>) {
 /// dL/dz = dL/dx where the ReLU's output x is positive, 0 elsewhere (in place).
 fn relu_backward(d: &mut Array2<f32>, x: &Array2<f32>) {
     match (d.as_slice_mut(), x.as_slice()) {
+        // A bit mask, not a select: LLVM turns `if x > 0 { *d } else { 0 }`
+        // into a masked store, which AMD's cores run microcoded (8% of a
+        // Complex Matrix step on an EPYC). Same bits: +0.0 where x <= 0.
         (Some(d), Some(x)) => dispatch_simd(|| {
             for (dv, &xv) in d.iter_mut().zip(x) {
-                *dv = if xv > 0.0 { *dv } else { 0.0 };
+                let keep = if xv > 0.0 { u32::MAX } else { 0 };
+                *dv = f32::from_bits(dv.to_bits() & keep);
             }
         }),
         _ => ndarray::Zip::from(d).and(x).for_each(|dv, &xv| {
