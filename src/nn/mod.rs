@@ -851,18 +851,46 @@ pub(crate) fn add_column_sums(g: &mut [f32], d: ArrayView2<f32>) {
 /// dL/dz = dL/dx where the ReLU's output x is positive, 0 elsewhere (in place).
 fn relu_backward(d: &mut Array2<f32>, x: &Array2<f32>) {
     match (d.as_slice_mut(), x.as_slice()) {
-        // A bit mask, not a select: LLVM turns `if x > 0 { *d } else { 0 }`
-        // into a masked store, which AMD's cores run microcoded (8% of a
-        // Complex Matrix step on an EPYC). Same bits: +0.0 where x <= 0.
-        (Some(d), Some(x)) => dispatch_simd(|| {
-            for (dv, &xv) in d.iter_mut().zip(x) {
-                let keep = if xv > 0.0 { u32::MAX } else { 0 };
-                *dv = f32::from_bits(dv.to_bits() & keep);
-            }
-        }),
+        (Some(d), Some(x)) => relu_mask(d, x),
         _ => ndarray::Zip::from(d).and(x).for_each(|dv, &xv| {
             *dv = if xv > 0.0 { *dv } else { 0.0 };
         }),
+    }
+}
+
+/// `d[i] = if x[i] > 0 { d[i] } else { +0.0 }` over two slices of one length.
+/// With AVX2 every vector of `d` is loaded, and-ed with the comparison's mask
+/// and stored whole: left to itself LLVM turns the select into a masked store
+/// of zeros, which AMD's cores run microcoded (8% of a Complex Matrix step on
+/// an EPYC). Both paths give the same bits.
+fn relu_mask(d: &mut [f32], x: &[f32]) {
+    assert_eq!(d.len(), x.len(), "a gradient and its activations");
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        #[target_feature(enable = "avx2")]
+        unsafe fn avx2(d: &mut [f32], x: &[f32]) {
+            use std::arch::x86_64::*;
+            let zero = _mm256_setzero_ps();
+            let (dv, d_rest) = d.as_chunks_mut::<8>();
+            let (xv, x_rest) = x.as_chunks::<8>();
+            for (dc, xc) in dv.iter_mut().zip(xv) {
+                // SAFETY: each chunk is 8 in-bounds f32s; unaligned loads and stores.
+                unsafe {
+                    let keep = _mm256_cmp_ps::<_CMP_GT_OQ>(_mm256_loadu_ps(xc.as_ptr()), zero);
+                    let v = _mm256_and_ps(_mm256_loadu_ps(dc.as_ptr()), keep);
+                    _mm256_storeu_ps(dc.as_mut_ptr(), v);
+                }
+            }
+            for (dv, &xv) in d_rest.iter_mut().zip(x_rest) {
+                *dv = if xv > 0.0 { *dv } else { 0.0 };
+            }
+        }
+        // SAFETY: AVX2 was detected on this CPU just above.
+        unsafe { avx2(d, x) };
+        return;
+    }
+    for (dv, &xv) in d.iter_mut().zip(x) {
+        *dv = if xv > 0.0 { *dv } else { 0.0 };
     }
 }
 
@@ -1295,6 +1323,38 @@ mod tests {
         }
         relu_backward(&mut db, &x);
         assert_eq!(bits(da.as_slice().unwrap()), bits(db.as_slice().unwrap()));
+    }
+
+    /// The ReLU's backward mask keeps d where x > 0 and writes +0.0 elsewhere,
+    /// for x = -0, +0, NaN, +-inf and negative d, on every length around the
+    /// 8-lane vectors (the tail is scalar), bit for bit against the select.
+    #[test]
+    fn relu_mask_is_the_select_bit_for_bit() {
+        let xs = [
+            1.5,
+            -0.0,
+            0.0,
+            f32::NAN,
+            -2.0,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            1e-40,
+            -1e-40,
+            3.0,
+        ];
+        let ds = [-1.0, 2.0, -0.0, f32::NAN, 4.0, -5.0, 6.0, -7.0, 8.0, -9.0, 1e-39];
+        for n in [0, 1, 7, 8, 9, 16, 23, 41] {
+            let x: Vec<f32> = (0..n).map(|i| xs[i % xs.len()]).collect();
+            let d0: Vec<f32> = (0..n).map(|i| ds[(i * 3) % ds.len()]).collect();
+            let want: Vec<u32> = d0
+                .iter()
+                .zip(&x)
+                .map(|(&d, &x)| if x > 0.0 { d } else { 0.0 }.to_bits())
+                .collect();
+            let mut d = d0.clone();
+            relu_mask(&mut d, &x);
+            assert_eq!(d.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), want, "length {n}");
+        }
     }
 
     /// A scalar loss of the network output with a known gradient: L = sum(out * c).
