@@ -97,10 +97,8 @@ impl<'a> Job<'a> {
         if let Init::Bias(bias) = init {
             assert_eq!(bias.len(), n, "bias width");
         }
-        let nonneg = |s: &[isize]| -> Vec<usize> {
-            s.iter()
-                .map(|&v| usize::try_from(v).expect("products take non-negative strides"))
-                .collect()
+        let nonneg = |s: &[isize]| -> [usize; 2] {
+            [s[0], s[1]].map(|v| usize::try_from(v).expect("products take non-negative strides"))
         };
         let (sa, sb, sc) = (nonneg(a.strides()), nonneg(b.strides()), nonneg(c.strides()));
         assert!(n <= 1 || sb[1] == 1, "B is row-major");
@@ -174,17 +172,41 @@ pub fn matmul_with(
 }
 
 /// Copies `b` (k x n, any strides) into `buf` in row-major order. The common
-/// case, a transposed row-major matrix, reads each of its rows once (they are
-/// b's columns) and writes them down a column of `buf`.
+/// case, a transposed row-major matrix (`W^T`: unit row stride), goes in 8 x 8
+/// tiles: with AVX2 each tile is 8 vector loads of `W`'s rows, a register
+/// transpose and 8 vector stores; edges and other CPUs copy element by element.
 fn transpose_into(b: ArrayView2<f32>, buf: &mut Vec<f32>) {
     let (k, n) = b.dim();
     buf.clear();
     buf.resize(k * n, 0.0);
-    for (j, col) in b.t().rows().into_iter().enumerate() {
-        for (out, &v) in buf[j..].iter_mut().step_by(n).zip(col.iter()) {
-            *out = v;
+    let (rs, cs) = (b.strides()[0], b.strides()[1]);
+    if rs != 1 || cs < 0 {
+        for (out, v) in buf.iter_mut().zip(b.iter()) {
+            *out = *v;
         }
+        return;
     }
+    // b[[r, c]] = src[c * cs + r]: column c of b is a contiguous run of k values.
+    let cs = cs as usize;
+    let src = b.as_ptr();
+    let scalar = |buf: &mut [f32], rows: std::ops::Range<usize>, cols: std::ops::Range<usize>| {
+        for r in rows {
+            for c in cols.clone() {
+                // SAFETY: r < k and c < n: element (r, c) of the view b.
+                buf[r * n + c] = unsafe { *src.add(c * cs + r) };
+            }
+        }
+    };
+    let (k8, n8) = (k - k % 8, n - n % 8);
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: AVX2 is present; the tiles cover rows < k8 <= k and columns < n8 <= n.
+        unsafe { x86::transpose_tiles(src, cs, &mut buf[..], n, k8, n8) };
+        scalar(buf, 0..k, n8..n);
+        scalar(buf, k8..k, 0..n8);
+        return;
+    }
+    scalar(buf, 0..k, 0..n);
 }
 
 thread_local! {
@@ -362,6 +384,51 @@ mod x86 {
                 // max(x, 0) returns 0 for NaN and for -0, as the portable path's `x > 0 ? x : 0`.
                 let out = if job.relu { _mm512_max_ps(a, zero) } else { a };
                 _mm512_mask_storeu_ps(job.c.add((i0 + r) * job.ldc + j0 + 16 * v), mask(v), out);
+            }
+        }
+    }
+
+    /// `buf[r * n + c] = src[c * cs + r]` for r < k8, c < n8 (multiples of 8),
+    /// one 8 x 8 tile at a time: the tile's 8 source rows (c) are loaded as
+    /// vectors over r, transposed in registers and stored as 8 rows of `buf`.
+    ///
+    /// # Safety
+    /// AVX2 must be available; `src` must hold rows c < n8 of k8 values at stride `cs`,
+    /// and `buf` at least k8 rows of `n` values.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn transpose_tiles(src: *const f32, cs: usize, buf: &mut [f32], n: usize, k8: usize, n8: usize) {
+        assert!(k8 == 0 || buf.len() >= (k8 - 1) * n + n8, "the tiles fit buf");
+        let out = buf.as_mut_ptr();
+        for c0 in (0..n8).step_by(8) {
+            for r0 in (0..k8).step_by(8) {
+                let row = |i: usize| _mm256_loadu_ps(src.add((c0 + i) * cs + r0));
+                let (a0, a1, a2, a3) = (row(0), row(1), row(2), row(3));
+                let (a4, a5, a6, a7) = (row(4), row(5), row(6), row(7));
+                let (t0, t1) = (_mm256_unpacklo_ps(a0, a1), _mm256_unpackhi_ps(a0, a1));
+                let (t2, t3) = (_mm256_unpacklo_ps(a2, a3), _mm256_unpackhi_ps(a2, a3));
+                let (t4, t5) = (_mm256_unpacklo_ps(a4, a5), _mm256_unpackhi_ps(a4, a5));
+                let (t6, t7) = (_mm256_unpacklo_ps(a6, a7), _mm256_unpackhi_ps(a6, a7));
+                let u0 = _mm256_shuffle_ps::<0x44>(t0, t2);
+                let u1 = _mm256_shuffle_ps::<0xEE>(t0, t2);
+                let u2 = _mm256_shuffle_ps::<0x44>(t1, t3);
+                let u3 = _mm256_shuffle_ps::<0xEE>(t1, t3);
+                let u4 = _mm256_shuffle_ps::<0x44>(t4, t6);
+                let u5 = _mm256_shuffle_ps::<0xEE>(t4, t6);
+                let u6 = _mm256_shuffle_ps::<0x44>(t5, t7);
+                let u7 = _mm256_shuffle_ps::<0xEE>(t5, t7);
+                let rows = [
+                    _mm256_permute2f128_ps::<0x20>(u0, u4),
+                    _mm256_permute2f128_ps::<0x20>(u1, u5),
+                    _mm256_permute2f128_ps::<0x20>(u2, u6),
+                    _mm256_permute2f128_ps::<0x20>(u3, u7),
+                    _mm256_permute2f128_ps::<0x31>(u0, u4),
+                    _mm256_permute2f128_ps::<0x31>(u1, u5),
+                    _mm256_permute2f128_ps::<0x31>(u2, u6),
+                    _mm256_permute2f128_ps::<0x31>(u3, u7),
+                ];
+                for (i, v) in rows.into_iter().enumerate() {
+                    _mm256_storeu_ps(out.add((r0 + i) * n + c0), v);
+                }
             }
         }
     }
