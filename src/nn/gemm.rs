@@ -447,17 +447,24 @@ mod x86 {
             let tail = _mm256_cmpgt_epi32(_mm256_set1_epi32(tail_lanes), lanes);
             let mut i0 = 0;
             while i0 < job.m {
-                let rows = (job.m - i0).min(MR256);
+                // One vector wide: 12 rows, so 12 FMA chains hide the FMA's latency.
+                let rows = if nv == 1 && job.m - i0 >= 2 * MR256 {
+                    2 * MR256
+                } else {
+                    (job.m - i0).min(MR256)
+                };
                 macro_rules! block {
                     ($($r:literal),*) => {
                         match (rows, nv, masked) {
+                            (12, 1, false) => block256::<12, 1, false>(job, i0, j0, tail),
+                            (12, 1, true) => block256::<12, 1, true>(job, i0, j0, tail),
                             $(
                                 ($r, 1, false) => block256::<$r, 1, false>(job, i0, j0, tail),
                                 ($r, 2, false) => block256::<$r, 2, false>(job, i0, j0, tail),
                                 ($r, 1, true) => block256::<$r, 1, true>(job, i0, j0, tail),
                                 ($r, 2, true) => block256::<$r, 2, true>(job, i0, j0, tail),
                             )*
-                            _ => unreachable!("rows <= MR256 and nv <= 2"),
+                            _ => unreachable!("rows <= MR256 (2 MR256 for one vector) and nv <= 2"),
                         }
                     };
                 }
