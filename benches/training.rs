@@ -40,8 +40,50 @@ fn flops_per_iteration(setup: &MatrixSetup, cfg: &TrainConfig) -> f64 {
     c + an
 }
 
-/// One core's f32 peak: 64 FLOP per cycle (two AVX-512 FMA units of 16 lanes) at 3 GHz.
-const PEAK_GFLOPS: f64 = 192.0;
+/// One core's f32 FLOPs per cycle on the instruction set the products run
+/// with: two FMA units of 16 lanes (AVX-512) or 8 lanes (AVX2), 2 FLOP each.
+fn peak_flop_per_cycle() -> f64 {
+    match disco::nn::gemm::Isa::detect() {
+        disco::nn::gemm::Isa::Avx512 => 64.0,
+        disco::nn::gemm::Isa::Avx2 => 32.0,
+        disco::nn::gemm::Isa::Portable => 4.0,
+    }
+}
+
+/// This core's clock in GHz, measured: a chain of dependent integer additions
+/// retires one per cycle on every x86-64 core, so additions per second are
+/// cycles per second (turbo included, which /proc/cpuinfo's MHz is not). The
+/// fastest of five 20 ms samples. `None` off x86-64.
+fn measured_ghz() -> Option<f64> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let sample = || {
+            let rounds: u64 = 200_000;
+            let t0 = Instant::now();
+            let mut x: u64 = 0;
+            for _ in 0..rounds {
+                // SAFETY: 100 register additions, no memory, no flags read.
+                unsafe {
+                    std::arch::asm!(
+                        ".rept 100", "add {x}, 1", ".endr",
+                        x = inout(reg) x,
+                        options(nomem, nostack, pure)
+                    );
+                }
+            }
+            std::hint::black_box(x);
+            (rounds * 100) as f64 / t0.elapsed().as_secs_f64() / 1e9
+        };
+        Some((0..5).map(|_| sample()).fold(0.0, f64::max))
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    None
+}
+
+/// One core's f32 peak in GFLOP/s at the measured clock (3 GHz if none was measured).
+fn peak_gflops() -> f64 {
+    peak_flop_per_cycle() * measured_ghz().unwrap_or(3.0)
+}
 
 /// Markdown rows of every trainer speed printed, for `-- --markdown PATH`.
 static ROWS: std::sync::Mutex<Vec<String>> = std::sync::Mutex::new(Vec::new());
@@ -67,14 +109,28 @@ fn machine() -> String {
     format!("{cpu}, {cores} cores, products on {isa}")
 }
 
+/// The core's peak as the speed table's header and the console state it.
+fn peak_words() -> String {
+    let per_cycle = peak_flop_per_cycle();
+    match measured_ghz() {
+        Some(ghz) => format!(
+            "the core's f32 peak is {per_cycle:.0} FLOP per cycle with {:?} FMA, {:.0} GFLOP/s at the {ghz:.2} GHz a dependent-add chain measured",
+            disco::nn::gemm::Isa::detect(),
+            per_cycle * ghz
+        ),
+        None => format!("the core's f32 peak is {per_cycle:.0} FLOP per cycle, {:.0} GFLOP/s at 3 GHz", per_cycle * 3.0),
+    }
+}
+
 /// Writes the speed table (every trainer line of this run) to `path`.
 fn write_markdown(path: &str, started: &str) {
     let mut md = format!(
         "# Training speed, one thread\n\nWritten by `cargo bench --profile dev --bench training -- --markdown {path}` on {started} (UTC), on {}. \
-         Each speed is the median of five timed blocks (the fastest beside it): this virtual machine's speed drifts by up to 2x over minutes. \
-         GFLOP/s counts the Complex Matrix step's dense products (6.51 MFLOP per iteration) against a peak of 64 FLOP per cycle with AVX-512 FMA (192 GFLOP/s at 3 GHz).\n\n\
-         | experiment | regime | unit | iterations/s | fastest block | GFLOP/s in products | metrics per evaluation | diagnostics per evaluation |\n|---|---|---|---|---|---|---|---|\n",
-        machine()
+         Each speed is the median of five timed blocks (the fastest beside it): this virtual machine's speed drifts by up to 2x over minutes, and the last column is the core's clock measured around the blocks (a chain of dependent additions, one per cycle). \
+         GFLOP/s counts the Complex Matrix step's dense products (6.51 MFLOP per iteration); {}.\n\n\
+         | experiment | regime | unit | iterations/s | fastest block | GFLOP/s in products | metrics per evaluation | diagnostics per evaluation | clock (GHz) |\n|---|---|---|---|---|---|---|---|---|\n",
+        machine(),
+        peak_words()
     );
     for r in ROWS.lock().expect("one thread").iter() {
         md.push_str(r);
@@ -126,6 +182,7 @@ fn bench(e: Experiment, regime: Regime, dueling: Option<usize>, dial: Option<&[f
     let mut speeds = Vec::new();
     let cfg = &fig.train;
     let complex_flops = flops_per_iteration(&registry::COMPLEX_MATRIX, cfg);
+    let peak = peak_gflops();
     let iterations = timed_iterations(e);
     let args: Vec<String> = std::env::args().collect();
     let only_unit = args.iter().position(|a| a == "--unit").and_then(|i| args.get(i + 1));
@@ -140,6 +197,7 @@ fn bench(e: Experiment, regime: Regime, dueling: Option<usize>, dial: Option<&[f
         }
         // Five timed blocks: this virtual machine's speed drifts by 20% over
         // seconds, so the median block is reported, with the fastest beside it.
+        let ghz_before = measured_ghz();
         let block = iterations / BLOCKS;
         let mut rates: Vec<f64> = (0..BLOCKS)
             .map(|_| {
@@ -150,6 +208,10 @@ fn bench(e: Experiment, regime: Regime, dueling: Option<usize>, dial: Option<&[f
                 block as f64 / t0.elapsed().as_secs_f64()
             })
             .collect();
+        // The clock around the timed blocks: this VM's cores run between
+        // about 2.7 and 3.5 GHz from one minute to the next.
+        let ghz = ghz_before.zip(measured_ghz()).map(|(a, b)| (a + b) / 2.0);
+        let clock = ghz.map_or(String::new(), |g| format!("{g:.2}"));
         rates.sort_by(f64::total_cmp);
         let (ips, best) = (rates[BLOCKS / 2], rates[BLOCKS - 1]);
         // The communication metrics run once per evaluation (every eval_every iterations).
@@ -182,12 +244,16 @@ fn bench(e: Experiment, regime: Regime, dueling: Option<usize>, dial: Option<&[f
             share(gap_s)
         );
         let products = match (e == Experiment::ComplexMatrix, dial) {
-            (true, None) => format!("   {:>6.2} GFLOP/s in products", complex_flops * ips / 1e9),
+            (true, None) => format!(
+                "   {:>6.2} GFLOP/s in products ({:.0}% of peak)",
+                complex_flops * ips / 1e9,
+                100.0 * complex_flops * ips / 1e9 / peak
+            ),
             (_, Some(d)) if !d.is_empty() => format!("   {:>5.2} x the dial regime", ips / d[speeds.len()]),
             _ => String::new(),
         };
         println!(
-            "{:<16} {:<5} {:<10} {ips:>9.0} it/s (best {best:>6.0}){products}   metrics {:>6.2} ms per evaluation = {overhead:.1}% of training; {mechanism}",
+            "{:<16} {:<5} {:<10} {ips:>9.0} it/s (best {best:>6.0}) at {clock} GHz{products}   metrics {:>6.2} ms per evaluation = {overhead:.1}% of training; {mechanism}",
             e.entry().name,
             regime.name(),
             unit.label(),
@@ -204,12 +270,17 @@ fn bench(e: Experiment, regime: Regime, dueling: Option<usize>, dial: Option<&[f
             format!("{ips:.0}"),
             format!("{best:.0}"),
             if e == Experiment::ComplexMatrix && dial.is_none() {
-                format!("{:.1}", complex_flops * ips / 1e9)
+                format!(
+                    "{:.1} ({:.0}% of peak)",
+                    complex_flops * ips / 1e9,
+                    100.0 * complex_flops * ips / 1e9 / peak
+                )
             } else {
                 String::new()
             },
             format!("{:.2} ms ({overhead:.1}% of training)", metric_s * 1e3),
             mechanism,
+            clock,
         ]);
         speeds.push(ips);
     }
@@ -244,12 +315,12 @@ fn bench_switch(e: Experiment, warmup: usize, timed: usize) {
         let gflops = days * t.flops_per_day() / s / 1e9;
         let per_episode = t.flops_per_day() * setup.days() as f64 / fig.train.batch as f64 / 1e6;
         println!(
-            "{:<16} {:<7} {episodes:>7.0} episodes/s ({:.1} it/s)   {:.1} days per batch   {gflops:>5.1} GFLOP/s = {:.0}% of 192 GFLOP/s   ({per_episode:.1} MFLOP per full-length episode)",
+            "{:<16} {:<7} {episodes:>7.0} episodes/s ({:.1} it/s)   {:.1} days per batch   {gflops:>5.1} GFLOP/s = {:.0}% of the peak   ({per_episode:.1} MFLOP per full-length episode)",
             e.entry().name,
             unit.label(),
             timed as f64 / s,
             days / timed as f64,
-            gflops / PEAK_GFLOPS * 100.0
+            gflops / peak_gflops() * 100.0
         );
         markdown_row(&[
             e.entry().name.to_string(),
@@ -259,6 +330,8 @@ fn bench_switch(e: Experiment, warmup: usize, timed: usize) {
             String::new(),
             format!("{gflops:.1} (the GRU net's products; {episodes:.0} episodes/s)"),
             String::new(),
+            String::new(),
+            measured_ghz().map_or(String::new(), |g| format!("{g:.2}")),
         ]);
     }
 }
@@ -436,7 +509,7 @@ fn trainers(args: &[String]) {
         cfg.a_hidden
     );
     println!("  {:.2} MFLOP per iteration in dense products", f / 1e6);
-    println!("  one core's f32 peak with AVX-512 FMA: 64 FLOP/cycle (192 GFLOP/s at 3 GHz; AVX2: half)\n");
+    println!("  {}\n", peak_words());
     let mut dial = Vec::new();
     let only = args.iter().position(|a| a == "--only").and_then(|i| args.get(i + 1));
     for e in Experiment::ALL {
