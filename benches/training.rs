@@ -427,11 +427,17 @@ fn bench_peer(python: &str) {
         t.train_iteration(&mut window).expect("trains");
     }
     let iterations = 20_000;
-    let t0 = Instant::now();
-    for _ in 0..iterations {
-        t.train_iteration(&mut window).expect("trains");
-    }
-    let ours = iterations as f64 / t0.elapsed().as_secs_f64();
+    // Ours is timed before and after the peer's run (this VM's speed drifts
+    // over the minute the peer takes), with the clock measured beside each.
+    let mut time_ours = || {
+        let ghz = measured_ghz();
+        let t0 = Instant::now();
+        for _ in 0..iterations {
+            t.train_iteration(&mut window).expect("trains");
+        }
+        (iterations as f64 / t0.elapsed().as_secs_f64(), ghz)
+    };
+    let before = time_ours();
     let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/tools/peer/torch_dial_matrix.py");
     let out = std::process::Command::new(python)
         .arg(&script)
@@ -450,9 +456,19 @@ fn bench_peer(python: &str) {
         .and_then(|r| r.split_whitespace().next())
         .and_then(|v| v.parse().ok())
         .unwrap_or_else(|| panic!("cannot read the peer's speed from: {line}"));
+    let peer_ghz = measured_ghz();
+    let after = time_ours();
+    let ours = (before.0 + after.0) / 2.0;
+    let clock = |g: Option<f64>| g.map_or(String::new(), |g| format!(" at {g:.2} GHz"));
     println!("\nComplex Matrix, STE, one thread, 20k iterations each:");
-    println!("  disco   {ours:>8.0} it/s");
-    println!("  PyTorch {theirs:>8.0} it/s   ({line})");
+    println!(
+        "  disco   {ours:>8.0} it/s   (the mean of {:.0}{} before and {:.0}{} after the peer)",
+        before.0,
+        clock(before.1),
+        after.0,
+        clock(after.1)
+    );
+    println!("  PyTorch {theirs:>8.0} it/s   ({line}){}", clock(peer_ghz));
     println!("  ratio   {:>8.1} x", ours / theirs);
 }
 
