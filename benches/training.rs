@@ -473,6 +473,8 @@ fn bench_peer(python: &str) {
 }
 
 fn main() {
+    // As every binary: the sweeps train with these allocation settings.
+    disco::cli::init();
     let args: Vec<String> = std::env::args().collect();
     if let Some(python) = args.iter().position(|a| a == "--peer").and_then(|i| args.get(i + 1)) {
         bench_peer(python);
