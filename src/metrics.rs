@@ -66,7 +66,13 @@ pub fn entropy_bits(weights: impl IntoIterator<Item = f64>) -> f64 {
 
 /// Message entropy H(m) of a protocol's counts (rows: observation, columns: message).
 pub fn message_entropy(joint: &Array2<u64>) -> f64 {
-    entropy_bits(joint.columns().into_iter().map(|c| c.sum() as f64))
+    // The column totals, accumulated row by row (contiguous; integer sums are
+    // exact in any order): a column at a time strides the whole table per column.
+    let mut totals = vec![0u64; joint.ncols()];
+    for row in joint.rows() {
+        totals.iter_mut().zip(row.iter()).for_each(|(t, &v)| *t += v);
+    }
+    entropy_bits(totals.into_iter().map(|t| t as f64))
 }
 
 /// Speaker consistency: the mutual information I(observation; message) in bits,

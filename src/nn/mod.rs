@@ -836,8 +836,21 @@ pub(crate) fn add_rows(y: &mut Array2<f32>, bias: &[f32]) {
 pub(crate) fn add_column_sums(g: &mut [f32], d: ArrayView2<f32>) {
     match d.as_slice() {
         Some(all) if d.ncols() == g.len() && !g.is_empty() => dispatch_simd(|| {
-            for row in all.chunks_exact(g.len()) {
-                g.iter_mut().zip(row).for_each(|(gv, &v)| *gv += v);
+            // Blocks of 32 columns (4 AVX2 registers) stay in registers for the
+            // whole pass over the rows, instead of a load and a store of `g` per
+            // row; each column is still g + row 0 + row 1 + ... in row order.
+            let n = g.len();
+            let mut c0 = 0;
+            while c0 + COLUMN_BLOCK <= n {
+                column_block_sums::<COLUMN_BLOCK>(&mut g[c0..c0 + COLUMN_BLOCK], all, n, c0);
+                c0 += COLUMN_BLOCK;
+            }
+            while c0 + 8 <= n {
+                column_block_sums::<8>(&mut g[c0..c0 + 8], all, n, c0);
+                c0 += 8;
+            }
+            for row in all.chunks_exact(n) {
+                g[c0..].iter_mut().zip(&row[c0..]).for_each(|(gv, &v)| *gv += v);
             }
         }),
         _ => {
@@ -846,6 +859,24 @@ pub(crate) fn add_column_sums(g: &mut [f32], d: ArrayView2<f32>) {
             }
         }
     }
+}
+
+/// Columns per register block of [`add_column_sums`].
+const COLUMN_BLOCK: usize = 32;
+
+/// `g[j] += sum over rows r of all[r * n + c0 + j]` for j < W, in row order, the
+/// W partial sums held in registers.
+#[inline(always)]
+fn column_block_sums<const W: usize>(g: &mut [f32], all: &[f32], n: usize, c0: usize) {
+    let mut acc = [0.0f32; W];
+    acc.copy_from_slice(g);
+    for row in all.chunks_exact(n) {
+        let block: &[f32; W] = row[c0..c0 + W].try_into().expect("W columns");
+        for (a, &v) in acc.iter_mut().zip(block) {
+            *a += v;
+        }
+    }
+    g.copy_from_slice(&acc);
 }
 
 /// dL/dz = dL/dx where the ReLU's output x is positive, 0 elsewhere (in place).
@@ -1328,6 +1359,28 @@ mod tests {
     /// The ReLU's backward mask keeps d where x > 0 and writes +0.0 elsewhere,
     /// for x = -0, +0, NaN, +-inf and negative d, on every length around the
     /// 8-lane vectors (the tail is scalar), bit for bit against the select.
+    /// The register-blocked column sums give, bit for bit, each column's sum
+    /// g + row 0 + row 1 + ... in row order, on widths around the 8- and
+    /// 32-column blocks, and on a strided (transposed) view.
+    #[test]
+    fn column_sums_are_row_order_sums_bit_for_bit() {
+        let mut rng = rng_from_seed(17);
+        for (rows, cols) in [(1, 1), (3, 7), (160, 8), (5, 31), (160, 32), (9, 33), (160, 64), (7, 70), (96, 384)] {
+            let d = Array2::from_shape_fn((rows, cols), |_| rng.random_range(-3.0f32..3.0) * 10f32.powi(rng.random_range(-4..4)));
+            let g0: Vec<f32> = (0..cols).map(|_| rng.random_range(-1.0f32..1.0)).collect();
+            let want: Vec<u32> = (0..cols)
+                .map(|j| (0..rows).fold(g0[j], |acc, r| acc + d[[r, j]]).to_bits())
+                .collect();
+            let mut g = g0.clone();
+            add_column_sums(&mut g, d.view());
+            assert_eq!(g.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), want, "{rows} x {cols}");
+            let dt = d.t().to_owned();
+            let mut gt = g0.clone();
+            add_column_sums(&mut gt, dt.t());
+            assert_eq!(gt.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), want, "{rows} x {cols} strided");
+        }
+    }
+
     #[test]
     fn relu_mask_is_the_select_bit_for_bit() {
         let xs = [
