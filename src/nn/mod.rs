@@ -1365,19 +1365,39 @@ mod tests {
     #[test]
     fn column_sums_are_row_order_sums_bit_for_bit() {
         let mut rng = rng_from_seed(17);
-        for (rows, cols) in [(1, 1), (3, 7), (160, 8), (5, 31), (160, 32), (9, 33), (160, 64), (7, 70), (96, 384)] {
-            let d = Array2::from_shape_fn((rows, cols), |_| rng.random_range(-3.0f32..3.0) * 10f32.powi(rng.random_range(-4..4)));
+        for (rows, cols) in [
+            (1, 1),
+            (3, 7),
+            (160, 8),
+            (5, 31),
+            (160, 32),
+            (9, 33),
+            (160, 64),
+            (7, 70),
+            (96, 384),
+        ] {
+            let d = Array2::from_shape_fn((rows, cols), |_| {
+                rng.random_range(-3.0f32..3.0) * 10f32.powi(rng.random_range(-4..4))
+            });
             let g0: Vec<f32> = (0..cols).map(|_| rng.random_range(-1.0f32..1.0)).collect();
             let want: Vec<u32> = (0..cols)
                 .map(|j| (0..rows).fold(g0[j], |acc, r| acc + d[[r, j]]).to_bits())
                 .collect();
             let mut g = g0.clone();
             add_column_sums(&mut g, d.view());
-            assert_eq!(g.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), want, "{rows} x {cols}");
+            assert_eq!(
+                g.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                want,
+                "{rows} x {cols}"
+            );
             let dt = d.t().to_owned();
             let mut gt = g0.clone();
             add_column_sums(&mut gt, dt.t());
-            assert_eq!(gt.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), want, "{rows} x {cols} strided");
+            assert_eq!(
+                gt.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                want,
+                "{rows} x {cols} strided"
+            );
         }
     }
 
