@@ -1383,21 +1383,13 @@ mod tests {
             let want: Vec<u32> = (0..cols)
                 .map(|j| (0..rows).fold(g0[j], |acc, r| acc + d[[r, j]]).to_bits())
                 .collect();
-            let mut g = g0.clone();
-            add_column_sums(&mut g, d.view());
-            assert_eq!(
-                g.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-                want,
-                "{rows} x {cols}"
-            );
             let dt = d.t().to_owned();
-            let mut gt = g0.clone();
-            add_column_sums(&mut gt, dt.t());
-            assert_eq!(
-                gt.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-                want,
-                "{rows} x {cols} strided"
-            );
+            for (view, layout) in [(d.view(), "contiguous"), (dt.t(), "strided")] {
+                let mut g = g0.clone();
+                add_column_sums(&mut g, view);
+                let got: Vec<u32> = g.iter().map(|v| v.to_bits()).collect();
+                assert_eq!(got, want, "{rows} x {cols} {layout}");
+            }
         }
     }
 
