@@ -1356,9 +1356,6 @@ mod tests {
         assert_eq!(bits(da.as_slice().unwrap()), bits(db.as_slice().unwrap()));
     }
 
-    /// The ReLU's backward mask keeps d where x > 0 and writes +0.0 elsewhere,
-    /// for x = -0, +0, NaN, +-inf and negative d, on every length around the
-    /// 8-lane vectors (the tail is scalar), bit for bit against the select.
     /// The register-blocked column sums give, bit for bit, each column's sum
     /// g + row 0 + row 1 + ... in row order, on widths around the 8- and
     /// 32-column blocks, and on a strided (transposed) view.
@@ -1393,6 +1390,9 @@ mod tests {
         }
     }
 
+    /// The ReLU's backward mask keeps d where x > 0 and writes +0.0 elsewhere,
+    /// for x = -0, +0, NaN, +-inf and negative d, on every length around the
+    /// 8-lane vectors (the tail is scalar), bit for bit against the select.
     #[test]
     fn relu_mask_is_the_select_bit_for_bit() {
         let xs = [
