@@ -4,7 +4,7 @@
 //! evaluation point (`MatrixTrainer::comm_metrics`, `SlTrainer::comm_metrics`);
 //! every function here is exact on its inputs.
 
-use ndarray::Array2;
+use ndarray::{Array2, Axis};
 use serde::{Deserialize, Serialize};
 
 /// The communication measures of one evaluation point, in bits.
@@ -31,9 +31,10 @@ impl CommMetrics {
                 .sum::<f64>()
                 / actions.len() as f64
         };
+        let h_m = message_entropy(joint);
         Self {
-            message_entropy: message_entropy(joint),
-            speaker_consistency: speaker_consistency(joint),
+            message_entropy: h_m,
+            speaker_consistency: consistency_given_entropy(joint, h_m),
             causal_influence: influence,
         }
     }
@@ -66,18 +67,19 @@ pub fn entropy_bits(weights: impl IntoIterator<Item = f64>) -> f64 {
 
 /// Message entropy H(m) of a protocol's counts (rows: observation, columns: message).
 pub fn message_entropy(joint: &Array2<u64>) -> f64 {
-    // The column totals, accumulated row by row (contiguous; integer sums are
-    // exact in any order): a column at a time strides the whole table per column.
-    let mut totals = vec![0u64; joint.ncols()];
-    for row in joint.rows() {
-        totals.iter_mut().zip(row.iter()).for_each(|(t, &v)| *t += v);
-    }
-    entropy_bits(totals.into_iter().map(|t| t as f64))
+    // Column totals by adding whole rows (integer sums: exact in any order);
+    // summing one strided column at a time walked the whole table per column.
+    entropy_bits(joint.sum_axis(Axis(0)).iter().map(|&t| t as f64))
 }
 
 /// Speaker consistency: the mutual information I(observation; message) in bits,
 /// H(m) - H(m | observation), from joint counts.
 pub fn speaker_consistency(joint: &Array2<u64>) -> f64 {
+    consistency_given_entropy(joint, message_entropy(joint))
+}
+
+/// [`speaker_consistency`] from the table and its message entropy `h_m`.
+fn consistency_given_entropy(joint: &Array2<u64>, h_m: f64) -> f64 {
     let total: f64 = joint.iter().sum::<u64>() as f64;
     if total == 0.0 {
         return 0.0;
@@ -90,7 +92,7 @@ pub fn speaker_consistency(joint: &Array2<u64>) -> f64 {
             (n / total) * entropy_bits(r.iter().map(|&v| v as f64))
         })
         .sum();
-    (message_entropy(joint) - conditional).max(0.0)
+    (h_m - conditional).max(0.0)
 }
 
 /// One-step causal influence of communication (bits): with the message set by

@@ -836,22 +836,13 @@ pub(crate) fn add_rows(y: &mut Array2<f32>, bias: &[f32]) {
 pub(crate) fn add_column_sums(g: &mut [f32], d: ArrayView2<f32>) {
     match d.as_slice() {
         Some(all) if d.ncols() == g.len() && !g.is_empty() => dispatch_simd(|| {
-            // Blocks of 32 columns (4 AVX2 registers) stay in registers for the
-            // whole pass over the rows, instead of a load and a store of `g` per
-            // row; each column is still g + row 0 + row 1 + ... in row order.
-            let n = g.len();
-            let mut c0 = 0;
-            while c0 + COLUMN_BLOCK <= n {
-                column_block_sums::<COLUMN_BLOCK>(&mut g[c0..c0 + COLUMN_BLOCK], all, n, c0);
-                c0 += COLUMN_BLOCK;
-            }
-            while c0 + 8 <= n {
-                column_block_sums::<8>(&mut g[c0..c0 + 8], all, n, c0);
-                c0 += 8;
-            }
-            for row in all.chunks_exact(n) {
-                g[c0..].iter_mut().zip(&row[c0..]).for_each(|(gv, &v)| *gv += v);
-            }
+            // Blocks of 32 columns (4 AVX2 registers), then of 8, then single
+            // columns stay in registers for the whole pass over the rows,
+            // instead of a load and a store of `g` per row; each column is
+            // still g + row 0 + row 1 + ... in row order.
+            let c0 = column_block_sums::<COLUMN_BLOCK>(g, all, 0);
+            let c0 = column_block_sums::<8>(g, all, c0);
+            column_block_sums::<1>(g, all, c0);
         }),
         _ => {
             for row in d.rows() {
@@ -864,19 +855,25 @@ pub(crate) fn add_column_sums(g: &mut [f32], d: ArrayView2<f32>) {
 /// Columns per register block of [`add_column_sums`].
 const COLUMN_BLOCK: usize = 32;
 
-/// `g[j] += sum over rows r of all[r * n + c0 + j]` for j < W, in row order, the
-/// W partial sums held in registers.
+/// From column `c0` on, while W columns remain: `g[j] += sum over rows r of
+/// all[r * n + j]` (n = g.len()) for the block's W columns, in row order, the W
+/// partial sums held in registers. Returns the first column not summed.
 #[inline(always)]
-fn column_block_sums<const W: usize>(g: &mut [f32], all: &[f32], n: usize, c0: usize) {
-    let mut acc = [0.0f32; W];
-    acc.copy_from_slice(g);
-    for row in all.chunks_exact(n) {
-        let block: &[f32; W] = row[c0..c0 + W].try_into().expect("W columns");
-        for (a, &v) in acc.iter_mut().zip(block) {
-            *a += v;
+fn column_block_sums<const W: usize>(g: &mut [f32], all: &[f32], mut c0: usize) -> usize {
+    let n = g.len();
+    while c0 + W <= n {
+        let mut acc = [0.0f32; W];
+        acc.copy_from_slice(&g[c0..c0 + W]);
+        for row in all.chunks_exact(n) {
+            let block: &[f32; W] = row[c0..c0 + W].try_into().expect("W columns");
+            for (a, &v) in acc.iter_mut().zip(block) {
+                *a += v;
+            }
         }
+        g[c0..c0 + W].copy_from_slice(&acc);
+        c0 += W;
     }
-    g.copy_from_slice(&acc);
+    c0
 }
 
 /// dL/dz = dL/dx where the ReLU's output x is positive, 0 elsewhere (in place).
