@@ -63,9 +63,22 @@ PartitionName=check Nodes=$host Default=YES MaxTime=INFINITE State=UP
 CONF
 export SLURM_CONF="$conf"
 cleanup() {
-    [ -f "$work/slurmd.pid" ] && kill "$(cat "$work/slurmd.pid")" 2>/dev/null || true
-    [ -f "$work/slurmctld.pid" ] && kill "$(cat "$work/slurmctld.pid")" 2>/dev/null || true
-    if [ "${KEEP:-0}" != 1 ] && [ -z "${SLURM_CHECK_DIR:-}" ]; then rm -rf "$work"; fi
+    local pids=()
+    for f in "$work/slurmd.pid" "$work/slurmctld.pid"; do
+        [ -f "$f" ] && pids+=("$(cat "$f")")
+    done
+    for pid in "${pids[@]}"; do kill "$pid" 2>/dev/null || true; done
+    # slurmctld saves its state as it stops: wait for both daemons to exit
+    # before removing their folder (an rm racing that save failed the check).
+    for _ in $(seq 50); do
+        local alive=0
+        for pid in "${pids[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
+        [ "$alive" = 0 ] && break
+        sleep 0.2
+    done
+    if [ "${KEEP:-0}" != 1 ] && [ -z "${SLURM_CHECK_DIR:-}" ]; then
+        rm -rf "$work" 2>/dev/null || { sleep 1; rm -rf "$work" || echo "slurm-check: could not remove $work" >&2; }
+    fi
 }
 trap cleanup EXIT
 slurmctld -c -f "$conf"
