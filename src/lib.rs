@@ -33,7 +33,10 @@
 //! | [`noise`] | the noise-robustness sweep: channels, return and information against p, the BSC capacity |
 //! | [`mechanism`] | Table 4's "why the units differ": the train/eval gap and the gradient diagnostics early and late |
 //! | [`seeds`] | per-seed outcomes beside Table 4: working protocols with Wilson intervals, the probability of improvement, the marl-eval export |
-//! | [`claims`] | the paper's eight claims and the authors' later finding, each judged by a written rule from the result tables |
+//! | [`claims`] | the paper's eight claims and the authors' later finding, each judged by a written rule from the result tables, calibrated on controls ([`claims::controls`]) and reported with a bootstrap share |
+//! | [`settings`] | the shared settings of the claims-by-setting map, and the rule that chose one of them |
+//! | [`published`] | the run data behind every verdict as committed files (`analysis/runs/`): export, read back, import for a resume |
+//! | [`findings`] | the README's result sentences, generated from Table 4 and the claims |
 //! | [`figures`] | the figures' pictures, and figures made from other figures' results (Figs. 8 and 11) |
 //! | [`plot`] | PNG figures (plotters) |
 //! | [`response`] | the units' response histograms (Figs. 2-5) |
@@ -61,11 +64,13 @@ pub mod error;
 pub mod evaluate;
 pub mod experiment;
 pub mod figures;
+pub mod findings;
 pub mod mechanism;
 pub mod metrics;
 pub mod nn;
 pub mod noise;
 pub mod plot;
+pub mod published;
 pub mod record;
 pub mod registry;
 pub mod response;
@@ -76,6 +81,7 @@ pub mod saved;
 pub mod schema;
 pub mod search;
 pub mod seeds;
+pub mod settings;
 pub mod sweep;
 pub mod tables;
 pub mod task;

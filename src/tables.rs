@@ -198,7 +198,7 @@ pub(crate) fn summary_columns() -> Vec<Expr> {
 
 /// The schema's column types, for scanning run tables: labels as strings,
 /// seed and iteration as integers, every metric as a float.
-fn run_schema() -> Schema {
+pub(crate) fn run_schema() -> Schema {
     let mut schema = Schema::default();
     for name in columns() {
         let dtype = match name {

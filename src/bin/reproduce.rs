@@ -23,7 +23,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use clap::Parser;
-use disco::analysis::{read_all, table4_document, table4_markdown, table4_rows};
+use disco::analysis::{read_all, sources_label, table4_document, table4_markdown, table4_rows};
 use disco::claims::{document, judge, markdown, Evidence};
 use disco::config::{TrainArgs, TrainConfig};
 use disco::experiment::{print_outcome, run_sweeps};
@@ -173,7 +173,7 @@ fn write_table4(args: &Args, complete: &[Experiment]) -> anyhow::Result<()> {
     let data = out.join("data");
     let all = read_all(std::slice::from_ref(&data)).context("reading the runs")?;
     let rows = table4_rows(all.clone()).context("computing Table 4")?;
-    let md = table4_document(&rows, &data.display().to_string());
+    let md = table4_document(&rows, &sources_label(&rows));
     let path = out.join("table4.md");
     write_atomic(&path, md.as_bytes())?;
     let export = out.join("marl_eval.json");
@@ -187,7 +187,9 @@ fn write_table4(args: &Args, complete: &[Experiment]) -> anyhow::Result<()> {
         .context("reading the runs to judge the claims")?;
     let judged = judge(&evidence);
     let path = out.join("claims.md");
-    write_atomic(&path, document(&judged, &data.display().to_string()).as_bytes())?;
+    write_atomic(&path, document(&judged, &sources_label(&rows)).as_bytes())?;
+    let findings = out.join("findings.md");
+    write_atomic(&findings, disco::findings::findings(&rows, &judged).as_bytes())?;
     println!("\n== The paper's claims\n{}", markdown(&judged));
     println!("written: {}", path.display());
     Ok(())

@@ -268,14 +268,14 @@ fn claims_table(outcomes: &[Outcome]) -> String {
         for (i, o) in outcomes.iter().enumerate() {
             s.push_str(&format!("| {} | {} |", i + 1, o.config.label()));
             for j in &o.claims {
-                s.push_str(&format!(" {} |", j.verdict.label()));
+                s.push_str(&format!(" {} |", j.verdict_text()));
             }
             s.push('\n');
         }
         s.push_str("\nThe numbers behind each verdict:\n\n");
         for (i, o) in outcomes.iter().enumerate() {
             for j in &o.claims {
-                s.push_str(&format!("- config {} claim {}: {}\n", i + 1, j.id, j.numbers));
+                s.push_str(&format!("- config {} claim {}: {}\n", i + 1, j.id, j.numbers()));
             }
         }
     }

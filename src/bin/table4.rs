@@ -3,30 +3,41 @@
 //!
 //! Reads every run table under `analysis/data/runs/` (whatever sweeps or shards
 //! wrote them; give `--data-dir` several times to merge folders of disjoint
-//! shards), computes the summary with polars, prints it and writes
-//! `analysis/table4.md`: our numbers beside the paper's, with the interquartile
-//! mean and a 95% bootstrap confidence interval over seeds, the number of seeds,
-//! and the final communication metrics; then judges the paper's claims on the
-//! same runs (`disco::claims`) and writes `analysis/claims.md`.
+//! shards), or the published run sets committed in `analysis/runs/` (`--from`,
+//! no run record needed), computes the summary with polars, prints it and
+//! writes `analysis/table4.md`: our numbers beside the paper's, with the
+//! interquartile mean and a 95% bootstrap confidence interval over seeds, the
+//! number of seeds, and the final communication metrics; then judges the
+//! paper's claims on the same runs (`disco::claims`, each verdict with its
+//! bootstrap share) and writes `analysis/claims.md`, and the README's result
+//! sentences to `analysis/findings.md`.
 //!
-//! `cargo run --bin table4`
+//! `cargo run --bin table4`, or from the committed data alone:
+//! `cargo run --bin table4 -- --from analysis/runs/defaults --from analysis/runs/switch --seeds 5`
+//! (the committed `analysis/table4.md` and `analysis/claims.md`, byte for byte).
 
 use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Parser;
-use disco::analysis::{read_all, table4_document, table4_markdown, table4_rows};
+use disco::analysis::{read_all, sources_label, table4_document, table4_markdown, table4_rows};
 use disco::claims::{document, judge, markdown, Evidence};
 use disco::config::TrainConfig;
 use disco::tables::write_atomic;
 
-/// Summarise every result table into the paper's Table 4 (ours beside the paper's).
+/// Summarise every result table into the paper's Table 4 (ours beside the paper's) and judge the claims.
 #[derive(Parser, Debug)]
 #[command(version)]
 struct Args {
     /// Folder of results (its runs/<binary>/*.csv tables, one row per evaluation point); repeat to merge the folders of disjoint shards
-    #[arg(long, default_value = "analysis/data", action = clap::ArgAction::Append)]
+    #[arg(long, default_value = "analysis/data", action = clap::ArgAction::Append, conflicts_with = "from")]
     data_dir: Vec<PathBuf>,
+    /// A published run set instead (`analysis/runs/defaults` for its `.points.csv.gz` and `.runs.csv.gz`); repeat to merge sets of different experiments
+    #[arg(long, action = clap::ArgAction::Append)]
+    from: Vec<PathBuf>,
+    /// With --from: only the first this many seeds of every cell (the 5-seed tables from a 20-seed set)
+    #[arg(long, requires = "from", value_parser = clap::value_parser!(u64).range(1..))]
+    seeds: Option<u64>,
     /// Where to write the Markdown table
     #[arg(long, default_value = "analysis/table4.md")]
     output: PathBuf,
@@ -39,15 +50,32 @@ struct Args {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let dirs = args
-        .data_dir
-        .iter()
-        .map(|d| d.display().to_string())
-        .collect::<Vec<_>>()
-        .join("`, `");
-    let all = read_all(&args.data_dir).with_context(|| format!("reading the runs in `{dirs}`"))?;
-    let rows = table4_rows(all.clone()).with_context(|| format!("computing Table 4 from `{dirs}`"))?;
-    let md = table4_document(&rows, &dirs);
+    let params = TrainConfig::default().unit_params();
+    let (all, evidence, what) = if args.from.is_empty() {
+        let dirs = args
+            .data_dir
+            .iter()
+            .map(|d| d.display().to_string())
+            .collect::<Vec<_>>()
+            .join("`, `");
+        let all = read_all(&args.data_dir).with_context(|| format!("reading the runs in `{dirs}`"))?;
+        let evidence = Evidence::read(&args.data_dir, params)
+            .with_context(|| format!("reading the runs in `{dirs}` to judge the claims"))?;
+        (all, evidence, dirs)
+    } else {
+        let sets = args
+            .from
+            .iter()
+            .map(|d| d.display().to_string())
+            .collect::<Vec<_>>()
+            .join("`, `");
+        let published = disco::published::read(&args.from, args.seeds.map(|n| n as usize))
+            .with_context(|| format!("reading the published runs `{sets}`"))?;
+        let evidence = published.evidence(params).context("the claims' evidence")?;
+        (published.points, evidence, sets)
+    };
+    let rows = table4_rows(all.clone()).with_context(|| format!("computing Table 4 from `{what}`"))?;
+    let md = table4_document(&rows, &sources_label(&rows));
     write_atomic(&args.output, md.as_bytes()).context("writing the Markdown table")?;
     print!("{}", table4_markdown(&rows));
     println!("written: {}", args.output.display());
@@ -58,16 +86,17 @@ fn run(args: Args) -> anyhow::Result<()> {
     disco::tables::write_json(&export, &disco::seeds::marl_eval_json(&all, &rows)?)
         .context("writing the marl-eval export")?;
     println!("written: {}", export.display());
-    let evidence = Evidence::read(&args.data_dir, TrainConfig::default().unit_params())
-        .with_context(|| format!("reading the runs in `{dirs}` to judge the claims"))?;
     let judged = judge(&evidence);
     let claims = args
         .claims
         .clone()
         .unwrap_or_else(|| args.output.with_file_name("claims.md"));
-    write_atomic(&claims, document(&judged, &dirs).as_bytes()).context("writing the claims")?;
+    write_atomic(&claims, document(&judged, &sources_label(&rows)).as_bytes()).context("writing the claims")?;
     print!("\n{}", markdown(&judged));
     println!("written: {}", claims.display());
+    let findings = args.output.with_file_name("findings.md");
+    write_atomic(&findings, disco::findings::findings(&rows, &judged).as_bytes()).context("writing the findings")?;
+    println!("written: {}", findings.display());
     Ok(())
 }
 

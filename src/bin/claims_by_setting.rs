@@ -1,0 +1,261 @@
+//! The claims by setting: every claim of the paper judged under each shared
+//! setting of `disco::settings` (the defaults, Adam lr 3e-4, Adam lr 3e-3, the
+//! rllib regime), at 5 and at 20 seeds, from the published run sets alone.
+//!
+//! Claim: none of the paper's; this asks which shared setting makes the most
+//! of its claims hold, and whether any makes all of them hold. Expect each
+//! setting's 560 runs (4 experiments x 7 units x 20 seeds) to take about an
+//! hour on 2 cores (the rllib regime longer), resumable: `--train` first
+//! imports the setting's committed set into `--work-dir`, trains only what is
+//! missing, and writes the set (`analysis/runs/<setting>.*.csv.gz`) back with
+//! every run on disk, so a session that ends mid-way loses only the runs in
+//! flight once the set is committed. `--export` writes the sets from the work
+//! folder without training (to publish what a running `--train` has
+//! finished). Without either, it only judges the committed sets and writes
+//! `analysis/claims_by_setting.md`.
+//!
+//! `cargo run --bin claims_by_setting -- --train --settings lr3e-4`, then
+//! `cargo run --bin claims_by_setting`
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use clap::Parser;
+use disco::claims::{controls, judge, verdict_text, Judgement};
+use disco::config::{TrainArgs, TrainConfig};
+use disco::experiment::run_sweeps;
+use disco::published;
+use disco::registry::Experiment;
+use disco::settings::{by_name, Setting, SETTINGS};
+use disco::sweep::{Figure, SweepArgs};
+use disco::tables::write_atomic;
+
+/// Judge the paper's claims under each shared setting, at 5 and 20 seeds, from the published run sets.
+#[derive(Parser, Debug)]
+#[command(version)]
+struct Args {
+    /// Settings to train, export or judge, comma-separated (all by default): defaults, lr3e-4, lr3e-3, rllib
+    #[arg(long, value_delimiter = ',')]
+    settings: Vec<String>,
+    /// Train every missing run of the settings (resumable), then publish their sets
+    #[arg(long)]
+    train: bool,
+    /// Publish the settings' sets from the work folder's runs without training
+    #[arg(long, conflicts_with = "train")]
+    export: bool,
+    /// Seeds per unit of the map
+    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(5..=1000))]
+    seeds: u64,
+    /// Worker threads for --train (0 = one per core)
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Where --train keeps its run records (one results folder per setting)
+    #[arg(long, default_value = "analysis/data/map")]
+    work_dir: PathBuf,
+    /// The published sets' folder
+    #[arg(long, default_value = "analysis/runs")]
+    runs_dir: PathBuf,
+    /// Where to write the map
+    #[arg(long, default_value = "analysis/claims_by_setting.md")]
+    output: PathBuf,
+}
+
+/// The flags a setting's sweeps are parsed from: the same as `reproduce`'s
+/// command line, so a run trained by either has the same key.
+#[derive(Parser, Debug)]
+struct SettingFlags {
+    #[command(flatten)]
+    sweep: SweepArgs,
+    #[command(flatten)]
+    train: TrainArgs,
+}
+
+fn setting_flags(s: &Setting, args: &Args) -> anyhow::Result<SettingFlags> {
+    let out = args.work_dir.join(s.name);
+    let mut argv: Vec<String> = vec![
+        "claims_by_setting".into(),
+        "--seeds".into(),
+        args.seeds.to_string(),
+        "--threads".into(),
+        args.threads.to_string(),
+        "--no-recording".into(),
+        "--out-dir".into(),
+        out.display().to_string(),
+    ];
+    argv.extend(s.flags.iter().map(|f| f.to_string()));
+    SettingFlags::try_parse_from(&argv).with_context(|| format!("the flags of setting `{}`: {argv:?}", s.name))
+}
+
+fn prefix(args: &Args, s: &Setting) -> PathBuf {
+    args.runs_dir.join(s.name)
+}
+
+fn train(s: &Setting, args: &Args) -> anyhow::Result<()> {
+    let flags = setting_flags(s, args)?;
+    let out = &flags.sweep.out_dir;
+    let pre = prefix(args, s);
+    if published::points_path(&pre).exists() {
+        let set = published::read(std::slice::from_ref(&pre), None).context("reading the committed set")?;
+        let n = published::import(&set, out).context("importing the committed set")?;
+        println!("{}: {n} published runs imported into {}", s.name, out.display());
+    }
+    let mut planned: Vec<(Figure, SweepArgs)> = Vec::new();
+    for e in Experiment::PAPER {
+        let mut sweep = flags.sweep.clone();
+        let fig = e
+            .figure(e.task(), &mut sweep, &flags.train)
+            .with_context(|| format!("configuring {} under `{}`", e.entry().binary, s.name))?;
+        sweep.check()?;
+        planned.push((fig, sweep));
+    }
+    let sweeps: Vec<(&Figure, &SweepArgs)> = planned.iter().map(|(f, s)| (f, s)).collect();
+    let outcomes = run_sweeps(&sweeps).with_context(|| format!("training setting `{}`", s.name))?;
+    for ((fig, _), o) in planned.iter().zip(&outcomes) {
+        println!(
+            "{} under {}: {} runs, {:.0} s",
+            fig.binary,
+            s.name,
+            o.runs.len(),
+            o.seconds
+        );
+    }
+    export(s, args)
+}
+
+fn export(s: &Setting, args: &Args) -> anyhow::Result<()> {
+    let data = args.work_dir.join(s.name).join("data");
+    let pre = prefix(args, s);
+    let done = published::export(&data, s.name, &pre).with_context(|| format!("publishing `{}`", s.name))?;
+    println!(
+        "{}: {} runs, {} points, {:.1} MB in {}.{{points,runs}}.csv.gz",
+        s.name,
+        done.runs,
+        done.points,
+        done.bytes as f64 / 1e6,
+        pre.display()
+    );
+    Ok(())
+}
+
+/// A setting's judgements at the first `seeds` seeds, with the seed count found.
+fn judged(args: &Args, s: &Setting, seeds: Option<usize>) -> anyhow::Result<Option<(Vec<Judgement>, usize)>> {
+    let pre = prefix(args, s);
+    if !published::points_path(&pre).exists() {
+        return Ok(None);
+    }
+    let set = published::read(std::slice::from_ref(&pre), seeds).with_context(|| format!("reading `{}`", s.name))?;
+    let found = set.runs.iter().map(|r| r.id.2 + 1).max().unwrap_or(0);
+    let params = TrainConfig::default().unit_params();
+    Ok(Some((judge(&set.evidence(params)?), found)))
+}
+
+fn map(args: &Args, settings: &[Setting]) -> anyhow::Result<String> {
+    let paper = judge(&controls::paper_evidence(controls::PAPER_SEEDS));
+    let mut columns: Vec<(String, Vec<Judgement>)> = Vec::new();
+    let mut notes = Vec::new();
+    for s in settings {
+        for seeds in [Some(5), None] {
+            match judged(args, s, seeds)? {
+                Some((j, found)) => {
+                    let runs = published::read(&[prefix(args, s)], seeds)?.runs.len();
+                    let full = 4 * 7 * found;
+                    columns.push((format!("{} ({} seeds)", s.name, found), j));
+                    if runs < full {
+                        notes.push(format!(
+                            "`{}` at {found} seeds has {runs} of its {full} runs so far (cells with fewer seeds are judged on what they have)",
+                            s.name
+                        ));
+                    }
+                    if seeds.is_none() && found <= 5 {
+                        columns.pop();
+                    }
+                }
+                None => {
+                    if seeds.is_some() {
+                        notes.push(format!("`{}`: no published runs yet", s.name));
+                    }
+                }
+            }
+        }
+    }
+    let mut md = String::from(
+        "# The paper's claims by setting\n\n\
+         Every claim judged by `disco::claims` under each shared setting (`disco::settings`: why each is here) \
+         on all four experiments at the paper's budgets, every unit and baseline, from the published run sets \
+         `analysis/runs/<setting>.*.csv.gz` alone (`cargo run --bin claims_by_setting`). A cell is the verdict \
+         and, in brackets, the share of 2,000 stratified bootstrap resamples of the seeds in which the whole \
+         claim holds; at 5 seeds the first five seeds of the same runs. The last column is the same rules on \
+         the paper's own numbers (its Table 4 as 5 seeds at its standard deviation).\n\n",
+    );
+    md.push_str("| claim |");
+    for (name, _) in &columns {
+        md.push_str(&format!(" {name} |"));
+    }
+    md.push_str(" the paper's numbers |\n|---|");
+    md.push_str(&"---|".repeat(columns.len() + 1));
+    md.push('\n');
+    for (i, p) in paper.iter().enumerate() {
+        md.push_str(&format!("| {} |", p.id));
+        for (_, j) in &columns {
+            md.push_str(&format!(" {} |", j[i].verdict_text()));
+        }
+        md.push_str(&format!(" {} |\n", verdict_text(p.verdict, p.share)));
+    }
+    md.push_str("\nClaims that hold (at >= 95% of the resamples), per column: ");
+    md.push_str(
+        &columns
+            .iter()
+            .map(|(name, j)| {
+                let held = j.iter().filter(|x| x.verdict == disco::claims::Verdict::Holds).count();
+                format!("{name} {held} of {}", j.len())
+            })
+            .collect::<Vec<_>>()
+            .join("; "),
+    );
+    md.push_str(".\n");
+    if !notes.is_empty() {
+        md.push_str("\nNot yet complete: ");
+        md.push_str(&notes.join("; "));
+        md.push_str(".\n");
+    }
+    md.push_str("\nThe settings:\n\n");
+    for s in settings {
+        md.push_str(&format!(
+            "- `{}`: {} (flags: `{}`)\n",
+            s.name,
+            s.why,
+            if s.flags.is_empty() {
+                "none".to_string()
+            } else {
+                s.flags.join(" ")
+            }
+        ));
+    }
+    Ok(md)
+}
+
+fn run(args: Args) -> anyhow::Result<()> {
+    let settings: Vec<Setting> = if args.settings.is_empty() {
+        SETTINGS.to_vec()
+    } else {
+        args.settings.iter().map(|n| by_name(n)).collect::<Result<_, _>>()?
+    };
+    for s in &settings {
+        if args.train {
+            train(s, &args)?;
+        } else if args.export {
+            export(s, &args)?;
+        }
+    }
+    let all: Vec<Setting> = SETTINGS.to_vec();
+    let md = map(&args, &all)?;
+    write_atomic(Path::new(&args.output), md.as_bytes()).context("writing the map")?;
+    print!("{md}");
+    println!("written: {}", args.output.display());
+    Ok(())
+}
+
+fn main() -> anyhow::Result<()> {
+    disco::cli::init();
+    run(Args::parse())
+}
