@@ -45,6 +45,33 @@ pub fn runs_path(prefix: &Path) -> PathBuf {
     PathBuf::from(format!("{}.runs.csv.gz", prefix.display()))
 }
 
+/// The measured columns published to [`SIGNIFICANT`] significant digits
+/// rather than exactly: continuous values whose last digits are noise (about
+/// 9 compressed bytes each at full precision, 3 at six digits). No table or
+/// verdict changes (`tests/published.rs` rebuilds the committed ones from
+/// the sets); every other column keeps the run table's exact text.
+pub const ROUNDED: [&str; 8] = [
+    "comm_amplitude",
+    "comm_amplitude_ewma",
+    "eval_amplitude",
+    "train_loss",
+    "grad_cosine",
+    "grad_bias",
+    "grad_variance",
+    "grad_norm",
+];
+
+/// Significant digits of the [`ROUNDED`] columns.
+pub const SIGNIFICANT: usize = 6;
+
+/// `x` to [`SIGNIFICANT`] significant digits (NaN and infinities as they are).
+pub fn round_significant(x: f64) -> f64 {
+    if !x.is_finite() || x == 0.0 {
+        return x;
+    }
+    format!("{x:.*e}", SIGNIFICANT - 1).parse().unwrap_or(x)
+}
+
 /// The string columns of the runs file, in order.
 const RUN_STRINGS: [&str; 5] = ["setting", "regime", "binary", "experiment", "unit"];
 /// Its numeric columns after `seed`, in order.
@@ -154,6 +181,10 @@ pub fn export(data_dir: &Path, setting: &str, prefix: &Path) -> Result<Exported>
         });
     }
     let mut all = read_runs(&paths)?;
+    for name in ROUNDED {
+        let v: Vec<f64> = floats(&all, name)?.into_iter().map(round_significant).collect();
+        all.replace(name, Column::new(name.into(), v))?;
+    }
     let mut points = all
         .insert_column(0, Column::new("setting".into(), vec![setting; all.height()]))?
         .clone();

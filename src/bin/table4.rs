@@ -38,6 +38,12 @@ struct Args {
     /// With --from: only the first this many seeds of every cell (the 5-seed tables from a 20-seed set)
     #[arg(long, requires = "from", value_parser = clap::value_parser!(u64).range(1..))]
     seeds: Option<u64>,
+    /// Also publish the runs of --data-dir as the set at this prefix (`analysis/runs/defaults` writes `defaults.points.csv.gz` and `defaults.runs.csv.gz`)
+    #[arg(long, conflicts_with = "from")]
+    publish: Option<PathBuf>,
+    /// The setting's name in a published set's `setting` column
+    #[arg(long, default_value = "defaults", requires = "publish")]
+    setting: String,
     /// Where to write the Markdown table
     #[arg(long, default_value = "analysis/table4.md")]
     output: PathBuf,
@@ -50,6 +56,20 @@ struct Args {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
+    if let Some(prefix) = &args.publish {
+        let [dir] = args.data_dir.as_slice() else {
+            anyhow::bail!("--publish writes one results folder: give one --data-dir");
+        };
+        let done = disco::published::export(dir, &args.setting, prefix)
+            .with_context(|| format!("publishing the runs of `{}`", dir.display()))?;
+        println!(
+            "published {} runs ({} points, {:.2} MB) as {}.{{points,runs}}.csv.gz",
+            done.runs,
+            done.points,
+            done.bytes as f64 / 1e6,
+            prefix.display()
+        );
+    }
     let params = TrainConfig::default().unit_params();
     let (all, evidence, what) = if args.from.is_empty() {
         let dirs = args

@@ -1,0 +1,160 @@
+//! The published run sets (`analysis/runs/`): a set rebuilds Table 4, the
+//! claims and the findings byte for byte without any run record, and a
+//! sweep resumes from a set imported on another machine.
+
+use std::fs;
+use std::path::Path;
+use std::process::Command;
+
+mod common;
+
+const REPRODUCE: &str = env!("CARGO_BIN_EXE_reproduce");
+const TABLE4: &str = env!("CARGO_BIN_EXE_table4");
+
+fn run(bin: &str, args: &[String]) -> String {
+    let out = Command::new(bin).args(args).output().expect("the binary runs");
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    );
+    assert!(out.status.success(), "{bin} {args:?} failed:\n{stdout}\n{stderr}");
+    stdout
+}
+
+fn s(v: &[&str]) -> Vec<String> {
+    v.iter().map(|x| x.to_string()).collect()
+}
+
+/// A small sweep of two experiments (every unit the claims about them name,
+/// and the no-comm baseline), two seeds.
+fn small_sweep(out: &Path) {
+    let mut a = s(&[
+        "--experiments=simple_matrix,error_correction",
+        "--units=dru,ste,gs,st-dru,st-gs,no-comm",
+        "--seeds=2",
+        "--iterations=600",
+        "--eval-every=50",
+        "--eval-episodes=20",
+        "--no-recording",
+        "--no-responses",
+        "--threads=2",
+    ]);
+    a.push(format!("--out-dir={}", out.display()));
+    a.push(format!("--recordings-dir={}", out.join("rec").display()));
+    run(REPRODUCE, &a);
+}
+
+const OUTPUTS: [&str; 3] = ["table4.md", "claims.md", "findings.md"];
+
+/// Published and read back, a results folder gives the same Table 4,
+/// claims and findings (bytes) as its run tables; the set's files are
+/// deterministic; a sweep into a fresh folder with the set imported trains
+/// nothing.
+#[test]
+fn a_published_set_rebuilds_every_table_and_resumes_a_sweep() {
+    let dir = common::tmp("disco-published");
+    let out = dir.join("run");
+    small_sweep(&out);
+    let set = dir.join("pub").join("small");
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    run(
+        TABLE4,
+        &[
+            format!("--data-dir={}", out.join("data").display()),
+            format!("--output={}", a.join("table4.md").display()),
+            format!("--publish={}", set.display()),
+            "--setting=small".into(),
+        ],
+    );
+    let points = fs::read(dir.join("pub/small.points.csv.gz")).unwrap();
+    // Without any run record: only the set.
+    run(
+        TABLE4,
+        &[
+            format!("--from={}", set.display()),
+            format!("--output={}", b.join("table4.md").display()),
+        ],
+    );
+    for f in OUTPUTS {
+        let (x, y) = (
+            fs::read_to_string(a.join(f)).unwrap(),
+            fs::read_to_string(b.join(f)).unwrap(),
+        );
+        assert_eq!(x, y, "{f} differs when rebuilt from the published set");
+    }
+    assert!(fs::read_to_string(b.join("claims.md")).unwrap().contains("| 6 |"));
+    // The first seed only: the Table 4 of a one-seed sweep.
+    run(
+        TABLE4,
+        &[
+            format!("--from={}", set.display()),
+            "--seeds=1".into(),
+            format!("--output={}", dir.join("c/table4.md").display()),
+        ],
+    );
+    let one = fs::read_to_string(dir.join("c/table4.md")).unwrap();
+    assert!(one.contains("from 12 runs"), "{one}");
+    assert_eq!(
+        disco::published::read(std::slice::from_ref(&set), Some(1))
+            .unwrap()
+            .runs
+            .len(),
+        12
+    );
+    // Publishing again gives the same bytes.
+    run(
+        TABLE4,
+        &[
+            format!("--data-dir={}", out.join("data").display()),
+            format!("--output={}", dir.join("d/table4.md").display()),
+            format!("--publish={}", set.display()),
+            "--setting=small".into(),
+        ],
+    );
+    assert_eq!(fs::read(dir.join("pub/small.points.csv.gz")).unwrap(), points);
+
+    // Another machine: import the set into an empty folder, and the same sweep trains nothing.
+    let fresh = dir.join("fresh");
+    let published = disco::published::read(std::slice::from_ref(&set), None).unwrap();
+    assert_eq!(published.runs.len(), 2 * 6 * 2);
+    assert_eq!(disco::published::import(&published, &fresh).unwrap(), 24);
+    assert_eq!(
+        disco::published::import(&published, &fresh).unwrap(),
+        0,
+        "nothing twice"
+    );
+    let mut a = s(&[
+        "--experiments=simple_matrix,error_correction",
+        "--units=dru,ste,gs,st-dru,st-gs,no-comm",
+        "--seeds=2",
+        "--iterations=600",
+        "--eval-every=50",
+        "--eval-episodes=20",
+        "--no-recording",
+        "--no-responses",
+        "--threads=2",
+    ]);
+    a.push(format!("--out-dir={}", fresh.display()));
+    a.push(format!("--recordings-dir={}", fresh.join("rec").display()));
+    let stdout = run(REPRODUCE, &a);
+    assert!(stdout.contains("12 runs, 0 trained"), "{stdout}");
+}
+
+/// A set that is not gzip, or lacks its runs file, is an error naming the file.
+#[test]
+fn a_broken_set_is_an_error_naming_its_file() {
+    let dir = common::tmp("disco-published-bad");
+    let prefix = dir.join("bad");
+    fs::write(disco::published::points_path(&prefix), b"not gzip").unwrap();
+    let err = disco::published::read(std::slice::from_ref(&prefix), None)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("bad.points.csv.gz") && err.contains("gzip"), "{err}");
+    let out = Command::new(TABLE4)
+        .args([format!("--from={}", dir.join("missing").display())])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("missing.points.csv.gz"), "{stderr}");
+}
