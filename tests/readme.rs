@@ -1,21 +1,132 @@
-//! The README's claims table is `analysis/claims.md`'s table, not hand-typed.
+//! The README's result numbers are quoted from generated files, never typed:
+//! every `<!-- include: PATH [table N | block N] -->` block is checked
+//! against its file (`scripts/sync_readme.py` writes them).
+
+use std::path::Path;
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The Markdown tables of a text (runs of lines starting with `|`).
+fn tables(text: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut cur: Vec<&str> = Vec::new();
+    for line in text.lines() {
+        if line.starts_with('|') {
+            cur.push(line);
+        } else if !cur.is_empty() {
+            out.push(cur.join("\n"));
+            cur.clear();
+        }
+    }
+    if !cur.is_empty() {
+        out.push(cur.join("\n"));
+    }
+    out
+}
+
+/// The blocks of a text (between blank lines).
+fn blocks(text: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut cur: Vec<&str> = Vec::new();
+    for line in text.lines() {
+        if line.trim().is_empty() {
+            if !cur.is_empty() {
+                out.push(cur.join("\n"));
+                cur.clear();
+            }
+        } else {
+            cur.push(line);
+        }
+    }
+    if !cur.is_empty() {
+        out.push(cur.join("\n"));
+    }
+    out
+}
+
+/// Every included block of the README: (marker, the block, what its file gives).
+fn includes() -> Vec<(String, String, String)> {
+    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+    let lines: Vec<&str> = readme.lines().collect();
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < lines.len() {
+        let line = lines[i].trim();
+        if let Some(spec) = line.strip_prefix("<!-- include: ").and_then(|l| l.strip_suffix(" -->")) {
+            let end = (i + 1..lines.len())
+                .find(|&j| lines[j].trim() == "<!-- end include -->")
+                .unwrap_or_else(|| panic!("`{line}` has no end marker"));
+            let block = lines[i + 1..end].join("\n");
+            let words: Vec<&str> = spec.split_whitespace().collect();
+            let text = std::fs::read_to_string(root().join(words[0]))
+                .unwrap_or_else(|e| panic!("{}: {e}", words[0]));
+            let want = match words.as_slice() {
+                [_] => text.trim_end().to_string(),
+                [_, kind, n] => {
+                    let n: usize = n.parse().unwrap();
+                    let parts = if *kind == "table" { tables(&text) } else { blocks(&text) };
+                    parts
+                        .get(n - 1)
+                        .unwrap_or_else(|| panic!("{} has no {kind} {n}", words[0]))
+                        .trim_end()
+                        .to_string()
+                }
+                _ => panic!("bad include `{spec}`"),
+            };
+            out.push((spec.to_string(), block, want));
+            i = end;
+        }
+        i += 1;
+    }
+    out
+}
 
 #[test]
-fn the_readme_claims_table_is_the_claims_file() {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
-    let claims = std::fs::read_to_string(root.join("analysis/claims.md")).unwrap();
-    let begin = readme.find("<!-- claims:").expect("the README marks its claims table");
-    let end = readme.find("<!-- end of claims -->").expect("and its end");
-    let block = &readme[begin..end];
-    let table = &block[block.find('\n').unwrap() + 1..];
-    let file_table = &claims[claims.find("| # | claim |").expect("claims.md has its table")..];
-    assert_eq!(table.trim_end(), file_table.trim_end());
-    // Every claim and the later finding are judged.
-    for id in [
-        "| 1 |", "| 2 |", "| 3 |", "| 4 |", "| 5 |", "| 6 |", "| 7 |", "| 8 |", "| 2023 |",
+fn every_quoted_result_is_its_generated_file() {
+    let found = includes();
+    for (spec, block, want) in &found {
+        assert_eq!(block.trim_end(), want, "README block `{spec}` differs from its file: run scripts/sync_readme.py");
+    }
+    let specs: Vec<&str> = found.iter().map(|f| f.0.as_str()).collect();
+    for needed in [
+        "analysis/table4.md table 1",
+        "analysis/findings.md",
+        "analysis/seeds20/findings.md",
+        "analysis/claims.md table 1",
+        "analysis/claims_by_setting.md table 1",
     ] {
-        assert!(file_table.contains(id), "{id}");
+        assert!(specs.contains(&needed), "the README quotes {needed}");
+    }
+    // Every claim and the later finding are judged in the quoted claims table.
+    let claims = &found.iter().find(|f| f.0 == "analysis/claims.md table 1").unwrap().1;
+    for id in ["| 1 |", "| 2 |", "| 3 |", "| 4 |", "| 5 |", "| 6 |", "| 7 |", "| 8 |", "| 2023 |"] {
+        assert!(claims.contains(id), "{id}");
+    }
+}
+
+/// Outside the quoted blocks, the Results section states no verdict of its own.
+#[test]
+fn the_results_prose_states_no_verdict_outside_the_quotes() {
+    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+    let start = readme.find("## Results").unwrap();
+    let end = readme[start..].find("### Speed and wall time").map_or(readme.len(), |e| start + e);
+    let mut prose = String::new();
+    let mut inside = false;
+    for line in readme[start..end].lines() {
+        let t = line.trim();
+        if t.starts_with("<!-- include: ") {
+            inside = true;
+        } else if t == "<!-- end include -->" {
+            inside = false;
+        } else if !inside {
+            prose.push_str(line);
+            prose.push('\n');
+        }
+    }
+    for verdict in ["holds (", "does not hold (", "inconclusive (", "partly ("] {
+        assert!(!prose.contains(verdict), "a verdict in the prose: `{verdict}`");
     }
 }
 
@@ -24,7 +135,7 @@ fn the_readme_claims_table_is_the_claims_file() {
 /// the median-block iterations per second and of the products' GFLOP/s.
 #[test]
 fn the_readme_speed_summary_is_the_benchmarks_table() {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let root = root();
     let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
     let speed = std::fs::read_to_string(root.join("analysis/speed.md")).unwrap();
     let begin = readme.find("<!-- speed:").expect("the README marks its speed summary");

@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clap::Parser;
-use disco::claims::{controls, judge, verdict_text, Judgement};
+use disco::claims::{controls, judge, verdict_text, Judgement, Verdict};
 use disco::config::{TrainArgs, TrainConfig};
 use disco::experiment::run_sweeps;
 use disco::published;
@@ -137,98 +137,116 @@ fn export(s: &Setting, args: &Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// A setting's judgements at the first `seeds` seeds, with the seed count found.
-fn judged(args: &Args, s: &Setting, seeds: Option<usize>) -> anyhow::Result<Option<(Vec<Judgement>, usize)>> {
+/// A column of the map: its label, its judgements, how many runs and seeds it has.
+struct MapColumn {
+    label: String,
+    seeds: usize,
+    runs: usize,
+    judged: Vec<Judgement>,
+}
+
+/// A setting's columns: at the first five seeds and at all its seeds (if more).
+fn columns_of(args: &Args, s: &Setting) -> anyhow::Result<Vec<MapColumn>> {
     let pre = prefix(args, s);
     if !published::points_path(&pre).exists() {
-        return Ok(None);
+        return Ok(Vec::new());
     }
-    let set = published::read(std::slice::from_ref(&pre), seeds).with_context(|| format!("reading `{}`", s.name))?;
-    let found = set.runs.iter().map(|r| r.id.2 + 1).max().unwrap_or(0);
     let params = TrainConfig::default().unit_params();
-    Ok(Some((judge(&set.evidence(params)?), found)))
+    let mut out = Vec::new();
+    for seeds in [Some(5), None] {
+        let set = published::read(std::slice::from_ref(&pre), seeds).with_context(|| format!("reading `{}`", s.name))?;
+        let found = set.runs.iter().map(|r| r.id.2 + 1).max().unwrap_or(0);
+        if seeds.is_none() && found <= 5 {
+            break;
+        }
+        out.push(MapColumn {
+            label: format!("{} ({found} seeds)", s.name),
+            seeds: found,
+            runs: set.runs.len(),
+            judged: judge(&set.evidence(params)?),
+        });
+    }
+    Ok(out)
+}
+
+fn held(c: &MapColumn) -> usize {
+    c.judged.iter().filter(|x| x.verdict == Verdict::Holds).count()
 }
 
 fn map(args: &Args, settings: &[Setting]) -> anyhow::Result<String> {
     let paper = judge(&controls::paper_evidence(controls::PAPER_SEEDS));
-    let mut columns: Vec<(String, Vec<Judgement>)> = Vec::new();
-    let mut notes = Vec::new();
+    let mut columns: Vec<MapColumn> = Vec::new();
+    let mut missing = Vec::new();
     for s in settings {
-        for seeds in [Some(5), None] {
-            match judged(args, s, seeds)? {
-                Some((j, found)) => {
-                    let runs = published::read(&[prefix(args, s)], seeds)?.runs.len();
-                    let full = 4 * 7 * found;
-                    columns.push((format!("{} ({} seeds)", s.name, found), j));
-                    if runs < full {
-                        notes.push(format!(
-                            "`{}` at {found} seeds has {runs} of its {full} runs so far (cells with fewer seeds are judged on what they have)",
-                            s.name
-                        ));
-                    }
-                    if seeds.is_none() && found <= 5 {
-                        columns.pop();
-                    }
-                }
-                None => {
-                    if seeds.is_some() {
-                        notes.push(format!("`{}`: no published runs yet", s.name));
-                    }
-                }
-            }
+        let c = columns_of(args, s)?;
+        if c.is_empty() {
+            missing.push(format!("`{}`", s.name));
         }
+        columns.extend(c);
     }
     let mut md = String::from(
         "# The paper's claims by setting\n\n\
-         Every claim judged by `disco::claims` under each shared setting (`disco::settings`: why each is here) \
+         Every claim judged by `disco::claims` under each shared setting (`disco::settings` says why each is here) \
          on all four experiments at the paper's budgets, every unit and baseline, from the published run sets \
          `analysis/runs/<setting>.*.csv.gz` alone (`cargo run --bin claims_by_setting`). A cell is the verdict \
          and, in brackets, the share of 2,000 stratified bootstrap resamples of the seeds in which the whole \
-         claim holds; at 5 seeds the first five seeds of the same runs. The last column is the same rules on \
+         claim holds; at 5 seeds, the first five seeds of the same runs. The last column is the same rules on \
          the paper's own numbers (its Table 4 as 5 seeds at its standard deviation).\n\n",
     );
     md.push_str("| claim |");
-    for (name, _) in &columns {
-        md.push_str(&format!(" {name} |"));
+    for c in &columns {
+        md.push_str(&format!(" {} |", c.label));
     }
     md.push_str(" the paper's numbers |\n|---|");
     md.push_str(&"---|".repeat(columns.len() + 1));
     md.push('\n');
     for (i, p) in paper.iter().enumerate() {
         md.push_str(&format!("| {} |", p.id));
-        for (_, j) in &columns {
-            md.push_str(&format!(" {} |", j[i].verdict_text()));
+        for c in &columns {
+            md.push_str(&format!(" {} |", c.judged[i].verdict_text()));
         }
         md.push_str(&format!(" {} |\n", verdict_text(p.verdict, p.share)));
     }
-    md.push_str("\nClaims that hold (at >= 95% of the resamples), per column: ");
+    md.push_str("\nClaims that hold (at >= 95% of the resamples), of 9: ");
     md.push_str(
         &columns
             .iter()
-            .map(|(name, j)| {
-                let held = j.iter().filter(|x| x.verdict == disco::claims::Verdict::Holds).count();
-                format!("{name} {held} of {}", j.len())
-            })
+            .map(|c| format!("{} {}", c.label, held(c)))
             .collect::<Vec<_>>()
             .join("; "),
     );
-    md.push_str(".\n");
-    if !notes.is_empty() {
-        md.push_str("\nNot yet complete: ");
+    let most = columns.iter().map(held).max().unwrap_or(0);
+    let best: Vec<&str> = columns.iter().filter(|c| held(c) == most).map(|c| c.label.as_str()).collect();
+    md.push_str(&format!(
+        ". The most: {} ({most}); {}.\n",
+        if best.is_empty() { "none".to_string() } else { best.join(", ") },
+        if columns.iter().any(|c| held(c) == paper.len()) {
+            "some column makes every claim hold"
+        } else {
+            "no column makes every claim hold"
+        }
+    ));
+    let partial: Vec<String> = columns
+        .iter()
+        .filter(|c| c.runs < 4 * 7 * c.seeds)
+        .map(|c| format!("{} has {} of {} runs", c.label, c.runs, 4 * 7 * c.seeds))
+        .collect();
+    if !partial.is_empty() || !missing.is_empty() {
+        md.push_str("\nNot complete yet (a cell is judged on the seeds it has; a claim whose units lack runs is not judged): ");
+        let mut notes = partial;
+        if !missing.is_empty() {
+            notes.push(format!("no published runs of {}", missing.join(", ")));
+        }
         md.push_str(&notes.join("; "));
         md.push_str(".\n");
     }
     md.push_str("\nThe settings:\n\n");
     for s in settings {
         md.push_str(&format!(
-            "- `{}`: {} (flags: `{}`)\n",
+            "- `{}`: {} (flags: {})\n",
             s.name,
             s.why,
-            if s.flags.is_empty() {
-                "none".to_string()
-            } else {
-                s.flags.join(" ")
-            }
+            if s.flags.is_empty() { "none".to_string() } else { format!("`{}`", s.flags.join(" ")) }
         ));
     }
     Ok(md)

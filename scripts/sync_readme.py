@@ -1,0 +1,64 @@
+#!/usr/bin/env python3
+"""Rewrites the README's quoted blocks from the generated files they quote.
+
+A block is the text between `<!-- include: PATH [table N | block N] -->` and
+`<!-- end include -->`: the whole file, its N-th Markdown table (a run of lines
+starting with `|`), or its N-th block (text between blank lines), trimmed.
+`tests/readme.rs` checks the same selection; run this after regenerating the
+files (`python3 scripts/sync_readme.py`), then review the diff.
+"""
+import pathlib
+import re
+import sys
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+MARK = re.compile(r"<!-- include: (\S+)(?: (table|block) (\d+))? -->")
+END = "<!-- end include -->"
+
+
+def tables(text):
+    out, cur = [], []
+    for line in text.splitlines():
+        if line.startswith("|"):
+            cur.append(line)
+        elif cur:
+            out.append("\n".join(cur))
+            cur = []
+    if cur:
+        out.append("\n".join(cur))
+    return out
+
+
+def blocks(text):
+    return [b.strip("\n") for b in re.split(r"\n\s*\n", text) if b.strip()]
+
+
+def select(path, kind, n):
+    text = (ROOT / path).read_text()
+    if kind is None:
+        return text.rstrip()
+    parts = tables(text) if kind == "table" else blocks(text)
+    return parts[int(n) - 1].rstrip()
+
+
+def main():
+    readme = ROOT / "README.md"
+    lines = readme.read_text().split("\n")
+    out, i = [], 0
+    while i < len(lines):
+        out.append(lines[i])
+        m = MARK.fullmatch(lines[i].strip())
+        if m:
+            j = i + 1
+            while lines[j].strip() != END:
+                j += 1
+            out.extend(select(m.group(1), m.group(2), m.group(3)).split("\n"))
+            out.append(END)
+            i = j
+        i += 1
+    readme.write_text("\n".join(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

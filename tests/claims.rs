@@ -1,0 +1,86 @@
+//! The claims on the committed data: the negative control on the real
+//! no-comm runs, and every committed table rebuilt from the published sets.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use disco::claims::{controls, judge_with, Verdict};
+use disco::config::TrainConfig;
+
+mod common;
+
+const TABLE4: &str = env!("CARGO_BIN_EXE_table4");
+const MAP: &str = env!("CARGO_BIN_EXE_claims_by_setting");
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn set(name: &str) -> PathBuf {
+    root().join("analysis/runs").join(name)
+}
+
+/// Negative control on our own runs: with every unit's runs replaced by the
+/// no-comm baseline's (and the units' responses by the no-comm unit's), no
+/// claim and no part holds, at 5 seeds and at 20.
+#[test]
+fn nothing_holds_when_every_unit_is_our_no_comm_baseline() {
+    for seeds in [Some(5), None] {
+        let published = disco::published::read(&[set("defaults")], seeds).unwrap();
+        let ev = published.evidence(TrainConfig::default().unit_params()).unwrap();
+        let control = controls::no_comm_control(&ev).unwrap();
+        for j in judge_with(&control, 500, 3) {
+            assert_ne!(j.verdict, Verdict::NotJudged, "claim {}", j.id);
+            assert!(
+                !matches!(j.verdict, Verdict::Holds | Verdict::Partly),
+                "{seeds:?} seeds: claim {} is `{}` with every unit as no-comm",
+                j.id,
+                j.verdict_text()
+            );
+            for p in &j.parts {
+                assert!(!p.holds && p.verdict != Verdict::Holds, "claim {} part `{}`: {}", j.id, p.what, p.numbers);
+            }
+        }
+    }
+}
+
+fn table4_from(sets: &[&str], seeds: Option<usize>, out: &Path) {
+    let mut args: Vec<String> = sets.iter().map(|s| format!("--from={}", set(s).display())).collect();
+    if let Some(n) = seeds {
+        args.push(format!("--seeds={n}"));
+    }
+    args.push(format!("--output={}", out.join("table4.md").display()));
+    let o = Command::new(TABLE4).args(&args).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// `analysis/table4.md`, `claims.md` and `findings.md` (5 seeds, with the
+/// Switch Riddle) and `analysis/seeds20/` are what `table4 --from` makes of
+/// the committed sets, byte for byte; so is `analysis/claims_by_setting.md`.
+#[test]
+fn the_committed_tables_are_rebuilt_from_the_committed_sets() {
+    let dir = common::tmp("disco-claims-committed");
+    table4_from(&["defaults", "switch"], Some(5), &dir.join("5"));
+    table4_from(&["defaults"], None, &dir.join("20"));
+    for (out, committed) in [("5", "analysis"), ("20", "analysis/seeds20")] {
+        for f in ["table4.md", "claims.md", "findings.md"] {
+            let made = fs::read_to_string(dir.join(out).join(f)).unwrap();
+            let kept = fs::read_to_string(root().join(committed).join(f)).unwrap();
+            assert!(made == kept, "{committed}/{f} is not what the published sets give");
+        }
+    }
+    let map = dir.join("map.md");
+    let o = Command::new(MAP)
+        .args([
+            format!("--runs-dir={}", root().join("analysis/runs").display()),
+            format!("--output={}", map.display()),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        fs::read_to_string(&map).unwrap(),
+        fs::read_to_string(root().join("analysis/claims_by_setting.md")).unwrap()
+    );
+}
