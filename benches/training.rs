@@ -415,8 +415,9 @@ fn bench_parts() {
 }
 
 /// Our Complex Matrix step beside the independent PyTorch DIAL of the same
-/// configuration (`../shared/tools/peer/torch_dial_matrix.py`), both on one
-/// thread, one after the other: `-- --peer PYTHON` with the Python that has torch.
+/// configuration (a script outside this repository, named by the environment
+/// variable `DISCO_TORCH_PEER`), both on one thread, one after the other:
+/// `-- --peer PYTHON` with the Python that has torch.
 fn bench_peer(python: &str) {
     let e = Experiment::ComplexMatrix;
     let mut sweep = SweepArgs::defaults(&std::env::temp_dir());
@@ -438,7 +439,10 @@ fn bench_peer(python: &str) {
         (iterations as f64 / t0.elapsed().as_secs_f64(), ghz)
     };
     let before = time_ours();
-    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/tools/peer/torch_dial_matrix.py");
+    let Some(script) = std::env::var_os("DISCO_TORCH_PEER").map(std::path::PathBuf::from) else {
+        eprintln!("--peer: set DISCO_TORCH_PEER to the PyTorch peer's script (torch_dial_matrix.py)");
+        std::process::exit(2);
+    };
     let out = std::process::Command::new(python)
         .arg(&script)
         .args(["--unit", "ste", "--iters", "20000", "--threads", "1"])

@@ -39,7 +39,13 @@ fn nothing_holds_when_every_unit_is_our_no_comm_baseline() {
                 j.verdict_text()
             );
             for p in &j.parts {
-                assert!(!p.holds && p.verdict != Verdict::Holds, "claim {} part `{}`: {}", j.id, p.what, p.numbers);
+                assert!(
+                    !p.holds && p.verdict != Verdict::Holds,
+                    "claim {} part `{}`: {}",
+                    j.id,
+                    p.what,
+                    p.numbers
+                );
             }
         }
     }

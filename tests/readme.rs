@@ -60,8 +60,7 @@ fn includes() -> Vec<(String, String, String)> {
                 .unwrap_or_else(|| panic!("`{line}` has no end marker"));
             let block = lines[i + 1..end].join("\n");
             let words: Vec<&str> = spec.split_whitespace().collect();
-            let text = std::fs::read_to_string(root().join(words[0]))
-                .unwrap_or_else(|e| panic!("{}: {e}", words[0]));
+            let text = std::fs::read_to_string(root().join(words[0])).unwrap_or_else(|e| panic!("{}: {e}", words[0]));
             let want = match words.as_slice() {
                 [_] => text.trim_end().to_string(),
                 [_, kind, n] => {
@@ -87,7 +86,11 @@ fn includes() -> Vec<(String, String, String)> {
 fn every_quoted_result_is_its_generated_file() {
     let found = includes();
     for (spec, block, want) in &found {
-        assert_eq!(block.trim_end(), want, "README block `{spec}` differs from its file: run scripts/sync_readme.py");
+        assert_eq!(
+            block.trim_end(),
+            want,
+            "README block `{spec}` differs from its file: run scripts/sync_readme.py"
+        );
     }
     let specs: Vec<&str> = found.iter().map(|f| f.0.as_str()).collect();
     for needed in [
@@ -101,7 +104,9 @@ fn every_quoted_result_is_its_generated_file() {
     }
     // Every claim and the later finding are judged in the quoted claims table.
     let claims = &found.iter().find(|f| f.0 == "analysis/claims.md table 1").unwrap().1;
-    for id in ["| 1 |", "| 2 |", "| 3 |", "| 4 |", "| 5 |", "| 6 |", "| 7 |", "| 8 |", "| 2023 |"] {
+    for id in [
+        "| 1 |", "| 2 |", "| 3 |", "| 4 |", "| 5 |", "| 6 |", "| 7 |", "| 8 |", "| 2023 |",
+    ] {
         assert!(claims.contains(id), "{id}");
     }
 }
@@ -111,7 +116,9 @@ fn every_quoted_result_is_its_generated_file() {
 fn the_results_prose_states_no_verdict_outside_the_quotes() {
     let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
     let start = readme.find("## Results").unwrap();
-    let end = readme[start..].find("### Speed and wall time").map_or(readme.len(), |e| start + e);
+    let end = readme[start..]
+        .find("### Speed and wall time")
+        .map_or(readme.len(), |e| start + e);
     let mut prose = String::new();
     let mut inside = false;
     for line in readme[start..end].lines() {

@@ -154,7 +154,8 @@ fn columns_of(args: &Args, s: &Setting) -> anyhow::Result<Vec<MapColumn>> {
     let params = TrainConfig::default().unit_params();
     let mut out = Vec::new();
     for seeds in [Some(5), None] {
-        let set = published::read(std::slice::from_ref(&pre), seeds).with_context(|| format!("reading `{}`", s.name))?;
+        let set =
+            published::read(std::slice::from_ref(&pre), seeds).with_context(|| format!("reading `{}`", s.name))?;
         let found = set.runs.iter().map(|r| r.id.2 + 1).max().unwrap_or(0);
         if seeds.is_none() && found <= 5 {
             break;
@@ -216,10 +217,18 @@ fn map(args: &Args, settings: &[Setting]) -> anyhow::Result<String> {
             .join("; "),
     );
     let most = columns.iter().map(held).max().unwrap_or(0);
-    let best: Vec<&str> = columns.iter().filter(|c| held(c) == most).map(|c| c.label.as_str()).collect();
+    let best: Vec<&str> = columns
+        .iter()
+        .filter(|c| held(c) == most)
+        .map(|c| c.label.as_str())
+        .collect();
     md.push_str(&format!(
         ". The most: {} ({most}); {}.\n",
-        if best.is_empty() { "none".to_string() } else { best.join(", ") },
+        if best.is_empty() {
+            "none".to_string()
+        } else {
+            best.join(", ")
+        },
         if columns.iter().any(|c| held(c) == paper.len()) {
             "some column makes every claim hold"
         } else {
@@ -232,7 +241,9 @@ fn map(args: &Args, settings: &[Setting]) -> anyhow::Result<String> {
         .map(|c| format!("{} has {} of {} runs", c.label, c.runs, 4 * 7 * c.seeds))
         .collect();
     if !partial.is_empty() || !missing.is_empty() {
-        md.push_str("\nNot complete yet (a cell is judged on the seeds it has; a claim whose units lack runs is not judged): ");
+        md.push_str(
+            "\nNot complete yet (a cell is judged on the seeds it has; a claim whose units lack runs is not judged): ",
+        );
         let mut notes = partial;
         if !missing.is_empty() {
             notes.push(format!("no published runs of {}", missing.join(", ")));
@@ -246,7 +257,11 @@ fn map(args: &Args, settings: &[Setting]) -> anyhow::Result<String> {
             "- `{}`: {} (flags: {})\n",
             s.name,
             s.why,
-            if s.flags.is_empty() { "none".to_string() } else { format!("`{}`", s.flags.join(" ")) }
+            if s.flags.is_empty() {
+                "none".to_string()
+            } else {
+                format!("`{}`", s.flags.join(" "))
+            }
         ));
     }
     Ok(md)

@@ -1,8 +1,9 @@
 //! DIAL on the Switch Riddle: recurrent agents that share one network, a
 //! one-bit message from the agent in the room on day t to the agent in the
 //! room on day t + 1, and the TD loss's gradient flowing back through time and
-//! across agents through every message (`../shared/specs/switch_riddle.md`,
-//! sections 3 and 4; DIAL's code is the reference where sources differ).
+//! across agents through every message (the network and the training of
+//! DIAL's paper and its authors' code, which is the reference where the
+//! accounts of it differ).
 //!
 //! One iteration (spec 4.2) plays `batch` episodes in parallel. Every day every
 //! agent's row goes through the online network (rows are agent x episode, so

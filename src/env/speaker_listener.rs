@@ -1,5 +1,6 @@
 //! The MPE speaker-listener scenario (`simple_speaker_listener`), as the reference
-//! code computes it (see `shared/specs/speaker_listener.md`).
+//! code (OpenAI's MPE and PettingZoo) computes it; `tests/speaker_listener.rs`
+//! replays recorded PettingZoo episodes against it.
 //!
 //! Two agents, three landmarks in the plane. The speaker (agent 0) does not move
 //! and sees only the goal landmark's colour; the listener (agent 1) sees its own

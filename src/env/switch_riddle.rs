@@ -1,5 +1,5 @@
-//! The Switch Riddle (Foerster et al. 2016, DIAL's own benchmark), after
-//! `../shared/specs/switch_riddle.md` (sections 1 and 2).
+//! The Switch Riddle (Foerster et al. 2016, DIAL's own benchmark): its rules
+//! and its oracle, as below.
 //!
 //! n prisoners (n >= 3). Each day one of them, drawn uniformly and
 //! independently every day, is in the interrogation room. The one in the room
