@@ -200,6 +200,17 @@ pub fn run_sweeps(sweeps: &[(&Figure, &SweepArgs)]) -> Result<Vec<SweepOutcome>>
     let mut staged = Vec::with_capacity(sweeps.len());
     for &(fig, sweep) in sweeps {
         sweep.check()?;
+        if !sweep.resume_from.is_empty() {
+            let set = crate::published::read(&sweep.resume_from, None)?;
+            let n = crate::published::import(&set, &sweep.out_dir)?;
+            if n > 0 {
+                println!(
+                    "{}: {n} published runs imported into {}",
+                    fig.binary,
+                    sweep.out_dir.display()
+                );
+            }
+        }
         let plan = Plan::new(fig, sweep);
         // Every run is looked up before anything is trained or written.
         let (found, to_train) = plan.look_up(&plan.jobs, sweep.overwrite)?;

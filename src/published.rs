@@ -10,9 +10,8 @@
 //! - `<set>.runs.csv.gz`: one row per run: `setting`, `regime`, `binary`,
 //!   `experiment`, `unit`, `seed`, the run's final-10% score
 //!   (`final_return`), its final and peak EWMA amplitude, its wall time, its
-//!   final protocol as sent and as received (JSON count rows; the
-//!   error-correction game's only, the others' are `[]`) and its run key (the
-//!   JSON its result depends on).
+//!   final protocol as sent and as received (JSON count rows) and its run key
+//!   (the JSON its result depends on).
 //!
 //! [`export`] writes a set from a results folder; [`read`] reads sets back as
 //! the frame Table 4 and the claims are computed from (optionally the first
@@ -202,7 +201,6 @@ pub fn export(data_dir: &Path, setting: &str, prefix: &Path) -> Result<Exported>
         })?;
         let key = &rec.key;
         let text_of = |k: &str| key[k].as_str().unwrap_or_default().to_string();
-        let ec = text_of("experiment") == "error_correction";
         let binary = p
             .parent()
             .and_then(|d| d.file_name())
@@ -229,10 +227,9 @@ pub fn export(data_dir: &Path, setting: &str, prefix: &Path) -> Result<Exported>
         ]) {
             v.push(x);
         }
-        let empty: Vec<Vec<u64>> = Vec::new();
         for (c, v) in RUN_JSON.iter().zip([
-            codes_json(if ec { &rec.sent_codes } else { &empty }),
-            codes_json(if ec { &rec.received_codes } else { &empty }),
+            codes_json(&rec.sent_codes),
+            codes_json(&rec.received_codes),
             serde_json::to_string(key).expect("a key serialises"),
         ]) {
             cols.entry(c).or_default().push(v);
@@ -351,10 +348,11 @@ pub fn read(prefixes: &[PathBuf], seeds: Option<usize>) -> Result<Published> {
 }
 
 impl Published {
-    /// The error-correction runs' protocols (sent, received) by run.
+    /// The error-correction runs' protocols (sent, received) by run (the
+    /// only ones a claim reads).
     pub fn protocols(&self) -> Result<Protocols> {
         let mut out = BTreeMap::new();
-        for r in self.runs.iter().filter(|r| !r.sent_codes.is_empty()) {
+        for r in self.runs.iter().filter(|r| r.id.0 == "error_correction") {
             let p = PathBuf::from(format!("published run {:?}", r.id));
             out.insert(
                 r.id.clone(),
@@ -373,8 +371,7 @@ impl Published {
 /// Writes every published run that `out_dir` lacks as a run record and
 /// table (`<out_dir>/data/runs/<binary>/<unit>-seed<k>.{json,csv}`), so a
 /// sweep there finds it; returns how many were written. The record has no
-/// message bits (the set does not keep them) and, but for error correction,
-/// no protocol.
+/// message bits (the set does not keep them).
 pub fn import(p: &Published, out_dir: &Path) -> Result<usize> {
     let (e, u) = (strings(&p.points, "experiment")?, strings(&p.points, "unit")?);
     let (s, it) = (floats(&p.points, "seed")?, floats(&p.points, ITERATION)?);

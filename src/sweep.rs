@@ -59,6 +59,9 @@ pub struct SweepArgs {
     /// Retrain runs that are already on disk (and replace results from another config) instead of resuming
     #[arg(long)]
     pub overwrite: bool,
+    /// Published run sets (`analysis/runs/<set>`) to import into --out-dir first, so their runs are found on disk and not trained again (a sweep continued on another machine); repeatable
+    #[arg(long, action = clap::ArgAction::Append)]
+    pub resume_from: Vec<PathBuf>,
     /// Rerun's own options: watch the sweep live (`--connect`, `--spawn`, `--serve`) instead of writing a file
     #[command(flatten)]
     pub viewer: crate::record::ViewerArgs,
@@ -83,6 +86,7 @@ impl SweepArgs {
             no_recording: true,
             shard: Shard::WHOLE,
             overwrite: false,
+            resume_from: Vec::new(),
             viewer: Default::default(),
         }
     }

@@ -44,6 +44,10 @@ fn small_sweep(out: &Path) {
     run(REPRODUCE, &a);
 }
 
+fn a_table(dir: &Path) -> std::path::PathBuf {
+    dir.join("a").join("table4.md")
+}
+
 const OUTPUTS: [&str; 3] = ["table4.md", "claims.md", "findings.md"];
 
 /// Published and read back, a results folder gives the same Table 4,
@@ -138,6 +142,20 @@ fn a_published_set_rebuilds_every_table_and_resumes_a_sweep() {
     a.push(format!("--recordings-dir={}", fresh.join("rec").display()));
     let stdout = run(REPRODUCE, &a);
     assert!(stdout.contains("12 runs, 0 trained"), "{stdout}");
+    // The same from the command line: `--resume-from` imports the set first.
+    let other = dir.join("other");
+    let mut b: Vec<String> = a[..a.len() - 2].to_vec();
+    b.push(format!("--out-dir={}", other.display()));
+    b.push(format!("--recordings-dir={}", other.join("rec").display()));
+    b.push(format!("--resume-from={}", set.display()));
+    let stdout = run(REPRODUCE, &b);
+    assert!(stdout.contains("published runs imported"), "{stdout}");
+    assert!(stdout.contains("12 runs, 0 trained"), "{stdout}");
+    assert_eq!(
+        fs::read_to_string(other.join("table4.md")).unwrap(),
+        fs::read_to_string(a_table(&dir)).unwrap(),
+        "Table 4 of the resumed sweep is the original's"
+    );
 }
 
 /// A set that is not gzip, or lacks its runs file, is an error naming the file.

@@ -33,6 +33,7 @@ fn sweep(dir: &Path, threads: usize, record: bool) -> SweepArgs {
         no_recording: !record,
         shard: disco::results::Shard::WHOLE,
         overwrite: false,
+        resume_from: Vec::new(),
         viewer: Default::default(),
     }
 }

@@ -82,6 +82,12 @@ fn setting_flags(s: &Setting, args: &Args) -> anyhow::Result<SettingFlags> {
         "--out-dir".into(),
         out.display().to_string(),
     ];
+    let set = prefix(args, s);
+    if published::points_path(&set).exists() {
+        // The committed set's runs are imported first and not trained again.
+        argv.push("--resume-from".into());
+        argv.push(set.display().to_string());
+    }
     argv.extend(s.flags.iter().map(|f| f.to_string()));
     SettingFlags::try_parse_from(&argv).with_context(|| format!("the flags of setting `{}`: {argv:?}", s.name))
 }
@@ -92,13 +98,6 @@ fn prefix(args: &Args, s: &Setting) -> PathBuf {
 
 fn train(s: &Setting, args: &Args) -> anyhow::Result<()> {
     let flags = setting_flags(s, args)?;
-    let out = &flags.sweep.out_dir;
-    let pre = prefix(args, s);
-    if published::points_path(&pre).exists() {
-        let set = published::read(std::slice::from_ref(&pre), None).context("reading the committed set")?;
-        let n = published::import(&set, out).context("importing the committed set")?;
-        println!("{}: {n} published runs imported into {}", s.name, out.display());
-    }
     let mut planned: Vec<(Figure, SweepArgs)> = Vec::new();
     for e in Experiment::PAPER {
         let mut sweep = flags.sweep.clone();
