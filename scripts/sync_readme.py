@@ -38,6 +38,8 @@ def select(path, kind, n):
     if kind is None:
         return text.rstrip()
     parts = tables(text) if kind == "table" else blocks(text)
+    if not 1 <= int(n) <= len(parts):
+        sys.exit(f"{path} has no {kind} {n} (it has {len(parts)})")
     return parts[int(n) - 1].rstrip()
 
 
@@ -50,8 +52,10 @@ def main():
         m = MARK.fullmatch(lines[i].strip())
         if m:
             j = i + 1
-            while lines[j].strip() != END:
+            while j < len(lines) and lines[j].strip() != END:
                 j += 1
+            if j == len(lines):
+                sys.exit(f"README line {i + 1}: `{lines[i].strip()}` has no `{END}`")
             out.extend(select(m.group(1), m.group(2), m.group(3)).split("\n"))
             out.append(END)
             i = j

@@ -414,8 +414,6 @@ pub fn aggregate_markdown(rows: &[AggregateRow]) -> String {
     s
 }
 
-/// The whole `table4.md`: what the numbers are, Table 4, and the aggregate
-/// across experiments; `sources` names the folders read.
 /// What a table was computed from, the same whether the runs were read from
 /// their tables or from the published sets: the number of runs.
 pub fn sources_label(rows: &[Table4Row]) -> String {
@@ -425,6 +423,8 @@ pub fn sources_label(rows: &[Table4Row]) -> String {
     )
 }
 
+/// The whole `table4.md`: what the numbers are, Table 4, and the aggregate
+/// across experiments; `sources` says what it was computed from ([`sources_label`]).
 pub fn table4_document(rows: &[Table4Row], sources: &str) -> String {
     format!(
         "# Table 4: evaluation return over the final 10% of training iterations\n\n\

@@ -8,7 +8,7 @@
 //!   unit, seed, iteration and every measured column), in the order the run
 //!   tables are read (by path), with every value as the run table holds it;
 //! - `<set>.runs.csv.gz`: one row per run: `setting`, `regime`, `binary`,
-//!   `experiment`, `unit`, `seed`, the run's final-10% score
+//!   `experiment`, `unit`, `seed`, the run record's `format`, the run's final-10% score
 //!   (`final_return`), its final and peak EWMA amplitude, its wall time, its
 //!   final protocol as sent and as received (JSON count rows) and its run key
 //!   (the JSON its result depends on).
@@ -30,7 +30,9 @@ use polars::prelude::*;
 use crate::claims::{final_tenth_mean, Evidence, Protocols, RunId};
 use crate::discretize::UnitParams;
 use crate::error::{DiscoError, Result};
-use crate::results::{count_matrix, RunRecord, RECORD_FORMAT};
+#[cfg(doc)]
+use crate::results::RECORD_FORMAT;
+use crate::results::{count_matrix, RunRecord};
 use crate::schema::{EvalPoint, ITERATION, METRICS};
 use crate::tables::{floats, read_runs, run_schema, strings, table_paths, write_atomic};
 
@@ -46,12 +48,13 @@ pub fn runs_path(prefix: &Path) -> PathBuf {
 
 /// The measured columns published to [`SIGNIFICANT`] significant digits
 /// rather than exactly: continuous values whose last digits are noise (about
-/// 9 compressed bytes each at full precision, 3 at six digits). No table or
-/// verdict changes (`tests/published.rs` rebuilds the committed ones from
-/// the sets); every other column keeps the run table's exact text.
-pub const ROUNDED: [&str; 8] = [
+/// 9 compressed bytes each at full precision, 3 at six digits) and that no
+/// claim reads (the claims read the return, its curve and the EWMA
+/// amplitude, which stay exact; Table 4's mechanism columns read medians of
+/// the gradient columns, printed to two or three digits). Every other column
+/// keeps the run table's exact text.
+pub const ROUNDED: [&str; 7] = [
     "comm_amplitude",
-    "comm_amplitude_ewma",
     "eval_amplitude",
     "train_loss",
     "grad_cosine",
@@ -74,7 +77,13 @@ pub fn round_significant(x: f64) -> f64 {
 /// The string columns of the runs file, in order.
 const RUN_STRINGS: [&str; 5] = ["setting", "regime", "binary", "experiment", "unit"];
 /// Its numeric columns after `seed`, in order.
-const RUN_NUMBERS: [&str; 4] = ["final_return", "final_amplitude_ewma", "peak_amplitude_ewma", "seconds"];
+const RUN_NUMBERS: [&str; 5] = [
+    "format",
+    "final_return",
+    "final_amplitude_ewma",
+    "peak_amplitude_ewma",
+    "seconds",
+];
 /// Its JSON columns, in order.
 const RUN_JSON: [&str; 3] = ["sent_codes", "received_codes", "key"];
 
@@ -87,6 +96,8 @@ pub struct PublishedRun {
     pub regime: String,
     /// The figure binary that trained it.
     pub binary: String,
+    /// The run record's format ([`RECORD_FORMAT`] when trained by this build).
+    pub format: u32,
     /// (experiment, unit, seed index).
     pub id: RunId,
     /// Final-10% score.
@@ -220,6 +231,7 @@ pub fn export(data_dir: &Path, setting: &str, prefix: &Path) -> Result<Exported>
         let curve: Vec<(usize, f64)> = rec.points.iter().map(|q| (q.iteration, q.eval_return)).collect();
         let amp: Vec<f64> = rec.points.iter().map(|q| q.comm_amplitude_ewma).collect();
         for (v, x) in nums.iter_mut().zip([
+            f64::from(rec.format),
             final_tenth_mean(&curve),
             amp.last().copied().unwrap_or(f64::NAN),
             amp.iter().copied().fold(f64::NAN, f64::max),
@@ -315,6 +327,14 @@ pub fn read(prefixes: &[PathBuf], seeds: Option<usize>) -> Result<Published> {
             .collect::<Result<_>>()?;
         let nums: Vec<Vec<f64>> = RUN_NUMBERS.iter().map(|c| floats(&t, c)).collect::<Result<_>>()?;
         let seed = floats(&t, "seed")?;
+        for (i, x) in seed.iter().enumerate() {
+            if !x.is_finite() || nums[0][i].is_nan() {
+                return Err(DiscoError::Malformed {
+                    path: rp.clone(),
+                    why: format!("row {} has no seed or format", i + 1),
+                });
+            }
+        }
         for i in 0..t.height() {
             if seeds.is_some_and(|n| seed[i] as usize >= n) {
                 continue;
@@ -323,11 +343,12 @@ pub fn read(prefixes: &[PathBuf], seeds: Option<usize>) -> Result<Published> {
                 setting: text[0][i].clone(),
                 regime: text[1][i].clone(),
                 binary: text[2][i].clone(),
+                format: nums[0][i] as u32,
                 id: (text[3][i].clone(), text[4][i].clone(), seed[i] as usize),
-                final_return: nums[0][i],
-                final_amplitude_ewma: nums[1][i],
-                peak_amplitude_ewma: nums[2][i],
-                seconds: nums[3][i],
+                final_return: nums[1][i],
+                final_amplitude_ewma: nums[2][i],
+                peak_amplitude_ewma: nums[3][i],
+                seconds: nums[4][i],
                 sent_codes: parse_json(&text[5][i], &rp, "sent_codes")?,
                 received_codes: parse_json(&text[6][i], &rp, "received_codes")?,
                 key: parse_json(&text[7][i], &rp, "key")?,
@@ -403,7 +424,8 @@ pub fn import(p: &Published, out_dir: &Path) -> Result<usize> {
         }
         let pts = points.get(&r.id).cloned().unwrap_or_default();
         let rec = RunRecord {
-            format: RECORD_FORMAT,
+            // The format it was trained with: a sweep refuses an older one.
+            format: r.format,
             key: r.key.clone(),
             points: pts.clone(),
             sent_codes: r.sent_codes.clone(),

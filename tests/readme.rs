@@ -135,6 +135,13 @@ fn the_results_prose_states_no_verdict_outside_the_quotes() {
     for verdict in ["holds (", "does not hold (", "inconclusive (", "partly ("] {
         assert!(!prose.contains(verdict), "a verdict in the prose: `{verdict}`");
     }
+    // Nor a verdict in words: "claim 3 does not hold", "Claim 6 holds".
+    let words: Vec<&str> = prose.split_whitespace().collect();
+    for w in words.windows(3) {
+        let claim = w[0].eq_ignore_ascii_case("claim") && w[1].trim_end_matches([',', ':']).parse::<u32>().is_ok();
+        let verdict = ["holds", "does", "partly", "is"].contains(&w[2]);
+        assert!(!(claim && verdict), "a verdict in the prose: `{}`", w.join(" "));
+    }
 }
 
 /// The README's speed summary is `analysis/speed.md` (the benchmark's own

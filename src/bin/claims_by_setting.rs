@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clap::Parser;
-use disco::claims::{controls, judge, verdict_text, Judgement, Verdict};
+use disco::claims::{controls, judge, verdict_text, Judgement, Verdict, RESAMPLES};
 use disco::config::{TrainArgs, TrainConfig};
 use disco::experiment::run_sweeps;
 use disco::published;
@@ -184,12 +184,12 @@ fn map(args: &Args, settings: &[Setting]) -> anyhow::Result<String> {
         }
         columns.extend(c);
     }
-    let mut md = String::from(
+    let mut md = format!(
         "# The paper's claims by setting\n\n\
          Every claim judged by `disco::claims` under each shared setting (`disco::settings` says why each is here) \
          on all four experiments at the paper's budgets, every unit and baseline, from the published run sets \
          `analysis/runs/<setting>.*.csv.gz` alone (`cargo run --bin claims_by_setting`). A cell is the verdict \
-         and, in brackets, the share of 2,000 stratified bootstrap resamples of the seeds in which the whole \
+         and, in brackets, the share of {RESAMPLES} stratified bootstrap resamples of the seeds in which the whole \
          claim holds; at 5 seeds, the first five seeds of the same runs. The last column is the same rules on \
          the paper's own numbers (its Table 4 as 5 seeds at its standard deviation).\n\n",
     );

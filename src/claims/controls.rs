@@ -13,10 +13,10 @@
 //!   no baselines: the no-comm cells are the levels that need no message (half
 //!   the agents right on the Matrix games; the plateau of -40 its Fig. 9 names
 //!   on the speaker-listener).
-//! - [`random_policy_evidence`]: a negative control, every unit (and the
-//!   baseline) a random policy: uniformly random actions and messages, the
-//!   message logits standard normal (amplitude E|x| = 0.80, flat), response
-//!   histograms uniform on [0, 1].
+//! - [`random_policy_evidence`]: a negative control, every unit a random
+//!   policy: uniformly random actions and messages, the message logits
+//!   standard normal (amplitude E|x| = 0.80, flat), response histograms
+//!   uniform on [0, 1]; the no-comm cells at the levels without messages.
 //! - [`no_comm_control`]: the other negative control, any evidence with every
 //!   unit's runs replaced by the no-comm baseline's and every unit's responses
 //!   by the no-comm unit's (which sends H(x) in both modes).
@@ -251,9 +251,17 @@ pub fn random_policy_evidence(seeds: usize, seed: u64) -> Evidence {
                 Arc::new(run)
             })
             .collect();
-        for u in UnitKind::ALL {
+        for u in UnitKind::ALL.into_iter().filter(|&u| u != UnitKind::NoComm) {
             ev.cells.insert((e.entry().name.into(), u.name().into()), cell.clone());
         }
+        // The floor stays the level without messages (the paper's levels), so
+        // "above no-comm" and the normalised scores are tested, not tied.
+        let (floor, _) = no_comm_level(e);
+        let flat: Vec<Arc<SeedRun>> = (0..seeds)
+            .map(|s| Arc::new(shaped_run(s, e, floor, &|_| floor, &|_| 0.05)))
+            .collect();
+        ev.cells
+            .insert((e.entry().name.into(), UnitKind::NoComm.name().into()), flat);
     }
     let uniform = |mode: &'static str, x: f32| Histogram {
         mode,
@@ -295,7 +303,7 @@ mod tests {
 
     /// Positive control: on the paper's own numbers every claim of the paper
     /// holds on the point estimate (the 2023 finding is another paper's and
-    /// is checked on its own synthetic table below).
+    /// is checked on its own synthetic table, `the_later_finding_holds_on_its_own_picture`).
     #[test]
     fn every_claim_holds_on_the_papers_own_numbers() {
         let ev = paper_evidence(PAPER_SEEDS);
@@ -382,6 +390,45 @@ mod tests {
     fn nothing_holds_when_every_unit_is_the_no_comm_level() {
         let ev = no_comm_control(&paper_evidence(PAPER_SEEDS)).unwrap();
         assert_nothing_holds(&ev, "no-comm");
+    }
+
+    /// The 2023 finding's positive control: ST-DRU best everywhere and every
+    /// other unit failing (normalised < 0.5) somewhere holds; ST-DRU failing
+    /// once, or a table where no other unit fails, does not.
+    #[test]
+    fn the_later_finding_holds_on_its_own_picture() {
+        let picture = |st_dru_fails: bool, others_fail: bool| -> Evidence {
+            let mut ev = paper_evidence(PAPER_SEEDS);
+            for (i, e) in Experiment::PAPER.into_iter().enumerate() {
+                let floor = no_comm_level(e).0;
+                let best = e.entry().best_return;
+                for (j, u) in UnitKind::PAPER.into_iter().enumerate() {
+                    let share = if u == UnitKind::StDru {
+                        if st_dru_fails && i == 0 {
+                            0.2
+                        } else {
+                            1.0
+                        }
+                    } else if others_fail && (j == i || (i == 3 && j == 4)) {
+                        0.2
+                    } else {
+                        0.9
+                    };
+                    let score = floor + share * (best - floor);
+                    let cell = (0..PAPER_SEEDS)
+                        .map(|s| Arc::new(shaped_run(s, e, score, &|_| score, &|_| 0.05)))
+                        .collect();
+                    ev.cells.insert((e.entry().name.into(), u.name().into()), cell);
+                }
+            }
+            ev
+        };
+        let holds = |ev: &Evidence| rules::later_finding(ev).unwrap().iter().all(|p| p.holds);
+        assert!(holds(&picture(false, true)));
+        assert!(!holds(&picture(true, true)));
+        assert!(!holds(&picture(false, false)));
+        let j = &judge_with(&picture(false, true), RESAMPLES, 1)[8];
+        assert_eq!(j.verdict, Verdict::Holds, "{}", j.verdict_text());
     }
 
     #[test]

@@ -163,10 +163,17 @@ impl Evidence {
                 path: json.clone(),
                 why: format!("not a run record: {e}"),
             })?;
+            let field = |k: &str| DiscoError::Malformed {
+                path: json.clone(),
+                why: format!("the run key has no `{k}`"),
+            };
             let id = (
-                rec.key["experiment"].as_str().unwrap_or_default().to_string(),
-                rec.key["unit"].as_str().unwrap_or_default().to_string(),
-                rec.key["seed_index"].as_u64().unwrap_or_default() as usize,
+                rec.key["experiment"]
+                    .as_str()
+                    .ok_or_else(|| field("experiment"))?
+                    .to_string(),
+                rec.key["unit"].as_str().ok_or_else(|| field("unit"))?.to_string(),
+                rec.key["seed_index"].as_u64().ok_or_else(|| field("seed_index"))? as usize,
             );
             let codes = (
                 count_matrix(&rec.sent_codes, &json)?,
@@ -272,13 +279,19 @@ impl Evidence {
 
     /// The same evidence with every cell's seeds drawn with replacement (as
     /// many as it has) and every response histogram redrawn from its own
-    /// fractions.
-    pub fn resample(&self, rng: &mut Rng) -> Self {
+    /// fractions, each from its own stream of `streams` (so a cell's draws do
+    /// not depend on which other cells there are).
+    pub fn resample(&self, streams: &mut Streams) -> Self {
         let cells = self
             .cells
             .iter()
             .map(|(k, v)| {
-                let picked = (0..v.len()).map(|_| v[rng.random_range(0..v.len())].clone()).collect();
+                let rng = streams.get(&[&k.0, &k.1]);
+                let picked = if v.is_empty() {
+                    Vec::new()
+                } else {
+                    (0..v.len()).map(|_| v[rng.random_range(0..v.len())].clone()).collect()
+                };
                 (k.clone(), picked)
             })
             .collect();
@@ -291,7 +304,11 @@ impl Evidence {
                     .map(|h| Histogram {
                         mode: h.mode,
                         x: h.x,
-                        fractions: redraw(&h.fractions, self.response_draws, rng),
+                        fractions: redraw(
+                            &h.fractions,
+                            self.response_draws,
+                            streams.get(&["response", u.name(), h.mode, &h.x.to_string()]),
+                        ),
                     })
                     .collect();
                 (*u, redrawn)
@@ -317,6 +334,36 @@ impl Evidence {
             }
         }
         out
+    }
+}
+
+/// The bootstrap's random streams: one per cell and per histogram, each
+/// derived from the base seed and its labels, kept across resamples.
+#[derive(Debug)]
+pub struct Streams {
+    seed: u64,
+    streams: BTreeMap<Vec<String>, Rng>,
+}
+
+impl Streams {
+    /// Streams from a base seed.
+    pub fn new(seed: u64) -> Self {
+        Self {
+            seed,
+            streams: BTreeMap::new(),
+        }
+    }
+
+    /// The stream of `labels`, created on first use.
+    pub fn get(&mut self, labels: &[&str]) -> &mut Rng {
+        let seed = self.seed;
+        self.streams
+            .entry(labels.iter().map(|l| l.to_string()).collect())
+            .or_insert_with(|| {
+                let mut path = vec!["claims", "bootstrap"];
+                path.extend_from_slice(labels);
+                rng_from_seed(derive_seed(seed, &path))
+            })
     }
 }
 
@@ -392,11 +439,23 @@ impl Verdict {
         if decided && !parts.is_empty() {
             match parts.iter().filter(|&&p| p == Verdict::Holds).count() {
                 0 => Verdict::DoesNotHold,
-                n if n == parts.len() => Verdict::Holds,
+                // Every part holds: the claim holds when they hold together
+                // in >= 95% of the resamples, and is inconclusive otherwise.
+                n if n == parts.len() => Verdict::of_share(share).max_inconclusive(),
                 _ => Verdict::Partly,
             }
         } else {
             Verdict::of_share(share)
+        }
+    }
+
+    /// `DoesNotHold` as `Inconclusive` (where every part holds, the claim
+    /// cannot be said not to).
+    fn max_inconclusive(self) -> Self {
+        if self == Verdict::DoesNotHold {
+            Verdict::Inconclusive
+        } else {
+            self
         }
     }
 
@@ -491,6 +550,8 @@ impl Judgement {
 pub fn verdict_text(v: Verdict, share: f64) -> String {
     match v {
         Verdict::NotJudged => v.label().to_string(),
+        // One decimal where a whole percent could read as decided (94.96% as "95%").
+        Verdict::Inconclusive => format!("{} ({:.1}%)", v.label(), 100.0 * share),
         _ => format!("{} ({:.0}%)", v.label(), 100.0 * share),
     }
 }
@@ -506,16 +567,19 @@ pub fn judge_with(ev: &Evidence, resamples: usize, seed: u64) -> Vec<Judgement> 
     let point: Vec<Option<Vec<Part>>> = rules::CLAIMS.iter().map(|c| (c.rule)(ev)).collect();
     let mut part_hits: Vec<Vec<usize>> = point.iter().map(|p| vec![0; p.as_ref().map_or(0, Vec::len)]).collect();
     let mut claim_hits = vec![0usize; point.len()];
-    let mut rng = rng_from_seed(derive_seed(seed, &["claims", "bootstrap"]));
+    let mut streams = Streams::new(seed);
     for _ in 0..resamples {
-        let r = ev.resample(&mut rng);
+        let r = ev.resample(&mut streams);
         for (i, c) in rules::CLAIMS.iter().enumerate() {
             if point[i].is_none() {
                 continue;
             }
-            let parts = (c.rule)(&r).unwrap_or_default();
-            let mut all = !parts.is_empty();
-            for (j, p) in parts.iter().enumerate().take(part_hits[i].len()) {
+            // A resample has every cell the runs have, so every rule judges it
+            // with the same parts.
+            let parts = (c.rule)(&r).expect("a resample keeps every cell");
+            assert_eq!(parts.len(), part_hits[i].len(), "claim {}: a fixed list of parts", c.id);
+            let mut all = true;
+            for (j, p) in parts.iter().enumerate() {
                 part_hits[i][j] += usize::from(p.holds);
                 all &= p.holds;
             }
@@ -640,6 +704,8 @@ mod tests {
     fn claim_verdicts_follow_their_parts_and_share() {
         use Verdict::*;
         assert_eq!(Verdict::of_claim(&[Holds, Holds], 0.97), Holds);
+        // Parts that each hold at >= 95% may hold together less often.
+        assert_eq!(Verdict::of_claim(&[Holds, Holds, Holds], 0.8), Inconclusive);
         assert_eq!(Verdict::of_claim(&[Holds, DoesNotHold], 0.0), Partly);
         assert_eq!(Verdict::of_claim(&[DoesNotHold, DoesNotHold], 0.0), DoesNotHold);
         assert_eq!(Verdict::of_claim(&[Holds, Inconclusive], 0.6), Inconclusive);
@@ -691,14 +757,27 @@ mod tests {
                 .collect();
             ev.cells.insert(("simple_matrix".into(), u.into()), seeds);
         }
-        let mut rng = rng_from_seed(3);
+        let mut streams = Streams::new(3);
+        let first = ev.resample(&mut Streams::new(3));
         for _ in 0..50 {
-            let r = ev.resample(&mut rng);
+            let r = ev.resample(&mut streams);
             for ((_, u), seeds) in &r.cells {
                 assert_eq!(seeds.len(), 5);
                 let lo = if u == "dru" { 0.0 } else { 100.0 };
                 assert!(seeds.iter().all(|s| (lo..lo + 5.0).contains(&s.score)));
             }
         }
+        // A cell's draws do not depend on the other cells: without `ste`,
+        // `dru` is drawn the same.
+        let mut alone = ev.clone();
+        alone.cells.retain(|k, _| k.1 == "dru");
+        let r = alone.resample(&mut Streams::new(3));
+        let scores = |e: &Evidence| -> Vec<f64> {
+            e.cells[&("simple_matrix".to_string(), "dru".to_string())]
+                .iter()
+                .map(|s| s.score)
+                .collect()
+        };
+        assert_eq!(scores(&r), scores(&first));
     }
 }

@@ -25,14 +25,17 @@
 //!   above 2.0 and within 0.4 of 2.1 (at most 2.5).
 //! - **"all pass a first plateau near -40"** (claim 5, Fig. 9): the plateau
 //!   every unit reaches after 1k iterations is where the listener goes without
-//!   a message; in ours that level is the no-communication baseline's. The part
-//!   asks that every unit ends above the no-comm baseline's score (a fixed -40
-//!   is met by the baseline itself, -33.7).
+//!   a message; in ours that level is the no-communication baseline's. We read
+//!   "all pass it" as every unit ending above the no-comm baseline's score (a
+//!   reinterpretation: the part tests the end, not the curve's passage; a
+//!   fixed -40 is met by the baseline itself, -33.7 at 5 seeds).
 //! - **"STE fails (about 5 of 10)"** (claim 6): STE's median seed scores below
-//!   7.5 (midway between the no-comm 5 and the maximum 10; the median because
-//!   STE's seeds split between failing and learning) *and* at least 2.5 (half
-//!   that span) below every other unit: failing where the others do not. "About
-//!   9.9" is at least 9.8.
+//!   7.5 (midway between the no-comm 5 and the maximum 10, so nearer the
+//!   level without messages than the maximum: "fails"; the paper's "about 5"
+//!   is its number, not the test; the median because STE's seeds split
+//!   between failing and learning) *and* at least 2.5 (half that span) below
+//!   every other unit: failing where the others do not. "About 9.9" is at
+//!   least 9.8.
 //! - **Protocols** (claim 7, Fig. 11), after the channel, read by a majority
 //!   decoder (each received message read as the input that sends it most): DRU
 //!   and ST-DRU misread 0% on every seed; GS and ST-GS under 1% on every seed;
@@ -332,6 +335,7 @@ pub fn same_message_share(m: &Array2<u64>) -> f64 {
 /// Claim 7: the error-correction protocols, per seed.
 pub fn claim7(ev: &Evidence) -> Option<Vec<Part>> {
     let e = Experiment::ErrorCorrection;
+    // A protocol with no counts (none recorded) is NaN, which fails every part.
     let per_seed = |u: UnitKind, f: fn(&Array2<u64>) -> f64, sent: bool| -> Option<Vec<f64>> {
         let seeds = ev.seeds(e, u);
         if seeds.is_empty() {
@@ -339,7 +343,10 @@ pub fn claim7(ev: &Evidence) -> Option<Vec<Part>> {
         }
         seeds
             .iter()
-            .map(|r| if sent { r.sent.as_ref() } else { r.received.as_ref() }.map(f))
+            .map(|r| {
+                if sent { r.sent.as_ref() } else { r.received.as_ref() }
+                    .map(|m| if m.sum() == 0 { f64::NAN } else { f(m) })
+            })
             .collect()
     };
     let pct = |v: &[f64]| {
