@@ -47,16 +47,22 @@ pub fn runs_path(prefix: &Path) -> PathBuf {
 }
 
 /// The measured columns published to [`SIGNIFICANT`] significant digits
-/// rather than exactly: continuous values whose last digits are noise (about
-/// 9 compressed bytes each at full precision, 3 at six digits) and that no
-/// claim reads (the claims read the return, its curve and the EWMA
-/// amplitude, which stay exact; Table 4's mechanism columns read medians of
-/// the gradient columns, printed to two or three digits). Every other column
-/// keeps the run table's exact text.
-pub const ROUNDED: [&str; 7] = [
+/// rather than exactly: continuous values whose further digits are noise
+/// (about 9 compressed bytes each at full precision, 3 at six digits; a
+/// 20-seed set of every experiment is then about 17 MB instead of 25). The
+/// return columns, epsilon and the iteration stay exact. The committed
+/// tables and verdicts are computed from the sets; when the defaults were
+/// published, the tables computed from the run tables themselves were the
+/// same bytes (the closing check in `CHANGELOG.md`).
+pub const ROUNDED: [&str; 12] = [
     "comm_amplitude",
+    "comm_amplitude_ewma",
     "eval_amplitude",
     "train_loss",
+    "train_return",
+    "message_entropy",
+    "speaker_consistency",
+    "causal_influence",
     "grad_cosine",
     "grad_bias",
     "grad_variance",
