@@ -98,7 +98,14 @@ pub fn findings(rows: &[Table4Row], judgements: &[Judgement]) -> String {
             s.push_str(
                 &j.parts
                     .iter()
-                    .map(|p| format!("{}: {} at {:.0}%", p.what, p.verdict.label(), 100.0 * p.share))
+                    .map(|p| {
+                        format!(
+                            "{}: {} at {}",
+                            p.what,
+                            p.verdict.label(),
+                            crate::claims::share_text(p.verdict, p.share)
+                        )
+                    })
                     .collect::<Vec<_>>()
                     .join("; "),
             );

@@ -62,12 +62,18 @@ fn table4_from(sets: &[&str], seeds: Option<usize>, out: &Path) {
 }
 
 /// `analysis/table4.md`, `claims.md` and `findings.md` (5 seeds, with the
-/// Switch Riddle) and `analysis/seeds20/` are what `table4 --from` makes of
+/// Switch Riddle once its set is published) and `analysis/seeds20/` are what `table4 --from` makes of
 /// the committed sets, byte for byte; so is `analysis/claims_by_setting.md`.
 #[test]
 fn the_committed_tables_are_rebuilt_from_the_committed_sets() {
     let dir = common::tmp("disco-claims-committed");
-    table4_from(&["defaults", "switch"], Some(5), &dir.join("5"));
+    // The 5-seed tables have the Switch Riddle's rows once its set is published.
+    let five: &[&str] = if disco::published::points_path(&set("switch")).exists() {
+        &["defaults", "switch"]
+    } else {
+        &["defaults"]
+    };
+    table4_from(five, Some(5), &dir.join("5"));
     table4_from(&["defaults"], None, &dir.join("20"));
     for (out, committed) in [("5", "analysis"), ("20", "analysis/seeds20")] {
         for f in ["table4.md", "claims.md", "findings.md"] {

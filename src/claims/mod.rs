@@ -550,9 +550,17 @@ impl Judgement {
 pub fn verdict_text(v: Verdict, share: f64) -> String {
     match v {
         Verdict::NotJudged => v.label().to_string(),
-        // One decimal where a whole percent could read as decided (94.96% as "95%").
-        Verdict::Inconclusive => format!("{} ({:.1}%)", v.label(), 100.0 * share),
-        _ => format!("{} ({:.0}%)", v.label(), 100.0 * share),
+        _ => format!("{} ({})", v.label(), share_text(v, share)),
+    }
+}
+
+/// A share as a percentage: whole percents, but one decimal where a whole
+/// percent could read as decided (an inconclusive 94.96% as "95%").
+pub fn share_text(v: Verdict, share: f64) -> String {
+    if v == Verdict::Inconclusive {
+        format!("{:.1}%", 100.0 * share)
+    } else {
+        format!("{:.0}%", 100.0 * share)
     }
 }
 
@@ -641,7 +649,14 @@ pub fn about(judgements: &[Judgement], e: Experiment) -> Vec<&Judgement> {
 pub fn parts_text(j: &Judgement) -> String {
     j.parts
         .iter()
-        .map(|p| format!("{}: {} ({:.0}%)", p.what, rules::yes(p.holds), 100.0 * p.share))
+        .map(|p| {
+            format!(
+                "{}: {} ({})",
+                p.what,
+                rules::yes(p.holds),
+                share_text(p.verdict, p.share)
+            )
+        })
         .collect::<Vec<_>>()
         .join("; ")
 }
