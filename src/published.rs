@@ -211,11 +211,7 @@ pub fn export(data_dir: &Path, setting: &str, prefix: &Path) -> Result<Exported>
     let mut nums: Vec<Vec<f64>> = vec![Vec::new(); RUN_NUMBERS.len()];
     for p in &paths {
         let json = p.with_extension("json");
-        let text = std::fs::read_to_string(&json).map_err(|e| DiscoError::io("read", &json, e))?;
-        let rec: RunRecord = serde_json::from_str(&text).map_err(|e| DiscoError::Malformed {
-            path: json.clone(),
-            why: format!("not a run record: {e}"),
-        })?;
+        let rec = RunRecord::read(&json)?;
         let key = &rec.key;
         let text_of = |k: &str| key[k].as_str().unwrap_or_default().to_string();
         let binary = p

@@ -65,6 +65,17 @@ pub struct RunRecord {
     pub seconds: f64,
 }
 
+impl RunRecord {
+    /// Reads a record; a missing or malformed file is an error naming it.
+    pub fn read(path: &Path) -> Result<Self> {
+        let text = fs::read_to_string(path).map_err(|e| DiscoError::io("read", path, e))?;
+        serde_json::from_str(&text).map_err(|e| DiscoError::Malformed {
+            path: path.to_path_buf(),
+            why: format!("not a run record: {e}"),
+        })
+    }
+}
+
 /// Rows of a count matrix, for JSON.
 pub fn count_rows(m: &Array2<u64>) -> Vec<Vec<u64>> {
     m.rows().into_iter().map(|r| r.to_vec()).collect()

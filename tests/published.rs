@@ -25,9 +25,9 @@ fn s(v: &[&str]) -> Vec<String> {
     v.iter().map(|x| x.to_string()).collect()
 }
 
-/// A small sweep of two experiments (every unit the claims about them name,
-/// and the no-comm baseline), two seeds.
-fn small_sweep(out: &Path) {
+/// The arguments of a small sweep of two experiments (every unit the claims
+/// about them name, and the no-comm baseline), two seeds, into `out`.
+fn small_args(out: &Path) -> Vec<String> {
     let mut a = s(&[
         "--experiments=simple_matrix,error_correction",
         "--units=dru,ste,gs,st-dru,st-gs,no-comm",
@@ -41,7 +41,7 @@ fn small_sweep(out: &Path) {
     ]);
     a.push(format!("--out-dir={}", out.display()));
     a.push(format!("--recordings-dir={}", out.join("rec").display()));
-    run(REPRODUCE, &a);
+    a
 }
 
 fn a_table(dir: &Path) -> std::path::PathBuf {
@@ -58,7 +58,7 @@ const OUTPUTS: [&str; 3] = ["table4.md", "claims.md", "findings.md"];
 fn a_published_set_rebuilds_every_table_and_resumes_a_sweep() {
     let dir = common::tmp("disco-published");
     let out = dir.join("run");
-    small_sweep(&out);
+    run(REPRODUCE, &small_args(&out));
     let set = dir.join("pub").join("small");
     let (a, b) = (dir.join("a"), dir.join("b"));
     run(
@@ -127,26 +127,12 @@ fn a_published_set_rebuilds_every_table_and_resumes_a_sweep() {
         0,
         "nothing twice"
     );
-    let mut a = s(&[
-        "--experiments=simple_matrix,error_correction",
-        "--units=dru,ste,gs,st-dru,st-gs,no-comm",
-        "--seeds=2",
-        "--iterations=600",
-        "--eval-every=50",
-        "--eval-episodes=20",
-        "--no-recording",
-        "--no-responses",
-        "--threads=2",
-    ]);
-    a.push(format!("--out-dir={}", fresh.display()));
-    a.push(format!("--recordings-dir={}", fresh.join("rec").display()));
+    let a = small_args(&fresh);
     let stdout = run(REPRODUCE, &a);
     assert!(stdout.contains("12 runs, 0 trained"), "{stdout}");
     // The same from the command line: `--resume-from` imports the set first.
     let other = dir.join("other");
-    let mut b: Vec<String> = a[..a.len() - 2].to_vec();
-    b.push(format!("--out-dir={}", other.display()));
-    b.push(format!("--recordings-dir={}", other.join("rec").display()));
+    let mut b = small_args(&other);
     b.push(format!("--resume-from={}", set.display()));
     let stdout = run(REPRODUCE, &b);
     assert!(stdout.contains("published runs imported"), "{stdout}");

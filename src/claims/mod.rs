@@ -158,11 +158,7 @@ impl Evidence {
             .filter(|p| p.parent().and_then(|d| d.file_name()) == Some(ec_binary.as_ref()))
         {
             let json = p.with_extension("json");
-            let text = std::fs::read_to_string(&json).map_err(|e| DiscoError::io("read", &json, e))?;
-            let rec: RunRecord = serde_json::from_str(&text).map_err(|e| DiscoError::Malformed {
-                path: json.clone(),
-                why: format!("not a run record: {e}"),
-            })?;
+            let rec = RunRecord::read(&json)?;
             let field = |k: &str| DiscoError::Malformed {
                 path: json.clone(),
                 why: format!("the run key has no `{k}`"),
