@@ -173,6 +173,55 @@ fn held(c: &MapColumn) -> usize {
     c.judged.iter().filter(|x| x.verdict == Verdict::Holds).count()
 }
 
+/// The map's summary: how many claims hold per column, the most, and what is not complete yet.
+fn summary(columns: &[MapColumn], missing: &[String], claims: usize) -> String {
+    let mut md = String::new();
+    md.push_str("\nClaims that hold (at >= 95% of the resamples), of 9: ");
+    md.push_str(
+        &columns
+            .iter()
+            .map(|c| format!("{} {}", c.label, held(c)))
+            .collect::<Vec<_>>()
+            .join("; "),
+    );
+    let most = columns.iter().map(held).max().unwrap_or(0);
+    let best: Vec<&str> = columns
+        .iter()
+        .filter(|c| held(c) == most)
+        .map(|c| c.label.as_str())
+        .collect();
+    md.push_str(&format!(
+        ". The most: {} ({most}); {}.\n",
+        if best.is_empty() {
+            "none".to_string()
+        } else {
+            best.join(", ")
+        },
+        if columns.iter().any(|c| held(c) == claims) {
+            "some column makes every claim hold"
+        } else {
+            "no column makes every claim hold"
+        }
+    ));
+    let partial: Vec<String> = columns
+        .iter()
+        .filter(|c| c.runs < 4 * 7 * c.seeds)
+        .map(|c| format!("{} has {} of {} runs", c.label, c.runs, 4 * 7 * c.seeds))
+        .collect();
+    if !partial.is_empty() || !missing.is_empty() {
+        md.push_str(
+            "\nNot complete yet (a cell is judged on the seeds it has; a claim whose units lack runs is not judged): ",
+        );
+        let mut notes = partial;
+        if !missing.is_empty() {
+            notes.push(format!("no published runs of {}", missing.join(", ")));
+        }
+        md.push_str(&notes.join("; "));
+        md.push_str(".\n");
+    }
+    md
+}
+
 fn map(args: &Args, settings: &[Setting]) -> anyhow::Result<String> {
     let paper = judge(&controls::paper_evidence(controls::PAPER_SEEDS));
     let mut columns: Vec<MapColumn> = Vec::new();
@@ -207,49 +256,7 @@ fn map(args: &Args, settings: &[Setting]) -> anyhow::Result<String> {
         }
         md.push_str(&format!(" {} |\n", verdict_text(p.verdict, p.share)));
     }
-    md.push_str("\nClaims that hold (at >= 95% of the resamples), of 9: ");
-    md.push_str(
-        &columns
-            .iter()
-            .map(|c| format!("{} {}", c.label, held(c)))
-            .collect::<Vec<_>>()
-            .join("; "),
-    );
-    let most = columns.iter().map(held).max().unwrap_or(0);
-    let best: Vec<&str> = columns
-        .iter()
-        .filter(|c| held(c) == most)
-        .map(|c| c.label.as_str())
-        .collect();
-    md.push_str(&format!(
-        ". The most: {} ({most}); {}.\n",
-        if best.is_empty() {
-            "none".to_string()
-        } else {
-            best.join(", ")
-        },
-        if columns.iter().any(|c| held(c) == paper.len()) {
-            "some column makes every claim hold"
-        } else {
-            "no column makes every claim hold"
-        }
-    ));
-    let partial: Vec<String> = columns
-        .iter()
-        .filter(|c| c.runs < 4 * 7 * c.seeds)
-        .map(|c| format!("{} has {} of {} runs", c.label, c.runs, 4 * 7 * c.seeds))
-        .collect();
-    if !partial.is_empty() || !missing.is_empty() {
-        md.push_str(
-            "\nNot complete yet (a cell is judged on the seeds it has; a claim whose units lack runs is not judged): ",
-        );
-        let mut notes = partial;
-        if !missing.is_empty() {
-            notes.push(format!("no published runs of {}", missing.join(", ")));
-        }
-        md.push_str(&notes.join("; "));
-        md.push_str(".\n");
-    }
+    md.push_str(&summary(&columns, &missing, paper.len()));
     md.push_str("\nThe settings:\n\n");
     for s in settings {
         md.push_str(&format!(

@@ -55,6 +55,15 @@ struct Args {
     marl_eval: Option<PathBuf>,
 }
 
+/// Paths as an error message names them: `a`, `b`.
+fn joined(paths: &[PathBuf]) -> String {
+    paths
+        .iter()
+        .map(|d| d.display().to_string())
+        .collect::<Vec<_>>()
+        .join("`, `")
+}
+
 fn run(args: Args) -> anyhow::Result<()> {
     if let Some(prefix) = &args.publish {
         let [dir] = args.data_dir.as_slice() else {
@@ -72,23 +81,13 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
     let params = TrainConfig::default().unit_params();
     let (all, evidence, what) = if args.from.is_empty() {
-        let dirs = args
-            .data_dir
-            .iter()
-            .map(|d| d.display().to_string())
-            .collect::<Vec<_>>()
-            .join("`, `");
+        let dirs = joined(&args.data_dir);
         let all = read_all(&args.data_dir).with_context(|| format!("reading the runs in `{dirs}`"))?;
         let evidence = Evidence::read(&args.data_dir, params)
             .with_context(|| format!("reading the runs in `{dirs}` to judge the claims"))?;
         (all, evidence, dirs)
     } else {
-        let sets = args
-            .from
-            .iter()
-            .map(|d| d.display().to_string())
-            .collect::<Vec<_>>()
-            .join("`, `");
+        let sets = joined(&args.from);
         let published = disco::published::read(&args.from, args.seeds.map(|n| n as usize))
             .with_context(|| format!("reading the published runs `{sets}`"))?;
         let evidence = published.evidence(params).context("the claims' evidence")?;
