@@ -17,14 +17,15 @@
 
 use std::time::Instant;
 
-use disco::config::{TrainArgs, TrainConfig};
-use disco::dial::{MatrixSetup, SwitchTrainer};
-use disco::discretize::UnitKind;
-use disco::dqn::Regime;
-use disco::experiment::run_sweep;
-use disco::registry::{self, Experiment};
-use disco::sweep::SweepArgs;
-use disco::task::TrainWindow;
+use disco::communication::units::UnitKind;
+use disco::experiments::registry::{self, Experiment};
+use disco::experiments::sweep::SweepArgs;
+use disco::flags::TrainArgs;
+use disco::learning::config::TrainConfig;
+use disco::learning::dial::{MatrixSetup, SwitchTrainer};
+use disco::learning::dqn::Regime;
+use disco::learning::task::TrainWindow;
+use disco::sweeps::driver::run_sweep;
 
 /// Multiply-add FLOPs (2 per MAC) of one training iteration's dense products:
 /// forward, the weight gradients and the input gradients. Gathers and element-wise
@@ -43,10 +44,10 @@ fn flops_per_iteration(setup: &MatrixSetup, cfg: &TrainConfig) -> f64 {
 /// One core's f32 FLOPs per cycle on the instruction set the products run
 /// with: two FMA units of 16 lanes (AVX-512) or 8 lanes (AVX2), 2 FLOP each.
 fn peak_flop_per_cycle() -> f64 {
-    match disco::nn::gemm::Isa::detect() {
-        disco::nn::gemm::Isa::Avx512 => 64.0,
-        disco::nn::gemm::Isa::Avx2 => 32.0,
-        disco::nn::gemm::Isa::Portable => 4.0,
+    match disco::networks::gemm::Isa::detect() {
+        disco::networks::gemm::Isa::Avx512 => 64.0,
+        disco::networks::gemm::Isa::Avx2 => 32.0,
+        disco::networks::gemm::Isa::Portable => 4.0,
     }
 }
 
@@ -105,7 +106,7 @@ fn machine() -> String {
         })
         .unwrap_or_else(|| "unknown CPU".into());
     let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
-    let isa = format!("{:?}", disco::nn::gemm::Isa::detect());
+    let isa = format!("{:?}", disco::networks::gemm::Isa::detect());
     format!("{cpu}, {cores} cores, products on {isa}")
 }
 
@@ -115,7 +116,7 @@ fn peak_words() -> String {
     match measured_ghz() {
         Some(ghz) => format!(
             "the core's f32 peak is {per_cycle:.0} FLOP per cycle with {:?} FMA, {:.0} GFLOP/s at the {ghz:.2} GHz a dependent-add chain measured",
-            disco::nn::gemm::Isa::detect(),
+            disco::networks::gemm::Isa::detect(),
             per_cycle * ghz
         ),
         None => format!("the core's f32 peak is {per_cycle:.0} FLOP per cycle, {:.0} GFLOP/s at 3 GHz", per_cycle * 3.0),
@@ -339,7 +340,7 @@ fn bench_switch(e: Experiment, warmup: usize, timed: usize) {
 /// GFLOP/s of the suite's product kernels against ndarray's (`matrixmultiply`)
 /// on the Complex Matrix step's shapes, each instruction set this CPU has.
 fn bench_kernels() {
-    use disco::nn::gemm::{matmul_with, Init, Isa};
+    use disco::networks::gemm::{matmul_with, Init, Isa};
     use ndarray::{linalg::general_mat_mul, Array2};
     println!("\nProduct kernels on the Complex Matrix step's shapes (m x k times k x n; GFLOP/s, one thread):");
     let shapes = [
@@ -392,7 +393,7 @@ fn bench_kernels() {
 /// Microseconds per call of the step's element-wise parts over the Complex
 /// Matrix's 39,818 parameters (C-Net and A-Net together).
 fn bench_parts() {
-    use disco::nn::{clip_grad_norm, Optimizer, OptimizerKind};
+    use disco::networks::{clip_grad_norm, Optimizer, OptimizerKind};
     let n = 39_818;
     let mut p: Vec<f32> = (0..n).map(|i| (i % 97) as f32 * 0.01 - 0.5).collect();
     let g: Vec<f32> = (0..n).map(|i| (i % 89) as f32 * 1e-3 - 0.04).collect();

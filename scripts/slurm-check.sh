@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
-# A real Slurm for the README's job array: installs Debian's Slurm (slurm-wlm,
+# A real Slurm for the book's job array: installs Debian's Slurm (slurm-wlm,
 # munge) when missing, starts a one-node cluster on loopback, submits the
-# README's sbatch job array *as written* (the block under "A Slurm job array",
+# sbatch job array of docs/src/sweeps.md *as written* (the block under "A Slurm job array",
 # with `--quick` added, `--array=1-2`, and this machine's paths), waits,
-# submits the README's final merge step, and checks that Table 4, the claims
+# submits the book's final merge step, and checks that Table 4, the claims
 # and every run record (less its wall time) equal those of the same sweep run
 # unsharded. Exits non-zero on any difference. Needs root (it starts daemons).
 #
@@ -90,13 +90,13 @@ done
 sinfo -h -o '%P %t %c' | grep -qE 'idle|mix|alloc' || { cat "$work/log/"*.log; echo "slurm-check: the node did not come up" >&2; exit 1; }
 say "cluster up: $(sinfo -h -o '%P %D node(s) %c cpus %t')"
 
-# 3. The binary, once (the README's build line).
+# 3. The binary, once (the book's build line).
 cargo build -q --bin reproduce
 bin="$CARGO_TARGET_DIR/debug/reproduce"
 
-# 4. The README's job array and merge step, as written, with --quick and two slices.
-block=$(awk '/A Slurm job array:$/ { found = 1 } found && /^```sh/ { inside = 1; next } inside && /^```/ { exit } inside { print }' README.md)
-[ -n "$block" ] || { echo "slurm-check: no Slurm block in README.md" >&2; exit 1; }
+# 4. The book's job array and merge step, as written, with --quick and two slices.
+block=$(awk '/A Slurm job array:$/ { found = 1 } found && /^```sh/ { inside = 1; next } inside && /^```/ { exit } inside { print }' docs/src/sweeps.md)
+[ -n "$block" ] || { echo "slurm-check: no Slurm block in docs/src/sweeps.md" >&2; exit 1; }
 script=$(printf '%s\n' "$block" |
     grep -v '^cargo build' |
     sed -e "s#\./target/debug/reproduce#$bin --quick#g" \
@@ -104,8 +104,8 @@ script=$(printf '%s\n' "$block" |
         -e 's/--array=1-8/--array=1-2/' \
         -e "s#^jobid=\\\$(sbatch --parsable #jobid=\$(sbatch --parsable --chdir=$work --output=$work/slurm-%A_%a.out #" \
         -e "s#^sbatch --dependency#sbatch --wait --chdir=$work --output=$work/slurm-merge.out --dependency#")
-grep -q -- '--quick' <<<"$script" || { echo "slurm-check: the README's block no longer names ./target/debug/reproduce" >&2; exit 1; }
-say "submitting the README's job array (2 slices, --quick) and its merge step"
+grep -q -- '--quick' <<<"$script" || { echo "slurm-check: the book's block no longer names ./target/debug/reproduce" >&2; exit 1; }
+say "submitting the book's job array (2 slices, --quick) and its merge step"
 (cd "$work" && bash -euo pipefail -c "$script")
 for f in "$work"/slurm-*.out; do echo "--- $(basename "$f")"; tail -3 "$f"; done
 state=$(sacct -n -X -o State 2>/dev/null | sort -u | tr -s ' \n' ' ' || true)

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Rewrites the README's quoted blocks from the generated files they quote.
+"""Rewrites the quoted blocks of the README and the book (docs/src) from the
+generated files they quote.
 
 A block is the text between `<!-- include: PATH [table N | block N] -->` and
 `<!-- end include -->`: the whole file, its N-th Markdown table (a run of lines
@@ -43,8 +44,12 @@ def select(path, kind, n):
     return parts[int(n) - 1].rstrip()
 
 
-def main():
-    readme = ROOT / "README.md"
+def pages():
+    """The book's pages first (the README quotes one of them), then the README."""
+    return sorted((ROOT / "docs" / "src").rglob("*.md")) + [ROOT / "README.md"]
+
+
+def sync(readme):
     lines = readme.read_text().split("\n")
     out, i = [], 0
     while i < len(lines):
@@ -55,12 +60,17 @@ def main():
             while j < len(lines) and lines[j].strip() != END:
                 j += 1
             if j == len(lines):
-                sys.exit(f"README line {i + 1}: `{lines[i].strip()}` has no `{END}`")
+                sys.exit(f"{readme.name} line {i + 1}: `{lines[i].strip()}` has no `{END}`")
             out.extend(select(m.group(1), m.group(2), m.group(3)).split("\n"))
             out.append(END)
             i = j
         i += 1
     readme.write_text("\n".join(out))
+
+
+def main():
+    for page in pages():
+        sync(page)
     return 0
 
 

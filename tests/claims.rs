@@ -5,8 +5,8 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use disco::claims::{controls, judge_with, Verdict};
-use disco::config::TrainConfig;
+use disco::learning::config::TrainConfig;
+use disco::reports::claims::{controls, judge_with, Verdict};
 
 mod common;
 
@@ -27,7 +27,7 @@ fn set(name: &str) -> PathBuf {
 #[test]
 fn nothing_holds_when_every_unit_is_our_no_comm_baseline() {
     for seeds in [Some(5), None] {
-        let published = disco::published::read(&[set("defaults")], seeds).unwrap();
+        let published = disco::reports::published::read(&[set("defaults")], seeds).unwrap();
         let ev = published.evidence(TrainConfig::default().unit_params()).unwrap();
         let control = controls::no_comm_control(&ev).unwrap();
         for j in judge_with(&control, 500, 3) {
@@ -68,7 +68,7 @@ fn table4_from(sets: &[&str], seeds: Option<usize>, out: &Path) {
 fn the_committed_tables_are_rebuilt_from_the_committed_sets() {
     let dir = common::tmp("disco-claims-committed");
     // The 5-seed tables have the Switch Riddle's rows once its set is published.
-    let five: &[&str] = if disco::published::points_path(&set("switch")).exists() {
+    let five: &[&str] = if disco::reports::published::points_path(&set("switch")).exists() {
         &["defaults", "switch"]
     } else {
         &["defaults"]

@@ -1,14 +1,14 @@
 //! End-to-end checks of the DIAL trainer on the Matrix game.
 
-use disco::analysis::table4_rows;
-use disco::channel::Channel;
-use disco::config::{Checked, TrainConfig};
-use disco::dial::MatrixSetup;
-use disco::discretize::UnitKind;
-use disco::registry;
+use disco::communication::channel::Channel;
+use disco::communication::units::UnitKind;
+use disco::experiments::registry;
+use disco::learning::config::{Checked, TrainConfig};
+use disco::learning::dial::MatrixSetup;
+use disco::learning::task::train_run;
+use disco::recording::tables::{frame, RunTable};
+use disco::reports::analysis::table4_rows;
 use disco::schema::EvalPoint;
-use disco::tables::{frame, RunTable};
-use disco::task::train_run;
 
 fn simple_cfg(iterations: usize) -> Checked<TrainConfig> {
     TrainConfig {

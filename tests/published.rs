@@ -99,7 +99,7 @@ fn a_published_set_rebuilds_every_table_and_resumes_a_sweep() {
     let one = fs::read_to_string(dir.join("c/table4.md")).unwrap();
     assert!(one.contains("from 12 runs"), "{one}");
     assert_eq!(
-        disco::published::read(std::slice::from_ref(&set), Some(1))
+        disco::reports::published::read(std::slice::from_ref(&set), Some(1))
             .unwrap()
             .runs
             .len(),
@@ -119,11 +119,11 @@ fn a_published_set_rebuilds_every_table_and_resumes_a_sweep() {
 
     // Another machine: import the set into an empty folder, and the same sweep trains nothing.
     let fresh = dir.join("fresh");
-    let published = disco::published::read(std::slice::from_ref(&set), None).unwrap();
+    let published = disco::reports::published::read(std::slice::from_ref(&set), None).unwrap();
     assert_eq!(published.runs.len(), 2 * 6 * 2);
-    assert_eq!(disco::published::import(&published, &fresh).unwrap(), 24);
+    assert_eq!(disco::reports::published::import(&published, &fresh).unwrap(), 24);
     assert_eq!(
-        disco::published::import(&published, &fresh).unwrap(),
+        disco::reports::published::import(&published, &fresh).unwrap(),
         0,
         "nothing twice"
     );
@@ -149,8 +149,8 @@ fn a_published_set_rebuilds_every_table_and_resumes_a_sweep() {
 fn a_broken_set_is_an_error_naming_its_file() {
     let dir = common::tmp("disco-published-bad");
     let prefix = dir.join("bad");
-    fs::write(disco::published::points_path(&prefix), b"not gzip").unwrap();
-    let err = disco::published::read(std::slice::from_ref(&prefix), None)
+    fs::write(disco::reports::published::points_path(&prefix), b"not gzip").unwrap();
+    let err = disco::reports::published::read(std::slice::from_ref(&prefix), None)
         .unwrap_err()
         .to_string();
     assert!(err.contains("bad.points.csv.gz") && err.contains("gzip"), "{err}");

@@ -1,6 +1,7 @@
-//! The README's result numbers are quoted from generated files, never typed:
-//! every `<!-- include: PATH [table N | block N] -->` block is checked
-//! against its file (`scripts/sync_readme.py` writes them).
+//! The result numbers of the README and of the book (`docs/src`) are quoted
+//! from generated files, never typed: every `<!-- include: PATH [table N |
+//! block N] -->` block is checked against its file (`scripts/sync_readme.py`
+//! writes them).
 
 use std::path::Path;
 
@@ -46,9 +47,36 @@ fn blocks(text: &str) -> Vec<String> {
     out
 }
 
-/// Every included block of the README: (marker, the block, what its file gives).
+/// The README and every page of the book.
+fn pages() -> Vec<std::path::PathBuf> {
+    fn walk(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
+        for e in std::fs::read_dir(dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                walk(&p, out);
+            } else if p.extension().is_some_and(|x| x == "md") {
+                out.push(p);
+            }
+        }
+    }
+    let mut out = vec![root().join("README.md")];
+    walk(&root().join("docs/src"), &mut out);
+    out
+}
+
+/// Every included block of the README and the book: (page: marker, the
+/// block, what its file gives).
 fn includes() -> Vec<(String, String, String)> {
-    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+    let mut out = Vec::new();
+    for page in pages() {
+        out.extend(includes_of(&page));
+    }
+    out
+}
+
+/// The included blocks of one page.
+fn includes_of(page: &Path) -> Vec<(String, String, String)> {
+    let readme = std::fs::read_to_string(page).unwrap();
     let lines: Vec<&str> = readme.lines().collect();
     let mut out = Vec::new();
     let mut i = 0;
@@ -89,7 +117,7 @@ fn every_quoted_result_is_its_generated_file() {
         assert_eq!(
             block.trim_end(),
             want,
-            "README block `{spec}` differs from its file: run scripts/sync_readme.py"
+            "the quoted block `{spec}` differs from its file: run scripts/sync_readme.py"
         );
     }
     let specs: Vec<&str> = found.iter().map(|f| f.0.as_str()).collect();
@@ -100,7 +128,19 @@ fn every_quoted_result_is_its_generated_file() {
         "analysis/claims.md table 1",
         "analysis/claims_by_setting.md table 1",
     ] {
-        assert!(specs.contains(&needed), "the README quotes {needed}");
+        assert!(specs.contains(&needed), "the README or the book quotes {needed}");
+    }
+    // The README quotes Table 4, the map and the choices.
+    let readme: Vec<String> = includes_of(&root().join("README.md"))
+        .into_iter()
+        .map(|f| f.0)
+        .collect();
+    for needed in [
+        "analysis/table4.md table 1",
+        "analysis/claims_by_setting.md table 1",
+        "docs/src/choices.md table 1",
+    ] {
+        assert!(readme.iter().any(|s| s == needed), "the README quotes {needed}");
     }
     // Every claim and the later finding are judged in the quoted claims table.
     let claims = &found.iter().find(|f| f.0 == "analysis/claims.md table 1").unwrap().1;
@@ -111,17 +151,11 @@ fn every_quoted_result_is_its_generated_file() {
     }
 }
 
-/// Outside the quoted blocks, the Results section states no verdict of its own.
-#[test]
-fn the_results_prose_states_no_verdict_outside_the_quotes() {
-    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
-    let start = readme.find("## Results").unwrap();
-    let end = readme[start..]
-        .find("### Speed and wall time")
-        .map_or(readme.len(), |e| start + e);
+/// The prose of a text outside its quoted blocks.
+fn prose_of(text: &str) -> String {
     let mut prose = String::new();
     let mut inside = false;
-    for line in readme[start..end].lines() {
+    for line in text.lines() {
         let t = line.trim();
         if t.starts_with("<!-- include: ") {
             inside = true;
@@ -132,27 +166,48 @@ fn the_results_prose_states_no_verdict_outside_the_quotes() {
             prose.push('\n');
         }
     }
-    for verdict in ["holds (", "does not hold (", "inconclusive (", "partly ("] {
-        assert!(!prose.contains(verdict), "a verdict in the prose: `{verdict}`");
+    prose
+}
+
+/// Outside the quoted blocks, the README's results and the book's results
+/// and claims pages state no verdict of their own.
+#[test]
+fn the_results_prose_states_no_verdict_outside_the_quotes() {
+    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+    let start = readme.find("## Results").unwrap();
+    let end = readme[start + 3..]
+        .find("\n## ")
+        .map_or(readme.len(), |e| start + 3 + e);
+    let mut texts = vec![("README.md".to_string(), prose_of(&readme[start..end]))];
+    for page in ["results.md", "claims.md", "beyond.md"] {
+        let text = std::fs::read_to_string(root().join("docs/src").join(page)).unwrap();
+        texts.push((page.to_string(), prose_of(&text)));
     }
-    // Nor a verdict in words: "claim 3 does not hold", "Claim 6 holds".
-    let words: Vec<&str> = prose.split_whitespace().collect();
-    for w in words.windows(3) {
-        let claim = w[0].eq_ignore_ascii_case("claim") && w[1].trim_end_matches([',', ':']).parse::<u32>().is_ok();
-        let verdict = ["holds", "does", "partly", "is"].contains(&w[2]);
-        assert!(!(claim && verdict), "a verdict in the prose: `{}`", w.join(" "));
+    for (page, prose) in texts {
+        for verdict in ["holds (", "does not hold (", "inconclusive (", "partly ("] {
+            assert!(!prose.contains(verdict), "{page}: a verdict in the prose: `{verdict}`");
+        }
+        // Nor a verdict in words: "claim 3 does not hold", "Claim 6 holds".
+        let words: Vec<&str> = prose.split_whitespace().collect();
+        for w in words.windows(3) {
+            let claim = w[0].eq_ignore_ascii_case("claim") && w[1].trim_end_matches([',', ':']).parse::<u32>().is_ok();
+            let verdict = ["holds", "does", "partly", "is"].contains(&w[2]);
+            assert!(!(claim && verdict), "{page}: a verdict in the prose: `{}`", w.join(" "));
+        }
     }
 }
 
-/// The README's speed summary is `analysis/speed.md` (the benchmark's own
+/// The book's speed summary is `analysis/speed.md` (the benchmark's own
 /// output) summarised: per experiment and regime, the range over the units of
 /// the median-block iterations per second and of the products' GFLOP/s.
 #[test]
-fn the_readme_speed_summary_is_the_benchmarks_table() {
+fn the_speed_summary_is_the_benchmarks_table() {
     let root = root();
-    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    let readme = std::fs::read_to_string(root.join("docs/src/speed.md")).unwrap();
     let speed = std::fs::read_to_string(root.join("analysis/speed.md")).unwrap();
-    let begin = readme.find("<!-- speed:").expect("the README marks its speed summary");
+    let begin = readme
+        .find("<!-- speed:")
+        .expect("the speed page marks its speed summary");
     let end = readme.find("<!-- end of speed -->").expect("and its end");
     let block = &readme[begin..end];
     let table = block[block.find('\n').unwrap() + 1..].trim_end();

@@ -1,6 +1,6 @@
 //! The speaker-listener environment against the reference implementation.
 
-use disco::env::{Integration, SpeakerListener, SpeakerListenerState, EPISODE_STEPS, LANDMARK_COLORS};
+use disco::environments::{Integration, SpeakerListener, SpeakerListenerState, EPISODE_STEPS, LANDMARK_COLORS};
 use disco::rng::rng_from_seed;
 use serde_json::Value;
 

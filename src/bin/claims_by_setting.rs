@@ -1,5 +1,5 @@
 //! The claims by setting: every claim of the paper judged under each shared
-//! setting of `disco::settings` (the defaults, Adam lr 3e-4, Adam lr 3e-3, the
+//! setting of `disco::experiments::settings` (the defaults, Adam lr 3e-4, Adam lr 3e-3, the
 //! rllib regime), at 5 and at 20 seeds, from the published run sets alone.
 //!
 //! Claim: none of the paper's; this asks which shared setting makes the most
@@ -21,14 +21,15 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clap::Parser;
-use disco::claims::{controls, judge, verdict_text, Judgement, Verdict, RESAMPLES};
-use disco::config::{TrainArgs, TrainConfig};
-use disco::experiment::run_sweeps;
-use disco::published;
-use disco::registry::Experiment;
-use disco::settings::{by_name, Setting, SETTINGS};
-use disco::sweep::{Figure, SweepArgs};
-use disco::tables::write_atomic;
+use disco::experiments::registry::Experiment;
+use disco::experiments::settings::{by_name, Setting, SETTINGS};
+use disco::experiments::sweep::{Figure, SweepArgs};
+use disco::flags::TrainArgs;
+use disco::learning::config::TrainConfig;
+use disco::recording::tables::write_atomic;
+use disco::reports::claims::{controls, judge, verdict_text, Judgement, Verdict, RESAMPLES};
+use disco::reports::published;
+use disco::sweeps::driver::run_sweeps;
 
 /// Judge the paper's claims under each shared setting, at 5 and 20 seeds, from the published run sets.
 #[derive(Parser, Debug)]
@@ -235,7 +236,7 @@ fn map(args: &Args, settings: &[Setting]) -> anyhow::Result<String> {
     }
     let mut md = format!(
         "# The paper's claims by setting\n\n\
-         Every claim judged by `disco::claims` under each shared setting (`disco::settings` says why each is here) \
+         Every claim judged by `disco::reports::claims` under each shared setting (`disco::experiments::settings` says why each is here) \
          on all four experiments at the paper's budgets, every unit and baseline, from the published run sets \
          `analysis/runs/<setting>.*.csv.gz` alone (`cargo run --bin claims_by_setting`). A cell is the verdict \
          and, in brackets, the share of {RESAMPLES} stratified bootstrap resamples of the seeds in which the whole \
@@ -295,6 +296,5 @@ fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn main() -> anyhow::Result<()> {
-    disco::cli::init();
-    run(Args::parse())
+    disco::cli::figure_main(run)
 }

@@ -1,24 +1,19 @@
 //! Paper Figure 10: error correction over a noisy channel.
 //!
-//! Claim 6 of the spec: STE fails (about 5 of 10), the other four reach about 9.9
+//! The paper's claim 6 (the book's claims page): STE fails (about 5 of 10), the other four reach about 9.9
 //! (paper Table 4: DRU 9.904, STE 5.140, GS 9.892, ST-DRU 9.906, ST-GS 9.842).
 //! The trained networks are saved for `fig11_confusion_matrices`.
 //!
 //! The setup (`registry::ERROR_CORRECTION`): N = 10 agents, M = 2 numbers, 3-bit messages,
 //! each message copy corrupted with probability 1/2 by one flipped bit (in training and evaluation); (5 units + 2 baselines) x 5 seeds x 50k iterations, in parallel over the cores;
-//! `--quick` runs 10k iterations x 2 seeds in about a minute. The README's "Results" has our numbers.
+//! `--quick` runs 10k iterations x 2 seeds in about a minute. The book's Results page has our numbers.
 //!
 //! `cargo run --bin fig10_error_correction`, then `rerun recordings/fig10_error_correction.rrd`;
 //! `cargo run --bin table4` summarises every table in `analysis/data/`.
 
 use clap::Parser;
-use disco::config::TrainArgs;
-use disco::dial::MatrixArgs;
-use std::sync::Arc;
-
-use disco::experiment::{print_outcome, run_sweep};
-use disco::registry::{self, Experiment};
-use disco::sweep::SweepArgs;
+use disco::cli::{figure_main, run_matrix_figure, MatrixFigureArgs};
+use disco::experiments::registry::{Experiment, ERROR_CORRECTION};
 
 /// error correction over a noisy channel (paper Figure 10): DIAL with each discretization unit on the Matrix game
 /// (N = 10, M = 2, 3-bit messages, half the copies with one bit flipped). Writes a Rerun recording and a result
@@ -28,32 +23,9 @@ use disco::sweep::SweepArgs;
 #[command(version)]
 struct Args {
     #[command(flatten)]
-    sweep: SweepArgs,
-    #[command(flatten)]
-    train: TrainArgs,
-    /// The game: agents, numbers, bits and the channel's bit flips
-    #[command(flatten)]
-    game: MatrixArgs,
-}
-
-fn run(args: Args) -> anyhow::Result<()> {
-    // Config: the experiment, the shared trainer defaults with this figure's
-    // budget, then the user's flags.
-    let mut sweep = args.sweep.clone();
-    let setup = args.game.apply(registry::ERROR_CORRECTION)?;
-    let fig = Experiment::ErrorCorrection.figure(Arc::new(setup), &mut sweep, &args.train)?;
-
-    // Training, recording and tables: every (unit, seed) run in parallel.
-    let out = run_sweep(&fig, &sweep)?;
-
-    print_outcome(&fig, &out);
-    Ok(())
+    figure: MatrixFigureArgs,
 }
 
 fn main() -> anyhow::Result<()> {
-    disco::cli::init();
-    run(Args::parse())?;
-    // With --serve, the web viewer stays up until Ctrl-C.
-    disco::record::keep_serving();
-    Ok(())
+    figure_main(|args: Args| run_matrix_figure(Experiment::ErrorCorrection, ERROR_CORRECTION, args.figure))
 }

@@ -1,13 +1,13 @@
 //! Paper Figure 3: response histograms of the Gumbel-Softmax.
 //!
-//! Claim 8 of the spec: the histograms look as the figure's description says.
+//! The paper's claim 8 (the book's claims page): the histograms look as the figure's description says.
 //! Expected (sigma = 2, tau = 1, 10 bins of [0, 1]): in training, uniform on (0, 1) at x = +-0.1 and about 45% in the end bin on the input's side at x = +-2; in evaluation, a Bernoulli(sigmoid(x)) sample: 52.5% / 47.5% at +-0.1, 88% / 12% at +-2.
 //! Runs in well under a second.
 //!
 //! `cargo run --bin fig3_gs_response`, then `rerun recordings/fig3_gs_response.rrd`.
 
 use clap::Parser;
-use disco::response::{run_figure, ResponseArgs};
+use disco::reports::response::{run_figure, ResponseArgs};
 
 /// response histograms of the Gumbel-Softmax (paper Figure 3): 10,000 outputs at x = +-0.1 and +-2.0, in training
 /// and evaluation mode, as histograms in a Rerun recording and a printed table.
@@ -18,16 +18,9 @@ struct Args {
     response: ResponseArgs,
 }
 
-fn run(args: Args) -> anyhow::Result<()> {
-    let fig = disco::registry::FIG3;
-    run_figure(&fig, &args.response)?;
-    Ok(())
-}
-
 fn main() -> anyhow::Result<()> {
-    disco::cli::init();
-    run(Args::parse())?;
-    // With --serve, the web viewer stays up until Ctrl-C.
-    disco::record::keep_serving();
-    Ok(())
+    disco::cli::figure_main(|args: Args| {
+        run_figure(&disco::experiments::registry::FIG3, &args.response)?;
+        Ok(())
+    })
 }

@@ -1,13 +1,13 @@
 //! Paper Figure 4: response histograms of the straight-through DRU.
 //!
-//! Claim 8 of the spec: the histograms look as the figure's description says.
+//! The paper's claim 8 (the book's claims page): the histograms look as the figure's description says.
 //! Expected (sigma = 2, tau = 1, 10 bins of [0, 1]): in training, a Bernoulli(Phi(x / 2)) sample: 52% at +-0.1, 84% at +-2; in evaluation, H(x) exactly.
 //! Runs in well under a second.
 //!
 //! `cargo run --bin fig4_st_dru_response`, then `rerun recordings/fig4_st_dru_response.rrd`.
 
 use clap::Parser;
-use disco::response::{run_figure, ResponseArgs};
+use disco::reports::response::{run_figure, ResponseArgs};
 
 /// response histograms of the straight-through DRU (paper Figure 4): 10,000 outputs at x = +-0.1 and +-2.0, in training
 /// and evaluation mode, as histograms in a Rerun recording and a printed table.
@@ -18,16 +18,9 @@ struct Args {
     response: ResponseArgs,
 }
 
-fn run(args: Args) -> anyhow::Result<()> {
-    let fig = disco::registry::FIG4;
-    run_figure(&fig, &args.response)?;
-    Ok(())
-}
-
 fn main() -> anyhow::Result<()> {
-    disco::cli::init();
-    run(Args::parse())?;
-    // With --serve, the web viewer stays up until Ctrl-C.
-    disco::record::keep_serving();
-    Ok(())
+    disco::cli::figure_main(|args: Args| {
+        run_figure(&disco::experiments::registry::FIG4, &args.response)?;
+        Ok(())
+    })
 }

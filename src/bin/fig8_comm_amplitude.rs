@@ -1,6 +1,6 @@
 //! Paper Figure 8: the communication amplitude in the Complex Matrix game.
 //!
-//! Claim 4 of the spec: STE's amplitude (mean |x| of the C-Net's output) stays
+//! The paper's claim 4 (the book's claims page): STE's amplitude (mean |x| of the C-Net's output) stays
 //! below 0.5; DRU and GS approach 1.8; ST-DRU and ST-GS exceed 2.0. Smoothed per
 //! iteration by an EWMA with alpha = 5e-5, as the paper.
 //!
@@ -12,11 +12,11 @@
 //! `rerun recordings/fig8_comm_amplitude.rrd`.
 
 use clap::Parser;
-use disco::config::TrainArgs;
-use disco::experiment::run_sweep;
-use disco::figures::comm_amplitude;
-use disco::registry::Experiment;
-use disco::sweep::SweepArgs;
+use disco::experiments::registry::Experiment;
+use disco::experiments::sweep::SweepArgs;
+use disco::flags::TrainArgs;
+use disco::reports::figures::comm_amplitude;
+use disco::sweeps::driver::run_sweep;
 
 /// Communication amplitude in the Complex Matrix game (paper Figure 8): mean |x| of
 /// the C-Net's output over training, EWMA-smoothed, mean over seeds per unit.
@@ -51,7 +51,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     let viewer = &args.sweep.viewer;
     let path = viewer
         .file(args.sweep.recording.as_deref())?
-        .unwrap_or_else(|| disco::record::default_path("fig8_comm_amplitude"));
+        .unwrap_or_else(|| disco::recording::record::default_path("fig8_comm_amplitude"));
     let figures = args.sweep.out_dir.join("figures");
     let outcome = comm_amplitude(&table, Some((viewer, &path)), &figures)?;
     print!("{outcome}");
@@ -63,9 +63,5 @@ fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn main() -> anyhow::Result<()> {
-    disco::cli::init();
-    run(Args::parse())?;
-    // With --serve, the web viewer stays up until Ctrl-C.
-    disco::record::keep_serving();
-    Ok(())
+    disco::cli::figure_main(run)
 }

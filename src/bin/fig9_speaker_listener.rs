@@ -1,6 +1,6 @@
 //! Paper Figure 9: DIAL on the MPE speaker-listener scenario.
 //!
-//! Claim 5 of the spec: STE is worst; GS and DRU are best; all pass a first
+//! The paper's claim 5 (the book's claims page): STE is worst; GS and DRU are best; all pass a first
 //! plateau near -40 (paper Table 4: DRU -22.330, STE -32.224, GS -21.533,
 //! ST-DRU -29.966, ST-GS -24.211). Scale from the reference environment: a
 //! listener heading for the goal scores about -12, one parking at the landmarks'
@@ -16,13 +16,13 @@
 //! `rerun recordings/fig9_speaker_listener.rrd`.
 
 use clap::Parser;
-use disco::config::TrainArgs;
-use disco::env::Integration;
+use disco::environments::Integration;
+use disco::flags::TrainArgs;
 use std::sync::Arc;
 
-use disco::experiment::{print_outcome, run_sweep};
-use disco::registry::{self, Experiment};
-use disco::sweep::SweepArgs;
+use disco::experiments::registry::{self, Experiment};
+use disco::experiments::sweep::SweepArgs;
+use disco::sweeps::driver::{print_outcome, run_sweep};
 
 /// DIAL on the speaker-listener scenario (paper Figure 9): the speaker tells the
 /// listener which landmark is the goal through a 3-bit discrete channel. Writes a
@@ -39,7 +39,7 @@ struct Args {
     #[arg(long)]
     bits: Option<usize>,
     /// Physics integration order of the reference: v3 (the paper's era) or v4
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = disco::flags::choice::<Integration>(Integration::ALL.iter().map(|i| i.name())))]
     integration: Option<Integration>,
 }
 
@@ -64,9 +64,5 @@ fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn main() -> anyhow::Result<()> {
-    disco::cli::init();
-    run(Args::parse())?;
-    // With --serve, the web viewer stays up until Ctrl-C.
-    disco::record::keep_serving();
-    Ok(())
+    disco::cli::figure_main(run)
 }

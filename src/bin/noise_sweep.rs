@@ -9,7 +9,7 @@
 //! resumable and shardable like every sweep, under `analysis/noise/` (its own
 //! folder, so Table 4 of `analysis/data` stays the paper's). Writes
 //! `analysis/noise/noise_sweep.md` and `analysis/noise/figures/noise_sweep.png`.
-//! The README's "Noise robustness" has our numbers.
+//! The book's "Beyond the paper" page has our numbers.
 //!
 //! `cargo run --bin noise_sweep` (about 17 minutes on 2 cores); `--quick` for a look.
 
@@ -17,12 +17,12 @@ use std::sync::Arc;
 
 use anyhow::Context as _;
 use clap::Parser;
-use disco::config::TrainArgs;
-use disco::experiment::run_sweeps;
-use disco::noise::{configs, figure, markdown, points, NOISE_SWEEP_ITERATIONS};
-use disco::registry::{self, Experiment};
-use disco::sweep::{Figure, SweepArgs};
-use disco::tables::write_atomic;
+use disco::experiments::registry::{self, Experiment};
+use disco::experiments::sweep::{Figure, SweepArgs};
+use disco::flags::TrainArgs;
+use disco::recording::tables::write_atomic;
+use disco::sweeps::driver::run_sweeps;
+use disco::sweeps::noise::{configs, figure, markdown, points, NOISE_SWEEP_ITERATIONS};
 
 /// The error-correction game over the channel's flip probability and flip count (noise-robustness curves).
 #[derive(Parser, Debug)]
@@ -49,7 +49,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     if args.sweep.recording.is_some() || args.sweep.viewer.save.is_some() {
         anyhow::bail!("--recording/--save name one file; noise_sweep writes one recording per channel (recordings/noise_p<p>_k<k>.rrd)");
     }
-    let base = disco::dial::MatrixSetup {
+    let base = disco::learning::dial::MatrixSetup {
         bits: args.bits,
         ..registry::ERROR_CORRECTION
     };
@@ -105,9 +105,5 @@ fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn main() -> anyhow::Result<()> {
-    disco::cli::init();
-    run(Args::parse())?;
-    // With --serve, the web viewer stays up until Ctrl-C.
-    disco::record::keep_serving();
-    Ok(())
+    disco::cli::figure_main(run)
 }

@@ -11,9 +11,9 @@
 //! `--shard I/N` runs slice I of N of every sweep, so a cluster's job array can
 //! split the work over one shared `--out-dir`; a final run without `--shard`
 //! then finds every run on disk and only writes the figures and Table 4 (the
-//! README has a Slurm example).
+//! book's sweeps page has a Slurm example).
 //!
-//! Expect (README "Results"): about 19 minutes on 2 cores at the paper's
+//! Expect (the book's Results page): 15-17 minutes on 2 cores at the paper's
 //! budgets (5 seeds x 7 units x 4 experiments); `--quick` in about 90 seconds.
 //!
 //! `cargo run --bin reproduce`
@@ -23,16 +23,18 @@ use std::time::Instant;
 
 use anyhow::Context;
 use clap::Parser;
-use disco::analysis::{read_all, sources_label, table4_document, table4_markdown, table4_rows};
-use disco::claims::{document, judge, markdown, Evidence};
-use disco::config::{TrainArgs, TrainConfig};
-use disco::experiment::{print_outcome, run_sweeps};
-use disco::figures::{comm_amplitude, confusion_matrices, ProtocolArgs};
-use disco::registry::response_figures;
-use disco::registry::Experiment;
-use disco::response::{run_figure, ResponseArgs};
-use disco::sweep::{runs_dir, Figure, SweepArgs};
-use disco::tables::write_atomic;
+use disco::experiments::registry::response_figures;
+use disco::experiments::registry::Experiment;
+use disco::experiments::sweep::{runs_dir, Figure, SweepArgs};
+use disco::flags::TrainArgs;
+use disco::learning::config::TrainConfig;
+use disco::recording::tables::write_atomic;
+use disco::reports::analysis::{read_all, sources_label, table4_markdown, table4_rows};
+use disco::reports::claims::{document, judge, markdown, Evidence};
+use disco::reports::figures::{comm_amplitude, confusion_matrices, ProtocolArgs};
+use disco::reports::response::{run_figure, ResponseArgs};
+use disco::reports::table4_page::table4_document;
+use disco::sweeps::driver::{print_outcome, run_sweeps};
 
 /// Reproduce the whole paper (Figs. 2-11 and Table 4) with the baselines; resumable and shardable.
 #[derive(Parser, Debug)]
@@ -177,7 +179,7 @@ fn write_table4(args: &Args, complete: &[Experiment]) -> anyhow::Result<()> {
     let path = out.join("table4.md");
     write_atomic(&path, md.as_bytes())?;
     let export = out.join("marl_eval.json");
-    disco::tables::write_json(&export, &disco::seeds::marl_eval_json(&all, &rows)?)?;
+    disco::recording::tables::write_json(&export, &disco::reports::seeds::marl_eval_json(&all, &rows)?)?;
     println!("written: {}", export.display());
     println!("\n== Table 4\n{}", table4_markdown(&rows));
     println!("written: {}", path.display());
@@ -189,7 +191,7 @@ fn write_table4(args: &Args, complete: &[Experiment]) -> anyhow::Result<()> {
     let path = out.join("claims.md");
     write_atomic(&path, document(&judged, &sources_label(&rows)).as_bytes())?;
     let findings = out.join("findings.md");
-    write_atomic(&findings, disco::findings::findings(&rows, &judged).as_bytes())?;
+    write_atomic(&findings, disco::reports::findings::findings(&rows, &judged).as_bytes())?;
     println!("\n== The paper's claims\n{}", markdown(&judged));
     println!("written: {}", path.display());
     Ok(())
@@ -224,9 +226,5 @@ fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn main() -> anyhow::Result<()> {
-    disco::cli::init();
-    run(Args::parse())?;
-    // With --serve, the web viewer stays up until Ctrl-C.
-    disco::record::keep_serving();
-    Ok(())
+    disco::cli::figure_main(run)
 }

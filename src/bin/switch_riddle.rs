@@ -8,10 +8,10 @@
 //! 5e-4, epsilon 0.05, gamma 1, components clipped at 10, the target copied
 //! every 100 iterations of 32 episodes). Returns are normalised by the oracle.
 //!
-//! What to expect (spec 5): with DRU (DIAL's unit) and n = 3, a normalised
+//! What to expect (DIAL's paper and its PyTorch port): with DRU (DIAL's unit) and n = 3, a normalised
 //! score near 1 within 5k iterations (the PyTorch port: 0.9 by 300, 1.0 from
-//! about 1,200); without communication about 0.71-0.73. The README's "Switch
-//! Riddle" section has our numbers. The recording logs every evaluation, the
+//! about 1,200); without communication about 0.71-0.73. The book's Switch
+//! Riddle page has our numbers. The recording logs every evaluation, the
 //! messages, and each run's decision table (day x visit x incoming bit x
 //! action -> message counts); the table is printed and compared with the
 //! paper's n = 3 protocol in `analysis/<binary>_protocols.md`.
@@ -24,12 +24,12 @@ use std::sync::Arc;
 
 use anyhow::Context;
 use clap::Parser;
-use disco::config::TrainArgs;
-use disco::dial::SwitchSetup;
-use disco::experiment::{print_outcome, run_sweep};
-use disco::figures::switch_protocols;
-use disco::registry::{self, Experiment};
-use disco::sweep::SweepArgs;
+use disco::experiments::registry::{self, Experiment};
+use disco::experiments::sweep::SweepArgs;
+use disco::flags::TrainArgs;
+use disco::learning::dial::SwitchSetup;
+use disco::reports::figures::switch_protocols;
+use disco::sweeps::driver::{print_outcome, run_sweep};
 
 /// DIAL on the Switch Riddle: n prisoners, a one-bit switch from the prisoner
 /// in the room to the next day's, recurrent agents sharing one network. Every
@@ -87,9 +87,5 @@ fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn main() -> anyhow::Result<()> {
-    disco::cli::init();
-    run(Args::parse())?;
-    // With --serve, the web viewer stays up until Ctrl-C.
-    disco::record::keep_serving();
-    Ok(())
+    disco::cli::figure_main(run)
 }

@@ -8,9 +8,9 @@
 //! writes `analysis/table4.md`: our numbers beside the paper's, with the
 //! interquartile mean and a 95% bootstrap confidence interval over seeds, the
 //! number of seeds, and the final communication metrics; then judges the
-//! paper's claims on the same runs (`disco::claims`, each verdict with its
-//! bootstrap share) and writes `analysis/claims.md`, and the README's result
-//! sentences to `analysis/findings.md`.
+//! paper's claims on the same runs (`disco::reports::claims`, each verdict with its
+//! bootstrap share) and writes `analysis/claims.md`, and the result
+//! sentences the README and the book quote to `analysis/findings.md`.
 //!
 //! `cargo run --bin table4`, or from the committed data alone:
 //! `cargo run --bin table4 -- --from analysis/runs/defaults --from analysis/runs/switch --seeds 5`
@@ -20,10 +20,11 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Parser;
-use disco::analysis::{read_all, sources_label, table4_document, table4_markdown, table4_rows};
-use disco::claims::{document, judge, markdown, Evidence};
-use disco::config::TrainConfig;
-use disco::tables::write_atomic;
+use disco::learning::config::TrainConfig;
+use disco::recording::tables::write_atomic;
+use disco::reports::analysis::{read_all, sources_label, table4_markdown, table4_rows};
+use disco::reports::claims::{document, judge, markdown, Evidence};
+use disco::reports::table4_page::table4_document;
 
 /// Summarise every result table into the paper's Table 4 (ours beside the paper's) and judge the claims.
 #[derive(Parser, Debug)]
@@ -69,7 +70,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         let [dir] = args.data_dir.as_slice() else {
             anyhow::bail!("--publish writes one results folder: give one --data-dir");
         };
-        let done = disco::published::export(dir, &args.setting, prefix)
+        let done = disco::reports::published::export(dir, &args.setting, prefix)
             .with_context(|| format!("publishing the runs of `{}`", dir.display()))?;
         println!(
             "published {} runs ({} points, {:.2} MB) as {}.{{points,runs}}.csv.gz",
@@ -88,7 +89,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         (all, evidence, dirs)
     } else {
         let sets = joined(&args.from);
-        let published = disco::published::read(&args.from, args.seeds.map(|n| n as usize))
+        let published = disco::reports::published::read(&args.from, args.seeds.map(|n| n as usize))
             .with_context(|| format!("reading the published runs `{sets}`"))?;
         let evidence = published.evidence(params).context("the claims' evidence")?;
         (published.points, evidence, sets)
@@ -102,7 +103,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         .marl_eval
         .clone()
         .unwrap_or_else(|| args.output.with_file_name("marl_eval.json"));
-    disco::tables::write_json(&export, &disco::seeds::marl_eval_json(&all, &rows)?)
+    disco::recording::tables::write_json(&export, &disco::reports::seeds::marl_eval_json(&all, &rows)?)
         .context("writing the marl-eval export")?;
     println!("written: {}", export.display());
     let judged = judge(&evidence);
@@ -114,12 +115,12 @@ fn run(args: Args) -> anyhow::Result<()> {
     print!("\n{}", markdown(&judged));
     println!("written: {}", claims.display());
     let findings = args.output.with_file_name("findings.md");
-    write_atomic(&findings, disco::findings::findings(&rows, &judged).as_bytes()).context("writing the findings")?;
+    write_atomic(&findings, disco::reports::findings::findings(&rows, &judged).as_bytes())
+        .context("writing the findings")?;
     println!("written: {}", findings.display());
     Ok(())
 }
 
 fn main() -> anyhow::Result<()> {
-    disco::cli::init();
-    run(Args::parse())
+    disco::cli::figure_main(run)
 }

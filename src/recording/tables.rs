@@ -1,0 +1,319 @@
+//! Result tables on disk: the tidy frame of runs ([`frame`]), atomic writes
+//! of CSV and JSON, and reading run tables back, checked against the schema.
+//!
+//! A training binary writes a tidy table, one row per evaluation point
+//! (columns [`crate::schema::columns`]); every write goes to a temporary file
+//! that is renamed into place, so a table is whole or absent. The statistics
+//! over these tables live in [`crate::reports::analysis`].
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use polars::prelude::*;
+
+use crate::error::{DiscoError, Result, Tabled as _};
+use crate::schema::{columns, EvalPoint, ITERATION, METRICS, RUN_COLUMNS};
+
+/// One run's evaluation points, labelled.
+#[derive(Debug, Clone)]
+pub struct RunTable<'a> {
+    /// Experiment name (`complex_matrix`).
+    pub experiment: &'a str,
+    /// Unit name (`st-dru`), or a baseline's name.
+    pub unit: &'a str,
+    /// Seed index (0-based).
+    pub seed: usize,
+    /// The points.
+    pub points: &'a [EvalPoint],
+}
+
+/// Builds the tidy frame of several runs: the columns of [`crate::schema::columns`].
+pub fn frame(runs: &[RunTable<'_>]) -> Result<DataFrame> {
+    let mut experiment = Vec::new();
+    let mut unit = Vec::new();
+    let mut seed = Vec::new();
+    let mut iteration = Vec::new();
+    let mut metrics: Vec<Vec<f64>> = vec![Vec::new(); METRICS.len()];
+    for r in runs {
+        for p in r.points {
+            experiment.push(r.experiment.to_string());
+            unit.push(r.unit.to_string());
+            seed.push(r.seed as u32);
+            iteration.push(p.iteration as u64);
+            for (c, m) in metrics.iter_mut().zip(METRICS) {
+                c.push((m.get)(p));
+            }
+        }
+    }
+    let mut cols = vec![
+        Column::new(RUN_COLUMNS[0].into(), experiment),
+        Column::new(RUN_COLUMNS[1].into(), unit),
+        Column::new(RUN_COLUMNS[2].into(), seed),
+        Column::new(ITERATION.into(), iteration),
+    ];
+    cols.extend(
+        METRICS
+            .iter()
+            .zip(metrics)
+            .map(|(m, v)| Column::new(m.column.into(), v)),
+    );
+    DataFrame::new_infer_height(cols).tabled()
+}
+
+pub use disco_core::io::{write_atomic, write_json, TEMP_SUFFIX};
+
+/// Writes a frame as CSV, atomically.
+pub fn write_csv(path: &Path, df: &mut DataFrame) -> Result<()> {
+    let mut buf = Vec::new();
+    CsvWriter::new(&mut buf).include_header(true).finish(df).tabled()?;
+    write_atomic(path, &buf)
+}
+
+/// Reads one result table, checking that it has the columns [`crate::reports::analysis::table4`] needs.
+pub fn read_table(path: &Path) -> Result<DataFrame> {
+    let malformed = |why: String| DiscoError::Malformed {
+        path: path.to_path_buf(),
+        why,
+    };
+    fs::metadata(path).map_err(|e| DiscoError::io("read", path, e))?;
+    let df = CsvReadOptions::default()
+        .with_has_header(true)
+        .with_infer_schema_length(None)
+        .try_into_reader_with_file_path(Some(path.to_path_buf()))
+        .and_then(|r| r.finish())
+        .map_err(|e| malformed(e.to_string()))?;
+    let expected = columns();
+    for name in &expected {
+        let numeric = !RUN_COLUMNS[..2].contains(name);
+        let c = df
+            .column(name)
+            .map_err(|_| malformed(format!("no `{name}` column (expected columns {expected:?})")))?;
+        if numeric && !c.dtype().is_primitive_numeric() {
+            return Err(malformed(format!("column `{name}` is not numeric ({})", c.dtype())));
+        }
+        if *name != "train_return" && c.null_count() > 0 {
+            return Err(malformed(format!("column `{name}` has empty cells")));
+        }
+    }
+    if df.height() == 0 {
+        return Err(malformed("no rows".into()));
+    }
+    Ok(df)
+}
+
+/// Every run table `<dir>/runs/<binary>/*.csv`, sorted by path. A missing `dir`
+/// is an error; a `dir` without runs gives none.
+pub fn table_paths(dir: &Path) -> Result<Vec<PathBuf>> {
+    fs::read_dir(dir).map_err(|e| DiscoError::io("read folder", dir, e))?;
+    let runs = dir.join("runs");
+    let mut v = Vec::new();
+    let Ok(binaries) = fs::read_dir(&runs) else {
+        return Ok(v);
+    };
+    for b in binaries.flatten().map(|e| e.path()).filter(|p| p.is_dir()) {
+        let rd = fs::read_dir(&b).map_err(|e| DiscoError::io("read folder", &b, e))?;
+        v.extend(
+            rd.filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.extension().is_some_and(|x| x == "csv") && p.is_file()),
+        );
+    }
+    v.sort();
+    Ok(v)
+}
+
+/// Every run table of the folders ([`table_paths`] of each); none at all is
+/// an error naming the first folder.
+pub fn run_tables(dirs: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut paths = Vec::new();
+    for d in dirs {
+        paths.extend(table_paths(d)?);
+    }
+    if paths.is_empty() {
+        return Err(DiscoError::Malformed {
+            path: dirs.first().cloned().unwrap_or_default(),
+            why: "no run tables (runs/<binary>/*.csv) in this folder: run a figure binary or `reproduce` first".into(),
+        });
+    }
+    Ok(paths)
+}
+
+/// A string column's values (empty cells as "").
+pub fn strings(t: &DataFrame, name: &str) -> Result<Vec<String>> {
+    let c = t.column(name).tabled()?.str().tabled()?.clone();
+    Ok((0..c.len()).map(|i| c.get(i).unwrap_or_default().to_string()).collect())
+}
+
+pub(crate) fn floats(t: &DataFrame, name: &str) -> Result<Vec<f64>> {
+    let c = t.column(name).tabled()?.cast(&DataType::Float64).tabled()?;
+    let c = c.f64().tabled()?;
+    Ok((0..c.len()).map(|i| c.get(i).unwrap_or(f64::NAN)).collect())
+}
+
+/// The columns every summary reads, cast to one type each.
+pub(crate) fn summary_columns() -> Vec<Expr> {
+    let mut v = vec![
+        col("experiment").cast(DataType::String),
+        col("unit").cast(DataType::String),
+        col("seed").cast(DataType::Int64),
+        col(ITERATION).cast(DataType::Int64),
+    ];
+    v.extend(METRICS.iter().map(|m| col(m.column).cast(DataType::Float64)));
+    v
+}
+
+/// The schema's column types, for scanning run tables: labels as strings,
+/// seed and iteration as integers, every metric as a float.
+pub(crate) fn run_schema() -> Schema {
+    let mut schema = Schema::default();
+    for name in columns() {
+        let dtype = match name {
+            "experiment" | "unit" => DataType::String,
+            "seed" | ITERATION => DataType::Int64,
+            _ => DataType::Float64,
+        };
+        schema.with_column(name.into(), dtype);
+    }
+    schema
+}
+
+/// The column naming each row's file in a scan.
+const SOURCE: &str = "source_file";
+
+/// Reads run tables into one frame of the schema's columns, in one lazy scan
+/// of every file. A file that does not fit the schema, has empty cells or no
+/// rows is an error naming it (the scan's failure is diagnosed file by file
+/// with [`read_table`]); the same run (experiment, unit, seed) in two files is
+/// an error naming both.
+pub fn read_runs(paths: &[PathBuf]) -> Result<DataFrame> {
+    if paths.is_empty() {
+        return Err(DiscoError::Table("no run tables to read".into()));
+    }
+    let sources: Vec<PlRefPath> = paths
+        .iter()
+        .map(|p| PlRefPath::try_from_path(p))
+        .collect::<PolarsResult<_>>()
+        .tabled()?;
+    let scan = LazyCsvReader::new_paths(sources.into_iter().collect())
+        .with_glob(false)
+        .with_has_header(true)
+        .with_dtype_overwrite(Some(Arc::new(run_schema())))
+        .with_include_file_paths(Some(SOURCE.into()))
+        .finish()
+        .and_then(|lf| {
+            let mut cols = summary_columns();
+            cols.push(col(SOURCE).cast(DataType::String));
+            lf.select(cols).collect()
+        });
+    let df = match scan {
+        Ok(df) => df,
+        Err(e) => {
+            // Name the file that does not fit; the scan's own message otherwise.
+            for p in paths {
+                read_table(p)?;
+            }
+            return Err(DiscoError::Table(e.to_string()));
+        }
+    };
+    check_scanned(&df, paths)?;
+    df.drop(SOURCE).tabled()
+}
+
+/// What [`read_table`] checks of one file, on a scan of many: no empty cells
+/// (but a training return, which is NaN until an episode ends), every file
+/// has rows, and no run is in two files.
+fn check_scanned(df: &DataFrame, paths: &[PathBuf]) -> Result<()> {
+    let files = strings(df, SOURCE)?;
+    let malformed = |file: &str, why: String| DiscoError::Malformed {
+        path: PathBuf::from(file),
+        why,
+    };
+    for name in columns().into_iter().filter(|&c| c != "train_return") {
+        let c = df.column(name).tabled()?;
+        if c.null_count() == 0 {
+            continue;
+        }
+        if let Some(i) = (0..c.len()).find(|&i| c.get(i).is_ok_and(|v| v.is_null())) {
+            return Err(malformed(&files[i], format!("column `{name}` has empty cells")));
+        }
+    }
+    let seen: std::collections::BTreeSet<&str> = files.iter().map(String::as_str).collect();
+    if let Some(p) = paths.iter().find(|p| !seen.contains(p.to_string_lossy().as_ref())) {
+        return Err(malformed(&p.to_string_lossy(), "no rows".into()));
+    }
+    let runs = df
+        .clone()
+        .lazy()
+        .group_by([col("experiment"), col("unit"), col("seed")])
+        .agg([
+            col(SOURCE).n_unique().alias("files"),
+            col(SOURCE).min().alias("first"),
+            col(SOURCE).max().alias("second"),
+        ])
+        .filter(col("files").gt(lit(1)))
+        .sort(["first"], SortMultipleOptions::default())
+        .collect()
+        .tabled()?;
+    if runs.height() > 0 {
+        let (e, u, s) = (
+            strings(&runs, "experiment")?,
+            strings(&runs, "unit")?,
+            floats(&runs, "seed")?,
+        );
+        let (first, second) = (strings(&runs, "first")?, strings(&runs, "second")?);
+        return Err(malformed(
+            &second[0],
+            format!(
+                "run {} / {} / seed {} is also in `{}`: merge folders that hold disjoint runs (shards of one sweep)",
+                e[0], u[0], s[0], first[0]
+            ),
+        ));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn table(points: usize) -> DataFrame {
+        let pts: Vec<EvalPoint> = (1..=points).map(EvalPoint::zero).collect();
+        frame(&[RunTable {
+            experiment: "x",
+            unit: "ste",
+            seed: 0,
+            points: &pts,
+        }])
+        .unwrap()
+    }
+
+    /// One scan reads many files; a file without rows, or with an empty
+    /// cell, is an error naming that file (and the column).
+    #[test]
+    fn a_scan_names_the_file_without_rows_or_with_empty_cells() {
+        let dir = tempfile::tempdir().unwrap();
+        let good = dir.path().join("good.csv");
+        write_csv(&good, &mut table(3)).unwrap();
+        let other = dir.path().join("other.csv");
+        let mut t = table(2);
+        t.apply("seed", |c| c + 1u32).unwrap();
+        write_csv(&other, &mut t).unwrap();
+        let df = read_runs(&[good.clone(), other.clone()]).unwrap();
+        assert_eq!(df.height(), 5);
+        let names: Vec<String> = df.get_column_names().iter().map(|n| n.to_string()).collect();
+        assert_eq!(names, columns());
+
+        let empty = dir.path().join("empty.csv");
+        write_csv(&empty, &mut table(0)).unwrap();
+        let e = read_runs(&[good.clone(), empty]).unwrap_err().to_string();
+        assert!(e.contains("empty.csv") && e.contains("no rows"), "{e}");
+
+        let holes = dir.path().join("holes.csv");
+        let text = std::fs::read_to_string(&good).unwrap();
+        let mut lines: Vec<String> = text.lines().map(String::from).collect();
+        lines[2] = lines[2].replacen(",0.0,", ",,", 1);
+        std::fs::write(&holes, lines.join("\n") + "\n").unwrap();
+        let e = read_runs(&[other, holes]).unwrap_err().to_string();
+        assert!(e.contains("holes.csv") && e.contains("empty cells"), "{e}");
+    }
+}

@@ -1,0 +1,450 @@
+//! The run data behind every verdict, as files committed to the repository
+//! (`analysis/runs/`, schema in `analysis/README.md`).
+//!
+//! A *run set* is one setting's runs (the defaults, Adam lr 3e-4, ...) and is
+//! two gzipped CSV files beside each other:
+//! - `<set>.points.csv.gz`: one row per run x evaluation point: `setting`,
+//!   then the result table's columns ([`crate::schema::columns`]: experiment,
+//!   unit, seed, iteration and every measured column), in the order the run
+//!   tables are read (by path), with every value as the run table holds it;
+//! - `<set>.runs.csv.gz`: one row per run: `setting`, `regime`, `binary`,
+//!   `experiment`, `unit`, `seed`, the run record's `format`, the run's final-10% score
+//!   (`final_return`), its final and peak EWMA amplitude, its wall time, its
+//!   final protocol as sent and as received (JSON count rows) and its run key
+//!   (the JSON its result depends on).
+//!
+//! [`export`] writes a set from a results folder; [`read`] reads sets back as
+//! the frame Table 4 and the claims are computed from (optionally the first
+//! `seeds` seeds of each cell), so `table4 --from` rebuilds the tables without
+//! any run record; [`import`] writes the runs of a set back into a results
+//! folder as records and tables (without the per-evaluation message bits,
+//! which the set does not keep), so a sweep started on another machine
+//! resumes where the committed set ends.
+
+use std::collections::BTreeMap;
+use std::io::{Read as _, Write as _};
+use std::path::{Path, PathBuf};
+
+use polars::prelude::*;
+
+use crate::communication::units::UnitParams;
+use crate::error::{DiscoError, Result, Tabled as _};
+#[cfg(doc)]
+use crate::experiments::results::RECORD_FORMAT;
+use crate::experiments::results::{count_matrix, RunRecord};
+use crate::recording::tables::{floats, read_runs, run_schema, strings, table_paths, write_atomic};
+use crate::reports::claims::{final_tenth_mean, Evidence, Protocols, RunId};
+use crate::schema::{EvalPoint, ITERATION, METRICS};
+
+/// The points file of a set: `<prefix>.points.csv.gz`.
+pub fn points_path(prefix: &Path) -> PathBuf {
+    PathBuf::from(format!("{}.points.csv.gz", prefix.display()))
+}
+
+/// The runs file of a set: `<prefix>.runs.csv.gz`.
+pub fn runs_path(prefix: &Path) -> PathBuf {
+    PathBuf::from(format!("{}.runs.csv.gz", prefix.display()))
+}
+
+/// The measured columns published to [`SIGNIFICANT`] significant digits
+/// rather than exactly: continuous values whose further digits are noise
+/// (about 9 compressed bytes each at full precision, 3 at six digits; a
+/// 20-seed set of every experiment is then about 17 MB instead of 25). The
+/// return columns, epsilon and the iteration stay exact. The committed
+/// tables and verdicts are computed from the sets; when the defaults were
+/// published, the tables computed from the run tables themselves were the
+/// same bytes (the closing check in `CHANGELOG.md`).
+pub const ROUNDED: [&str; 12] = [
+    "comm_amplitude",
+    "comm_amplitude_ewma",
+    "eval_amplitude",
+    "train_loss",
+    "train_return",
+    "message_entropy",
+    "speaker_consistency",
+    "causal_influence",
+    "grad_cosine",
+    "grad_bias",
+    "grad_variance",
+    "grad_norm",
+];
+
+/// Significant digits of the [`ROUNDED`] columns.
+pub const SIGNIFICANT: usize = 6;
+
+/// `x` to [`SIGNIFICANT`] significant digits (NaN and infinities as they are).
+pub fn round_significant(x: f64) -> f64 {
+    if !x.is_finite() || x == 0.0 {
+        return x;
+    }
+    format!("{x:.*e}", SIGNIFICANT - 1).parse().unwrap_or(x)
+}
+
+/// The string columns of the runs file, in order.
+const RUN_STRINGS: [&str; 5] = ["setting", "regime", "binary", "experiment", "unit"];
+/// Its numeric columns after `seed`, in order.
+const RUN_NUMBERS: [&str; 5] = [
+    "format",
+    "final_return",
+    "final_amplitude_ewma",
+    "peak_amplitude_ewma",
+    "seconds",
+];
+/// Its JSON columns, in order.
+const RUN_JSON: [&str; 3] = ["sent_codes", "received_codes", "key"];
+
+/// One published run (a row of the runs file).
+#[derive(Debug, Clone)]
+pub struct PublishedRun {
+    /// The setting's name.
+    pub setting: String,
+    /// The training regime (`dial`, `rllib`).
+    pub regime: String,
+    /// The figure binary that trained it.
+    pub binary: String,
+    /// The run record's format ([`RECORD_FORMAT`] when trained by this build).
+    pub format: u32,
+    /// (experiment, unit, seed index).
+    pub id: RunId,
+    /// Final-10% score.
+    pub final_return: f64,
+    /// The EWMA amplitude at the last evaluation.
+    pub final_amplitude_ewma: f64,
+    /// The largest EWMA amplitude.
+    pub peak_amplitude_ewma: f64,
+    /// Wall time when trained.
+    pub seconds: f64,
+    /// The final protocol as sent (empty but for error correction).
+    pub sent_codes: Vec<Vec<u64>>,
+    /// As received.
+    pub received_codes: Vec<Vec<u64>>,
+    /// The run key.
+    pub key: serde_json::Value,
+}
+
+/// Published sets read back.
+#[derive(Debug, Clone)]
+pub struct Published {
+    /// Every point, in the schema's columns (no `setting`).
+    pub points: DataFrame,
+    /// Every run.
+    pub runs: Vec<PublishedRun>,
+}
+
+fn gzip(bytes: &[u8]) -> Result<Vec<u8>> {
+    // A fixed header (no name, no time) so the same data gives the same bytes.
+    let mut enc = flate2::GzBuilder::new()
+        .mtime(0)
+        .write(Vec::new(), flate2::Compression::best());
+    enc.write_all(bytes)
+        .and_then(|_| enc.finish())
+        .map_err(|e| DiscoError::Table(format!("gzip: {e}")))
+}
+
+fn gunzip(path: &Path) -> Result<Vec<u8>> {
+    let file = std::fs::read(path).map_err(|e| DiscoError::io("read", path, e))?;
+    let mut out = Vec::new();
+    flate2::read::GzDecoder::new(file.as_slice())
+        .read_to_end(&mut out)
+        .map_err(|e| DiscoError::Malformed {
+            path: path.to_path_buf(),
+            why: format!("not a gzip file: {e}"),
+        })?;
+    Ok(out)
+}
+
+fn csv_bytes(df: &mut DataFrame) -> Result<Vec<u8>> {
+    let mut buf = Vec::new();
+    CsvWriter::new(&mut buf).include_header(true).finish(df).tabled()?;
+    Ok(buf)
+}
+
+fn read_csv(bytes: Vec<u8>, schema: Schema, path: &Path) -> Result<DataFrame> {
+    CsvReadOptions::default()
+        .with_has_header(true)
+        .with_schema_overwrite(Some(Arc::new(schema)))
+        .into_reader_with_file_handle(std::io::Cursor::new(bytes))
+        .finish()
+        .map_err(|e| DiscoError::Malformed {
+            path: path.to_path_buf(),
+            why: format!("not a published run file: {e}"),
+        })
+}
+
+fn codes_json(rows: &[Vec<u64>]) -> String {
+    serde_json::to_string(rows).expect("integers serialise")
+}
+
+/// What [`export`] wrote.
+#[derive(Debug, Clone, Copy)]
+pub struct Exported {
+    /// Runs in the set.
+    pub runs: usize,
+    /// Rows of the points file.
+    pub points: usize,
+    /// Bytes of both files.
+    pub bytes: usize,
+}
+
+/// Writes the set `prefix` (`analysis/runs/defaults`) from every run of the
+/// results folder `data_dir` (its `runs/<binary>/*.{csv,json}`), labelled `setting`.
+pub fn export(data_dir: &Path, setting: &str, prefix: &Path) -> Result<Exported> {
+    let paths = table_paths(data_dir)?;
+    if paths.is_empty() {
+        return Err(DiscoError::Malformed {
+            path: data_dir.to_path_buf(),
+            why: "no run tables (runs/<binary>/*.csv) to publish".into(),
+        });
+    }
+    let mut all = read_runs(&paths)?;
+    for name in ROUNDED {
+        let v: Vec<f64> = floats(&all, name)?.into_iter().map(round_significant).collect();
+        all.replace(name, Column::new(name.into(), v)).tabled()?;
+    }
+    let mut points = all
+        .insert_column(0, Column::new("setting".into(), vec![setting; all.height()]))
+        .tabled()?
+        .clone();
+    let points_gz = gzip(&csv_bytes(&mut points)?)?;
+
+    let mut cols: BTreeMap<&str, Vec<String>> = BTreeMap::new();
+    let mut seeds: Vec<i64> = Vec::new();
+    let mut nums: Vec<Vec<f64>> = vec![Vec::new(); RUN_NUMBERS.len()];
+    for p in &paths {
+        let json = p.with_extension("json");
+        let rec = RunRecord::read(&json)?;
+        let key = &rec.key;
+        let text_of = |k: &str| key[k].as_str().unwrap_or_default().to_string();
+        let binary = p
+            .parent()
+            .and_then(|d| d.file_name())
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let regime = key["train"]["regime"].as_str().unwrap_or("dial").to_string();
+        for (c, v) in RUN_STRINGS.iter().zip([
+            setting.to_string(),
+            regime,
+            binary,
+            text_of("experiment"),
+            text_of("unit"),
+        ]) {
+            cols.entry(c).or_default().push(v);
+        }
+        seeds.push(key["seed_index"].as_i64().unwrap_or_default());
+        let curve: Vec<(usize, f64)> = rec.points.iter().map(|q| (q.iteration, q.eval_return)).collect();
+        let amp: Vec<f64> = rec.points.iter().map(|q| q.comm_amplitude_ewma).collect();
+        for (v, x) in nums.iter_mut().zip([
+            f64::from(rec.format),
+            final_tenth_mean(&curve),
+            amp.last().copied().unwrap_or(f64::NAN),
+            amp.iter().copied().fold(f64::NAN, f64::max),
+            rec.seconds,
+        ]) {
+            v.push(x);
+        }
+        for (c, v) in RUN_JSON.iter().zip([
+            codes_json(&rec.sent_codes),
+            codes_json(&rec.received_codes),
+            serde_json::to_string(key).expect("a key serialises"),
+        ]) {
+            cols.entry(c).or_default().push(v);
+        }
+    }
+    let mut columns: Vec<Column> = RUN_STRINGS
+        .iter()
+        .map(|c| Column::new((*c).into(), cols[c].clone()))
+        .collect();
+    columns.push(Column::new("seed".into(), seeds));
+    columns.extend(
+        RUN_NUMBERS
+            .iter()
+            .zip(&nums)
+            .map(|(c, v)| Column::new((*c).into(), v.clone())),
+    );
+    columns.extend(RUN_JSON.iter().map(|c| Column::new((*c).into(), cols[c].clone())));
+    let mut runs = DataFrame::new_infer_height(columns).tabled()?;
+    let runs_gz = gzip(&csv_bytes(&mut runs)?)?;
+    write_atomic(&points_path(prefix), &points_gz)?;
+    write_atomic(&runs_path(prefix), &runs_gz)?;
+    Ok(Exported {
+        runs: runs.height(),
+        points: points.height(),
+        bytes: points_gz.len() + runs_gz.len(),
+    })
+}
+
+fn points_schema() -> Schema {
+    let mut s = Schema::default();
+    s.with_column("setting".into(), DataType::String);
+    for (name, dtype) in run_schema().iter() {
+        s.with_column(name.clone(), dtype.clone());
+    }
+    s
+}
+
+fn runs_schema() -> Schema {
+    let mut s = Schema::default();
+    for c in RUN_STRINGS {
+        s.with_column(c.into(), DataType::String);
+    }
+    s.with_column("seed".into(), DataType::Int64);
+    for c in RUN_NUMBERS {
+        s.with_column(c.into(), DataType::Float64);
+    }
+    for c in RUN_JSON {
+        s.with_column(c.into(), DataType::String);
+    }
+    s
+}
+
+fn parse_json<T: serde::de::DeserializeOwned>(text: &str, path: &Path, what: &str) -> Result<T> {
+    serde_json::from_str(text).map_err(|e| DiscoError::Malformed {
+        path: path.to_path_buf(),
+        why: format!("column `{what}` is not JSON of its kind: {e}"),
+    })
+}
+
+/// Reads sets (each a prefix, `analysis/runs/defaults`), keeping the first
+/// `seeds` seed indices of every cell if given. A run in two sets is an error.
+pub fn read(prefixes: &[PathBuf], seeds: Option<usize>) -> Result<Published> {
+    let mut frames = Vec::new();
+    let mut runs = Vec::new();
+    for prefix in prefixes {
+        let pp = points_path(prefix);
+        let mut df = read_csv(gunzip(&pp)?, points_schema(), &pp)?;
+        if let Some(n) = seeds {
+            df = df.lazy().filter(col("seed").lt(lit(n as i64))).collect().tabled()?;
+        }
+        let want: Vec<&str> = crate::schema::columns();
+        let df = df.select(want.iter().copied()).map_err(|e| DiscoError::Malformed {
+            path: pp.clone(),
+            why: format!("missing a result column: {e}"),
+        })?;
+        frames.push(df.lazy());
+        let rp = runs_path(prefix);
+        let t = read_csv(gunzip(&rp)?, runs_schema(), &rp)?;
+        let text: Vec<Vec<String>> = RUN_STRINGS
+            .iter()
+            .chain(RUN_JSON.iter())
+            .map(|c| strings(&t, c))
+            .collect::<Result<_>>()?;
+        let nums: Vec<Vec<f64>> = RUN_NUMBERS.iter().map(|c| floats(&t, c)).collect::<Result<_>>()?;
+        let seed = floats(&t, "seed")?;
+        for (i, x) in seed.iter().enumerate() {
+            if !x.is_finite() || nums[0][i].is_nan() {
+                return Err(DiscoError::Malformed {
+                    path: rp.clone(),
+                    why: format!("row {} has no seed or format", i + 1),
+                });
+            }
+        }
+        for i in 0..t.height() {
+            if seeds.is_some_and(|n| seed[i] as usize >= n) {
+                continue;
+            }
+            runs.push(PublishedRun {
+                setting: text[0][i].clone(),
+                regime: text[1][i].clone(),
+                binary: text[2][i].clone(),
+                format: nums[0][i] as u32,
+                id: (text[3][i].clone(), text[4][i].clone(), seed[i] as usize),
+                final_return: nums[1][i],
+                final_amplitude_ewma: nums[2][i],
+                peak_amplitude_ewma: nums[3][i],
+                seconds: nums[4][i],
+                sent_codes: parse_json(&text[5][i], &rp, "sent_codes")?,
+                received_codes: parse_json(&text[6][i], &rp, "received_codes")?,
+                key: parse_json(&text[7][i], &rp, "key")?,
+            });
+        }
+    }
+    let mut seen = BTreeMap::new();
+    for r in &runs {
+        if let Some(other) = seen.insert(r.id.clone(), r.setting.clone()) {
+            return Err(DiscoError::Table(format!(
+                "run {:?} is in two published sets (settings `{other}` and `{}`): judge one setting at a time",
+                r.id, r.setting
+            )));
+        }
+    }
+    let points = concat(frames, UnionArgs::default()).tabled()?.collect().tabled()?;
+    Ok(Published { points, runs })
+}
+
+impl Published {
+    /// The error-correction runs' protocols (sent, received) by run (the
+    /// only ones a claim reads).
+    pub fn protocols(&self) -> Result<Protocols> {
+        let mut out = BTreeMap::new();
+        for r in self.runs.iter().filter(|r| r.id.0 == "error_correction") {
+            let p = PathBuf::from(format!("published run {:?}", r.id));
+            out.insert(
+                r.id.clone(),
+                (count_matrix(&r.sent_codes, &p)?, count_matrix(&r.received_codes, &p)?),
+            );
+        }
+        Ok(out)
+    }
+
+    /// The claims' evidence from these runs, with the units' response histograms at `params`.
+    pub fn evidence(&self, params: UnitParams) -> Result<Evidence> {
+        Evidence::of_frame(&self.points, &self.protocols()?, params)
+    }
+}
+
+/// Writes every published run that `out_dir` lacks as a run record and
+/// table (`<out_dir>/data/runs/<binary>/<unit>-seed<k>.{json,csv}`), so a
+/// sweep there finds it; returns how many were written. The record has no
+/// message bits (the set does not keep them).
+pub fn import(p: &Published, out_dir: &Path) -> Result<usize> {
+    let (e, u) = (strings(&p.points, "experiment")?, strings(&p.points, "unit")?);
+    let (s, it) = (floats(&p.points, "seed")?, floats(&p.points, ITERATION)?);
+    let metrics: Vec<Vec<f64>> = METRICS
+        .iter()
+        .map(|m| floats(&p.points, m.column))
+        .collect::<Result<_>>()?;
+    let mut points: BTreeMap<RunId, Vec<EvalPoint>> = BTreeMap::new();
+    for i in 0..p.points.height() {
+        let mut q = EvalPoint::zero(it[i] as usize);
+        let mut json = serde_json::to_value(&q).expect("a point serialises");
+        for (m, v) in METRICS.iter().zip(&metrics) {
+            json[m.column] = serde_json::json!(v[i]);
+        }
+        // (NaN is not JSON: serde_json writes it as null, which the point reads back as NaN.)
+        q = serde_json::from_value(json).expect("the point's own columns");
+        points
+            .entry((e[i].clone(), u[i].clone(), s[i] as usize))
+            .or_default()
+            .push(q);
+    }
+    let mut written = 0;
+    for r in &p.runs {
+        let dir = out_dir.join("data").join("runs").join(&r.binary);
+        let stem = format!("{}-seed{}", r.id.1, r.id.2);
+        let record = crate::experiments::results::record_path(&dir, &stem);
+        if record.exists() {
+            continue;
+        }
+        let pts = points.get(&r.id).cloned().unwrap_or_default();
+        let rec = RunRecord {
+            // The format it was trained with: a sweep refuses an older one.
+            format: r.format,
+            key: r.key.clone(),
+            points: pts.clone(),
+            sent_codes: r.sent_codes.clone(),
+            received_codes: r.received_codes.clone(),
+            messages: Vec::new(),
+            seconds: r.seconds,
+        };
+        let mut table = crate::recording::tables::frame(&[crate::recording::tables::RunTable {
+            experiment: &r.id.0,
+            unit: &r.id.1,
+            seed: r.id.2,
+            points: &pts,
+        }])?;
+        crate::recording::tables::write_json(&record, &rec)?;
+        crate::recording::tables::write_csv(&dir.join(format!("{stem}.csv")), &mut table)?;
+        written += 1;
+    }
+    Ok(written)
+}
