@@ -22,11 +22,11 @@ use std::sync::Arc;
 
 use disco::communication::metrics::CommMetrics;
 use disco::communication::units::{DiscretizationUnit, UnitKind, UnitMode};
-use disco::sweeps::driver::run_sweep;
 use disco::experiments::sweep::{Figure, SweepArgs};
 use disco::learning::config::{Checked, TrainConfig};
 use disco::learning::task::{Evaluation, Protocol, Task, TrainWindow, Trainer};
 use disco::rng::{derive_seed, rng_from_seed, Rng};
+use disco::sweeps::driver::run_sweep;
 use disco::Result;
 use ndarray::Array2;
 use rand::Rng as _;

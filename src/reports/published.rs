@@ -186,6 +186,21 @@ pub struct Exported {
     pub bytes: usize,
 }
 
+/// The points file of a set: every run table's rows, labelled `setting`, the
+/// [`ROUNDED`] columns to [`SIGNIFICANT`] digits, as gzipped CSV; and its rows.
+fn points_csv_gz(paths: &[PathBuf], setting: &str) -> Result<(Vec<u8>, usize)> {
+    let mut all = read_runs(paths)?;
+    for name in ROUNDED {
+        let v: Vec<f64> = floats(&all, name)?.into_iter().map(round_significant).collect();
+        all.replace(name, Column::new(name.into(), v)).tabled()?;
+    }
+    let mut points = all
+        .insert_column(0, Column::new("setting".into(), vec![setting; all.height()]))
+        .tabled()?
+        .clone();
+    Ok((gzip(&csv_bytes(&mut points)?)?, points.height()))
+}
+
 /// Writes the set `prefix` (`analysis/runs/defaults`) from every run of the
 /// results folder `data_dir` (its `runs/<binary>/*.{csv,json}`), labelled `setting`.
 pub fn export(data_dir: &Path, setting: &str, prefix: &Path) -> Result<Exported> {
@@ -196,17 +211,7 @@ pub fn export(data_dir: &Path, setting: &str, prefix: &Path) -> Result<Exported>
             why: "no run tables (runs/<binary>/*.csv) to publish".into(),
         });
     }
-    let mut all = read_runs(&paths)?;
-    for name in ROUNDED {
-        let v: Vec<f64> = floats(&all, name)?.into_iter().map(round_significant).collect();
-        all.replace(name, Column::new(name.into(), v)).tabled()?;
-    }
-    let mut points = all
-        .insert_column(0, Column::new("setting".into(), vec![setting; all.height()]))
-        .tabled()?
-        .clone();
-    let points_gz = gzip(&csv_bytes(&mut points)?)?;
-
+    let (points_gz, points) = points_csv_gz(&paths, setting)?;
     let mut cols: BTreeMap<&str, Vec<String>> = BTreeMap::new();
     let mut seeds: Vec<i64> = Vec::new();
     let mut nums: Vec<Vec<f64>> = vec![Vec::new(); RUN_NUMBERS.len()];
@@ -268,7 +273,7 @@ pub fn export(data_dir: &Path, setting: &str, prefix: &Path) -> Result<Exported>
     write_atomic(&runs_path(prefix), &runs_gz)?;
     Ok(Exported {
         runs: runs.height(),
-        points: points.height(),
+        points,
         bytes: points_gz.len() + runs_gz.len(),
     })
 }

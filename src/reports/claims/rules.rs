@@ -422,9 +422,16 @@ pub fn claim8(ev: &Evidence) -> Option<Vec<Part>> {
         }
         Some(all)
     };
-    let samples = |u: UnitKind| -> Option<(bool, f64)> {
-        let h = find(u, "eval", 0.1)?;
-        Some((binary(h) && (0.4..=0.6).contains(&ones(h)), ones(h)))
+    // The DRU units evaluate H(x); the Gumbel units draw a sample.
+    let evaluation = |u: UnitKind| -> Option<(bool, String)> {
+        if matches!(u, UnitKind::Dru | UnitKind::StDru) {
+            let e = exact(u)?;
+            Some((e, format!("eval = H(x): {}", yes(e))))
+        } else {
+            let h = find(u, "eval", 0.1)?;
+            let e = binary(h) && (0.4..=0.6).contains(&ones(h));
+            Some((e, format!("eval samples: P(1 | x = 0.1) = {:.3}", ones(h))))
+        }
     };
     let mut parts = Vec::new();
     for (u, what) in [
@@ -435,16 +442,10 @@ pub fn claim8(ev: &Evidence) -> Option<Vec<Part>> {
         let (p2, n2) = (find(u, "train", 2.0)?, find(u, "train", -2.0)?);
         let (o1, o2) = (overlap(p, n), overlap(p2, n2));
         let soft = !binary(p) && o1 >= 0.8 && o2 < o1;
-        let (ok, eval_text) = if u == UnitKind::Dru {
-            let e = exact(u)?;
-            (soft && e, format!("eval = H(x): {}", yes(e)))
-        } else {
-            let (e, s) = samples(u)?;
-            (soft && e, format!("eval samples: P(1 | x = 0.1) = {s:.3}"))
-        };
+        let (e, eval_text) = evaluation(u)?;
         parts.push(Part::new(
             what,
-            ok,
+            soft && e,
             format!(
                 "{} train: {}, +-0.1 overlap {:.0}%, +-2 overlap {:.0}%; {eval_text}",
                 u.label(),
@@ -468,16 +469,10 @@ pub fn claim8(ev: &Evidence) -> Option<Vec<Part>> {
     ] {
         let p2 = find(u, "train", 2.0)?;
         let train = binary(p2) && (ones(p2) - want).abs() < 0.05;
-        let (ok, eval_text) = if u == UnitKind::StDru {
-            let e = exact(u)?;
-            (train && e, format!("eval = H(x): {}", yes(e)))
-        } else {
-            let (e, s) = samples(u)?;
-            (train && e, format!("eval samples: P(1 | x = 0.1) = {s:.3}"))
-        };
+        let (e, eval_text) = evaluation(u)?;
         parts.push(Part::new(
             what,
-            ok,
+            train && e,
             format!(
                 "{} train: {}, P(1 | x = 2) = {:.3} (want {want} +- 0.05); {eval_text}",
                 u.label(),
