@@ -13,7 +13,7 @@
 //! then finds every run on disk and only writes the figures and Table 4 (the
 //! book's sweeps page has a Slurm example).
 //!
-//! Expect (the book's Results page): 15-17 minutes on 2 cores at the paper's
+//! Expect (the README's two commands, the book's quick start): 15-17 minutes on 2 cores at the paper's
 //! budgets (5 seeds x 7 units x 4 experiments); `--quick` in about 90 seconds.
 //!
 //! `cargo run --bin reproduce`

@@ -10,7 +10,7 @@
 //! number of seeds, and the final communication metrics; then judges the
 //! paper's claims on the same runs (`disco::reports::claims`, each verdict with its
 //! bootstrap share) and writes `analysis/claims.md`, and the result
-//! sentences the README and the book quote to `analysis/findings.md`.
+//! sentences the book quotes to `analysis/findings.md`.
 //!
 //! `cargo run --bin table4`, or from the committed data alone:
 //! `cargo run --bin table4 -- --from analysis/runs/defaults --from analysis/runs/switch --seeds 5`

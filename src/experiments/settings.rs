@@ -3,7 +3,7 @@
 //! budgets, for every unit and baseline.
 //!
 //! The four, and why (chosen before their runs):
-//! - `defaults`: the suite's own choices (README "Choices").
+//! - `defaults`: the suite's own choices (the README's "Choices that are ours", the book's choices page).
 //! - `lr3e-4`: Adam lr 3e-4, which the 3-seed search pointed to as the one
 //!   whose Complex Matrix looks most like the paper's (slower learners, STE
 //!   first); never confirmed on more seeds before this map.

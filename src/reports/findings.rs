@@ -1,7 +1,7 @@
-//! The README's result sentences, generated: what each experiment's table
+//! The book's result sentences, generated: what each experiment's table
 //! says and how each claim was decided, from Table 4's rows and the claims'
 //! judgements. `table4` writes them to `findings.md` beside Table 4; the
-//! README quotes the file between markers and `tests/readme.rs` checks that
+//! book's Results page quotes the file between markers and `tests/readme.rs` checks that
 //! the two are equal, so the prose cannot drift from the tables.
 
 use crate::communication::units::UnitKind;

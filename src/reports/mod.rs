@@ -11,7 +11,7 @@
 //! - [`claims`]: the paper's claims judged by written rules.
 //! - [`published`]: the run data behind every verdict as committed files
 //!   (`analysis/runs/`): export, read back, import.
-//! - [`findings`]: the README's result sentences.
+//! - [`findings`]: the result sentences the book's Results page quotes.
 //! - [`figures`] and [`plot`]: the figures' pictures (PNG).
 //! - [`response`]: the units' response histograms (Figs. 2-5).
 //! - [`evaluate`](mod@evaluate): what the `evaluate` binary reports of a saved run.

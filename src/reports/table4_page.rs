@@ -7,7 +7,7 @@ use crate::reports::mechanism::short;
 use crate::reports::stats::BOOTSTRAP_RESAMPLES;
 
 /// The whole `table4.md`: what the numbers are, Table 4, and the aggregate
-/// across experiments; `sources` says what it was computed from ([`sources_label`]).
+/// across experiments; `sources` says what it was computed from ([`crate::reports::analysis::sources_label`]).
 pub fn table4_document(rows: &[Table4Row], sources: &str) -> String {
     format!(
         "# Table 4: evaluation return over the final 10% of training iterations\n\n\

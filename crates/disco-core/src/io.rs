@@ -30,17 +30,22 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let n = TEMPORARIES.fetch_add(1, Ordering::Relaxed);
-    let tmp = dir.join(format!("{name}.{}-{n}{TEMP_SUFFIX}", std::process::id()));
-    let written = fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .open(&tmp)
-        .and_then(|mut f| f.write_all(bytes));
-    if let Err(e) = written {
+    // A fresh name: a temporary that a killed process of the same pid left
+    // behind is stepped over, never reused or removed.
+    let (tmp, mut file) = loop {
+        let n = TEMPORARIES.fetch_add(1, Ordering::Relaxed);
+        let tmp = dir.join(format!("{name}.{}-{n}{TEMP_SUFFIX}", std::process::id()));
+        match fs::OpenOptions::new().write(true).create_new(true).open(&tmp) {
+            Ok(f) => break (tmp, f),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && n < u64::from(u16::MAX) => continue,
+            Err(e) => return Err(DiscoError::io("create a temporary file in", dir, e)),
+        }
+    };
+    if let Err(e) = file.write_all(bytes) {
         let _ = fs::remove_file(&tmp);
         return Err(DiscoError::io("write", tmp, e));
     }
+    drop(file);
     fs::rename(&tmp, path).map_err(|e| {
         let _ = fs::remove_file(&tmp);
         DiscoError::io("move into place", path, e)
@@ -69,6 +74,29 @@ mod tests {
             .map(|e| e.unwrap().file_name().into_string().unwrap())
             .collect();
         assert_eq!(names, ["run.json"]);
+    }
+
+    /// Temporaries a killed process of the same pid left behind are stepped
+    /// over and left alone.
+    #[test]
+    fn a_stale_temporary_of_the_same_name_is_stepped_over() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("run.json");
+        let next = TEMPORARIES.load(Ordering::Relaxed);
+        let stale: Vec<_> = (next..next + 3)
+            .map(|n| {
+                dir.path()
+                    .join(format!("run.json.{}-{n}{TEMP_SUFFIX}", std::process::id()))
+            })
+            .collect();
+        for s in &stale {
+            fs::write(s, b"stale").unwrap();
+        }
+        write_atomic(&path, b"fresh").unwrap();
+        assert_eq!(fs::read(&path).unwrap(), b"fresh");
+        for s in &stale {
+            assert_eq!(fs::read(s).unwrap(), b"stale");
+        }
     }
 
     #[test]

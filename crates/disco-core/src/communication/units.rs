@@ -11,9 +11,9 @@
 //! |---|---|---|---|
 //! | STE | H(x) | identity | H(x) |
 //! | DRU | sigmoid(x + n) | d/dx sigmoid(x + n) | H(x) |
-//! | GS | softmax((log s + g1)/tau, (log(1-s) + g2)/tau)[0] | same function | one_hot(argmax(g + log pi))[0] |
+//! | GS | softmax((log s + g1)/tau, (log(1-s) + g2)/tau)\[0\] | same function | one_hot(argmax(g + log pi))\[0\] |
 //! | ST-DRU | H(x + n) | d/dx sigmoid(x + n) | H(x) |
-//! | ST-GS | one_hot(argmax(g + log pi))[0] | GS softmax, same draws | one_hot(argmax(g + log pi))[0] |
+//! | ST-GS | one_hot(argmax(g + log pi))\[0\] | GS softmax, same draws | one_hot(argmax(g + log pi))\[0\] |
 //!
 //! with n ~ N(0, sigma^2), g_i ~ Gumbel(0, 1), s = sigmoid(x). For two classes the
 //! GS softmax is exactly `sigmoid((x + g1 - g2) / tau)`, since
@@ -27,8 +27,10 @@
 //! - **continuous** (`continuous`): m = sigmoid(x) in training and evaluation, no
 //!   noise, no discretization: real-valued messages.
 //!
-//! A new unit is one [`Discretizer`] implementation plus one [`UnitKind`] variant:
-//! every figure, table and benchmark iterates over [`UnitKind::ALL`].
+//! A new unit is one [`Discretizer`] implementation, one [`UnitKind`] variant and
+//! its row of [`UNITS`] (the compiler names the few matches that must also say
+//! something of it, such as its law for the gradient diagnostics): every
+//! figure, table and benchmark iterates over [`UnitKind::ALL`].
 
 use ndarray::{Array2, ArrayView2, Zip};
 use rand::Rng as _;
@@ -41,7 +43,7 @@ use crate::networks::recurrent::sigmoid_f32;
 use crate::networks::{dispatch_simd, SimdKernel};
 use crate::rng::Rng;
 
-/// The logistic sigmoid, `1 / (1 + e^-x)` through [`exp_f32`] (relative error
+/// The logistic sigmoid, `1 / (1 + e^-x)` through [`crate::networks::recurrent::exp_f32`] (relative error
 /// below 3e-7; exactly 0 < s <= 1 for every finite x), so that loops of it
 /// vectorise and give the same bits in every build.
 #[inline(always)]
@@ -467,7 +469,8 @@ pub struct UnitFacts {
 
 /// Every unit and baseline, in the paper's table order then the baselines':
 /// the one table of unit facts. A new unit is one [`Discretizer`]
-/// implementation, one [`UnitKind`] variant and one row here; every figure,
+/// implementation, one [`UnitKind`] variant and one row here (and the few
+/// matches the compiler then names); every figure,
 /// table and benchmark iterates over [`UnitKind::ALL`], read off this table.
 pub const UNITS: [UnitFacts; 7] = [
     UnitFacts {

@@ -22,7 +22,7 @@
 //! (`--clip value`: each component to +-10, DIAL's code), and one RMSProp step
 //! is taken; the target is copied every `target_update_every` iterations.
 //!
-//! Our choices where the sources leave room (README, "Our choices"):
+//! Our choices where the sources leave room (the book's choices page, its Switch Riddle rows):
 //! - batch statistics for the message's batch norm everywhere (training,
 //!   evaluation and the target network; the PyTorch port's choice), per
 //!   (day, agent) over the batch's episodes, as in DIAL's training;

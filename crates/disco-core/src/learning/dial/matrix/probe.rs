@@ -11,7 +11,7 @@
 //! - exactly: every one of its 2^bits messages at each of its N - 1
 //!   receivers, each copy's corruption averaged exactly
 //!   ([`Channel::expected_over_outcomes`]), gives L at every message, and
-//!   [`exact_gradient`] its dJ/dx;
+//!   [`crate::communication::diagnostics::exact_gradient`] its dJ/dx;
 //! - estimated: `grad_draws` training-mode draws of the unit (noise and
 //!   relaxation, a fresh channel draw per copy), each backpropagated through
 //!   the receivers' A-Net, the channel and the unit as training does.
