@@ -32,12 +32,14 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         .unwrap_or_default();
     // A fresh name: a temporary that a killed process of the same pid left
     // behind is stepped over, never reused or removed.
+    let mut attempts = 0;
     let (tmp, mut file) = loop {
         let n = TEMPORARIES.fetch_add(1, Ordering::Relaxed);
         let tmp = dir.join(format!("{name}.{}-{n}{TEMP_SUFFIX}", std::process::id()));
+        attempts += 1;
         match fs::OpenOptions::new().write(true).create_new(true).open(&tmp) {
             Ok(f) => break (tmp, f),
-            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && n < u64::from(u16::MAX) => continue,
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && attempts < 1000 => continue,
             Err(e) => return Err(DiscoError::io("create a temporary file in", dir, e)),
         }
     };
