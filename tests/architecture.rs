@@ -215,3 +215,97 @@ fn the_core_depends_on_none_of_the_suites_libraries() {
     }
     assert!(names.contains(&"ndarray"), "{names:?}");
 }
+
+/// The lines of `text` that open a `match` arm naming units
+/// (`UnitKind::Gs | UnitKind::StGs =>`) in a `match` without a catch-all arm
+/// (`_ =>` or a binding): a `match` a new unit would have to be added to.
+fn unit_arms_without_catch_all(text: &str) -> Vec<usize> {
+    let indent = |l: &str| l.len() - l.trim_start().len();
+    let is_unit_arm = |l: &str| {
+        l.split_once("=>").is_some_and(|(pattern, _)| {
+            let alternatives: Vec<&str> = pattern.split('|').map(str::trim).collect();
+            !pattern.trim().is_empty()
+                && alternatives
+                    .iter()
+                    .all(|a| a.starts_with("UnitKind::") && !a.contains('('))
+        })
+    };
+    let is_catch_all = |l: &str| {
+        l.split_once("=>").is_some_and(|(pattern, _)| {
+            let p = pattern.trim();
+            !p.is_empty()
+                && p.chars()
+                    .all(|c| c == '_' || c.is_ascii_lowercase() || c.is_ascii_digit())
+        })
+    };
+    let lines: Vec<&str> = text.lines().collect();
+    let mut found = Vec::new();
+    for (i, line) in lines.iter().enumerate() {
+        if !is_unit_arm(line.trim()) {
+            continue;
+        }
+        let depth = indent(line);
+        let rest = lines[i + 1..]
+            .iter()
+            .take_while(|l| l.trim().is_empty() || indent(l) >= depth);
+        if !rest.filter(|l| indent(l) == depth).any(|l| is_catch_all(l.trim())) {
+            found.push(i + 1);
+        }
+    }
+    found
+}
+
+/// Nothing in either crate matches on every unit: a sixth unit is its trait
+/// implementation and its table row, and no `match` elsewhere has to learn
+/// of it (the core's `tests/sixth_unit.rs` compiles the core with one).
+#[test]
+fn no_match_names_every_unit() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut files = Vec::new();
+    for dir in [
+        "src",
+        "benches",
+        "tests",
+        "examples",
+        "crates/disco-core/src",
+        "crates/disco-core/tests",
+    ] {
+        let mut all = Vec::new();
+        every_rust_file(&root.join(dir), &mut all);
+        files.extend(all);
+    }
+    assert!(files.len() > 100, "{} files", files.len());
+    let mut offenders = Vec::new();
+    for f in files {
+        for line in unit_arms_without_catch_all(&std::fs::read_to_string(&f).unwrap()) {
+            offenders.push(format!("{}:{line}", f.strip_prefix(root).unwrap().display()));
+        }
+    }
+    assert!(offenders.is_empty(), "a match over every unit: {offenders:?}");
+}
+
+/// The check finds an exhaustive `match` over the units and passes one with a
+/// catch-all arm.
+#[test]
+fn the_unit_match_check_sees_a_planted_match() {
+    let exhaustive = "    match u {\n        UnitKind::Ste => 1,\n        UnitKind::Dru | UnitKind::Gs => 2,\n    }\n";
+    assert_eq!(unit_arms_without_catch_all(exhaustive), [2, 3]);
+    let caught = "    match u {\n        UnitKind::Ste => {\n            1\n        }\n        _ => 0,\n    }\n";
+    assert!(unit_arms_without_catch_all(caught).is_empty());
+    let bound = "    match u {\n        UnitKind::Ste => 1,\n        other => other as usize,\n    }\n";
+    assert!(unit_arms_without_catch_all(bound).is_empty());
+}
+
+fn every_rust_file(dir: &Path, out: &mut Vec<PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            every_rust_file(&p, out);
+        } else if p.extension().is_some_and(|x| x == "rs") {
+            out.push(p);
+        }
+    }
+}

@@ -356,13 +356,28 @@ fn evaluate_replays_a_speaker_listener_run_with_its_animation() {
 #[test]
 fn evaluate_refuses_what_is_not_a_saved_run() {
     let d = common::tmp("disco-eco-bad");
-    let cases: [(&str, &str, &str); 3] = [
-        ("garbage.json", "not json at all", "not JSON"),
-        ("table.json", "{\"format\": 4, \"points\": []}", "not a saved run"),
+    let run = "\"unit\": \"ste\", \"seed\": 1, \"iterations\": 5, \"setup\": {}";
+    let cases: [(&str, String, &str); 5] = [
+        ("garbage.json", "not json at all".into(), "not JSON"),
         (
-            "other.json",
-            "{\"unit\": \"ste\", \"seed\": 1, \"iterations\": 5, \"setup\": {}}",
+            "table.json",
+            "{\"format\": 4, \"points\": []}".into(),
+            "not a saved run",
+        ),
+        (
+            "old.json",
+            format!("{{\"format\": 1, {run}}}"),
             "not a saved run of any task",
+        ),
+        (
+            "tagged.json",
+            format!("{{\"format\": 2, \"task\": \"matrix\", {run}}}"),
+            "not a saved Matrix run",
+        ),
+        (
+            "game.json",
+            format!("{{\"format\": 2, \"task\": \"coin_game\", {run}}}"),
+            "coin_game",
         ),
     ];
     for (name, text, word) in cases {

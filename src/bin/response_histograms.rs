@@ -21,15 +21,8 @@ struct Args {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let binary: &'static str = match args.unit {
-        UnitKind::Dru => "response_dru",
-        UnitKind::Ste => "response_ste",
-        UnitKind::Gs => "response_gs",
-        UnitKind::StDru => "response_st-dru",
-        UnitKind::StGs => "response_st-gs",
-        UnitKind::NoComm => "response_no-comm",
-        UnitKind::Continuous => "response_continuous",
-    };
+    // The output's name, `response_<unit>` (leaked: one name for the process's life).
+    let binary: &'static str = Box::leak(format!("response_{}", args.unit.name()).into_boxed_str());
     let fig = ResponseFigure {
         binary,
         unit: args.unit,

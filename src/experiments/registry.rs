@@ -340,13 +340,22 @@ impl Experiment {
 /// The paper's description of Figure 8.
 pub const FIG8_PAPER_WORDS: &str = "This figure shows the evolution of the communication amplitude through training. We see that the curve of the Straight Through Estimator rises slowly throughout training, reaching a maximum value of around 0.4. The curves of the other methods starts rising quickly at around 15k training iterations. The Discretize Regularize Unit and the Gumbel Softmax reach a maximum value of around 1.8. The Discretize Regularize Unit adapted with a Straight Through Estimator and the Gumbel Softmax Straight Through Estimator reach a maximum value of around 2.1.";
 
-/// The paper's reading of each unit's amplitude (claim 4).
+/// The paper's reading of each of its units' amplitude in Fig. 8 (claim 4).
+pub const FIG8_PAPER_READINGS: [(UnitKind, &str); 5] = [
+    (UnitKind::Dru, "approaches 1.8"),
+    (UnitKind::Ste, "below 0.5 (max about 0.4)"),
+    (UnitKind::Gs, "approaches 1.8"),
+    (UnitKind::StDru, "exceeds 2.0 (about 2.1)"),
+    (UnitKind::StGs, "exceeds 2.0 (about 2.1)"),
+];
+
+/// The paper's reading of a unit's amplitude (claim 4); a unit the paper
+/// did not run says so.
 pub fn fig8_paper_reading(u: UnitKind) -> &'static str {
-    match u {
-        UnitKind::Ste => "below 0.5 (max about 0.4)",
-        UnitKind::Dru | UnitKind::Gs => "approaches 1.8",
-        UnitKind::StDru | UnitKind::StGs => "exceeds 2.0 (about 2.1)",
-        UnitKind::NoComm | UnitKind::Continuous => "– (baseline, not in the paper)",
+    match FIG8_PAPER_READINGS.iter().find(|(k, _)| *k == u) {
+        Some((_, reading)) => reading,
+        None if u.is_baseline() => "– (baseline, not in the paper)",
+        None => "– (not in the paper)",
     }
 }
 

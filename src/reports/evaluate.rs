@@ -12,7 +12,7 @@ use rerun::blueprint::{Blueprint, Horizontal, Spatial2DView, TensorView, TextDoc
 use crate::communication::channel::Channel;
 use crate::communication::message::{message_bits, message_index};
 use crate::error::{DiscoError, Result};
-use crate::experiments::saved::{SavedHeader, SavedRun};
+use crate::experiments::saved::{SavedRun, SavedTag};
 use crate::flags::ViewerArgs;
 use crate::learning::task::{Evaluation, FinalEvaluation, Protocol, Scene};
 use crate::recording::record::{Recorder, RecordingInfo};
@@ -24,7 +24,7 @@ pub struct EvaluationReport {
     /// The saved networks' file.
     pub run: PathBuf,
     /// Its unit, seed and iterations.
-    pub header: SavedHeader,
+    pub header: SavedTag,
     /// The task (`Matrix game N = 10, M = 2, 3 bits, channel ...`).
     pub task: String,
     /// The channel evaluated over.

@@ -71,6 +71,7 @@ mod tests {
         round_trips(ClipMode::ALL);
         round_trips(OptimizerKind::ALL);
         round_trips(Integration::ALL);
+        round_trips(crate::learning::saved::TaskKind::ALL);
     }
 
     #[test]

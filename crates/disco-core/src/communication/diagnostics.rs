@@ -25,51 +25,9 @@
 use ndarray::{Array2, ArrayView2};
 
 use crate::communication::channel::Channel;
-use crate::communication::units::{phi_cdf, phi_pdf, DiscretizationUnit, UnitKind, UnitParams};
+pub use crate::communication::units::BitLaw;
+use crate::communication::units::DiscretizationUnit;
 use crate::rng::Rng;
-
-/// The law of one hard message bit given its logit, which defines J.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum BitLaw {
-    /// P(bit = 1) = Phi(x / sigma): a threshold of x + N(0, sigma^2) noise.
-    Probit {
-        /// The noise's standard deviation.
-        sigma: f64,
-    },
-    /// P(bit = 1) = sigmoid(x): the Gumbel max of two classes with logits x and 0.
-    Logistic,
-}
-
-impl BitLaw {
-    /// The law a unit's estimate is judged against: `None` for the baselines.
-    pub fn of(unit: UnitKind, params: UnitParams) -> Option<Self> {
-        let sigma = f64::from(params.sigma);
-        match unit {
-            UnitKind::Dru | UnitKind::StDru | UnitKind::Ste => Some(BitLaw::Probit { sigma }),
-            UnitKind::Gs | UnitKind::StGs => Some(BitLaw::Logistic),
-            UnitKind::NoComm | UnitKind::Continuous => None,
-        }
-    }
-
-    /// P(bit = 1 | x).
-    pub fn prob(self, x: f64) -> f64 {
-        match self {
-            BitLaw::Probit { sigma } => phi_cdf(x / sigma),
-            BitLaw::Logistic => 1.0 / (1.0 + (-x).exp()),
-        }
-    }
-
-    /// d P(bit = 1 | x) / dx.
-    pub fn dprob(self, x: f64) -> f64 {
-        match self {
-            BitLaw::Probit { sigma } => phi_pdf(x / sigma) / sigma,
-            BitLaw::Logistic => {
-                let s = 1.0 / (1.0 + (-x).exp());
-                s * (1.0 - s)
-            }
-        }
-    }
-}
 
 /// dJ/dx for one sender: `x` its logits (bits, most significant first, as
 /// [`crate::communication::message::message_index`] reads messages), `loss[m]` the loss at
@@ -255,7 +213,7 @@ pub(crate) fn assert_score_function_agrees(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::communication::units::DiscretizationUnit;
+    use crate::communication::units::{phi_cdf, DiscretizationUnit, UnitKind, UnitParams};
     use crate::rng::rng_from_seed;
 
     /// E_n[f(x + n)] for n ~ N(0, sigma^2), by the midpoint rule on +-10 sigma.

@@ -27,10 +27,12 @@
 //! - **continuous** (`continuous`): m = sigmoid(x) in training and evaluation, no
 //!   noise, no discretization: real-valued messages.
 //!
-//! A new unit is one [`Discretizer`] implementation, one [`UnitKind`] variant and
-//! its row of [`UNITS`] (the compiler names the few matches that must also say
-//! something of it, such as its law for the gradient diagnostics): every
-//! figure, table and benchmark iterates over [`UnitKind::ALL`].
+//! A new unit is one [`Discretizer`] implementation (its arithmetic and the
+//! law of its hard bit, [`Discretizer::hard_law`]) and one row of [`UNITS`]
+//! with its [`UnitKind`] variant: every figure, table and benchmark iterates
+//! over [`UnitKind::ALL`], read off the table, and nothing in either crate
+//! matches on every unit (`crates/disco-core/tests/sixth_unit.rs` adds one
+//! this way and runs the core's tests on it).
 
 use ndarray::{Array2, ArrayView2, Zip};
 use rand::Rng as _;
@@ -199,6 +201,10 @@ pub trait Discretizer: Send + Sync + std::fmt::Debug {
     /// Evaluation forward: exactly 0 or 1 for the paper's units (GS and ST-GS
     /// still sample here); the continuous baseline stays real-valued.
     fn eval(&self, x: f32, rng: &mut Rng) -> f32;
+    /// The law of the hard bit this unit's estimate is a gradient of, the
+    /// objective the exact-gradient diagnostics judge it against (`None`
+    /// when its messages are not bits: the continuous baseline).
+    fn hard_law(&self, params: UnitParams) -> Option<BitLaw>;
     /// The random part of one noise draw, taken from the generator in order;
     /// [`Discretizer::shape_noise`] of it is [`Discretizer::draw_noise`]. The
     /// default is the whole draw. Splitting the two lets a batch take its raw
@@ -259,6 +265,49 @@ impl<D: Discretizer + ?Sized> SimdKernel for ShapeAndTrain<'_, D> {
     }
 }
 
+/// The law of one hard message bit given its logit, which defines J.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum BitLaw {
+    /// P(bit = 1) = Phi(x / sigma): a threshold of x + N(0, sigma^2) noise.
+    Probit {
+        /// The noise's standard deviation.
+        sigma: f64,
+    },
+    /// P(bit = 1) = sigmoid(x): the Gumbel max of two classes with logits x and 0.
+    Logistic,
+}
+
+impl BitLaw {
+    /// The law a unit's estimate is judged against ([`Discretizer::hard_law`]):
+    /// `None` for a unit whose channel is cut and for the continuous baseline.
+    pub fn of(unit: UnitKind, params: UnitParams) -> Option<Self> {
+        let facts = unit.facts();
+        if facts.cuts_channel {
+            return None;
+        }
+        (facts.build)(params).hard_law(params)
+    }
+
+    /// P(bit = 1 | x).
+    pub fn prob(self, x: f64) -> f64 {
+        match self {
+            BitLaw::Probit { sigma } => phi_cdf(x / sigma),
+            BitLaw::Logistic => 1.0 / (1.0 + (-x).exp()),
+        }
+    }
+
+    /// d P(bit = 1 | x) / dx.
+    pub fn dprob(self, x: f64) -> f64 {
+        match self {
+            BitLaw::Probit { sigma } => phi_pdf(x / sigma) / sigma,
+            BitLaw::Logistic => {
+                let s = 1.0 / (1.0 + (-x).exp());
+                s * (1.0 - s)
+            }
+        }
+    }
+}
+
 /// The continuous baseline: sigmoid(x) in both modes, its derivative backward.
 #[derive(Debug, Clone, Copy)]
 pub struct Continuous;
@@ -277,6 +326,9 @@ impl Discretizer for Continuous {
     }
     fn eval(&self, x: f32, _rng: &mut Rng) -> f32 {
         sigmoid(x)
+    }
+    fn hard_law(&self, _params: UnitParams) -> Option<BitLaw> {
+        None
     }
 }
 
@@ -297,6 +349,12 @@ impl Discretizer for Ste {
     }
     fn eval(&self, x: f32, _rng: &mut Rng) -> f32 {
         heaviside(x)
+    }
+    fn hard_law(&self, params: UnitParams) -> Option<BitLaw> {
+        // Judged against the DRU's noisy threshold at the same sigma.
+        Some(BitLaw::Probit {
+            sigma: f64::from(params.sigma),
+        })
     }
 }
 
@@ -323,6 +381,11 @@ impl Discretizer for Dru {
     fn eval(&self, x: f32, _rng: &mut Rng) -> f32 {
         heaviside(x)
     }
+    fn hard_law(&self, _params: UnitParams) -> Option<BitLaw> {
+        Some(BitLaw::Probit {
+            sigma: f64::from(self.sigma),
+        })
+    }
 }
 
 /// Straight-through DRU: H(x + n) forward, the DRU's sigmoid derivative backward.
@@ -346,6 +409,11 @@ impl Discretizer for StDru {
     }
     fn eval(&self, x: f32, _rng: &mut Rng) -> f32 {
         heaviside(x)
+    }
+    fn hard_law(&self, _params: UnitParams) -> Option<BitLaw> {
+        Some(BitLaw::Probit {
+            sigma: f64::from(self.sigma),
+        })
     }
 }
 
@@ -390,6 +458,9 @@ impl Discretizer for Gs {
     fn eval(&self, x: f32, rng: &mut Rng) -> f32 {
         gumbel_max(x, gumbel_difference(rng))
     }
+    fn hard_law(&self, _params: UnitParams) -> Option<BitLaw> {
+        Some(BitLaw::Logistic)
+    }
 }
 
 /// Straight-through Gumbel-Softmax: hard sample forward, relaxed derivative backward.
@@ -420,6 +491,9 @@ impl Discretizer for StGs {
     }
     fn eval(&self, x: f32, rng: &mut Rng) -> f32 {
         gumbel_max(x, gumbel_difference(rng))
+    }
+    fn hard_law(&self, _params: UnitParams) -> Option<BitLaw> {
+        Some(BitLaw::Logistic)
     }
 }
 
@@ -469,10 +543,10 @@ pub struct UnitFacts {
 
 /// Every unit and baseline, in the paper's table order then the baselines':
 /// the one table of unit facts. A new unit is one [`Discretizer`]
-/// implementation, one [`UnitKind`] variant and one row here (and the few
-/// matches the compiler then names); every figure,
-/// table and benchmark iterates over [`UnitKind::ALL`], read off this table.
-pub const UNITS: [UnitFacts; 7] = [
+/// implementation and one row here (with its [`UnitKind`] variant); every
+/// figure, table and benchmark iterates over [`UnitKind::ALL`], read off
+/// this table.
+pub const UNITS: &[UnitFacts] = &[
     UnitFacts {
         kind: UnitKind::Dru,
         name: "dru",
@@ -840,7 +914,7 @@ mod tests {
     #[test]
     fn the_unit_table_has_one_row_per_unit() {
         use std::collections::HashSet;
-        for f in &UNITS {
+        for f in UNITS {
             assert_eq!(serde_json::to_string(&f.kind).unwrap(), format!("\"{}\"", f.name));
             assert_eq!(f.kind.facts().name, f.name);
             assert_eq!(f.name.parse::<UnitKind>().unwrap(), f.kind);
@@ -851,7 +925,16 @@ mod tests {
         assert!(distinct(UNITS.iter().map(|f| f.name.to_string()).collect()));
         assert!(distinct(UNITS.iter().map(|f| f.label.to_string()).collect()));
         assert!(distinct(UNITS.iter().map(|f| format!("{:?}", f.color)).collect()));
-        assert_eq!(UnitKind::PAPER.len() + UnitKind::BASELINES.len(), UnitKind::ALL.len());
+        let paper = [
+            UnitKind::Dru,
+            UnitKind::Ste,
+            UnitKind::Gs,
+            UnitKind::StDru,
+            UnitKind::StGs,
+        ];
+        assert_eq!(UnitKind::PAPER, paper);
+        assert_eq!(UnitKind::BASELINES, [UnitKind::NoComm, UnitKind::Continuous]);
+        assert_eq!(UnitKind::ALL[..7], [&paper[..], &UnitKind::BASELINES[..]].concat()[..]);
         assert_eq!(UnitKind::NoComm.channel(Channel::Identity), Channel::Cut);
         assert_eq!(UnitKind::Ste.channel(Channel::Identity), Channel::Identity);
         let e = UnitKind::from_name("bogus").unwrap_err().to_string();
@@ -1060,6 +1143,9 @@ mod tests {
                     (f64::from(g) - fd).abs() < tol,
                     "{unit}: backward {g} vs fd {fd} at x={x} n={n}"
                 );
+                // What the paper's units and the baselines are known to do
+                // besides: a unit not named here (a researcher's sixth) gets
+                // the finite-difference check above only.
                 match unit {
                     // Soft units: the forward is the soft function itself.
                     UnitKind::Dru | UnitKind::Gs => {
@@ -1076,6 +1162,8 @@ mod tests {
                         assert_eq!(out, sigmoid(x));
                         assert_eq!(u.forward_eval(xs.view(), &mut rng)[[0, 0]], sigmoid(xs[[0, 0]]));
                     }
+                    #[allow(unreachable_patterns)]
+                    _ => {}
                 }
             }
         }
@@ -1105,7 +1193,6 @@ mod tests {
             let expected = if unit == UnitKind::NoComm { Channel::Cut } else { flip };
             assert_eq!(unit.channel(flip), expected, "{unit}");
         }
-        assert_eq!(UnitKind::ALL.len(), UnitKind::PAPER.len() + UnitKind::BASELINES.len());
         assert!(UnitKind::PAPER.iter().all(|u| !u.is_baseline()));
     }
 }

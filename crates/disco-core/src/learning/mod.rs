@@ -6,8 +6,10 @@
 //! - [`config`]: every hyperparameter, declared once, and the checked config.
 //! - [`dqn`]: TD losses, double-Q targets, prioritized replay, the target schedule.
 //! - [`dial`]: DIAL on the Matrix games, the speaker-listener and the Switch Riddle.
+//! - [`saved`]: the format and task tag every saved run starts with.
 
 pub mod config;
 pub mod dial;
 pub mod dqn;
+pub mod saved;
 pub mod task;

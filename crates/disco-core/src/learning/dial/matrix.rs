@@ -13,6 +13,7 @@ use crate::environments::MatrixGame;
 use crate::error::{DiscoError, Result};
 use crate::learning::config::{Checked, TrainConfig};
 use crate::learning::dqn::{Regime, ReplaySampler};
+use crate::learning::saved::{check_tag, TaskKind, SAVED_FORMAT};
 use crate::learning::task::{Evaluation, Protocol, Task, TrainWindow, Trainer};
 use crate::networks::{fit, InputSpec, Net, NetCache, NetSpec, Obs, ObsRef};
 
@@ -719,8 +720,11 @@ impl MatrixTrainer {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SavedMatrixRun {
-    /// Format version (1).
+    /// Format version ([`SAVED_FORMAT`]; 1 from before the tag).
     pub format: u32,
+    /// The task tag, `matrix` (none in format 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub task: Option<TaskKind>,
     /// The environment and channel.
     pub setup: MatrixSetup,
     /// The trainer's configuration.
@@ -741,7 +745,8 @@ impl MatrixTrainer {
     /// The run's saved form.
     pub fn to_saved(&self) -> SavedMatrixRun {
         SavedMatrixRun {
-            format: 1,
+            format: SAVED_FORMAT,
+            task: Some(TaskKind::Matrix),
             setup: self.setup.clone(),
             train: (*self.cfg).clone(),
             unit: self.unit.kind(),
@@ -754,13 +759,8 @@ impl MatrixTrainer {
 
     /// Rebuilds a trained run, checking that the networks fit the setup.
     pub fn from_saved(saved: SavedMatrixRun) -> Result<Self> {
-        if saved.format != 1 {
-            return Err(DiscoError::invalid(
-                "format",
-                saved.format,
-                "this version reads format 1",
-            ));
-        }
+        check_tag(saved.format, saved.task, TaskKind::Matrix)
+            .map_err(|why| DiscoError::invalid("format", saved.format, why))?;
         let mut t = MatrixTrainer::new(saved.setup, saved.train.checked()?, saved.unit, saved.seed)?;
         let cnet = Net::from_saved(saved.cnet)?;
         let anet = Net::from_saved(saved.anet)?;

@@ -30,6 +30,7 @@ use crate::environments::{Integration, SpeakerListener, EPISODE_STEPS, LISTENER_
 use crate::error::{DiscoError, Result};
 use crate::learning::config::{Checked, TrainConfig};
 use crate::learning::dqn::{bootstrap_value, Regime, ReplaySampler, TargetSchedule, TargetUpdate};
+use crate::learning::saved::{check_tag, TaskKind, SAVED_FORMAT};
 use crate::learning::task::{Evaluation, Protocol, Scene, Task, TrainWindow, Trainer};
 use crate::networks::{InputSpec, Net, NetCache, NetSpec, Obs, ObsRef};
 use crate::rng::{derive_seed, rng_from_seed, Rng};
@@ -513,8 +514,11 @@ impl SlTrainer {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SavedSlRun {
-    /// Format version (1).
+    /// Format version ([`SAVED_FORMAT`]; 1 from before the tag).
     pub format: u32,
+    /// The task tag, `speaker_listener` (none in format 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub task: Option<TaskKind>,
     /// Message size, channel, integration order.
     pub setup: SlSetup,
     /// The trainer's configuration.
@@ -545,12 +549,7 @@ impl SlTrainer {
             why,
         };
         let saved: SavedSlRun = crate::learning::task::read_saved(path, "speaker-listener")?;
-        if saved.format != 1 {
-            return Err(malformed(format!(
-                "format {}; this version reads format 1",
-                saved.format
-            )));
-        }
+        check_tag(saved.format, saved.task, TaskKind::SpeakerListener).map_err(malformed)?;
         let train = saved.train.checked().map_err(|e| malformed(e.to_string()))?;
         let mut t = SlTrainer::new(saved.setup, train, saved.unit, saved.seed).map_err(|e| malformed(e.to_string()))?;
         let speaker = Net::from_saved(saved.speaker).map_err(|e| malformed(e.to_string()))?;
@@ -617,7 +616,8 @@ impl Trainer for SlTrainer {
         crate::io::write_json(
             path,
             &SavedSlRun {
-                format: 1,
+                format: SAVED_FORMAT,
+                task: Some(TaskKind::SpeakerListener),
                 setup: self.setup.clone(),
                 train: (*self.cfg).clone(),
                 unit: self.unit.kind(),

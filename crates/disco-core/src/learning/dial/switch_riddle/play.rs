@@ -2,6 +2,7 @@
 //! saved runs, and the [`Trainer`] and [`Task`] implementations.
 
 use super::*;
+use crate::learning::saved::{check_tag, TaskKind, SAVED_FORMAT};
 
 /// What greedy play over some episodes measured.
 #[derive(Debug, Clone)]
@@ -181,8 +182,11 @@ impl SwitchTrainer {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SavedSwitchRun {
-    /// Format version (1).
+    /// Format version ([`SAVED_FORMAT`]; 1 from before the tag).
     pub format: u32,
+    /// The task tag, `switch_riddle` (none in format 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub task: Option<TaskKind>,
     /// The riddle (prisoners, message width, channel).
     pub switch_riddle: SwitchSetup,
     /// The trainer's configuration.
@@ -208,12 +212,7 @@ impl SwitchTrainer {
             why,
         };
         let saved: SavedSwitchRun = crate::learning::task::read_saved(path, "Switch Riddle")?;
-        if saved.format != 1 {
-            return Err(malformed(format!(
-                "format {}; this version reads format 1",
-                saved.format
-            )));
-        }
+        check_tag(saved.format, saved.task, TaskKind::SwitchRiddle).map_err(malformed)?;
         let train = saved.train.checked().map_err(|e| malformed(e.to_string()))?;
         let mut t = SwitchTrainer::new(saved.switch_riddle, train, saved.unit, saved.seed)
             .map_err(|e| malformed(e.to_string()))?;
@@ -277,7 +276,8 @@ impl Trainer for SwitchTrainer {
         crate::io::write_json(
             path,
             &SavedSwitchRun {
-                format: 1,
+                format: SAVED_FORMAT,
+                task: Some(TaskKind::SwitchRiddle),
                 switch_riddle: self.setup.clone(),
                 train: (*self.cfg).clone(),
                 unit: self.unit.kind(),
