@@ -288,7 +288,7 @@ fn bench(e: Experiment, regime: Regime, dueling: Option<usize>, dial: Option<&[f
     speeds
 }
 
-/// The Switch Riddle's training step at the spec's sizes (batch 32, hidden
+/// The Switch Riddle's training step at DIAL's sizes (batch 32, hidden
 /// 128, two GRU layers), one thread: episodes per second, and the FLOPs of
 /// the days actually played (a batch stops once all its episodes ended)
 /// against the core's peak. Trained past the start first, so episodes last

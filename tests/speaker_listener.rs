@@ -150,7 +150,7 @@ fn head_for(s: &SpeakerListenerState, target: [f64; 2]) -> usize {
     }
 }
 
-/// Scale from the spec (reference environment): greedy about -12, centroid about -29,
+/// Scale of the reference environment (PettingZoo's MPE): greedy about -12, centroid about -29,
 /// standing still about -67.
 #[test]
 fn heading_for_the_goal_beats_parking_at_the_centroid() {

@@ -4,7 +4,7 @@
 //! n prisoners, one of them in the room each day for 4n - 6 days; the one in
 //! the room sends one bit to tomorrow's, and may Tell that everyone has been
 //! in (+1 if true, -1 if not). Recurrent agents share one network (two GRU
-//! layers of 128), trained with DIAL's settings (spec section 4.1: RMSProp
+//! layers of 128), trained with DIAL's settings (its paper's: RMSProp
 //! 5e-4, epsilon 0.05, gamma 1, components clipped at 10, the target copied
 //! every 100 iterations of 32 episodes). Returns are normalised by the oracle.
 //!
@@ -48,7 +48,7 @@ struct Args {
     /// Prisoners: 3 (6 days, 5k iterations) or 4 (10 days, 40k iterations, tables named switch_riddle_4)
     #[arg(long, default_value_t = 3)]
     agents: usize,
-    /// Bits per message: the switch is one bit (spec 1.4), so any other value is an error [default: 1]
+    /// Bits per message: the switch is one bit, so any other value is an error [default: 1]
     #[arg(long)]
     bits: Option<usize>,
 }

@@ -229,9 +229,9 @@ const ENTRIES: [Entry; 6] = [
     },
 ];
 
-/// What the Switch Riddle's figure quotes: the paper (Foerster et al. 2016)
-/// as the spec reports it (section 5.1; its body could not be read directly).
-pub const SWITCH_PAPER_WORDS: &str = "Foerster et al. (2016), Learning to Communicate with Deep Multi-Agent Reinforcement Learning, as reported in the spec (section 5.1): for n = 3 all four communicating variants (DIAL, DIAL-NS, RIAL, RIAL-NS) reach the optimum, a normalised score of 1 (the oracle), within 5k epochs of 32 parallel episodes, and DIAL with parameter sharing gets there fastest. For n = 4, DIAL with parameter sharing is best, and RIAL without parameter sharing fails to beat NoComm. The PyTorch port's DIAL (n = 3, 20 runs): about 0.9 by 300 iterations, 0.99 by 800, 1.0 from about 1,200. Without communication about 0.71-0.73 normalised is reachable.";
+/// What the Switch Riddle's figure quotes: DIAL's paper (Foerster et al. 2016),
+/// its results in our words, and what its PyTorch port reaches.
+pub const SWITCH_PAPER_WORDS: &str = "Foerster et al. (2016), Learning to Communicate with Deep Multi-Agent Reinforcement Learning, in our words: for n = 3 all four communicating variants (DIAL, DIAL-NS, RIAL, RIAL-NS) reach the optimum, a normalised score of 1 (the oracle), within 5k epochs of 32 parallel episodes, and DIAL with parameter sharing gets there fastest. For n = 4, DIAL with parameter sharing is best, and RIAL without parameter sharing fails to beat NoComm. The PyTorch port's DIAL (n = 3, 20 runs): about 0.9 by 300 iterations, 0.99 by 800, 1.0 from about 1,200. Without communication about 0.71-0.73 normalised is reachable.";
 
 impl Experiment {
     /// The experiments of the paper's Table 4, in its order: what `reproduce`

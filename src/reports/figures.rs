@@ -571,7 +571,7 @@ pub fn switch_protocols(
         fig.title,
         fig.protocol_episodes,
         if paper.is_some() {
-            "Agreement is with the paper's n = 3 protocol (spec 5.4), weighted by how often each situation occurs, under the better reading of the bit (\"inverted\": the run's 1 means the paper's 0)."
+            "Agreement is with the paper's n = 3 protocol, weighted by how often each situation occurs, under the better reading of the bit (\"inverted\": the run's 1 means the paper's 0)."
         } else {
             "The paper gives a protocol for n = 3 only, so there is nothing to agree with here."
         }

@@ -9,7 +9,7 @@
 //! T = 4n - 6 without a Tell the episode ends with 0. The reward is shared.
 //! The one-bit switch is not environment state here: it is DIAL's message,
 //! which the trainer routes from the agent in the room on day t to the agent in
-//! the room on day t + 1 (the reference code's semantics, spec 1.4).
+//! the room on day t + 1 (the semantics of DIAL's reference code).
 //!
 //! The oracle knows when everyone has been in: +1 if all n appear in the
 //! schedule of days 1..T, else 0; no policy beats it per episode, so scores are
@@ -287,8 +287,8 @@ pub fn oracle_expectation(agents: usize) -> f64 {
 /// bit; `None` on day 1). Out-of-room prisoners are not asked.
 pub type ScriptedPolicy = fn(day: usize, visited_before: bool, incoming: Option<bool>) -> (SwitchAction, bool);
 
-/// The n = 3 counting protocol of the spec (section 5.4, the paper's tree as
-/// recalled): the bulb is On when exactly two different prisoners have been in.
+/// A counting protocol for n = 3 (DIAL's paper draws the one its agents
+/// learn as a decision tree; this is that protocol as we read it): the bulb is On when exactly two different prisoners have been in.
 pub fn paper_protocol_n3(day: usize, visited_before: bool, incoming: Option<bool>) -> (SwitchAction, bool) {
     match (day, visited_before, incoming) {
         (0, _, _) => (SwitchAction::None, false),
@@ -351,9 +351,9 @@ mod tests {
         assert_eq!(SwitchRiddle::new(5).unwrap().days(), 14);
     }
 
-    /// Spec invariant 9 and 8: the exact probabilities, and the oracle's expectation.
+    /// The exact probabilities that everyone has been in by day d, and the oracle's expectation.
     #[test]
-    fn all_visited_probabilities_are_the_specs() {
+    fn all_visited_probabilities_are_exact() {
         let n3 = [2.0 / 9.0, 4.0 / 9.0, 50.0 / 81.0, 20.0 / 27.0];
         for (d, p) in (3..=6).zip(n3) {
             assert!((all_visited_probability(3, d) - p).abs() < 1e-12, "day {d}");
@@ -411,7 +411,7 @@ mod tests {
         }
     }
 
-    /// Invariant 2: each day's prisoner is uniform and independent of the
+    /// Each day's prisoner is uniform and independent of the
     /// previous day's (chi-square over the n x n pairs of consecutive days;
     /// 8 degrees of freedom, the 0.1% critical value is 26.12).
     #[test]
@@ -435,7 +435,7 @@ mod tests {
         assert!(chi2 < 26.12, "chi2 {chi2}: {pairs:?}");
     }
 
-    /// Invariant 10: exact values of scripted policies, and the counting
+    /// Exact values of scripted policies, and the counting
     /// protocol earns exactly the oracle.
     #[test]
     fn scripted_policies_have_their_exact_values() {

@@ -236,7 +236,7 @@ impl TrainConfig {
 
     /// Sets the regime and the values it brings (the module doc of
     /// [`crate::learning::dqn`]). `dial` restores our defaults; `rllib` takes RLlib
-    /// 1.x's DQN defaults (spec, "Where the paper is silent"): Adam lr 5e-4
+    /// 1.x's DQN defaults (where the paper is silent): Adam lr 5e-4
     /// (eps 1e-8, as ours), gradient clip 40, train batch 32, epsilon 1.0 ->
     /// 0.02 over 10,000 timesteps, a 50,000-transition prioritized buffer
     /// (alpha 0.6, beta 0.4) learning after 1,000 timesteps, double Q, a

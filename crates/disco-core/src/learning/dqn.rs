@@ -7,7 +7,7 @@
 //! default: on the Matrix games one iteration is a fresh batch of episodes and
 //! one gradient step, on the speaker-listener one environment step and one
 //! update from a uniform replay buffer. `rllib` is RLlib 1.x's DQN as the paper
-//! ran it (its defaults of the time, spec "Where the paper is silent"): every
+//! ran it (its defaults of the time, where the paper is silent): every
 //! task learns from a prioritized replay buffer, one update of `batch`
 //! replayed transitions per `rollout_fragment` sampled environment timesteps,
 //! `timesteps_per_iteration` timesteps per iteration, double Q, a dueling head,

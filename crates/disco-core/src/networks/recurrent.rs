@@ -1,6 +1,6 @@
 //! Recurrent networks: a GRU layer with an explicit cache and a hand-written
 //! backward, a batch norm of one feature over groups of rows, and DIAL's
-//! recurrent Q-network for the Switch Riddle (spec section 3), all in the
+//! recurrent Q-network for the Switch Riddle (as DIAL's paper and code lay it out), all in the
 //! flat-parameter style of the rest of [`crate::networks`].
 //!
 //! [`RecurrentNet`] is one network shared by every agent and every day, the

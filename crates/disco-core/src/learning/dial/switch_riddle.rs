@@ -5,7 +5,7 @@
 //! DIAL's paper and its authors' code, which is the reference where the
 //! accounts of it differ).
 //!
-//! One iteration (spec 4.2) plays `batch` episodes in parallel. Every day every
+//! One iteration (as DIAL trains) plays `batch` episodes in parallel. Every day every
 //! agent's row goes through the online network (rows are agent x episode, so
 //! one product serves all agents); the agent in the room acts epsilon-greedily
 //! over {None, Tell} and everyone else does None; the room agent's message
@@ -33,7 +33,7 @@
 //!   the gradient is the exact gradient of that loss, including what the batch
 //!   norm couples across episodes.
 //!
-//! A "return" of this task is always normalised by the oracle (spec 2): the
+//! A "return" of this task is always normalised by the oracle: the
 //! batch's mean reward over the oracle's mean reward on the same episodes.
 
 use ndarray::{Array2, ArrayView2};
@@ -75,7 +75,7 @@ const SHOWN_EPISODES: usize = 4;
 pub struct SwitchSetup {
     /// Prisoners n (the paper: 3 and 4).
     pub agents: usize,
-    /// Bits per message: the switch is one bit, and the spec fixes it.
+    /// Bits per message: the switch is one bit, so it is 1.
     pub bits: usize,
     /// The channel.
     pub channel: Channel,
@@ -89,7 +89,7 @@ impl SwitchSetup {
             return Err(DiscoError::invalid(
                 "bits",
                 self.bits,
-                "the Switch Riddle's switch is one bit (spec section 1.4): the message width must be 1",
+                "the Switch Riddle's switch is one bit: the message width must be 1",
             ));
         }
         self.channel.check(self.bits)
@@ -281,7 +281,7 @@ impl std::fmt::Debug for SwitchTrainer {
     }
 }
 
-/// Normalised score of summed rewards against summed oracle rewards (spec 2):
+/// Normalised score of summed rewards against summed oracle rewards:
 /// their ratio, 1 if both are equal (both 0 included), 0 if the oracle's is 0.
 pub fn normalised(reward: f64, oracle: f64) -> f64 {
     if reward == oracle {

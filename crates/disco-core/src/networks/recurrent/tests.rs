@@ -113,9 +113,9 @@ fn message_norm_matches_finite_differences_per_group() {
     }
 }
 
-/// The spec's parameter count (invariant 12): DIAL's shapes with H = 128.
+/// The parameter count of DIAL's network: its shapes with H = 128.
 #[test]
-fn dials_switch_network_has_the_specs_parameter_count() {
+fn dials_switch_network_has_its_parameter_count() {
     for (agents, count) in [(3, 216_453), (4, 216_581)] {
         let spec = RecurrentSpec {
             observations: 2,

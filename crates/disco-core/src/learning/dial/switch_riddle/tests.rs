@@ -44,7 +44,7 @@ fn exploring(batch: usize, hidden: usize, unit: UnitKind, seed: u64) -> SwitchTr
     t
 }
 
-/// Spec invariant 11 and the test: the gradient reaching the first
+/// The gradient reaching the first
 /// day's message (through the next day's room agent, the batch norm, both
 /// GRUs and every later day) matches a finite difference of the whole batch's
 /// loss, for the differentiable units; a nudge to the logit of an agent
@@ -268,12 +268,12 @@ fn bad_setups_and_configs_are_clear_errors() {
     assert!(setup(3).check_config(&c).unwrap_err().to_string().contains("dueling"));
 }
 
-/// DIAL with DRU learns the riddle for n = 3 with the spec's network and
+/// DIAL with DRU learns the riddle for n = 3 with DIAL's network and
 /// settings: within 300 iterations of 32 episodes (6% of the paper's budget),
-/// the greedy team beats the best no-communication policy found (0.722
-/// normalised, spec 5.2) by 0.06 on 2,000 episodes (a score's standard error
-/// there is below 0.02). Seeds 1-4 all pass (checked when written); at width
-/// 64 three of them do not, so the test keeps the spec's width.
+/// the greedy team beats the best no-communication policy reported for the
+/// PyTorch port (0.722 normalised) by 0.06 on 2,000 episodes (a score's
+/// standard error there is below 0.02). Seeds 1-4 all pass (checked when written); at width
+/// 64 three of them do not, so the test keeps DIAL's width (128).
 #[test]
 fn dru_learns_to_beat_every_silent_policy() {
     let mut t = SwitchTrainer::new(setup(3), cfg(32, 128), UnitKind::Dru, 1).unwrap();

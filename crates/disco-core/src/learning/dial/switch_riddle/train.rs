@@ -41,7 +41,7 @@ impl TargetPlay {
 }
 
 impl SwitchTrainer {
-    /// Plays one training batch (spec 4.2, steps 1-2) and keeps what the loss needs.
+    /// Plays one training batch (DIAL's training steps 1-2) and keeps what the loss needs.
     pub(super) fn rollout(&mut self, rng: &mut Rng, nudge: Option<Nudge>) -> Result<Rollout> {
         let (n, bs, days) = (self.setup.agents, self.cfg.batch, self.setup.days());
         let (rows, spec) = (n * bs, *self.online.spec());
@@ -168,7 +168,7 @@ impl SwitchTrainer {
     }
 
     /// The TD loss of every live (agent, day) of a rollout, scaled by
-    /// 1 / (n x batch), and its gradient into `self.grad` (spec 4.2, steps
+    /// 1 / (n x batch), and its gradient into `self.grad` (DIAL's training steps
     /// 3-5 without the clip), from the last day to the first. Keeps each day's
     /// dL/d(room logit) in `self.d_logits`.
     pub(super) fn backward(&mut self, roll: &Rollout) -> f64 {
