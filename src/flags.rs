@@ -11,7 +11,7 @@ use crate::error::{DiscoError, Result};
 use crate::learning::config::TrainConfig;
 use crate::learning::dial::MatrixSetup;
 // The hyperparameters' types, as their declaration names them.
-use crate::learning::dqn::{LossKind, Regime};
+use crate::learning::dqn::{LossKind, Regime, ReinforceBaseline};
 use crate::networks::{ClipMode, OptimizerKind};
 
 /// A flag that takes one of `names` (its `--help` lists them): a unit
@@ -288,6 +288,10 @@ mod tests {
             "--grad-probe-episodes=3",
             "--grad-draws=41",
             "--clip=value",
+            "--reinforce-baseline=none",
+            "--reinforce-baseline-rate=0.25",
+            "--entropy-coef=0.125",
+            "--reinforce-sample-eval=true",
         ]);
         let mut c = TrainConfig::default();
         cli.train.apply(&mut c);
@@ -325,6 +329,10 @@ mod tests {
             metric_contexts: 29,
             grad_probe_episodes: 3,
             grad_draws: 41,
+            reinforce_baseline: ReinforceBaseline::None,
+            reinforce_baseline_rate: 0.25,
+            entropy_coef: 0.125,
+            reinforce_sample_eval: true,
         };
         assert_eq!(c, want);
     }

@@ -153,11 +153,26 @@ pub fn lookup(path: &Path, key: &RunKey) -> Result<Lookup> {
             rec.format
         )));
     }
-    if &rec.key == key {
+    let on_disk = with_current_hyperparameters(&rec.key);
+    if &on_disk == key {
         Ok(Lookup::Found(Box::new(rec)))
     } else {
-        Ok(Lookup::Incompatible(key_difference(&rec.key, key)))
+        Ok(Lookup::Incompatible(key_difference(&on_disk, key)))
     }
+}
+
+/// A key as this build writes it: a record written before a hyperparameter
+/// existed trained at that hyperparameter's default, so the key's `train`
+/// gets the defaults of the fields it lacks (a key whose `train` is not a
+/// config is left as it is, and differs).
+pub fn with_current_hyperparameters(key: &RunKey) -> RunKey {
+    let mut key = key.clone();
+    if let Some(train) = key.get_mut("train") {
+        if let Ok(cfg) = serde_json::from_value::<crate::learning::config::TrainConfig>(train.clone()) {
+            *train = serde_json::to_value(cfg).expect("a config serialises");
+        }
+    }
+    key
 }
 
 /// The fields in which two keys differ, as `field: on disk X, now Y`.
@@ -271,6 +286,7 @@ impl std::fmt::Display for Shard {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::learning::config::TrainConfig;
 
     #[test]
     fn shards_parse_and_partition_the_jobs() {
@@ -288,6 +304,17 @@ mod tests {
             let e = bad.parse::<Shard>().unwrap_err().to_string();
             assert!(e.contains("shard"), "{bad}: {e}");
         }
+    }
+
+    #[test]
+    fn a_key_from_before_a_hyperparameter_existed_still_matches() {
+        let now = serde_json::json!({"unit": "ste", "train": TrainConfig::default()});
+        let mut old = now.clone();
+        old["train"].as_object_mut().unwrap().remove("entropy_coef");
+        assert_ne!(old, now);
+        assert_eq!(with_current_hyperparameters(&old), now);
+        old["train"]["lr"] = 0.5.into();
+        assert_ne!(with_current_hyperparameters(&old), now);
     }
 
     #[test]

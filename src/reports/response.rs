@@ -212,6 +212,7 @@ pub fn run_figure(fig: &ResponseFigure, args: &ResponseArgs) -> Result<Vec<Histo
     let params = UnitParams {
         sigma: args.sigma,
         tau: args.tau,
+        ..UnitParams::default()
     };
     params.check()?;
     let hists = histograms(fig.unit, params, args.draws, args.seed)?;

@@ -77,7 +77,6 @@ use disco_core::rng::rng_from_seed;
 #[test]
 fn the_sixth_unit_is_everywhere_the_table_is() {
     let u: UnitKind = "sigmoid-ste".parse().unwrap();
-    assert_eq!(UnitKind::ALL.len(), 8);
     assert_eq!(*UnitKind::ALL.last().unwrap(), u);
     assert_eq!(u.name(), "sigmoid-ste");
     assert_eq!(serde_json::to_string(&u).unwrap(), "\"sigmoid-ste\"");

@@ -183,7 +183,12 @@ pub fn paper_evidence(seeds: usize) -> Evidence {
             ev.cells.insert((e.entry().name.into(), u.name().into()), cell);
         }
     }
-    ev.responses = super::unit_responses(UnitParams { sigma: 2.0, tau: 1.0 }).expect("the four units build");
+    ev.responses = super::unit_responses(UnitParams {
+        sigma: 2.0,
+        tau: 1.0,
+        ..UnitParams::default()
+    })
+    .expect("the four units build");
     ev.response_draws = RESPONSE_DRAWS;
     ev
 }
@@ -286,7 +291,16 @@ pub fn random_policy_evidence(seeds: usize, seed: u64) -> Evidence {
 /// every unit's responses by the no-comm unit's.
 pub fn no_comm_control(ev: &Evidence) -> Result<Evidence> {
     let mut out = ev.with_units_as(&UnitKind::PAPER, UnitKind::NoComm);
-    let no_comm = histograms(UnitKind::NoComm, UnitParams { sigma: 2.0, tau: 1.0 }, RESPONSE_DRAWS, 0)?;
+    let no_comm = histograms(
+        UnitKind::NoComm,
+        UnitParams {
+            sigma: 2.0,
+            tau: 1.0,
+            ..UnitParams::default()
+        },
+        RESPONSE_DRAWS,
+        0,
+    )?;
     out.responses = [UnitKind::Dru, UnitKind::Gs, UnitKind::StDru, UnitKind::StGs]
         .into_iter()
         .map(|u| (u, no_comm.clone()))

@@ -26,7 +26,7 @@ use ndarray::{Array2, ArrayView2};
 
 use crate::communication::channel::Channel;
 pub use crate::communication::units::BitLaw;
-use crate::communication::units::DiscretizationUnit;
+use crate::communication::units::{DiscretizationUnit, Estimator};
 use crate::rng::Rng;
 
 /// dJ/dx for one sender: `x` its logits (bits, most significant first, as
@@ -95,29 +95,52 @@ pub fn exact_from_losses(law: BitLaw, channel: &Channel, x: &[f32], losses: &[f6
     Some(exact_gradient(law, x, &total))
 }
 
+/// What the receivers make of the copies they heard, for a gradient
+/// estimate: dL/d(received) (a pathwise unit's) and the loss at each copy
+/// (the score-function unit's), one row each.
+#[derive(Debug, Clone)]
+pub struct Heard {
+    /// dL/d(received), rows as the copies.
+    pub d: Array2<f32>,
+    /// The loss at each copy.
+    pub loss: Vec<f64>,
+}
+
 /// `draws` estimates of each sender's dJ/dx as training makes them: the
 /// unit's training forward of each row of `x` (senders x bits; fresh noise
 /// per draw), each message sent to `copies` receivers through a channel
-/// draw per copy, `d_heard` mapping the received copies to dL/d(received),
-/// then back through the channel and the unit. Rows, of the result and of
-/// what `d_heard` gets within each copy's block: sender-major, then draw;
-/// the copies' blocks follow one another.
+/// draw per copy, `heard` mapping the received copies to the receivers'
+/// [`Heard`]. A pathwise unit goes back through the channel and the unit; the
+/// score-function unit weights its score by the summed loss of the sender's
+/// copies less `baseline` (the entropy bonus, a known term of the update
+/// rather than of the estimate, is left out). Rows, of the result and of
+/// what `heard` gets within each copy's block: sender-major, then draw; the
+/// copies' blocks follow one another.
 pub fn estimated_gradients(
     unit: &DiscretizationUnit,
     channel: &Channel,
     x: ArrayView2<f32>,
     (draws, copies): (usize, usize),
-    rng: &mut Rng,
-    d_heard: impl FnOnce(ArrayView2<f32>) -> Array2<f32>,
+    (rng, baseline): (&mut Rng, f64),
+    heard: impl FnOnce(ArrayView2<f32>) -> Heard,
 ) -> Array2<f32> {
     let (senders, bits) = x.dim();
     let rows = senders * draws;
     let logits = Array2::from_shape_fn((rows, bits), |(r, b)| x[[r / draws, b]]);
     let (m, unit_cache) = unit.forward_train(logits.view(), rng);
     let sent = ndarray::concatenate(ndarray::Axis(0), &vec![m.view(); copies]).expect("equal widths");
-    let (heard, channel_cache) = channel.forward(sent.view(), bits, rng);
-    let d = d_heard(heard.view());
-    let d_sent = channel.backward(&channel_cache, d.view());
+    let (received, channel_cache) = channel.forward(sent.view(), bits, rng);
+    let h = heard(received.view());
+    if unit.discretizer().estimator() == Estimator::ScoreFunction {
+        assert_eq!(h.loss.len(), rows * copies, "one loss per heard copy");
+        let mut g = unit_cache.dm_dx;
+        for (r, mut row) in g.rows_mut().into_iter().enumerate() {
+            let loss: f64 = (0..copies).map(|c| h.loss[c * rows + r]).sum();
+            row *= (loss - baseline) as f32;
+        }
+        return g;
+    }
+    let d_sent = channel.backward(&channel_cache, h.d.view());
     let mut d_m = Array2::zeros((rows, bits));
     for c in 0..copies {
         d_m += &d_sent.slice(ndarray::s![c * rows..(c + 1) * rows, ..]);

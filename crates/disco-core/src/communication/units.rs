@@ -157,11 +157,18 @@ pub struct UnitParams {
     pub sigma: f32,
     /// Temperature of the Gumbel-Softmax (GS, ST-GS).
     pub tau: f32,
+    /// The score-function unit samples its message in evaluation too (by
+    /// default it sends the most likely one).
+    pub sample_eval: bool,
 }
 
 impl Default for UnitParams {
     fn default() -> Self {
-        Self { sigma: 2.0, tau: 1.0 }
+        Self {
+            sigma: 2.0,
+            tau: 1.0,
+            sample_eval: false,
+        }
     }
 }
 
@@ -205,6 +212,12 @@ pub trait Discretizer: Send + Sync + std::fmt::Debug {
     /// objective the exact-gradient diagnostics judge it against (`None`
     /// when its messages are not bits: the continuous baseline).
     fn hard_law(&self, params: UnitParams) -> Option<BitLaw>;
+    /// How the sender's gradient is estimated: through the message (the
+    /// default) or by the score function, the derivative slot of
+    /// [`Discretizer::train`] then holding d/dx log p(m | x).
+    fn estimator(&self) -> Estimator {
+        Estimator::Pathwise
+    }
     /// The random part of one noise draw, taken from the generator in order;
     /// [`Discretizer::shape_noise`] of it is [`Discretizer::draw_noise`]. The
     /// default is the whole draw. Splitting the two lets a batch take its raw
@@ -497,6 +510,66 @@ impl Discretizer for StGs {
     }
 }
 
+/// How a unit's sender gradient is made.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Estimator {
+    /// Through the message: dL/dx = dL/dm dm/dx, dm/dx the unit's
+    /// (surrogate) derivative; the receivers' gradient crosses the channel.
+    Pathwise,
+    /// The score function (REINFORCE): dL/dx = (L(m) - b) d/dx log p(m | x),
+    /// L the loss of the sender's receivers at the message it sent and b a
+    /// baseline; no gradient crosses the channel, only the loss's value.
+    ScoreFunction,
+}
+
+/// The score-function (REINFORCE) estimator of the hard bit's objective, as
+/// a unit: in training m ~ Bernoulli(sigmoid(x)) (a logistic draw
+/// thresholded, the Gumbel-max sample of ST-GS), and backward the score
+/// d/dx log p(m | x) = m - sigmoid(x), which the trainer scales by the
+/// receivers' loss less a baseline ([`Estimator::ScoreFunction`]).
+/// Evaluation sends the most likely message, H(x), or a sample with
+/// [`UnitParams::sample_eval`].
+#[derive(Debug, Clone, Copy)]
+pub struct Reinforce {
+    /// Sample in evaluation too.
+    pub sample_eval: bool,
+}
+
+impl Discretizer for Reinforce {
+    fn draw_noise(&self, rng: &mut Rng) -> f32 {
+        gumbel_difference(rng)
+    }
+    fn draw_raw(&self, rng: &mut Rng) -> f32 {
+        uniform_open(rng)
+    }
+    #[inline(always)]
+    fn shape_noise(&self, u: f32) -> f32 {
+        logistic_from_uniform(u)
+    }
+    #[inline(always)]
+    fn train(&self, x: f32, noise: f32) -> (f32, f32) {
+        let m = gumbel_max(x, noise);
+        (m, m - sigmoid(x))
+    }
+    /// log p(m | x) at the sample the noise gives: m x - ln(1 + e^x).
+    fn soft(&self, x: f32, noise: f32) -> f32 {
+        gumbel_max(x, noise) * x - (x.max(0.0) + (-x.abs()).exp().ln_1p())
+    }
+    fn eval(&self, x: f32, rng: &mut Rng) -> f32 {
+        if self.sample_eval {
+            gumbel_max(x, gumbel_difference(rng))
+        } else {
+            heaviside(x)
+        }
+    }
+    fn hard_law(&self, _params: UnitParams) -> Option<BitLaw> {
+        Some(BitLaw::Logistic)
+    }
+    fn estimator(&self) -> Estimator {
+        Estimator::ScoreFunction
+    }
+}
+
 /// The units by name, as on every command line (`dru ste gs st-dru st-gs`, and the
 /// baselines `no-comm continuous`). Everything said of a unit besides its
 /// arithmetic is its row of [`UNITS`].
@@ -517,6 +590,9 @@ pub enum UnitKind {
     NoComm,
     /// Baseline: continuous messages sigmoid(x), no discretization.
     Continuous,
+    /// The score-function (REINFORCE) estimator: sampled bits, no gradient
+    /// through the channel.
+    Reinforce,
 }
 
 /// One unit's facts: its names, its colour, whether it is a baseline and
@@ -616,6 +692,20 @@ pub const UNITS: &[UnitFacts] = &[
         baseline: true,
         cuts_channel: false,
         build: |_| Box::new(Continuous),
+    },
+    UnitFacts {
+        kind: UnitKind::Reinforce,
+        name: "reinforce",
+        label: "REINFORCE",
+        color: [23, 190, 207],
+        color_name: "cyan",
+        baseline: false,
+        cuts_channel: false,
+        build: |p| {
+            Box::new(Reinforce {
+                sample_eval: p.sample_eval,
+            })
+        },
     },
 ];
 
@@ -755,6 +845,12 @@ pub struct DiscretizationUnit {
 }
 
 impl DiscretizationUnit {
+    /// A unit of `kind` with another arithmetic (tests that plant a wrong one).
+    #[cfg(test)]
+    pub(crate) fn with_discretizer(kind: UnitKind, inner: Box<dyn Discretizer>) -> Self {
+        Self { kind, inner }
+    }
+
     /// Which unit this is.
     pub fn kind(&self) -> UnitKind {
         self.kind
@@ -775,7 +871,7 @@ impl DiscretizationUnit {
     /// use disco_core::rng::rng_from_seed;
     /// use ndarray::array;
     ///
-    /// let unit = UnitKind::StDru.build(UnitParams { sigma: 2.0, tau: 1.0 })?;
+    /// let unit = UnitKind::StDru.build(UnitParams { sigma: 2.0, tau: 1.0, ..UnitParams::default() })?;
     /// let x = array![[3.0_f32, -1.0, 0.5]];
     /// let (m, cache) = unit.forward_train(x.view(), &mut rng_from_seed(1));
     /// assert!(m.iter().all(|&b| b == 0.0 || b == 1.0));
@@ -1126,7 +1222,11 @@ mod tests {
 
     #[test]
     fn backward_matches_finite_differences_at_the_drawn_noise() {
-        let p = UnitParams { sigma: 2.0, tau: 0.7 };
+        let p = UnitParams {
+            sigma: 2.0,
+            tau: 0.7,
+            ..UnitParams::default()
+        };
         for unit in UnitKind::ALL {
             let u = unit.build(p).unwrap();
             let mut rng = rng_from_seed(9);
@@ -1178,7 +1278,14 @@ mod tests {
             (2.0, 0.0),
             (2.0, f32::INFINITY),
         ] {
-            let e = UnitKind::Dru.build(UnitParams { sigma, tau }).unwrap_err().to_string();
+            let e = UnitKind::Dru
+                .build(UnitParams {
+                    sigma,
+                    tau,
+                    ..UnitParams::default()
+                })
+                .unwrap_err()
+                .to_string();
             assert!(e.contains("sigma") || e.contains("tau"), "{e}");
         }
         assert!(UnitKind::from_name("bogus").unwrap_err().to_string().contains("bogus"));

@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::communication::units::UnitParams;
 use crate::error::{DiscoError, Result};
-use crate::learning::dqn::{LossKind, Regime};
+use crate::learning::dqn::{LossKind, Regime, ReinforceBaseline};
 use crate::networks::{ClipMode, OptimizerKind};
 
 /// A value that passed its checks: only [`TrainConfig::checked`] (and the
@@ -161,6 +161,14 @@ macro_rules! with_hyperparameters {
             sigma: f32 = 2.0, "sigma", "2", finite_positive;
             /// Gumbel-Softmax temperature for GS / ST-GS
             tau: f32 = 1.0, "tau", "1", finite_positive;
+            /// The score-function (reinforce) method's baseline b in (L - b) d log p(m | x): mean (a running mean of the senders' losses, updated after each step, so b never depends on the draw it corrects) or none
+            reinforce_baseline: ReinforceBaseline = ReinforceBaseline::Mean, "reinforce-baseline", "mean", any;
+            /// The running mean's rate: b <- b + rate (batch mean - b) after every step (the first step sets b to its batch's mean)
+            reinforce_baseline_rate: f32 = 0.01, "reinforce-baseline-rate", "0.01", unit_interval;
+            /// Entropy bonus of the score-function method: entropy-coef x the entropy of each sent bit is subtracted from its loss (0: none)
+            entropy_coef: f32 = 0.0, "entropy-coef", "0", non_negative;
+            /// The score-function method samples its messages in evaluation too (by default it sends the most likely message, H(x))
+            reinforce_sample_eval: bool = false, "reinforce-sample-eval", "false", any;
             /// Evaluate every this many iterations
             eval_every: usize = 100, "eval-every", "the paper's protocol", positive;
             /// Episodes per evaluation
@@ -297,6 +305,7 @@ impl TrainConfig {
         UnitParams {
             sigma: self.sigma,
             tau: self.tau,
+            sample_eval: self.reinforce_sample_eval,
         }
     }
 

@@ -44,6 +44,18 @@ pub enum LossKind {
 
 crate::named::named!(LossKind, "loss", [Mse => "mse", Huber => "huber"]);
 
+/// The baseline of the score-function (REINFORCE) estimator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ReinforceBaseline {
+    /// No baseline: (L - 0) d log p.
+    None,
+    /// A running mean of the senders' losses.
+    Mean,
+}
+
+crate::named::named!(ReinforceBaseline, "reinforce-baseline", [None => "none", Mean => "mean"]);
+
 impl LossKind {
     /// The loss of one TD error and its derivative with respect to the error.
     pub fn value_and_grad(self, err: f32) -> (f32, f32) {

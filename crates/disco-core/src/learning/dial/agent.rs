@@ -89,6 +89,14 @@ pub struct MessageCache {
     d_logits: Array2<f32>,
 }
 
+impl MessageCache {
+    /// The unit's derivative slot of the last forward: for the
+    /// score-function unit, d/dx log p(m | x) at the messages sent.
+    pub fn score(&self) -> &Array2<f32> {
+        &self.unit.dm_dx
+    }
+}
+
 /// Training-mode message path for messages already laid out as the receivers get
 /// them (rows x slots*bits): unit forward with fresh noise, then the channel.
 /// `route` maps the unit's output (one row per sender) to the receivers' layout.
@@ -135,6 +143,59 @@ pub fn send_backward_in<'c>(
     unroute(cache.d_routed.view(), &mut cache.d_sent);
     unit.backward_into(&cache.unit, cache.d_sent.view(), &mut cache.d_logits);
     &cache.d_logits
+}
+
+/// The score-function method's dL/dlogits, in `cache`'s buffers: each
+/// sender row's score d/dx log p(m | x) (the unit's derivative slot) times
+/// its weight `(L - b) / rows`, plus the entropy bonus's gradient
+/// `entropy_coef sigmoid'(x) x / rows` (minus the entropy's derivative).
+pub fn score_backward_in<'c>(
+    cache: &'c mut MessageCache,
+    logits: ArrayView2<f32>,
+    weights: &[f32],
+    (entropy_coef, scale): (f32, f32),
+) -> &'c Array2<f32> {
+    let (rows, bits) = logits.dim();
+    let out = crate::networks::fit(&mut cache.d_logits, rows, bits);
+    for (r, (mut o, (score, x))) in out
+        .rows_mut()
+        .into_iter()
+        .zip(cache.unit.dm_dx.rows().into_iter().zip(logits.rows()))
+        .enumerate()
+    {
+        for ((o, &sc), &x) in o.iter_mut().zip(score).zip(x) {
+            let s = 1.0 / (1.0 + (-x).exp());
+            *o = weights[r] * sc + entropy_coef * scale * s * (1.0 - s) * x;
+        }
+    }
+    &cache.d_logits
+}
+
+/// The running-mean baseline of the score-function method: `b <- b + rate
+/// (mean - b)` after a step, the first step setting it to its batch's mean.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RunningBaseline {
+    /// The current value (`None` before the first step).
+    pub value: Option<f64>,
+}
+
+impl RunningBaseline {
+    /// The baseline for this step's estimate (0 before the first step, or
+    /// without a baseline).
+    pub fn get(&self, kind: crate::learning::dqn::ReinforceBaseline) -> f64 {
+        match kind {
+            crate::learning::dqn::ReinforceBaseline::None => 0.0,
+            crate::learning::dqn::ReinforceBaseline::Mean => self.value.unwrap_or(0.0),
+        }
+    }
+
+    /// Folds in a step's mean sender loss.
+    pub fn update(&mut self, mean: f64, rate: f32) {
+        self.value = Some(match self.value {
+            None => mean,
+            Some(b) => b + f64::from(rate) * (mean - b),
+        });
+    }
 }
 
 /// The adjoint of [`send_train`]: dL/dlogits from dL/dreceived; `unroute` is the

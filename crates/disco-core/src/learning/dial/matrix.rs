@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::communication::channel::Channel;
 use crate::communication::message::{message_index, MAX_BITS};
 use crate::communication::metrics::CommMetrics;
-use crate::communication::units::{DiscretizationUnit, UnitKind, UnitMode};
+use crate::communication::units::{DiscretizationUnit, Estimator, UnitKind, UnitMode};
 use crate::environments::MatrixGame;
 use crate::error::{DiscoError, Result};
 use crate::learning::config::{Checked, TrainConfig};
@@ -17,7 +17,10 @@ use crate::learning::saved::{check_tag, TaskKind, SAVED_FORMAT};
 use crate::learning::task::{Evaluation, Protocol, Task, TrainWindow, Trainer};
 use crate::networks::{fit, InputSpec, Net, NetCache, NetSpec, Obs, ObsRef};
 
-use super::agent::{amplitude, greedy, send_backward_in, send_train, send_train_in, Learner, MessageCache};
+use super::agent::{
+    amplitude, greedy, score_backward_in, send_backward_in, send_train, send_train_in, Learner, MessageCache,
+    RunningBaseline,
+};
 use crate::rng::{derive_seed, rng_from_seed, Rng};
 
 mod probe;
@@ -132,6 +135,8 @@ pub struct MatrixTrainer {
     replay: Option<EpisodeReplay>,
     /// The training pass's buffers, reused between iterations.
     work: MatrixWork,
+    /// The score-function method's running baseline (unused by the others).
+    pub(crate) baseline: RunningBaseline,
 }
 
 /// What one training pass writes, kept so that an iteration allocates nothing
@@ -145,6 +150,10 @@ struct MatrixWork {
     dq: Array2<f32>,
     actions: Vec<usize>,
     numbers: Vec<usize>,
+    /// Each row's weighted TD loss (the score-function method's L).
+    row_loss: Vec<f32>,
+    /// Each sender row's (L - b) / rows (the score-function method).
+    sender_weights: Vec<f32>,
 }
 
 /// The rllib regime's replay buffer: one slot per sampled episode (a joint
@@ -225,6 +234,8 @@ pub struct IterStats {
 struct Pass {
     stats: IterStats,
     td_abs: Vec<f64>,
+    /// The score-function method's mean sender loss L (its baseline's input).
+    sender_loss: Option<f64>,
 }
 
 /// Builds, for `episodes` episodes of `n` agents, the sending row of each
@@ -306,8 +317,11 @@ fn team_td(
     actions: &[usize],
     weights: Option<&[f32]>,
     q: ArrayView2<f32>,
-    dq: &mut Array2<f32>,
+    (dq, mut row_loss): (&mut Array2<f32>, Option<&mut Vec<f32>>),
 ) -> TeamTd {
+    if let Some(l) = row_loss.as_deref_mut() {
+        l.clear();
+    }
     let rows = numbers.len();
     let mut rewards = vec![0.0f32; n];
     // dL/dQ, nonzero at the actions taken.
@@ -331,6 +345,9 @@ fn team_td(
             let err = q[[r, actions[r]]] - team;
             let (l, g) = kind.value_and_grad(err);
             out.loss += f64::from(w * l);
+            if let Some(losses) = row_loss.as_deref_mut() {
+                losses.push(w * l);
+            }
             dq[[r, actions[r]]] = w * g * scale;
             abs += f64::from(err.abs());
         }
@@ -379,6 +396,7 @@ impl MatrixTrainer {
         Ok(Self {
             replay: (cfg.regime == Regime::Rllib).then(|| EpisodeReplay::new(setup.agents, &cfg)),
             work: MatrixWork::default(),
+            baseline: RunningBaseline::default(),
             recv_src: receive_table(cfg.batch, setup.agents),
             rng: rng_from_seed(derive_seed(seed, &["train"])),
             setup,
@@ -420,8 +438,11 @@ impl MatrixTrainer {
             msg,
             dq,
             actions,
+            row_loss,
+            sender_weights,
             ..
         } = &mut self.work;
+        let score = self.unit.discretizer().estimator() == Estimator::ScoreFunction;
         let x = self.c.net.forward_in(ObsRef::Index(numbers), None, c_cache);
         let amp = amplitude(x);
         let table = &self.recv_src;
@@ -459,17 +480,43 @@ impl MatrixTrainer {
                 Some(weights)
             }
         };
-        let td = team_td(self.cfg.loss, n, numbers, actions, weights, q.view(), dq);
+        let td = team_td(
+            self.cfg.loss,
+            n,
+            numbers,
+            actions,
+            weights,
+            q.view(),
+            (dq, score.then_some(&mut *row_loss)),
+        );
         self.a.zero_grad();
         self.c.zero_grad();
-        let d_received = self
-            .a
-            .net
-            .backward_in(a_cache, dq.view(), &mut self.a.grad, true)
-            .expect("the A-Net has a message input");
-        let dx = send_backward_in(&self.unit, &self.setup.channel, msg, d_received.view(), |d, out| {
-            scatter_received_into(d, table, (slots, rows, bits), out)
-        });
+        let d_received = self.a.net.backward_in(a_cache, dq.view(), &mut self.a.grad, !score);
+        let mut sender_loss = None;
+        let dx = if score {
+            // Each sender's L: the losses of its receivers, the episode's other
+            // agents (none through a cut channel: nobody heard it).
+            let b = self.baseline.get(self.cfg.reinforce_baseline);
+            let heard = self.setup.channel != Channel::Cut;
+            let scale = if heard { 1.0 / rows as f32 } else { 0.0 };
+            sender_weights.clear();
+            let mut total = 0.0f64;
+            for ep in row_loss.chunks_exact(n) {
+                let all: f32 = ep.iter().sum();
+                for &own in ep {
+                    let l = f64::from(all - own);
+                    total += l;
+                    sender_weights.push((l - b) as f32 * scale);
+                }
+            }
+            sender_loss = Some(total / rows as f64);
+            score_backward_in(msg, x.view(), sender_weights, (self.cfg.entropy_coef, scale))
+        } else {
+            let d_received = d_received.expect("the A-Net has a message input");
+            send_backward_in(&self.unit, &self.setup.channel, msg, d_received.view(), |d, out| {
+                scatter_received_into(d, table, (slots, rows, bits), out)
+            })
+        };
         self.c.net.backward_in(c_cache, dx.view(), &mut self.c.grad, false);
 
         Pass {
@@ -479,6 +526,14 @@ impl MatrixTrainer {
                 mean_return: td.total_return / episodes as f64,
             },
             td_abs: td.td_abs,
+            sender_loss,
+        }
+    }
+
+    /// Folds a pass's mean sender loss into the score-function baseline.
+    fn update_baseline(&mut self, pass: &Pass) {
+        if let Some(l) = pass.sender_loss {
+            self.baseline.update(l, self.cfg.reinforce_baseline_rate);
         }
     }
 
@@ -501,7 +556,9 @@ impl MatrixTrainer {
             MatrixGame::sample_into(n, self.setup.numbers, &mut self.rng, ep);
         }
         let eps = self.cfg.epsilon(self.iteration);
-        let stats = self.forward_backward(&numbers, Act::Explore(eps)).stats;
+        let pass = self.forward_backward(&numbers, Act::Explore(eps));
+        self.update_baseline(&pass);
+        let stats = pass.stats;
         self.work.numbers = numbers;
         self.a.step(self.cfg.grad_clip);
         self.c.step(self.cfg.grad_clip);
@@ -544,6 +601,7 @@ impl MatrixTrainer {
                         weights: &weights,
                     },
                 );
+                self.update_baseline(&pass);
                 self.a.step(self.cfg.grad_clip);
                 self.c.step(self.cfg.grad_clip);
                 let replay = self.replay.as_mut().expect("the rllib regime has a replay buffer");

@@ -25,7 +25,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::communication::channel::Channel;
 use crate::communication::metrics::CommMetrics;
-use crate::communication::units::{DiscretizationUnit, UnitKind, UnitMode};
+use crate::communication::units::{DiscretizationUnit, Estimator, UnitKind, UnitMode};
 use crate::environments::{Integration, SpeakerListener, EPISODE_STEPS, LISTENER_ACTIONS, LISTENER_OBS, SPEAKER_OBS};
 use crate::error::{DiscoError, Result};
 use crate::learning::config::{Checked, TrainConfig};
@@ -35,7 +35,10 @@ use crate::learning::task::{Evaluation, Protocol, Scene, Task, TrainWindow, Trai
 use crate::networks::{InputSpec, Net, NetCache, NetSpec, Obs, ObsRef};
 use crate::rng::{derive_seed, rng_from_seed, Rng};
 
-use super::agent::{amplitude, greedy, send_backward_in, send_train, send_train_in, Learner, MessageCache};
+use super::agent::{
+    amplitude, greedy, score_backward_in, send_backward_in, send_train, send_train_in, Learner, MessageCache,
+    RunningBaseline,
+};
 use crate::communication::message::{message_index, MAX_BITS};
 
 mod probe;
@@ -174,6 +177,8 @@ pub struct SlTrainer {
     finished_returns: Vec<f64>,
     /// The update's buffers (both networks' caches, the message path), reused.
     work: (NetCache, NetCache, MessageCache),
+    /// The score-function method's running baseline (unused by the others).
+    baseline: RunningBaseline,
 }
 
 impl std::fmt::Debug for SlTrainer {
@@ -240,6 +245,7 @@ impl SlTrainer {
             episode_return: 0.0,
             finished_returns: Vec::new(),
             work: Default::default(),
+            baseline: RunningBaseline::default(),
         })
     }
 
@@ -334,6 +340,7 @@ impl SlTrainer {
         let mut dq = Array2::zeros(q.raw_dim());
         let mut loss = 0.0f64;
         let mut td_abs = Vec::with_capacity(b);
+        let mut sender_loss = Vec::with_capacity(b);
         for (r, &i) in idx.iter().enumerate() {
             let target_row = q2.row(r);
             let target_row = target_row.as_slice().expect("row-major");
@@ -344,19 +351,39 @@ impl SlTrainer {
             let err = q[[r, a]] - y;
             let (l, g) = self.cfg.loss.value_and_grad(err);
             loss += f64::from(weights[r] * l);
+            sender_loss.push(weights[r] * l);
             dq[[r, a]] = weights[r] * g / b as f32;
             td_abs.push(f64::from(err.abs()));
         }
         self.replay.sampler.update(&idx, &td_abs);
         self.a.zero_grad();
         self.c.zero_grad();
-        let dm = self
-            .a
-            .net
-            .backward_in(a_cache, dq.view(), &mut self.a.grad, true)
-            .expect("the A-Net has a message input");
-        let unroute = |d: ArrayView2<f32>, out: &mut Array2<f32>| *out = d.to_owned();
-        let dx = send_backward_in(&self.unit, &self.setup.channel, msg, dm.view(), unroute);
+        let score = self.unit.discretizer().estimator() == Estimator::ScoreFunction;
+        let dm = self.a.net.backward_in(a_cache, dq.view(), &mut self.a.grad, !score);
+        let dx = if score {
+            // The speaker's L: the listener's loss on the transition that heard it
+            // (none through a cut channel: nobody heard it).
+            let base = self.baseline.get(self.cfg.reinforce_baseline);
+            let heard = self.setup.channel != Channel::Cut;
+            let w: Vec<f32> = sender_loss
+                .iter()
+                .map(|&l| {
+                    if heard {
+                        (f64::from(l) - base) as f32 / b as f32
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
+            let mean = sender_loss.iter().map(|&l| f64::from(l)).sum::<f64>() / b as f64;
+            self.baseline.update(mean, self.cfg.reinforce_baseline_rate);
+            let entropy = if heard { self.cfg.entropy_coef } else { 0.0 };
+            score_backward_in(msg, x.view(), &w, (entropy, 1.0 / b as f32))
+        } else {
+            let dm = dm.expect("the A-Net has a message input");
+            let unroute = |d: ArrayView2<f32>, out: &mut Array2<f32>| *out = d.to_owned();
+            send_backward_in(&self.unit, &self.setup.channel, msg, dm.view(), unroute)
+        };
         self.c.net.backward_in(c_cache, dx.view(), &mut self.c.grad, false);
         (loss / b as f64, amp)
     }

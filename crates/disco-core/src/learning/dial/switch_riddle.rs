@@ -42,7 +42,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::communication::channel::Channel;
 use crate::communication::metrics::CommMetrics;
-use crate::communication::units::{DiscretizationUnit, UnitKind, UnitMode};
+use crate::communication::units::{DiscretizationUnit, Estimator, UnitKind, UnitMode};
 use crate::environments::{SwitchAction, SwitchRiddle};
 use crate::error::{DiscoError, Result};
 use crate::learning::config::{Checked, TrainConfig};
@@ -113,6 +113,13 @@ impl SwitchSetup {
                 "regime",
                 "rllib",
                 "the Switch Riddle trains in DIAL's own regime (fresh batches of whole episodes, no replay): use --regime dial",
+            ));
+        }
+        if cfg.entropy_coef > 0.0 {
+            return Err(DiscoError::invalid(
+                "entropy-coef",
+                cfg.entropy_coef,
+                "the Switch Riddle's score-function method has no entropy bonus yet (use 0)",
             ));
         }
         if cfg.dueling > 0 {
@@ -266,6 +273,8 @@ pub struct SwitchTrainer {
     scratch: RecurrentScratch,
     /// dL/d(logit) of each day's room agents at the last update (tests).
     d_logits: Vec<Vec<f32>>,
+    /// The score-function method's running baseline (unused by the others).
+    baseline: super::agent::RunningBaseline,
     /// Days of training batches played so far (each day: every row through
     /// the online and the target network, and back through the online one).
     days_played: usize,
@@ -320,6 +329,7 @@ impl SwitchTrainer {
             scratch: RecurrentScratch::new(&spec, rows),
             rng: rng_from_seed(derive_seed(seed, &["train"])),
             d_logits: Vec::new(),
+            baseline: Default::default(),
             days_played: 0,
             online,
             setup,

@@ -20,7 +20,7 @@
 
 use super::*;
 use crate::communication::diagnostics::{
-    estimated_gradients, exact_sender_gradient, summarize, BitLaw, GradientDiagnostics,
+    estimated_gradients, exact_sender_gradient, summarize, BitLaw, GradientDiagnostics, Heard,
 };
 
 /// The probe batch's fixed context.
@@ -149,14 +149,17 @@ impl MatrixTrainer {
         let receivers = self.receivers_of(s);
         let x = probe.x.slice(ndarray::s![s..s + 1, ..]);
         let path = (&self.unit, &self.setup.channel);
-        estimated_gradients(path.0, path.1, x, (draws, receivers.len()), rng, |heard| {
+        let baseline = self.baseline.get(self.cfg.reinforce_baseline);
+        estimated_gradients(path.0, path.1, x, (draws, receivers.len()), (rng, baseline), |heard| {
             let (z, slots) = self.with_each_copy(probe, s, heard);
+            let mut loss = vec![0.0f64; heard.nrows()];
             let dz = self.a.net.backward_to_first(z, |q| {
                 let mut dq = Array2::zeros(q.raw_dim());
                 for row in 0..heard.nrows() {
                     let r = receivers[row / draws].0;
                     let err = q[[row, probe.actions[r]]] - probe.targets[r];
-                    dq[[row, probe.actions[r]]] = self.cfg.loss.value_and_grad(err).1;
+                    let (l, g) = self.cfg.loss.value_and_grad(err);
+                    (loss[row], dq[[row, probe.actions[r]]]) = (f64::from(l), g);
                 }
                 dq
             });
@@ -167,7 +170,7 @@ impl MatrixTrainer {
                     .slice_mut(ndarray::s![rows.clone(), ..])
                     .assign(&dz.slice(ndarray::s![rows, ..]).dot(&w_slot.t()));
             }
-            d_heard
+            Heard { d: d_heard, loss }
         })
     }
 
@@ -341,5 +344,71 @@ mod tests {
                 "a team return of 3 agents"
             );
         }
+    }
+
+    /// REINFORCE with the log-probability of the other bit: a deliberately
+    /// wrong score, (1 - m) - sigmoid(x).
+    #[derive(Debug)]
+    struct OtherBit;
+
+    impl crate::communication::units::Discretizer for OtherBit {
+        fn draw_noise(&self, rng: &mut Rng) -> f32 {
+            RIGHT.draw_noise(rng)
+        }
+        fn train(&self, x: f32, noise: f32) -> (f32, f32) {
+            let (m, score) = RIGHT.train(x, noise);
+            (m, score + 1.0 - 2.0 * m)
+        }
+        fn soft(&self, x: f32, noise: f32) -> f32 {
+            RIGHT.soft(x, noise)
+        }
+        fn eval(&self, x: f32, rng: &mut Rng) -> f32 {
+            RIGHT.eval(x, rng)
+        }
+        fn hard_law(&self, params: crate::communication::units::UnitParams) -> Option<BitLaw> {
+            RIGHT.hard_law(params)
+        }
+        fn estimator(&self) -> crate::communication::units::Estimator {
+            RIGHT.estimator()
+        }
+    }
+
+    const RIGHT: crate::communication::units::Reinforce = crate::communication::units::Reinforce { sample_eval: false };
+
+    /// The score-function estimate of dJ/dx is unbiased: over 20,000 draws
+    /// its mean is the enumerated exact gradient within 5 standard errors
+    /// (from the draws' own variance) at every sender's every bit (9 tests:
+    /// a false alarm has probability below 1e-5); with the other bit's
+    /// log-probability in its place, the same test fails.
+    #[test]
+    fn the_score_function_estimate_is_unbiased_and_a_wrong_log_probability_is_not() {
+        use crate::communication::units::Discretizer as _;
+        let mut t = trained(UnitKind::Reinforce, Channel::Identity);
+        let law = BitLaw::of(UnitKind::Reinforce, t.cfg.unit_params()).unwrap();
+        assert_eq!(law, BitLaw::Logistic);
+        let probe = t.probe(1, &mut rng_from_seed(5));
+        let worst = |t: &MatrixTrainer| -> f64 {
+            let mut rng = rng_from_seed(6);
+            let mut worst = 0.0f64;
+            for s in 0..3 {
+                let exact = t.exact_sender_gradient(&probe, law, s).unwrap();
+                let g = t.estimated_sender_gradients(&probe, s, 20_000, &mut rng);
+                for (b, &e) in exact.iter().enumerate() {
+                    let col = g.column(b).mapv(f64::from);
+                    let se = (col.var(1.0) / col.len() as f64).sqrt();
+                    worst = worst.max((col.mean().unwrap() - e).abs() / se);
+                }
+            }
+            worst
+        };
+        let right = worst(&t);
+        assert!(right < 5.0, "the estimate is {right:.1} standard errors off");
+        assert_eq!(RIGHT.estimator(), crate::communication::units::Estimator::ScoreFunction);
+        t.unit = DiscretizationUnit::with_discretizer(UnitKind::Reinforce, Box::new(OtherBit));
+        let wrong = worst(&t);
+        assert!(
+            wrong > 5.0,
+            "a wrong log-probability passed ({wrong:.1} standard errors)"
+        );
     }
 }

@@ -18,7 +18,7 @@
 
 use super::*;
 use crate::communication::diagnostics::{
-    estimated_gradients, every_message, exact_from_losses, summarize, BitLaw, GradientDiagnostics,
+    estimated_gradients, every_message, exact_from_losses, summarize, BitLaw, GradientDiagnostics, Heard,
 };
 
 /// Every how many steps of a probe episode a transition is probed.
@@ -67,22 +67,26 @@ impl SlTrainer {
             &self.setup.channel,
             probe.x.view(),
             (draws, 1),
-            rng,
+            (rng, 0.0),
             |heard| {
                 let mut cache = NetCache::default();
                 let l = self.listener_rows(&probe, draws);
                 let q = self.a.net.forward_in(ObsRef::Dense(l.view()), Some(heard), &mut cache);
                 let mut dq = Array2::zeros(q.raw_dim());
+                let mut loss = vec![0.0f64; heard.nrows()];
                 for r in 0..heard.nrows() {
                     let i = r / draws;
-                    dq[[r, probe.actions[i]]] = self.td_loss(q[[r, probe.actions[i]]] - probe.targets[i]).1;
+                    let (v, g) = self.td_loss(q[[r, probe.actions[i]]] - probe.targets[i]);
+                    (loss[r], dq[[r, probe.actions[i]]]) = (v, g);
                 }
                 let mut scratch = self.a.net.zero_grad();
-                self.a
+                let d = self
+                    .a
                     .net
                     .backward_in(&mut cache, dq.view(), &mut scratch, true)
                     .expect("the listener hears a message")
-                    .clone()
+                    .clone();
+                Heard { d, loss }
             },
         );
         let estimates = Array2::from_shape_fn((draws, senders * bits), |(d, c)| {

@@ -182,6 +182,14 @@ impl SwitchTrainer {
         let mut d_received: Option<Vec<f32>> = None;
         self.d_logits = vec![vec![0.0; bs]; roll.days];
         let mut loss = 0.0;
+        // The score-function method: each episode's loss of the days after
+        // the current one (what a message sent today can change), and the
+        // messages' weights (L - b) / rows.
+        let score = self.unit.discretizer().estimator() == Estimator::ScoreFunction;
+        let heard = self.setup.channel != Channel::Cut;
+        let base = self.baseline.get(self.cfg.reinforce_baseline);
+        let mut later = vec![0.0f64; bs];
+        let (mut sender_total, mut senders) = (0.0f64, 0usize);
         for t in (0..roll.days).rev() {
             d_out.fill(0.0);
             let q = &self.caches[t].out;
@@ -200,7 +208,30 @@ impl SwitchTrainer {
                 loss += f64::from(l * scale);
                 d_out[[r, a]] = dl * scale;
             }
-            if let Some(dr) = &d_received {
+            if score {
+                // Today's messages reach tomorrow's room agent: L is every later day's loss.
+                let sc = roll.messages[t].score();
+                for b in 0..bs {
+                    if t < roll.last[b] && heard {
+                        let w = (later[b] - base) as f32 * scale;
+                        d_out[[roll.room[t][b] * bs + b, 2]] = w * sc[[b, 0]];
+                        self.d_logits[t][b] = w * sc[[b, 0]];
+                        (sender_total, senders) = (sender_total + later[b], senders + 1);
+                    }
+                }
+                for r in 0..rows {
+                    let b = r % bs;
+                    if t <= roll.last[b] {
+                        let a = roll.action[t][r];
+                        let y = if t == roll.last[b] {
+                            roll.reward[t][b]
+                        } else {
+                            roll.value[t + 1][r]
+                        };
+                        later[b] += f64::from(self.cfg.loss.value_and_grad(q[[r, a]] - y).0);
+                    }
+                }
+            } else if let Some(dr) = &d_received {
                 let dr = ArrayView2::from_shape((bs, 1), dr).expect("one per episode");
                 let d = send_backward(&self.unit, &self.setup.channel, &roll.messages[t], dr, |d| d.to_owned());
                 for b in 0..bs {
@@ -217,6 +248,10 @@ impl SwitchTrainer {
                 &mut d_msg,
             );
             d_received = (t > 0).then(|| (0..bs).map(|b| d_msg[roll.room[t][b] * bs + b]).collect());
+        }
+        if senders > 0 {
+            self.baseline
+                .update(sender_total / senders as f64, self.cfg.reinforce_baseline_rate);
         }
         loss
     }
