@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use crate::communication::channel::Channel;
 use crate::communication::units::UnitKind;
 use crate::error::{DiscoError, Result};
-use crate::learning::config::TrainConfig;
+use crate::learning::config::{Schedule, TrainConfig};
 use crate::learning::dial::MatrixSetup;
 // The hyperparameters' types, as their declaration names them.
 use crate::learning::dqn::{LossKind, Regime, ReinforceBaseline};
@@ -292,6 +292,11 @@ mod tests {
             "--reinforce-baseline-rate=0.25",
             "--entropy-coef=0.125",
             "--reinforce-sample-eval=true",
+            "--sigma-schedule=linear",
+            "--sigma-end=0.75",
+            "--tau-schedule=exponential",
+            "--tau-end=0.25",
+            "--schedule-iterations=43",
         ]);
         let mut c = TrainConfig::default();
         cli.train.apply(&mut c);
@@ -333,6 +338,11 @@ mod tests {
             reinforce_baseline_rate: 0.25,
             entropy_coef: 0.125,
             reinforce_sample_eval: true,
+            sigma_schedule: Schedule::Linear,
+            sigma_end: 0.75,
+            tau_schedule: Schedule::Exponential,
+            tau_end: 0.25,
+            schedule_iterations: 43,
         };
         assert_eq!(c, want);
     }

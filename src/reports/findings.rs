@@ -48,6 +48,23 @@ fn experiment_line(experiment: &str, rows: &[&Table4Row]) -> String {
                 .join(", ")
         ));
     }
+    // Methods beyond the paper's units and the baselines (the score-function
+    // estimator, a researcher's own unit), best first.
+    let mut beyond: Vec<&&Table4Row> = rows
+        .iter()
+        .filter(|r| UnitKind::from_name(&r.unit).is_ok_and(|u| !UnitKind::PAPER.contains(&u) && !u.is_baseline()))
+        .collect();
+    beyond.sort_by(|a, b| score(b).total_cmp(&score(a)));
+    if !beyond.is_empty() {
+        s.push_str(&format!(
+            "; beyond the paper {}",
+            beyond
+                .iter()
+                .map(|r| format!("{} {:.d$}", label(&r.unit), score(r)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
     let floor = rows.iter().find(|r| r.unit == UnitKind::NoComm.name());
     let ceiling = rows.iter().find(|r| r.unit == UnitKind::Continuous.name());
     if let Some(f) = floor {

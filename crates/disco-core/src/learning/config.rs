@@ -42,6 +42,34 @@ impl<T> Checked<T> {
     }
 }
 
+/// How a unit's parameter (the DRU's sigma, the Gumbel-Softmax's tau)
+/// changes over training.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Schedule {
+    /// The start value throughout.
+    Constant,
+    /// From the start to the end value in equal steps.
+    Linear,
+    /// From the start to the end value by a constant factor per iteration.
+    Exponential,
+}
+
+crate::named::named!(Schedule, "schedule", [Constant => "constant", Linear => "linear", Exponential => "exponential"]);
+
+impl Schedule {
+    /// The value at fraction `f` in [0, 1] of the schedule's span.
+    pub fn at(self, start: f32, end: f32, f: f64) -> f32 {
+        let (s, e) = (f64::from(start), f64::from(end));
+        let v = match self {
+            Schedule::Constant => s,
+            Schedule::Linear => s + (e - s) * f,
+            Schedule::Exponential => s * (e / s).powf(f),
+        };
+        v as f32
+    }
+}
+
 /// No range to check.
 fn any<T>(_: &'static str, _: T) -> Result<()> {
     Ok(())
@@ -161,6 +189,16 @@ macro_rules! with_hyperparameters {
             sigma: f32 = 2.0, "sigma", "2", finite_positive;
             /// Gumbel-Softmax temperature for GS / ST-GS
             tau: f32 = 1.0, "tau", "1", finite_positive;
+            /// How the DRU / ST-DRU noise changes over training: constant (--sigma throughout), linear or exponential decay from --sigma to --sigma-end over --schedule-iterations
+            sigma_schedule: Schedule = Schedule::Constant, "sigma-schedule", "constant", any;
+            /// The DRU noise's last value under a decaying --sigma-schedule (at most --sigma)
+            sigma_end: f32 = 0.5, "sigma-end", "0.5", finite_positive;
+            /// How the Gumbel-Softmax temperature changes over training (GS, ST-GS): constant (--tau throughout), linear or exponential decay from --tau to --tau-end over --schedule-iterations
+            tau_schedule: Schedule = Schedule::Constant, "tau-schedule", "constant", any;
+            /// The temperature's last value under a decaying --tau-schedule (at most --tau)
+            tau_end: f32 = 0.5, "tau-end", "0.5", finite_positive;
+            /// Iterations over which the --sigma-schedule and --tau-schedule decay, then stay at their end (0: the whole budget, --iterations)
+            schedule_iterations: usize = 0, "schedule-iterations", "0 (the whole budget)", any;
             /// The score-function (reinforce) method's baseline b in (L - b) d log p(m | x): mean (a running mean of the senders' losses, updated after each step, so b never depends on the draw it corrects) or none
             reinforce_baseline: ReinforceBaseline = ReinforceBaseline::Mean, "reinforce-baseline", "mean", any;
             /// The running mean's rate: b <- b + rate (batch mean - b) after every step (the first step sets b to its batch's mean)
@@ -231,6 +269,18 @@ impl TrainConfig {
                     self.replay
                 ),
             ));
+        }
+        for (flag, schedule, start, end) in [
+            ("sigma-end", self.sigma_schedule, self.sigma, self.sigma_end),
+            ("tau-end", self.tau_schedule, self.tau, self.tau_end),
+        ] {
+            if schedule != Schedule::Constant && end > start {
+                return Err(DiscoError::invalid(
+                    flag,
+                    end,
+                    format!("a {schedule} schedule decays: its end must not be above its start ({start})"),
+                ));
+            }
         }
         if self.grad_draws < 2 {
             return Err(DiscoError::invalid(
@@ -309,6 +359,27 @@ impl TrainConfig {
         }
     }
 
+    /// The units' parameters at training iteration `iteration` (0-based):
+    /// [`TrainConfig::unit_params`] with sigma and tau on their schedules.
+    pub fn unit_params_at(&self, iteration: usize) -> UnitParams {
+        let span = if self.schedule_iterations == 0 {
+            self.iterations
+        } else {
+            self.schedule_iterations
+        };
+        let f = (iteration as f64 / span.max(1) as f64).min(1.0);
+        UnitParams {
+            sigma: self.sigma_schedule.at(self.sigma, self.sigma_end, f),
+            tau: self.tau_schedule.at(self.tau, self.tau_end, f),
+            ..self.unit_params()
+        }
+    }
+
+    /// Whether a unit's parameters change during training.
+    pub fn has_unit_schedule(&self) -> bool {
+        self.sigma_schedule != Schedule::Constant || self.tau_schedule != Schedule::Constant
+    }
+
     /// Epsilon at an iteration: linear from `eps_start` to `eps_end` over `eps_decay`.
     pub fn epsilon(&self, iteration: usize) -> f32 {
         if self.eps_decay == 0 || iteration >= self.eps_decay {
@@ -342,6 +413,17 @@ mod tests {
             (Box::new(|c| c.replay = 8), "replay"),
             (Box::new(|c| c.metric_draws = 0), "metric-draws"),
             (Box::new(|c| c.metric_contexts = 0), "metric-contexts"),
+            (Box::new(|c| c.entropy_coef = -0.1), "entropy-coef"),
+            (Box::new(|c| c.reinforce_baseline_rate = 0.0), "reinforce-baseline-rate"),
+            (Box::new(|c| c.sigma_end = 0.0), "sigma-end"),
+            (
+                Box::new(|c| (c.tau_schedule, c.tau_end) = (Schedule::Linear, 1.5)),
+                "tau-end",
+            ),
+            (
+                Box::new(|c| (c.sigma_schedule, c.sigma_end) = (Schedule::Exponential, 3.0)),
+                "sigma-end",
+            ),
         ];
         for (f, name) in cases {
             let mut c = TrainConfig::default();
@@ -355,6 +437,34 @@ mod tests {
             ..TrainConfig::default()
         };
         assert!(edge.checked().is_ok());
+    }
+
+    /// Linear and exponential decay from the start to the end over the span
+    /// (the budget, or --schedule-iterations), then the end; constant stays.
+    #[test]
+    fn unit_schedules_decay_from_start_to_end_then_hold() {
+        let mut c = TrainConfig {
+            iterations: 100,
+            sigma: 2.0,
+            sigma_end: 0.5,
+            sigma_schedule: Schedule::Linear,
+            tau: 1.0,
+            tau_end: 0.25,
+            tau_schedule: Schedule::Exponential,
+            ..TrainConfig::default()
+        };
+        c.check().unwrap();
+        let close = |a: f32, b: f32| (a - b).abs() < 1e-6;
+        let p = |c: &TrainConfig, i| c.unit_params_at(i);
+        assert!(close(p(&c, 0).sigma, 2.0) && close(p(&c, 0).tau, 1.0));
+        assert!(close(p(&c, 50).sigma, 1.25) && close(p(&c, 50).tau, 0.5));
+        assert!(close(p(&c, 100).sigma, 0.5) && close(p(&c, 100).tau, 0.25));
+        assert!(close(p(&c, 500).sigma, 0.5) && close(p(&c, 500).tau, 0.25));
+        c.schedule_iterations = 10;
+        assert!(close(p(&c, 5).sigma, 1.25) && close(p(&c, 20).tau, 0.25));
+        let constant = TrainConfig::default();
+        assert!(!constant.has_unit_schedule());
+        assert_eq!(constant.unit_params_at(12_345), constant.unit_params());
     }
 
     #[test]

@@ -211,6 +211,18 @@ pub fn send_backward(
     unit.backward(&cache.unit, dm.view())
 }
 
+/// Puts `unit` on its schedule for training iteration `iteration` (a unit
+/// whose sigma or tau decays is rebuilt at the iteration's values; with
+/// constant parameters, the default, nothing changes).
+pub fn schedule_unit(unit: &mut DiscretizationUnit, cfg: &TrainConfig, iteration: usize) {
+    if cfg.has_unit_schedule() {
+        *unit = unit
+            .kind()
+            .build(cfg.unit_params_at(iteration))
+            .expect("a schedule stays between two checked values");
+    }
+}
+
 /// The channel a trained run of `unit` gets when given `channel` (the
 /// `evaluate` binary's flags): the no-communication baseline's stays cut; the
 /// channel is checked against the message size.

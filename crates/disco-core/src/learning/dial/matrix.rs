@@ -539,6 +539,7 @@ impl MatrixTrainer {
 
     /// One training iteration of the configured regime.
     pub fn train_step(&mut self) -> IterStats {
+        super::agent::schedule_unit(&mut self.unit, &self.cfg, self.iteration);
         let stats = match self.cfg.regime {
             Regime::Dial => self.dial_step(),
             Regime::Rllib => self.rllib_step(),
@@ -1119,6 +1120,29 @@ mod tests {
         };
         let e = MatrixTrainer::new(simple(2, Channel::Identity), bad.checked().unwrap(), UnitKind::Dru, 0).unwrap_err();
         assert!(e.to_string().contains("prioritized-alpha"), "{e}");
+    }
+
+    /// A temperature schedule reaches the trainer: a decaying tau trains
+    /// otherwise than a constant one, and a "decay" whose end is its start
+    /// trains bit for bit as the constant (rebuilding the unit draws nothing).
+    #[test]
+    fn a_tau_schedule_changes_training_and_a_flat_one_does_not() {
+        let run = |schedule: crate::learning::config::Schedule, end: f32| {
+            let cfg = TrainConfig {
+                tau_schedule: schedule,
+                tau_end: end,
+                iterations: 40,
+                ..(*small_cfg()).clone()
+            }
+            .checked()
+            .unwrap();
+            let mut t = MatrixTrainer::new(simple(2, Channel::Identity), cfg, UnitKind::Gs, 3).unwrap();
+            (0..40).map(|_| t.train_step().loss.unwrap()).collect::<Vec<f64>>()
+        };
+        use crate::learning::config::Schedule;
+        let constant = run(Schedule::Constant, 0.5);
+        assert_eq!(run(Schedule::Linear, 1.0), constant);
+        assert_ne!(run(Schedule::Exponential, 0.1), constant);
     }
 
     #[test]

@@ -394,6 +394,7 @@ impl SlTrainer {
     /// fragment once `learning_starts` are stored. Returns (loss, amplitude)
     /// of the (last) update, if there was one.
     pub fn train_step(&mut self) -> Result<Option<(f64, f64)>> {
+        super::agent::schedule_unit(&mut self.unit, &self.cfg, self.iteration);
         let (steps, fragment) = match self.cfg.regime {
             Regime::Dial => (1, 1),
             Regime::Rllib => (self.cfg.timesteps_per_iteration, self.cfg.rollout_fragment),

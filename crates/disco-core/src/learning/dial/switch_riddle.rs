@@ -372,6 +372,7 @@ impl SwitchTrainer {
     /// One training iteration: a batch of episodes, its loss and one update.
     /// Returns (loss, amplitude, normalised training return).
     pub fn train_step(&mut self) -> Result<(f64, f64, f64)> {
+        super::agent::schedule_unit(&mut self.unit, &self.cfg, self.iteration);
         self.iteration += 1;
         let mut rng = std::mem::replace(&mut self.rng, rng_from_seed(0));
         let out = self.loss_and_gradient(&mut rng, None);

@@ -41,7 +41,7 @@ impl MatrixTrainer {
     /// The gradient diagnostics at the current networks (module doc);
     /// `None` for the baselines and when switched off (`--grad-probe-episodes 0`).
     pub fn probe_gradients(&self, rng: &mut Rng) -> Option<GradientDiagnostics> {
-        let law = BitLaw::of(self.unit.kind(), self.cfg.unit_params())?;
+        let law = BitLaw::of(self.unit.kind(), self.cfg.unit_params_at(self.iteration))?;
         let episodes = self.cfg.grad_probe_episodes;
         if episodes == 0 {
             return None;

@@ -37,7 +37,7 @@ impl SlTrainer {
     /// The gradient diagnostics at the current networks (module doc); `None`
     /// for the baselines and when switched off.
     pub fn probe_gradients(&self, rng: &mut Rng) -> Result<Option<GradientDiagnostics>> {
-        let Some(law) = BitLaw::of(self.unit.kind(), self.cfg.unit_params()) else {
+        let Some(law) = BitLaw::of(self.unit.kind(), self.cfg.unit_params_at(self.iteration)) else {
             return Ok(None);
         };
         if self.cfg.grad_probe_episodes == 0 {
