@@ -31,39 +31,31 @@ fn digits(experiment: &str) -> usize {
 fn experiment_line(experiment: &str, rows: &[&Table4Row]) -> String {
     let d = digits(experiment);
     let score = |r: &Table4Row| r.scores.iter().sum::<f64>() / r.scores.len().max(1) as f64;
-    let mut paper: Vec<&&Table4Row> = rows
-        .iter()
-        .filter(|r| UnitKind::PAPER.iter().any(|u| u.name() == r.unit))
-        .collect();
-    paper.sort_by(|a, b| score(b).total_cmp(&score(a)));
+    // The rows of the units `keep` accepts, best first, and their list.
+    let best_first = |keep: &dyn Fn(UnitKind) -> bool| {
+        let mut kept: Vec<&&Table4Row> = rows
+            .iter()
+            .filter(|r| UnitKind::from_name(&r.unit).is_ok_and(keep))
+            .collect();
+        kept.sort_by(|a, b| score(b).total_cmp(&score(a)));
+        let list = kept
+            .iter()
+            .map(|r| format!("{} {:.d$}", label(&r.unit), score(r)))
+            .collect::<Vec<_>>()
+            .join(", ");
+        (kept, list)
+    };
+    let (paper, paper_list) = best_first(&|u| UnitKind::PAPER.contains(&u));
+    // Methods beyond the paper's units and the baselines (the score-function
+    // estimator, a researcher's own unit).
+    let (beyond, beyond_list) = best_first(&|u| !UnitKind::PAPER.contains(&u) && !u.is_baseline());
     let seeds = rows.iter().map(|r| r.seeds).max().unwrap_or(0);
     let mut s = format!("- **{}** ({seeds} seeds per unit):", title(experiment));
     if !paper.is_empty() {
-        s.push_str(&format!(
-            " the paper's units best to worst {}",
-            paper
-                .iter()
-                .map(|r| format!("{} {:.d$}", label(&r.unit), score(r)))
-                .collect::<Vec<_>>()
-                .join(", ")
-        ));
+        s.push_str(&format!(" the paper's units best to worst {paper_list}"));
     }
-    // Methods beyond the paper's units and the baselines (the score-function
-    // estimator, a researcher's own unit), best first.
-    let mut beyond: Vec<&&Table4Row> = rows
-        .iter()
-        .filter(|r| UnitKind::from_name(&r.unit).is_ok_and(|u| !UnitKind::PAPER.contains(&u) && !u.is_baseline()))
-        .collect();
-    beyond.sort_by(|a, b| score(b).total_cmp(&score(a)));
     if !beyond.is_empty() {
-        s.push_str(&format!(
-            "; beyond the paper {}",
-            beyond
-                .iter()
-                .map(|r| format!("{} {:.d$}", label(&r.unit), score(r)))
-                .collect::<Vec<_>>()
-                .join(", ")
-        ));
+        s.push_str(&format!("; beyond the paper {beyond_list}"));
     }
     let floor = rows.iter().find(|r| r.unit == UnitKind::NoComm.name());
     let ceiling = rows.iter().find(|r| r.unit == UnitKind::Continuous.name());

@@ -535,16 +535,19 @@ pub struct Reinforce {
     pub sample_eval: bool,
 }
 
+/// The Gumbel-Softmax's noise, whose draws do not depend on its temperature.
+const LOGISTIC_NOISE: Gs = Gs { tau: 1.0 };
+
 impl Discretizer for Reinforce {
     fn draw_noise(&self, rng: &mut Rng) -> f32 {
-        gumbel_difference(rng)
+        LOGISTIC_NOISE.draw_noise(rng)
     }
     fn draw_raw(&self, rng: &mut Rng) -> f32 {
-        uniform_open(rng)
+        LOGISTIC_NOISE.draw_raw(rng)
     }
     #[inline(always)]
     fn shape_noise(&self, u: f32) -> f32 {
-        logistic_from_uniform(u)
+        LOGISTIC_NOISE.shape_noise(u)
     }
     #[inline(always)]
     fn train(&self, x: f32, noise: f32) -> (f32, f32) {
