@@ -60,18 +60,20 @@ impl SavedRun {
         })
     }
 
-    /// A format-1 file (no tag): the run of the one task whose loader reads it.
+    /// A format-1 file (no tag): the run of the one task whose loader reads
+    /// it; if none does, each loader's reason.
     fn load_untagged(path: &Path) -> Result<Self> {
-        TaskKind::ALL
-            .iter()
-            .find_map(|&task| Self::load_as(task, path).ok())
-            .ok_or_else(|| DiscoError::Malformed {
-                path: path.to_path_buf(),
-                why: format!(
-                    "no task tag, and not a saved run of any task ({})",
-                    TaskKind::ALL.iter().map(|t| t.name()).collect::<Vec<_>>().join(", ")
-                ),
-            })
+        let mut why = Vec::new();
+        for &task in TaskKind::ALL {
+            match Self::load_as(task, path) {
+                Ok(run) => return Ok(run),
+                Err(e) => why.push(format!("as {task}: {e}")),
+            }
+        }
+        Err(DiscoError::Malformed {
+            path: path.to_path_buf(),
+            why: format!("no task tag, and not a saved run of any task ({})", why.join("; ")),
+        })
     }
 
     /// The run as a trainer (evaluate, protocol).

@@ -150,8 +150,13 @@ struct MatrixWork {
     dq: Array2<f32>,
     actions: Vec<usize>,
     numbers: Vec<usize>,
-    /// Each row's weighted TD loss (the score-function method's L).
+    /// Each row's weighted TD loss at the second draw (the score-function method's L).
     row_loss: Vec<f32>,
+    /// The score-function method's second draw: its message path, the
+    /// A-Net's cache and a dL/dQ buffer.
+    score_msg: MessageCache,
+    score_a: NetCache,
+    score_dq: Array2<f32>,
     /// Each sender row's (L - b) / rows (the score-function method).
     sender_weights: Vec<f32>,
 }
@@ -440,6 +445,9 @@ impl MatrixTrainer {
             actions,
             row_loss,
             sender_weights,
+            score_msg,
+            score_a,
+            score_dq,
             ..
         } = &mut self.work;
         let score = self.unit.discretizer().estimator() == Estimator::ScoreFunction;
@@ -480,20 +488,32 @@ impl MatrixTrainer {
                 Some(weights)
             }
         };
-        let td = team_td(
-            self.cfg.loss,
-            n,
-            numbers,
-            actions,
-            weights,
-            q.view(),
-            (dq, score.then_some(&mut *row_loss)),
-        );
+        let td = team_td(self.cfg.loss, n, numbers, actions, weights, q.view(), (dq, None));
         self.a.zero_grad();
         self.c.zero_grad();
         let d_received = self.a.net.backward_in(a_cache, dq.view(), &mut self.a.grad, !score);
         let mut sender_loss = None;
         let dx = if score {
+            // L at a second, independent draw of the same senders' messages,
+            // heard with this pass's actions and targets held: the objective
+            // the pathwise units' gradients and the probe take (the first
+            // draw chose the actions, so its own loss would also reward
+            // changing them).
+            let received = send_train_in(
+                &self.unit,
+                &self.setup.channel,
+                x.view(),
+                bits,
+                |m, out| gather_received_into(m, table, slots, out),
+                &mut self.rng,
+                score_msg,
+            );
+            let q = self
+                .a
+                .net
+                .forward_in(ObsRef::Index(numbers), Some(received.view()), score_a);
+            let held = (score_dq, Some(&mut *row_loss));
+            team_td(self.cfg.loss, n, numbers, actions, weights, q.view(), held);
             // Each sender's L: the losses of its receivers, the episode's other
             // agents (none through a cut channel: nobody heard it).
             let b = self.baseline.get(self.cfg.reinforce_baseline);
@@ -510,7 +530,7 @@ impl MatrixTrainer {
                 }
             }
             sender_loss = Some(total / rows as f64);
-            score_backward_in(msg, x.view(), sender_weights, (self.cfg.entropy_coef, scale))
+            score_backward_in(score_msg, x.view(), sender_weights, (self.cfg.entropy_coef, scale))
         } else {
             let d_received = d_received.expect("the A-Net has a message input");
             send_backward_in(&self.unit, &self.setup.channel, msg, d_received.view(), |d, out| {
@@ -833,6 +853,8 @@ impl MatrixTrainer {
         t.c.net = cnet;
         t.a.net = anet;
         t.iteration = saved.iterations;
+        // The unit as the last trained iteration had it (on its schedule).
+        crate::learning::dial::agent::schedule_unit(&mut t.unit, &t.cfg, t.iteration.saturating_sub(1));
         Ok(t)
     }
 

@@ -590,6 +590,8 @@ impl SlTrainer {
         t.c.net = speaker;
         t.a.net = listener;
         t.iteration = saved.iterations;
+        // The unit as the last trained iteration had it (on its schedule).
+        crate::learning::dial::agent::schedule_unit(&mut t.unit, &t.cfg, t.iteration.saturating_sub(1));
         Ok(t)
     }
 }

@@ -119,7 +119,7 @@ impl SwitchSetup {
             return Err(DiscoError::invalid(
                 "entropy-coef",
                 cfg.entropy_coef,
-                "the Switch Riddle's score-function method has no entropy bonus yet (use 0)",
+                "the Switch Riddle has no entropy bonus yet (it is the score-function method's; use 0)",
             ));
         }
         if cfg.dueling > 0 {

@@ -41,7 +41,10 @@ impl MatrixTrainer {
     /// The gradient diagnostics at the current networks (module doc);
     /// `None` for the baselines and when switched off (`--grad-probe-episodes 0`).
     pub fn probe_gradients(&self, rng: &mut Rng) -> Option<GradientDiagnostics> {
-        let law = BitLaw::of(self.unit.kind(), self.cfg.unit_params_at(self.iteration))?;
+        let law = BitLaw::of(
+            self.unit.kind(),
+            self.cfg.unit_params_at(self.iteration.saturating_sub(1)),
+        )?;
         let episodes = self.cfg.grad_probe_episodes;
         if episodes == 0 {
             return None;
@@ -396,7 +399,9 @@ mod tests {
                 for (b, &e) in exact.iter().enumerate() {
                     let col = g.column(b).mapv(f64::from);
                     let se = (col.var(1.0) / col.len() as f64).sqrt();
-                    worst = worst.max((col.mean().unwrap() - e).abs() / se);
+                    let z = (col.mean().unwrap() - e).abs() / se;
+                    assert!(se > 0.0 && z.is_finite(), "sender {s} bit {b}: se {se}");
+                    worst = worst.max(z);
                 }
             }
             worst

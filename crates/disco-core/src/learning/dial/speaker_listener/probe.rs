@@ -37,7 +37,10 @@ impl SlTrainer {
     /// The gradient diagnostics at the current networks (module doc); `None`
     /// for the baselines and when switched off.
     pub fn probe_gradients(&self, rng: &mut Rng) -> Result<Option<GradientDiagnostics>> {
-        let Some(law) = BitLaw::of(self.unit.kind(), self.cfg.unit_params_at(self.iteration)) else {
+        let Some(law) = BitLaw::of(
+            self.unit.kind(),
+            self.cfg.unit_params_at(self.iteration.saturating_sub(1)),
+        ) else {
             return Ok(None);
         };
         if self.cfg.grad_probe_episodes == 0 {
@@ -67,7 +70,7 @@ impl SlTrainer {
             &self.setup.channel,
             probe.x.view(),
             (draws, 1),
-            (rng, 0.0),
+            (rng, self.baseline.get(self.cfg.reinforce_baseline)),
             |heard| {
                 let mut cache = NetCache::default();
                 let l = self.listener_rows(&probe, draws);

@@ -227,6 +227,8 @@ impl SwitchTrainer {
             .map_err(|e| malformed(e.to_string()))?;
         t.target.copy_from(&t.online);
         t.iteration = saved.iterations;
+        // The unit as the last trained iteration had it (on its schedule).
+        crate::learning::dial::agent::schedule_unit(&mut t.unit, &t.cfg, t.iteration.saturating_sub(1));
         Ok(t)
     }
 }
