@@ -304,6 +304,22 @@ fn scatter_received_into(
     }
 }
 
+/// The senders' training-mode messages from `x` through the unit and the
+/// channel to every receiver's slot (`table`, `slots` per row), in `msg`'s
+/// buffers, and the A-Net's Q-values on them, in `a_cache`.
+fn hear_in<'c>(
+    (unit, channel, table, slots): (&DiscretizationUnit, &Channel, &[usize], usize),
+    a_net: &Net,
+    (numbers, x): (&[usize], ArrayView2<f32>),
+    rng: &mut Rng,
+    (msg, a_cache): (&mut MessageCache, &'c mut NetCache),
+) -> &'c Array2<f32> {
+    let bits = x.ncols();
+    let route = |m: ArrayView2<f32>, out: &mut Array2<f32>| gather_received_into(m, table, slots, out);
+    let received = send_train_in(unit, channel, x, bits, route, rng, msg);
+    a_net.forward_in(ObsRef::Index(numbers), Some(received.view()), a_cache)
+}
+
 /// The TD loss of one batch of one-step episodes against the team reward (no
 /// bootstrap), each episode weighted (importance weights; 1 without).
 struct TeamTd {
@@ -454,19 +470,8 @@ impl MatrixTrainer {
         let x = self.c.net.forward_in(ObsRef::Index(numbers), None, c_cache);
         let amp = amplitude(x);
         let table = &self.recv_src;
-        let received = send_train_in(
-            &self.unit,
-            &self.setup.channel,
-            x.view(),
-            bits,
-            |m, out| gather_received_into(m, table, slots, out),
-            &mut self.rng,
-            msg,
-        );
-        let q = self
-            .a
-            .net
-            .forward_in(ObsRef::Index(numbers), Some(received.view()), a_cache);
+        let path = (&self.unit, &self.setup.channel, table.as_slice(), slots);
+        let q = hear_in(path, &self.a.net, (numbers, x.view()), &mut self.rng, (msg, a_cache));
 
         actions.clear();
         let weights = match act {
@@ -499,19 +504,13 @@ impl MatrixTrainer {
             // the pathwise units' gradients and the probe take (the first
             // draw chose the actions, so its own loss would also reward
             // changing them).
-            let received = send_train_in(
-                &self.unit,
-                &self.setup.channel,
-                x.view(),
-                bits,
-                |m, out| gather_received_into(m, table, slots, out),
+            let q = hear_in(
+                path,
+                &self.a.net,
+                (numbers, x.view()),
                 &mut self.rng,
-                score_msg,
+                (score_msg, score_a),
             );
-            let q = self
-                .a
-                .net
-                .forward_in(ObsRef::Index(numbers), Some(received.view()), score_a);
             let held = (score_dq, Some(&mut *row_loss));
             team_td(self.cfg.loss, n, numbers, actions, weights, q.view(), held);
             // Each sender's L: the losses of its receivers, the episode's other
