@@ -50,6 +50,13 @@ macro_rules! train_args {
             pub fn apply_values(&self, cfg: &mut TrainConfig) {
                 $( if let Some(v) = self.$field.clone() { cfg.$field = v; } )+
             }
+
+            /// The flags given, by name.
+            pub fn given(&self) -> Vec<&'static str> {
+                let mut out = Vec::new();
+                $( if self.$field.is_some() { out.push($flag); } )+
+                out
+            }
         }
     };
 }
@@ -57,6 +64,32 @@ macro_rules! train_args {
 disco_core::with_hyperparameters!(train_args);
 
 impl TrainArgs {
+    /// An error when a flag that only some units read ([`crate::communication::units::UnitFacts::reads`])
+    /// is given to a sweep of `units` none of which reads it (`--sigma` to a
+    /// sweep of RIAL alone): a flag that changes nothing is a mistake.
+    pub fn check_units(&self, units: &[UnitKind]) -> Result<()> {
+        for flag in self.given() {
+            let readers: Vec<&str> = UnitKind::ALL
+                .iter()
+                .filter(|u| u.facts().reads.contains(&flag))
+                .map(|u| u.name())
+                .collect();
+            if !readers.is_empty() && !units.iter().any(|u| u.facts().reads.contains(&flag)) {
+                let chosen: Vec<&str> = units.iter().map(|u| u.name()).collect();
+                return Err(DiscoError::invalid(
+                    flag,
+                    "given",
+                    format!(
+                        "only {} read it, and none of this sweep's units ({}) does",
+                        readers.join(", "),
+                        chosen.join(", ")
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// Applies the flags that were given onto `cfg`: `--regime` first
     /// (it sets its own defaults, [`TrainConfig::set_regime`]), then
     /// every other flag given, so a flag always wins over a regime's default.

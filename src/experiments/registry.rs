@@ -312,6 +312,7 @@ impl Experiment {
     /// The figure of this experiment on `task` (the paper's, or one changed by
     /// a binary's flags), with its config resolved and checked.
     pub fn figure(self, task: Arc<dyn Task>, sweep: &mut SweepArgs, flags: &TrainArgs) -> Result<Figure> {
+        flags.check_units(&sweep.units)?;
         let train = self.train_config(sweep, flags);
         self.figure_with(task, train)
     }

@@ -29,7 +29,7 @@ pub const MAX_THREADS: usize = 256;
 /// The flags every sweep binary shares.
 #[derive(Debug, Clone, clap::Args)]
 pub struct SweepArgs {
-    /// Units to run, comma-separated: the paper's dru, ste, gs, st-dru, st-gs and the baselines no-comm (channel cut) and continuous (no discretization)
+    /// Units to run, comma-separated: the paper's dru, ste, gs, st-dru, st-gs, the baselines no-comm (channel cut) and continuous (no discretization), and beyond the paper reinforce (the score-function estimator) and rial (message Q-learning, no gradient through the channel)
     #[arg(long, value_delimiter = ',', value_parser = crate::flags::unit_choice(), default_values_t = UnitKind::ALL.to_vec())]
     pub units: Vec<UnitKind>,
     /// Seeds per unit (the paper: 5)

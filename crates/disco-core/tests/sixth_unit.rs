@@ -35,6 +35,7 @@ const ROW: &str = "    UnitFacts {
         color_name: \"olive\",
         baseline: false,
         cuts_channel: false,
+        reads: &[],
         build: |_| Box::new(SigmoidSte),
     },
 ";

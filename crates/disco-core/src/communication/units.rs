@@ -520,6 +520,10 @@ pub enum Estimator {
     /// L the loss of the sender's receivers at the message it sent and b a
     /// baseline; no gradient crosses the channel, only the loss's value.
     ScoreFunction,
+    /// None: the sender's network outputs Q-values of its 2^bits messages,
+    /// chooses one epsilon-greedily and learns them by Q-learning on the team
+    /// reward (RIAL); nothing crosses the channel, not even a loss.
+    QLearning,
 }
 
 /// The score-function (REINFORCE) estimator of the hard bit's objective, as
@@ -573,6 +577,39 @@ impl Discretizer for Reinforce {
     }
 }
 
+/// RIAL's message, as a unit: the sender's network outputs Q-values of its
+/// 2^bits messages, which [`crate::learning::dial::rial::bit_gaps`] turns into
+/// one value per bit, the best message with that bit set less the best with it
+/// clear; the greedy message is then H(gap) bit by bit, in training and in
+/// evaluation alike (RIAL explores by epsilon, not by noise). Its derivative
+/// is zero: no gradient crosses the channel ([`Estimator::QLearning`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Rial;
+
+impl Discretizer for Rial {
+    fn draw_noise(&self, _rng: &mut Rng) -> f32 {
+        0.0
+    }
+    #[inline(always)]
+    fn train(&self, x: f32, _noise: f32) -> (f32, f32) {
+        (heaviside(x), 0.0)
+    }
+    /// Constant: no differentiable path runs through a RIAL message (its
+    /// derivative, 0, is the backward).
+    fn soft(&self, _x: f32, _noise: f32) -> f32 {
+        0.0
+    }
+    fn eval(&self, x: f32, _rng: &mut Rng) -> f32 {
+        heaviside(x)
+    }
+    fn hard_law(&self, _params: UnitParams) -> Option<BitLaw> {
+        None
+    }
+    fn estimator(&self) -> Estimator {
+        Estimator::QLearning
+    }
+}
+
 /// The units by name, as on every command line (`dru ste gs st-dru st-gs`, and the
 /// baselines `no-comm continuous`). Everything said of a unit besides its
 /// arithmetic is its row of [`UNITS`].
@@ -596,6 +633,9 @@ pub enum UnitKind {
     /// The score-function (REINFORCE) estimator: sampled bits, no gradient
     /// through the channel.
     Reinforce,
+    /// RIAL: messages chosen epsilon-greedily from message Q-values learned by
+    /// Q-learning, no gradient through the channel.
+    Rial,
 }
 
 /// One unit's facts: its names, its colour, whether it is a baseline and
@@ -616,6 +656,9 @@ pub struct UnitFacts {
     pub baseline: bool,
     /// It cuts the channel, whatever the experiment's ([`Channel::Cut`]).
     pub cuts_channel: bool,
+    /// The trainer's flags only this unit (and others that name them) reads:
+    /// giving one to a sweep none of whose units reads it is an error.
+    pub reads: &'static [&'static str],
     /// Builds its arithmetic from checked parameters.
     pub build: fn(UnitParams) -> Box<dyn Discretizer>,
 }
@@ -634,6 +677,7 @@ pub const UNITS: &[UnitFacts] = &[
         color_name: "blue",
         baseline: false,
         cuts_channel: false,
+        reads: &["sigma", "sigma-schedule", "sigma-end", "schedule-iterations"],
         build: |p| Box::new(Dru { sigma: p.sigma }),
     },
     UnitFacts {
@@ -644,6 +688,7 @@ pub const UNITS: &[UnitFacts] = &[
         color_name: "orange",
         baseline: false,
         cuts_channel: false,
+        reads: &[],
         build: |_| Box::new(Ste),
     },
     UnitFacts {
@@ -654,6 +699,7 @@ pub const UNITS: &[UnitFacts] = &[
         color_name: "green",
         baseline: false,
         cuts_channel: false,
+        reads: &["tau", "tau-schedule", "tau-end", "schedule-iterations"],
         build: |p| Box::new(Gs { tau: p.tau }),
     },
     UnitFacts {
@@ -664,6 +710,7 @@ pub const UNITS: &[UnitFacts] = &[
         color_name: "red",
         baseline: false,
         cuts_channel: false,
+        reads: &["sigma", "sigma-schedule", "sigma-end", "schedule-iterations"],
         build: |p| Box::new(StDru { sigma: p.sigma }),
     },
     UnitFacts {
@@ -674,6 +721,7 @@ pub const UNITS: &[UnitFacts] = &[
         color_name: "purple",
         baseline: false,
         cuts_channel: false,
+        reads: &["tau", "tau-schedule", "tau-end", "schedule-iterations"],
         build: |p| Box::new(StGs { tau: p.tau }),
     },
     UnitFacts {
@@ -684,6 +732,7 @@ pub const UNITS: &[UnitFacts] = &[
         color_name: "grey",
         baseline: true,
         cuts_channel: true,
+        reads: &[],
         build: |_| Box::new(Ste),
     },
     UnitFacts {
@@ -694,6 +743,7 @@ pub const UNITS: &[UnitFacts] = &[
         color_name: "black",
         baseline: true,
         cuts_channel: false,
+        reads: &[],
         build: |_| Box::new(Continuous),
     },
     UnitFacts {
@@ -704,11 +754,28 @@ pub const UNITS: &[UnitFacts] = &[
         color_name: "cyan",
         baseline: false,
         cuts_channel: false,
+        reads: &[
+            "reinforce-baseline",
+            "reinforce-baseline-rate",
+            "entropy-coef",
+            "reinforce-sample-eval",
+        ],
         build: |p| {
             Box::new(Reinforce {
                 sample_eval: p.sample_eval,
             })
         },
+    },
+    UnitFacts {
+        kind: UnitKind::Rial,
+        name: "rial",
+        label: "RIAL",
+        color: [140, 86, 75],
+        color_name: "brown",
+        baseline: false,
+        cuts_channel: false,
+        reads: &[],
+        build: |_| Box::new(Rial),
     },
 ];
 

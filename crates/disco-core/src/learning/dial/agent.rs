@@ -80,10 +80,10 @@ pub fn update(
 #[derive(Debug, Default)]
 pub struct MessageCache {
     unit: UnitCache,
-    channel: ChannelCache,
-    sent: Array2<f32>,
-    routed: Array2<f32>,
-    received: Array2<f32>,
+    pub(super) channel: ChannelCache,
+    pub(super) sent: Array2<f32>,
+    pub(super) routed: Array2<f32>,
+    pub(super) received: Array2<f32>,
     d_routed: Array2<f32>,
     d_sent: Array2<f32>,
     d_logits: Array2<f32>,

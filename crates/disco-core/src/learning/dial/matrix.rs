@@ -21,6 +21,7 @@ use super::agent::{
     amplitude, greedy, score_backward_in, send_backward_in, send_train, send_train_in, Learner, MessageCache,
     RunningBaseline,
 };
+use super::rial::Pick;
 use crate::rng::{derive_seed, rng_from_seed, Rng};
 
 mod probe;
@@ -173,13 +174,15 @@ struct EpisodeReplay {
     len: usize,
     numbers: Vec<usize>,
     actions: Vec<usize>,
+    /// RIAL's messages as sent, one per (slot, agent) (empty for the others).
+    messages: Vec<usize>,
     sampler: ReplaySampler,
     /// Environment timesteps (episodes) sampled so far.
     timesteps: usize,
 }
 
 impl EpisodeReplay {
-    fn new(agents: usize, cfg: &TrainConfig) -> Self {
+    fn new(agents: usize, cfg: &TrainConfig, rial: bool) -> Self {
         Self {
             agents,
             cap: cfg.replay,
@@ -187,31 +190,39 @@ impl EpisodeReplay {
             len: 0,
             numbers: vec![0; cfg.replay * agents],
             actions: vec![0; cfg.replay * agents],
+            messages: if rial { vec![0; cfg.replay * agents] } else { Vec::new() },
             sampler: ReplaySampler::new(cfg.replay, cfg.prioritized_alpha, cfg.prioritized_beta),
             timesteps: 0,
         }
     }
 
-    fn push(&mut self, numbers: &[usize], actions: &[usize]) {
+    fn push(&mut self, numbers: &[usize], actions: &[usize], messages: &[usize]) {
         let n = self.agents;
         let i = self.next;
         self.numbers[i * n..(i + 1) * n].copy_from_slice(numbers);
         self.actions[i * n..(i + 1) * n].copy_from_slice(actions);
+        if !self.messages.is_empty() {
+            self.messages[i * n..(i + 1) * n].copy_from_slice(messages);
+        }
         self.sampler.stored(i);
         self.next = (self.next + 1) % self.cap;
         self.len = (self.len + 1).min(self.cap);
     }
 
-    /// The numbers and actions of the given slots, episode after episode.
-    fn gather(&self, slots: &[usize]) -> (Vec<usize>, Vec<usize>) {
+    /// The numbers, actions and (RIAL's) messages of the given slots, episode after episode.
+    fn gather(&self, slots: &[usize]) -> (Vec<usize>, Vec<usize>, Vec<usize>) {
         let n = self.agents;
         let mut numbers = Vec::with_capacity(slots.len() * n);
         let mut actions = Vec::with_capacity(slots.len() * n);
+        let mut messages = Vec::new();
         for &s in slots {
             numbers.extend_from_slice(&self.numbers[s * n..(s + 1) * n]);
             actions.extend_from_slice(&self.actions[s * n..(s + 1) * n]);
+            if !self.messages.is_empty() {
+                messages.extend_from_slice(&self.messages[s * n..(s + 1) * n]);
+            }
         }
-        (numbers, actions)
+        (numbers, actions, messages)
     }
 }
 
@@ -220,7 +231,12 @@ enum Act<'a> {
     /// Epsilon-greedy on the batch's own Q-values (the dial regime).
     Explore(f32),
     /// As stored in the replay buffer, each episode's loss weighted (importance weights).
-    Replayed { actions: &'a [usize], weights: &'a [f32] },
+    Replayed {
+        actions: &'a [usize],
+        weights: &'a [f32],
+        /// RIAL's messages as sent (empty for the others, whose messages are recomputed).
+        messages: &'a [usize],
+    },
 }
 
 /// What one training iteration measured.
@@ -397,7 +413,7 @@ impl MatrixTrainer {
                 input: InputSpec::OneHot(setup.numbers),
                 msg_in: 0,
                 hidden: vec![cfg.c_hidden],
-                out: setup.bits,
+                out: super::rial::sender_width(&unit, setup.bits)?,
                 dueling: 0,
             },
             &cfg,
@@ -415,7 +431,8 @@ impl MatrixTrainer {
             &mut init_rng,
         )?;
         Ok(Self {
-            replay: (cfg.regime == Regime::Rllib).then(|| EpisodeReplay::new(setup.agents, &cfg)),
+            replay: (cfg.regime == Regime::Rllib)
+                .then(|| EpisodeReplay::new(setup.agents, &cfg, super::rial::is_rial(kind))),
             work: MatrixWork::default(),
             baseline: RunningBaseline::default(),
             recv_src: receive_table(cfg.batch, setup.agents),
@@ -444,6 +461,9 @@ impl MatrixTrainer {
     /// by `act`. Returns the loss and leaves the gradients in `c.grad` /
     /// `a.grad`. Used by the training steps and the gradient tests.
     fn forward_backward(&mut self, numbers: &[usize], act: Act) -> Pass {
+        if self.unit.discretizer().estimator() == Estimator::QLearning {
+            return self.rial_forward_backward(numbers, act);
+        }
         let n = self.setup.agents;
         let bits = self.setup.bits;
         let rows = numbers.len();
@@ -488,6 +508,7 @@ impl MatrixTrainer {
             Act::Replayed {
                 actions: taken,
                 weights,
+                ..
             } => {
                 actions.extend_from_slice(taken);
                 Some(weights)
@@ -549,6 +570,86 @@ impl MatrixTrainer {
         }
     }
 
+    /// RIAL's pass ([`super::rial`]): the C-Net's message Q-values choose each
+    /// sender's message epsilon-greedily (or as replayed), the receivers hear
+    /// the hard messages through the channel and learn their actions as every
+    /// method's do, and each sender's Q-value of the message it sent is
+    /// regressed on its episode's team reward, the target its actions have.
+    /// No gradient crosses the channel: the A-Net's backward stops at its input.
+    fn rial_forward_backward(&mut self, numbers: &[usize], act: Act) -> Pass {
+        let (n, bits) = (self.setup.agents, self.setup.bits);
+        let (rows, slots) = (numbers.len(), n - 1);
+        if self.recv_src.len() != rows * slots {
+            self.recv_src = receive_table(rows / n, n);
+        }
+        let MatrixWork {
+            c: c_cache,
+            a: a_cache,
+            msg,
+            dq,
+            actions,
+            score_dq: dq_m,
+            ..
+        } = &mut self.work;
+        let qm = self.c.net.forward_in(ObsRef::Index(numbers), None, c_cache);
+        let amp = amplitude(&super::rial::bit_gaps(qm.view(), bits));
+        let (pick, weights) = match act {
+            Act::Explore(eps) => (Pick::Explore(eps), None),
+            Act::Replayed { weights, messages, .. } => (Pick::Given(messages), Some(weights)),
+        };
+        let table = &self.recv_src;
+        let route = |m: ArrayView2<f32>, out: &mut Array2<f32>| gather_received_into(m, table, slots, out);
+        let channel = &self.setup.channel;
+        let (chosen, received) = super::rial::send_in(channel, (qm.view(), bits), pick, route, &mut self.rng, msg);
+        let q = self
+            .a
+            .net
+            .forward_in(ObsRef::Index(numbers), Some(received.view()), a_cache);
+        actions.clear();
+        match act {
+            Act::Explore(eps) => {
+                for r in 0..rows {
+                    actions.push(if self.rng.random::<f32>() < eps {
+                        self.rng.random_range(0..2)
+                    } else {
+                        greedy(q.view(), r)
+                    });
+                }
+            }
+            Act::Replayed { actions: taken, .. } => actions.extend_from_slice(taken),
+        }
+        let td = team_td(self.cfg.loss, n, numbers, actions, weights, q.view(), (dq, None));
+        // The message Q-values' TD loss: the team reward is the target of the
+        // message as of the action (one-step episodes do not bootstrap).
+        let dq_m = fit(dq_m, rows, qm.ncols());
+        dq_m.fill(0.0);
+        let scale = 1.0 / rows as f32;
+        let mut rewards = vec![0.0f32; n];
+        for b in 0..rows / n {
+            let range = b * n..(b + 1) * n;
+            MatrixGame::rewards_into(&numbers[range.clone()], &actions[range.clone()], &mut rewards);
+            let team: f32 = rewards.iter().sum();
+            let w = weights.map_or(1.0, |w| w[b]);
+            for r in range {
+                let (_, g) = self.cfg.loss.value_and_grad(qm[[r, chosen[r]]] - team);
+                dq_m[[r, chosen[r]]] = w * g * scale;
+            }
+        }
+        self.a.zero_grad();
+        self.c.zero_grad();
+        self.a.net.backward_in(a_cache, dq.view(), &mut self.a.grad, false);
+        self.c.net.backward_in(c_cache, dq_m.view(), &mut self.c.grad, false);
+        Pass {
+            stats: IterStats {
+                loss: Some(td.loss / rows as f64),
+                amplitude: amp,
+                mean_return: td.total_return / (rows / n) as f64,
+            },
+            td_abs: td.td_abs,
+            sender_loss: None,
+        }
+    }
+
     /// Folds a pass's mean sender loss into the score-function baseline.
     fn update_baseline(&mut self, pass: &Pass) {
         if let Some(l) = pass.sender_loss {
@@ -603,22 +704,23 @@ impl MatrixTrainer {
             }
             let replay = self.replay.as_ref().expect("the rllib regime has a replay buffer");
             let eps = self.cfg.epsilon(replay.timesteps);
-            let (actions, team) = self.act(&numbers, eps);
+            let (actions, messages, team) = self.act(&numbers, eps);
             sampled_return += team;
             let replay = self.replay.as_mut().expect("the rllib regime has a replay buffer");
-            for (ns, acts) in numbers.chunks_exact(n).zip(actions.chunks_exact(n)) {
-                replay.push(ns, acts);
+            for (e, (ns, acts)) in numbers.chunks_exact(n).zip(actions.chunks_exact(n)).enumerate() {
+                replay.push(ns, acts, messages.get(e * n..(e + 1) * n).unwrap_or(&[]));
             }
             replay.timesteps += k;
             sampled += k;
             if replay.len >= self.cfg.learning_starts.max(self.cfg.batch) {
                 let (slots, weights) = replay.sampler.sample(replay.len, self.cfg.batch, &mut self.rng);
-                let (numbers, actions) = replay.gather(&slots);
+                let (numbers, actions, messages) = replay.gather(&slots);
                 let pass = self.forward_backward(
                     &numbers,
                     Act::Replayed {
                         actions: &actions,
                         weights: &weights,
+                        messages: &messages,
                     },
                 );
                 self.update_baseline(&pass);
@@ -638,20 +740,36 @@ impl MatrixTrainer {
     }
 
     /// Epsilon-greedy actions of a batch of episodes with training-mode
-    /// messages (no gradient); returns the actions and the summed team return.
-    fn act(&mut self, numbers: &[usize], eps: f32) -> (Vec<usize>, f64) {
+    /// messages (no gradient; RIAL's epsilon-greedy too); returns the actions,
+    /// RIAL's messages (empty for the others) and the summed team return.
+    fn act(&mut self, numbers: &[usize], eps: f32) -> (Vec<usize>, Vec<usize>, f64) {
         let n = self.setup.agents;
         let episodes = numbers.len() / n;
         let x = self.c.net.predict(Obs::Index(numbers.to_vec()), None);
         let table = receive_table(episodes, n);
-        let (received, _) = send_train(
-            &self.unit,
-            &self.setup.channel,
-            x.view(),
-            self.setup.bits,
-            |m| gather_received(m, &table, n - 1),
-            &mut self.rng,
-        );
+        let route = |m: ArrayView2<f32>, out: &mut Array2<f32>| *out = gather_received(m, &table, n - 1);
+        let (messages, received) = if self.unit.discretizer().estimator() == Estimator::QLearning {
+            let mut cache = MessageCache::default();
+            let (chosen, received) = super::rial::send_in(
+                &self.setup.channel,
+                (x.view(), self.setup.bits),
+                Pick::Explore(eps),
+                route,
+                &mut self.rng,
+                &mut cache,
+            );
+            (chosen, received.clone())
+        } else {
+            let (received, _) = send_train(
+                &self.unit,
+                &self.setup.channel,
+                x.view(),
+                self.setup.bits,
+                |m| gather_received(m, &table, n - 1),
+                &mut self.rng,
+            );
+            (Vec::new(), received)
+        };
         let q = self.a.net.predict(Obs::Index(numbers.to_vec()), Some(received));
         let actions: Vec<usize> = (0..numbers.len())
             .map(|r| {
@@ -668,7 +786,13 @@ impl MatrixTrainer {
             MatrixGame::rewards_into(ns, acts, &mut rewards);
             total += f64::from(rewards.iter().sum::<f32>());
         }
-        (actions, total)
+        (actions, messages, total)
+    }
+
+    /// The senders' logits at `obs` as the unit reads them (RIAL's: its
+    /// message Q-values' per-bit gaps, [`super::rial::message_logits`]).
+    pub fn logits(&self, obs: Obs) -> Array2<f32> {
+        super::rial::message_logits(&self.unit, self.c.net.predict(obs, None), self.setup.bits)
     }
 
     /// Greedy episodes with the units in evaluation mode and the same channel.
@@ -685,7 +809,7 @@ impl MatrixTrainer {
         for ep in numbers.chunks_exact_mut(n) {
             MatrixGame::sample_into(n, self.setup.numbers, rng, ep);
         }
-        let x = self.c.net.predict(Obs::Index(numbers.clone()), None);
+        let x = self.logits(Obs::Index(numbers.clone()));
         let amp = amplitude(&x);
         let m = self.unit.forward_mode(mode, x.view(), rng);
         let table = receive_table(episodes, n);
@@ -721,7 +845,7 @@ impl MatrixTrainer {
         let (n, bits, numbers) = (self.setup.agents, self.setup.bits, self.setup.numbers);
         let draws = self.cfg.metric_draws;
         let obs: Vec<usize> = (0..numbers).flat_map(|v| std::iter::repeat_n(v, draws)).collect();
-        let x = self.c.net.predict(Obs::Index(obs.clone()), None);
+        let x = self.logits(Obs::Index(obs.clone()));
         let msgs = self.unit.forward_eval(x.view(), rng);
         let mut joint = Array2::zeros((numbers, 1 << bits));
         for (r, &v) in obs.iter().enumerate() {
@@ -733,7 +857,7 @@ impl MatrixTrainer {
         for ep in ctx_numbers.chunks_exact_mut(n) {
             MatrixGame::sample_into(n, numbers, rng, ep);
         }
-        let xc = self.c.net.predict(Obs::Index(ctx_numbers.clone()), None);
+        let xc = self.logits(Obs::Index(ctx_numbers.clone()));
         let mc = self.unit.forward_eval(xc.view(), rng);
         let sent = gather_received(mc.view(), &receive_table(contexts, n), n - 1);
         // One row per (context, intervention sample): agent 0's input, slot 0 (agent 1) replaced.
@@ -763,17 +887,21 @@ impl MatrixTrainer {
     }
 
     /// The C-Net's and A-Net's gradients of the importance-weighted loss of a
-    /// replayed batch (the rllib regime's update), with the trainer's RNG reset
-    /// to `noise_seed` first. Returns (loss, C-Net gradient, A-Net gradient).
+    /// replayed batch (the rllib regime's update; RIAL's messages as sent, empty
+    /// for the others), with the trainer's RNG reset to `noise_seed` first. Returns (loss, C-Net gradient, A-Net gradient).
     pub fn replayed_gradient(
         &mut self,
-        numbers: &[usize],
-        actions: &[usize],
+        (numbers, actions, messages): (&[usize], &[usize], &[usize]),
         weights: &[f32],
         noise_seed: u64,
     ) -> (f64, Vec<f32>, Vec<f32>) {
         self.rng = rng_from_seed(noise_seed);
-        let stats = self.forward_backward(numbers, Act::Replayed { actions, weights }).stats;
+        let replayed = Act::Replayed {
+            actions,
+            weights,
+            messages,
+        };
+        let stats = self.forward_backward(numbers, replayed).stats;
         (
             stats.loss.expect("a pass has a loss"),
             self.c.grad.clone(),
@@ -1073,7 +1201,7 @@ mod tests {
         let numbers = vec![0, 0, 0, 1, 2, 3, 3, 3, 3, 2, 1, 2];
         let actions = vec![0, 1, 0, 1, 1, 1, 0, 0, 1, 1, 0, 1];
         let weights = [1.0, 0.5, 0.25, 0.8];
-        let (_, gc, ga) = t.replayed_gradient(&numbers, &actions, &weights, 99);
+        let (_, gc, ga) = t.replayed_gradient((&numbers, &actions, &[]), &weights, 99);
         assert!(
             gc.iter().any(|v| v.abs() > 1e-6),
             "the C-Net gets gradient from the receivers"
@@ -1096,9 +1224,9 @@ mod tests {
                 }
                 let orig = *p(&mut t, net, i);
                 *p(&mut t, net, i) = orig + h;
-                let lp = t.replayed_gradient(&numbers, &actions, &weights, 99).0;
+                let lp = t.replayed_gradient((&numbers, &actions, &[]), &weights, 99).0;
                 *p(&mut t, net, i) = orig - h;
-                let lm = t.replayed_gradient(&numbers, &actions, &weights, 99).0;
+                let lm = t.replayed_gradient((&numbers, &actions, &[]), &weights, 99).0;
                 *p(&mut t, net, i) = orig;
                 let fd = (lp - lm) / (2.0 * f64::from(h));
                 let an = f64::from(if net == 0 { gc[i] } else { ga[i] });
@@ -1172,7 +1300,12 @@ mod tests {
         let mut t = MatrixTrainer::new(simple(2, Channel::Identity), small_cfg(), UnitKind::Ste, 1).unwrap();
         let (_, g) = t.c_net_gradient(&numbers);
         assert!(g.iter().any(|v| v.abs() > 1e-6), "STE passes gradient to the sender");
-        for unit in UnitKind::ALL {
+        // RIAL's senders learn from their own TD loss, cut channel or not;
+        // nothing comes back through it (rial_senders_get_no_gradient_from_the_receivers).
+        for unit in UnitKind::ALL
+            .into_iter()
+            .filter(|u| !crate::learning::dial::rial::is_rial(*u))
+        {
             let mut t = MatrixTrainer::new(simple(2, Channel::Cut), small_cfg(), unit, 1).unwrap();
             let (_, g) = t.c_net_gradient(&numbers);
             assert!(
@@ -1221,6 +1354,92 @@ mod tests {
         }
         assert_eq!(influence[0], 0.0, "no-comm: {influence:?}");
         assert!((0.3..0.7).contains(&influence[1]), "continuous: {influence:?}");
+    }
+
+    #[test]
+    fn rial_senders_get_no_gradient_from_the_receivers() {
+        // A replayed batch with its actions and messages held: perturbing the
+        // receivers' A-Net changes their loss, and moves DIAL's senders'
+        // gradient (STE, the control) but not RIAL's by a single bit.
+        let mut rng = rng_from_seed(7);
+        let setup = simple(2, Channel::Identity);
+        let episodes = 16;
+        let mut numbers = vec![0usize; episodes * 3];
+        for ep in numbers.chunks_exact_mut(3) {
+            MatrixGame::sample_into(3, 4, &mut rng, ep);
+        }
+        let actions: Vec<usize> = (0..numbers.len()).map(|_| rng.random_range(0..2)).collect();
+        let messages: Vec<usize> = (0..numbers.len()).map(|_| rng.random_range(0..4)).collect();
+        let weights = vec![1.0f32; episodes];
+        for (unit, moves) in [(UnitKind::Rial, false), (UnitKind::Ste, true)] {
+            let mut t = MatrixTrainer::new(setup.clone(), small_cfg(), unit, 3).unwrap();
+            let batch = (numbers.as_slice(), actions.as_slice(), messages.as_slice());
+            let (loss, c_before, a_before) = t.replayed_gradient(batch, &weights, 99);
+            let mut noise = rng_from_seed(11);
+            t.a.net
+                .params
+                .iter_mut()
+                .for_each(|p| *p += 0.1 * (noise.random::<f32>() - 0.5));
+            let (loss_after, c_after, a_after) = t.replayed_gradient(batch, &weights, 99);
+            assert!(
+                (loss - loss_after).abs() > 1e-4,
+                "{unit}: the receivers' loss did not change"
+            );
+            assert_ne!(a_before, a_after, "{unit}");
+            assert!(c_before.iter().any(|g| *g != 0.0), "{unit}: the senders learn nothing");
+            assert_eq!(
+                c_before != c_after,
+                moves,
+                "{unit}: the senders' gradient moved: {moves}"
+            );
+        }
+    }
+
+    #[test]
+    fn rial_learns_the_simple_matrix_game_above_the_no_comm_level() {
+        // Without messages an agent's number says nothing about "same"
+        // (P(all equal | own number) = 1/2), so every policy's expected return
+        // is N/2. The threshold is that level plus five standard errors of
+        // the evaluation mean (a return in [0, N] has SD at most N/2).
+        let (n, episodes) = (3, 2000);
+        let cfg = TrainConfig {
+            batch: 32,
+            ..TrainConfig::default()
+        }
+        .checked()
+        .unwrap();
+        let mut t = MatrixTrainer::new(simple(2, Channel::Identity), cfg, UnitKind::Rial, 1).unwrap();
+        for _ in 0..6000 {
+            t.train_step();
+        }
+        let got = t.play(episodes, &mut rng_from_seed(5)).mean_return;
+        let level = n as f64 / 2.0;
+        let threshold = level + 5.0 * (n as f64 / 2.0) / (episodes as f64).sqrt();
+        assert!(
+            got > threshold,
+            "RIAL {got:.3} vs the no-comm level {level} (threshold {threshold:.3})"
+        );
+        // And its evaluation sends hard bits, read off the greedy message.
+        let played = t.play(8, &mut rng_from_seed(6));
+        assert!(played.sent.iter().all(|&b| b == 0.0 || b == 1.0));
+    }
+
+    #[test]
+    fn rial_trains_in_the_rllib_regime_from_the_messages_it_stored() {
+        let mut cfg = TrainConfig::default();
+        cfg.set_regime(Regime::Rllib);
+        (cfg.learning_starts, cfg.replay) = (8, 64);
+        let mut t =
+            MatrixTrainer::new(simple(2, Channel::Identity), cfg.checked().unwrap(), UnitKind::Rial, 2).unwrap();
+        let before = t.c.net.params.clone();
+        let mut losses = 0;
+        for _ in 0..20 {
+            losses += usize::from(t.train_step().loss.is_some());
+        }
+        assert!(losses > 0, "no update once the buffer filled");
+        assert_ne!(before, t.c.net.params, "the message Q-values did not learn");
+        let replay = t.replay.as_ref().unwrap();
+        assert!(replay.messages[..replay.len * 3].iter().all(|&m| m < 4));
     }
 
     #[test]

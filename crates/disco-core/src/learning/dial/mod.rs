@@ -8,6 +8,7 @@
 
 mod agent;
 mod matrix;
+pub mod rial;
 mod speaker_listener;
 mod switch_riddle;
 

@@ -39,6 +39,7 @@ use super::agent::{
     amplitude, greedy, score_backward_in, send_backward_in, send_train, send_train_in, Learner, MessageCache,
     RunningBaseline,
 };
+use super::rial::Pick;
 use crate::communication::message::{message_index, MAX_BITS};
 
 mod probe;
@@ -93,6 +94,8 @@ struct Replay {
     s: Vec<[f32; SPEAKER_OBS]>,
     l: Vec<[f32; LISTENER_OBS]>,
     a: Vec<usize>,
+    /// RIAL's message as sent (0 for the others, whose messages are recomputed).
+    m: Vec<usize>,
     r: Vec<f32>,
     s2: Vec<[f32; SPEAKER_OBS]>,
     l2: Vec<[f32; LISTENER_OBS]>,
@@ -109,6 +112,7 @@ impl Replay {
             s: vec![[0.0; SPEAKER_OBS]; cap],
             l: vec![[0.0; LISTENER_OBS]; cap],
             a: vec![0; cap],
+            m: vec![0; cap],
             r: vec![0.0; cap],
             s2: vec![[0.0; SPEAKER_OBS]; cap],
             l2: vec![[0.0; LISTENER_OBS]; cap],
@@ -116,11 +120,12 @@ impl Replay {
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn push(&mut self, s: [f32; 3], l: [f32; 8], a: usize, r: f32, s2: [f32; 3], l2: [f32; 8]) {
+    fn push(&mut self, s: [f32; 3], l: [f32; 8], (a, m): (usize, usize), r: f32, s2: [f32; 3], l2: [f32; 8]) {
         let i = self.next;
         self.s[i] = s;
         self.l[i] = l;
         self.a[i] = a;
+        self.m[i] = m;
         self.r[i] = r;
         self.s2[i] = s2;
         self.l2[i] = l2;
@@ -148,7 +153,7 @@ fn next_q(
     l: &Array2<f32>,
     rng: &mut Rng,
 ) -> Array2<f32> {
-    let x = c.predict(Obs::Dense(s.clone()), None);
+    let x = super::rial::message_logits(unit, c.predict(Obs::Dense(s.clone()), None), bits);
     let (m, _) = send_train(unit, channel, x.view(), bits, |m| m.to_owned(), rng);
     a.predict(Obs::Dense(l.clone()), Some(m))
 }
@@ -203,7 +208,7 @@ impl SlTrainer {
                 input: InputSpec::Dense(SPEAKER_OBS),
                 msg_in: 0,
                 hidden: vec![cfg.c_hidden],
-                out: setup.bits,
+                out: super::rial::sender_width(&unit, setup.bits)?,
                 dueling: 0,
             },
             &cfg,
@@ -253,16 +258,32 @@ impl SlTrainer {
     fn act(&mut self) -> Result<()> {
         let (s, l) = self.obs;
         let x = self.c.net.predict(Obs::Dense(rows(&[s])), None);
-        let (m, _) = send_train(
-            &self.unit,
-            &self.setup.channel,
-            x.view(),
-            self.setup.bits,
-            |m| m.to_owned(),
-            &mut self.rng,
-        );
-        let q = self.a.net.predict(Obs::Dense(rows(&[l])), Some(m));
         let eps = self.cfg.epsilon(self.timesteps);
+        let (sent, m) = if self.unit.discretizer().estimator() == Estimator::QLearning {
+            let mut cache = MessageCache::default();
+            let route = |m: ArrayView2<f32>, out: &mut Array2<f32>| *out = m.to_owned();
+            let path = (x.view(), self.setup.bits);
+            let (chosen, m) = super::rial::send_in(
+                &self.setup.channel,
+                path,
+                Pick::Explore(eps),
+                route,
+                &mut self.rng,
+                &mut cache,
+            );
+            (chosen[0], m.clone())
+        } else {
+            let (m, _) = send_train(
+                &self.unit,
+                &self.setup.channel,
+                x.view(),
+                self.setup.bits,
+                |m| m.to_owned(),
+                &mut self.rng,
+            );
+            (0, m)
+        };
+        let q = self.a.net.predict(Obs::Dense(rows(&[l])), Some(m));
         let action = if self.rng.random::<f32>() < eps {
             self.rng.random_range(0..LISTENER_ACTIONS)
         } else {
@@ -272,7 +293,7 @@ impl SlTrainer {
         let team = out.rewards[0] + out.rewards[1];
         self.episode_return += team;
         let (s2, l2) = (f32s(out.speaker_obs), f32s(out.listener_obs));
-        self.replay.push(s, l, action, team as f32, s2, l2);
+        self.replay.push(s, l, (action, sent), team as f32, s2, l2);
         self.timesteps += 1;
         if out.truncations[0] {
             self.finished_returns.push(self.episode_return);
@@ -309,6 +330,9 @@ impl SlTrainer {
     fn gradients(&mut self) -> (f64, f64) {
         let b = self.cfg.batch;
         let (idx, weights) = self.replay.sampler.sample(self.replay.len, b, &mut self.rng);
+        if self.unit.discretizer().estimator() == Estimator::QLearning {
+            return self.rial_gradients(&idx, &weights);
+        }
         let pick = |v: &Vec<[f32; 3]>| rows(&idx.iter().map(|&i| v[i]).collect::<Vec<_>>());
         let pick8 = |v: &Vec<[f32; 8]>| rows(&idx.iter().map(|&i| v[i]).collect::<Vec<_>>());
         let (s, s2) = (pick(&self.replay.s), pick(&self.replay.s2));
@@ -388,6 +412,74 @@ impl SlTrainer {
         (loss / b as f64, amp)
     }
 
+    /// RIAL's update of a replayed batch ([`super::rial`]): the listener hears
+    /// the message the speaker sent when the transition was stored (through a
+    /// fresh channel draw) and learns as every method's listener does, its
+    /// target hearing the target speaker's greedy message; the speaker's
+    /// Q-value of the message it sent is regressed on r + gamma max_m'
+    /// Q_target(s', m') (with double Q, at the online speaker's argmax), its
+    /// own bootstrap through the target C-Net. No gradient crosses the channel.
+    /// Returns (the listener's loss, amplitude).
+    fn rial_gradients(&mut self, idx: &[usize], weights: &[f32]) -> (f64, f64) {
+        let b = self.cfg.batch;
+        let pick = |v: &Vec<[f32; 3]>| rows(&idx.iter().map(|&i| v[i]).collect::<Vec<_>>());
+        let pick8 = |v: &Vec<[f32; 8]>| rows(&idx.iter().map(|&i| v[i]).collect::<Vec<_>>());
+        let (s, s2) = (pick(&self.replay.s), pick(&self.replay.s2));
+        let (l, l2) = (pick8(&self.replay.l), pick8(&self.replay.l2));
+        let bits = self.setup.bits;
+        let path = (&self.unit, &self.setup.channel, bits);
+        let q2 = next_q(path, (&self.c_target, &self.a_target), &s2, &l2, &mut self.rng);
+        let q2_online = self
+            .cfg
+            .double_q
+            .then(|| next_q(path, (&self.c.net, &self.a.net), &s2, &l2, &mut self.rng));
+        let qm2 = self.c_target.predict(Obs::Dense(s2.clone()), None);
+        let qm2_online = self.cfg.double_q.then(|| self.c.net.predict(Obs::Dense(s2), None));
+        let (c_cache, a_cache, msg) = &mut self.work;
+        let qm = self.c.net.forward_in(ObsRef::Dense(s.view()), None, c_cache);
+        let amp = amplitude(&super::rial::bit_gaps(qm.view(), bits));
+        let sent: Vec<usize> = idx.iter().map(|&i| self.replay.m[i]).collect();
+        let route = |m: ArrayView2<f32>, out: &mut Array2<f32>| *out = m.to_owned();
+        let (_, heard) = super::rial::send_in(
+            &self.setup.channel,
+            (qm.view(), bits),
+            Pick::Given(&sent),
+            route,
+            &mut self.rng,
+            msg,
+        );
+        let q = self
+            .a
+            .net
+            .forward_in(ObsRef::Dense(l.view()), Some(heard.view()), a_cache);
+        let mut dq = Array2::zeros(q.raw_dim());
+        let mut dqm = Array2::zeros(qm.raw_dim());
+        let mut loss = 0.0f64;
+        let mut td_abs = Vec::with_capacity(b);
+        for (r, &i) in idx.iter().enumerate() {
+            let online = q2_online.as_ref().map(|q| q.row(r).to_vec());
+            let best = bootstrap_value(q2.row(r).as_slice().expect("row-major"), online.as_deref());
+            let y = self.replay.r[i] + self.cfg.gamma * best;
+            let a = self.replay.a[i];
+            let err = q[[r, a]] - y;
+            let (lv, g) = self.cfg.loss.value_and_grad(err);
+            loss += f64::from(weights[r] * lv);
+            dq[[r, a]] = weights[r] * g / b as f32;
+            td_abs.push(f64::from(err.abs()));
+            let online_m = qm2_online.as_ref().map(|q| q.row(r).to_vec());
+            let best_m = bootstrap_value(qm2.row(r).as_slice().expect("row-major"), online_m.as_deref());
+            let y_m = self.replay.r[i] + self.cfg.gamma * best_m;
+            let (_, gm) = self.cfg.loss.value_and_grad(qm[[r, sent[r]]] - y_m);
+            dqm[[r, sent[r]]] = weights[r] * gm / b as f32;
+        }
+        self.replay.sampler.update(idx, &td_abs);
+        self.a.zero_grad();
+        self.c.zero_grad();
+        self.a.net.backward_in(a_cache, dq.view(), &mut self.a.grad, false);
+        self.c.net.backward_in(c_cache, dqm.view(), &mut self.c.grad, false);
+        (loss / b as f64, amp)
+    }
+
     /// One training iteration: in the dial regime one environment step, then
     /// one update once `learning_starts` transitions are stored; in the rllib
     /// regime `timesteps_per_iteration` steps, one update after each rollout
@@ -427,6 +519,16 @@ impl SlTrainer {
         std::mem::take(&mut self.finished_returns)
     }
 
+    /// The speaker's logits at these observations as the unit reads them
+    /// (RIAL's: its message Q-values' per-bit gaps, [`super::rial::message_logits`]).
+    pub fn logits(&self, speaker: &[[f32; SPEAKER_OBS]]) -> Array2<f32> {
+        super::rial::message_logits(
+            &self.unit,
+            self.c.net.predict(Obs::Dense(rows(speaker)), None),
+            self.setup.bits,
+        )
+    }
+
     /// Greedy evaluation with the unit in evaluation mode, on fresh episodes from `rng`.
     pub fn play(&self, episodes: usize, rng: &mut Rng, keep_scenes: usize) -> Result<SlEvalOutcome> {
         self.play_mode(episodes, rng, keep_scenes, UnitMode::Eval)
@@ -459,7 +561,7 @@ impl SlTrainer {
                 path: vec![f32s(st.listener_pos)],
             };
             for t in 0..EPISODE_STEPS {
-                let x = self.c.net.predict(Obs::Dense(rows(&[s])), None);
+                let x = self.logits(&[s]);
                 amp += amplitude(&x);
                 let m = self.unit.forward_mode(mode, x.view(), rng);
                 let (received, _) = self.setup.channel.forward(m.view(), bits, rng);
@@ -509,7 +611,7 @@ impl SlTrainer {
             .iter()
             .map(|&g| f32s(crate::environments::LANDMARK_COLORS[g]))
             .collect();
-        let x = self.c.net.predict(Obs::Dense(rows(&speaker)), None);
+        let x = self.logits(&speaker);
         let msgs = self.unit.forward_eval(x.view(), rng);
         let mut joint = Array2::zeros((3, 1 << bits));
         for (r, &g) in goals.iter().enumerate() {
@@ -521,7 +623,7 @@ impl SlTrainer {
         for _ in 0..self.cfg.metric_contexts {
             let (mut s, mut l) = env.reset_with(rng);
             for _ in 0..rng.random_range(0..EPISODE_STEPS) {
-                let x = self.c.net.predict(Obs::Dense(rows(&[f32s(s)])), None);
+                let x = self.logits(&[f32s(s)]);
                 let m = self.unit.forward_eval(x.view(), rng);
                 let (received, _) = self.setup.channel.forward(m.view(), bits, rng);
                 let q = self.a.net.predict(Obs::Dense(rows(&[f32s(l)])), Some(received));
@@ -754,7 +856,12 @@ mod tests {
 
     #[test]
     fn the_speaker_gets_gradient_from_the_listener_and_none_through_a_cut_channel() {
-        for unit in UnitKind::ALL {
+        // RIAL's speaker learns from its own TD loss, not the listener's
+        // (rial_speakers_get_no_gradient_from_the_listener).
+        for unit in UnitKind::ALL
+            .into_iter()
+            .filter(|u| !crate::learning::dial::rial::is_rial(*u))
+        {
             let mut t = SlTrainer::new(setup(Channel::Identity), cfg(), unit, 1).unwrap();
             for _ in 0..100 {
                 t.train_step().unwrap();
@@ -779,6 +886,45 @@ mod tests {
     /// have passed since the last copy (and not in between), and the speaker
     /// still gets the listener's gradient through double-Q, Huber and a
     /// dueling head.
+    #[test]
+    fn rial_speakers_get_no_gradient_from_the_listener() {
+        // Two runs of one seed, the second's listener perturbed before the
+        // same replayed update: its loss changes, and so does DIAL's speaker
+        // gradient (STE, the control), but not RIAL's.
+        for (unit, moves) in [(UnitKind::Rial, false), (UnitKind::Ste, true)] {
+            let run = || {
+                let mut t = SlTrainer::new(setup(Channel::Identity), cfg(), unit, 4).unwrap();
+                for _ in 0..100 {
+                    t.train_step().unwrap();
+                }
+                t
+            };
+            let (mut plain, mut perturbed) = (run(), run());
+            let mut noise = rng_from_seed(9);
+            perturbed
+                .a
+                .net
+                .params
+                .iter_mut()
+                .for_each(|p| *p += 0.1 * (noise.random::<f32>() - 0.5));
+            let (loss, _) = plain.gradients();
+            let (loss_after, _) = perturbed.gradients();
+            assert!(
+                (loss - loss_after).abs() > 1e-5,
+                "{unit}: the listener's loss did not change"
+            );
+            assert!(
+                plain.c.grad.iter().any(|g| *g != 0.0),
+                "{unit}: the speaker learns nothing"
+            );
+            assert_eq!(
+                plain.c.grad != perturbed.c.grad,
+                moves,
+                "{unit}: the speaker's gradient moved: {moves}"
+            );
+        }
+    }
+
     #[test]
     fn rllib_regime_copies_targets_on_schedule_and_reaches_the_speaker() {
         let mut c = cfg().into_inner();

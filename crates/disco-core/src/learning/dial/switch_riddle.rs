@@ -55,6 +55,7 @@ use crate::networks::{soft_update, ClipMode, Optimizer, OptimizerKind};
 use crate::rng::{derive_seed, rng_from_seed, Rng};
 
 use super::agent::{greedy, send_backward, send_train, update, MessageCache};
+use super::rial;
 
 /// What an agent hears when nobody talks to it (DIAL's empty slot, 0.5).
 pub const EMPTY_MESSAGE: f32 = 0.5;
@@ -158,6 +159,17 @@ fn greedy_action(q: ArrayView2<f32>, r: usize) -> usize {
     greedy(q.slice(ndarray::s![.., ..2]), r)
 }
 
+/// Row `r`'s message logit in the head's outputs: its third output, or for
+/// RIAL (two message Q-values) their gap Q(1) - Q(0), whose sign is the
+/// greedy bit ([`rial::bit_gaps`]).
+fn message_logit(out: ArrayView2<f32>, r: usize) -> f32 {
+    if out.ncols() == 4 {
+        out[[r, 3]] - out[[r, 2]]
+    } else {
+        out[[r, 2]]
+    }
+}
+
 /// The bit a message value reads as (evaluation messages are 0 or 1; the
 /// continuous baseline's are read at 1/2).
 fn bit_of(m: f32) -> usize {
@@ -239,6 +251,8 @@ struct Rollout {
     value: Vec<Vec<f32>>,
     /// The message path's caches per day (the room agents' messages).
     messages: Vec<MessageCache>,
+    /// RIAL's message per day and episode, as sent (empty for the others).
+    sent: Vec<Vec<usize>>,
     /// Mean |logit| of the messages sent on live days.
     amplitude: f64,
     /// The batch's normalised return.
@@ -315,7 +329,8 @@ impl SwitchTrainer {
             previous: PREVIOUS_CODES,
             hidden: cfg.a_hidden,
             layers: GRU_LAYERS,
-            outputs: 3,
+            // Q(None), Q(Tell), and the message: one logit, or RIAL's two Q-values.
+            outputs: 2 + rial::sender_width(&kind.build(cfg.unit_params())?, 1)?,
         };
         let online = RecurrentNet::new(spec, &mut rng_from_seed(derive_seed(seed, &["init"])))?;
         let rows = setup.agents * cfg.batch;

@@ -122,7 +122,7 @@ impl SwitchTrainer {
                 self.intervene(&mut g, &envs, t, out);
             }
             let q = g.cache.out.view();
-            let x = Array2::from_shape_fn((bs, 1), |(b, _)| q[[envs[b].room_on(t) * bs + b, 2]]);
+            let x = Array2::from_shape_fn((bs, 1), |(b, _)| message_logit(q, envs[b].room_on(t) * bs + b));
             let m = self.unit.forward_mode(mode, x.view(), rng);
             let (received, _) = self.setup.channel.forward(m.view(), 1, rng);
             for (b, env) in envs.iter_mut().enumerate() {

@@ -155,8 +155,8 @@ fn the_parameter_gradient_of_a_batch_matches_finite_differences() {
     );
 }
 
-/// Invariants 5 and 6: outside the room every action is None and no logit
-/// is trained; the room agent's logit is, once someone heard it.
+/// Outside the room every action is None and no logit is trained; the room
+/// agent's logit is, once someone heard it.
 #[test]
 fn only_the_room_agents_act_and_only_their_messages_get_gradient() {
     let mut t = SwitchTrainer::new(setup(4), cfg(8, 8), UnitKind::StDru, 2).unwrap();
@@ -176,6 +176,24 @@ fn only_the_room_agents_act_and_only_their_messages_get_gradient() {
     }
     let heard = (0..roll.days.saturating_sub(1)).any(|d| t.d_logits[d].iter().any(|&g| g != 0.0));
     assert!(heard, "no message got gradient");
+}
+
+/// RIAL's room agents learn their message Q-values from their own TD loss:
+/// nothing comes back across the channel, yet the network's gradient reaches
+/// the message outputs (a DIAL unit's does come back: the control).
+#[test]
+fn rial_messages_get_no_gradient_through_the_channel() {
+    for (unit, crosses) in [(UnitKind::Rial, false), (UnitKind::Ste, true)] {
+        let mut t = exploring(8, 8, unit, 2);
+        let (_, roll) = t.loss_and_gradient(&mut rng_from_seed(1), None).unwrap();
+        let heard = (0..roll.days).any(|d| t.d_logits[d].iter().any(|&g| g != 0.0));
+        assert_eq!(heard, crosses, "{unit}");
+        assert!(t.grad.iter().any(|&g| g != 0.0), "{unit}: nothing learns");
+        if unit == UnitKind::Rial {
+            assert!(roll.sent.iter().flatten().all(|&m| m < 2));
+            assert_eq!(t.online.spec().outputs, 4, "Q(None), Q(Tell), Q(m = 0), Q(m = 1)");
+        }
+    }
 }
 
 /// The same seed trains to the same network; another seed does not.

@@ -7,7 +7,7 @@ use super::*;
 /// The room agents' message logits of a day (one per episode), `nudge` added.
 fn room_logits(out: &Array2<f32>, envs: &[SwitchRiddle], t: usize, nudge: Option<Nudge>) -> Array2<f32> {
     let bs = envs.len();
-    let mut x = Array2::from_shape_fn((bs, 1), |(b, _)| out[[envs[b].room_on(t) * bs + b, 2]]);
+    let mut x = Array2::from_shape_fn((bs, 1), |(b, _)| message_logit(out.view(), envs[b].room_on(t) * bs + b));
     if let Some(n) = nudge.filter(|n| n.day == t && envs[n.episode].room_on(t) == n.agent) {
         x[[n.episode, 0]] += n.by;
     }
@@ -76,7 +76,25 @@ impl SwitchTrainer {
                 .step(inputs.input(bs), &mut state, &mut self.caches[t], &mut self.scratch);
             let actions = self.explore(&envs, t, rng);
             let x = room_logits(&self.caches[t].out, &envs, t, nudge);
-            let (received, cache) = send_train(&self.unit, &self.setup.channel, x.view(), 1, |m| m.to_owned(), rng);
+            let (received, cache) = if self.unit.discretizer().estimator() == Estimator::QLearning {
+                // RIAL: the room agent's message epsilon-greedy on its two
+                // message Q-values (the gap's sign is the greedy bit).
+                let eps = f64::from(self.cfg.epsilon(self.iteration));
+                let bits: Vec<usize> = (0..bs)
+                    .map(|b| {
+                        if rng.random_bool(eps) {
+                            rng.random_range(0..2)
+                        } else {
+                            usize::from(x[[b, 0]] > 0.0)
+                        }
+                    })
+                    .collect();
+                let m = Array2::from_shape_fn((bs, 1), |(b, _)| bits[b] as f32);
+                roll.sent.push(bits);
+                (self.setup.channel.forward(m.view(), 1, rng).0, MessageCache::default())
+            } else {
+                send_train(&self.unit, &self.setup.channel, x.view(), 1, |m| m.to_owned(), rng)
+            };
             incoming = Some(received.column(0).to_vec());
             let mut rewards = vec![0.0; bs];
             for (b, env) in envs.iter_mut().enumerate() {
@@ -177,7 +195,7 @@ impl SwitchTrainer {
         let scale = 1.0 / rows as f32;
         self.grad.iter_mut().for_each(|g| *g = 0.0);
         let mut d_state = RecurrentState::zeros(self.online.spec(), rows);
-        let mut d_out = Array2::<f32>::zeros((rows, 3));
+        let mut d_out = Array2::<f32>::zeros((rows, self.online.spec().outputs));
         let mut d_msg = vec![0.0; rows];
         let mut d_received: Option<Vec<f32>> = None;
         self.d_logits = vec![vec![0.0; bs]; roll.days];
@@ -186,6 +204,7 @@ impl SwitchTrainer {
         // the current one (what a message sent today can change), and the
         // messages' weights (L - b) / rows.
         let score = self.unit.discretizer().estimator() == Estimator::ScoreFunction;
+        let rial = self.unit.discretizer().estimator() == Estimator::QLearning;
         let heard = self.setup.channel != Channel::Cut;
         let base = self.baseline.get(self.cfg.reinforce_baseline);
         let mut later = vec![0.0f64; bs];
@@ -208,7 +227,24 @@ impl SwitchTrainer {
                 loss += f64::from(l * scale);
                 d_out[[r, a]] = dl * scale;
             }
-            if score {
+            if rial {
+                // RIAL: the room agent's Q-value of the message it sent takes
+                // the target of its action (the team's return from tomorrow
+                // on, by the target network); no gradient crosses the channel.
+                for b in 0..bs {
+                    if t > roll.last[b] {
+                        continue;
+                    }
+                    let r = roll.room[t][b] * bs + b;
+                    let y = if t == roll.last[b] {
+                        roll.reward[t][b]
+                    } else {
+                        roll.value[t + 1][r]
+                    };
+                    let m = 2 + roll.sent[t][b];
+                    d_out[[r, m]] = self.cfg.loss.value_and_grad(q[[r, m]] - y).1 * scale;
+                }
+            } else if score {
                 // Today's messages reach tomorrow's room agent: L is every later day's loss.
                 let sc = roll.messages[t].score();
                 for b in 0..bs {
