@@ -414,4 +414,35 @@ mod tests {
         back.set_regime(Regime::Dial);
         assert_eq!(back, figure);
     }
+
+    #[test]
+    fn a_unit_only_flag_that_no_unit_of_the_sweep_reads_is_an_error() {
+        use clap::Parser;
+        #[derive(clap::Parser)]
+        struct Cli {
+            #[command(flatten)]
+            train: TrainArgs,
+        }
+        let parse = |argv: &[&str]| Cli::parse_from(std::iter::once("x").chain(argv.iter().copied())).train;
+        let rial = [UnitKind::Rial];
+        for flag in [
+            "--sigma=1",
+            "--tau=0.5",
+            "--entropy-coef=0.1",
+            "--sigma-schedule=linear",
+        ] {
+            let err = parse(&[flag]).check_units(&rial).unwrap_err().to_string();
+            let name = flag.trim_start_matches("--").split('=').next().unwrap();
+            assert!(err.contains(name) && err.contains("rial"), "{flag}: {err}");
+        }
+        // Read by one unit of the sweep: fine; a flag every unit reads: fine.
+        parse(&["--sigma=1"])
+            .check_units(&[UnitKind::Rial, UnitKind::Dru])
+            .unwrap();
+        parse(&["--entropy-coef=0.1"])
+            .check_units(&[UnitKind::Reinforce])
+            .unwrap();
+        parse(&["--lr=1e-3"]).check_units(&rial).unwrap();
+        parse(&[]).check_units(&rial).unwrap();
+    }
 }

@@ -132,6 +132,16 @@ fn matrix_figure_rejects_bad_budgets_and_bit_counts() {
             (&["--threads", "100000"], "threads"),
             // 1 unit x 2 seeds: a third thread would never get a run.
             (&["--units", "ste", "--seeds", "2", "--threads", "3"], "threads"),
+            // Flags that only other units read, given to RIAL alone.
+            (&["--units", "rial", "--sigma", "1"], "sigma"),
+            (&["--units", "rial", "--tau-schedule", "linear"], "tau-schedule"),
+            (&["--units", "rial,ste", "--entropy-coef", "0.1"], "entropy-coef"),
+            (&["--units", "reinforce", "--entropy-coef=-0.1"], "entropy-coef"),
+            // A schedule whose end is above its start.
+            (
+                &["--units", "gs", "--tau-schedule", "linear", "--tau-end", "2"],
+                "tau-end",
+            ),
         ],
     );
 }
