@@ -191,7 +191,10 @@ fn write_table4(args: &Args, complete: &[Experiment]) -> anyhow::Result<()> {
     let path = out.join("claims.md");
     write_atomic(&path, document(&judged, &sources_label(&rows)).as_bytes())?;
     let findings = out.join("findings.md");
-    write_atomic(&findings, disco::reports::findings::findings(&rows, &judged).as_bytes())?;
+    write_atomic(
+        &findings,
+        disco::reports::findings::findings(&rows, &judged, &evidence).as_bytes(),
+    )?;
     println!("\n== The paper's claims\n{}", markdown(&judged));
     println!("written: {}", path.display());
     Ok(())

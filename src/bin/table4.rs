@@ -115,8 +115,11 @@ fn run(args: Args) -> anyhow::Result<()> {
     print!("\n{}", markdown(&judged));
     println!("written: {}", claims.display());
     let findings = args.output.with_file_name("findings.md");
-    write_atomic(&findings, disco::reports::findings::findings(&rows, &judged).as_bytes())
-        .context("writing the findings")?;
+    write_atomic(
+        &findings,
+        disco::reports::findings::findings(&rows, &judged, &evidence).as_bytes(),
+    )
+    .context("writing the findings")?;
     println!("written: {}", findings.display());
     Ok(())
 }

@@ -7,7 +7,7 @@
 use crate::communication::units::UnitKind;
 use crate::experiments::registry::{table_rank, Experiment};
 use crate::reports::analysis::Table4Row;
-use crate::reports::claims::Judgement;
+use crate::reports::claims::{Evidence, Judgement};
 
 fn label(unit: &str) -> String {
     UnitKind::from_name(unit).map_or_else(|_| unit.to_string(), |u| u.label().to_string())
@@ -28,7 +28,7 @@ fn digits(experiment: &str) -> usize {
 /// One sentence per experiment: the paper's units best to worst with their
 /// scores (mean of the per-seed scores), the baselines, and how many seeds of
 /// the continuous baseline stay at the no-comm level.
-fn experiment_line(experiment: &str, rows: &[&Table4Row]) -> String {
+fn experiment_line(experiment: &str, rows: &[&Table4Row], evidence: &Evidence) -> String {
     let d = digits(experiment);
     let score = |r: &Table4Row| r.scores.iter().sum::<f64>() / r.scores.len().max(1) as f64;
     // The rows of the units `keep` accepts, best first, and their list.
@@ -84,12 +84,63 @@ fn experiment_line(experiment: &str, rows: &[&Table4Row]) -> String {
             score(top)
         ));
     }
+    if let Some(f) = floor {
+        s.push_str(&speed_sentence(experiment, rows, score(f), evidence));
+    }
     s.push_str(".\n");
     s
 }
 
+/// How fast each unit learns: the first evaluated iteration at which its
+/// mean curve over seeds reaches halfway from the no-comm score to the
+/// experiment's best return, fastest first, then those that never do.
+fn speed_sentence(experiment: &str, rows: &[&Table4Row], floor: f64, evidence: &Evidence) -> String {
+    let (Some(e), Some(best)) = (
+        Experiment::from_name(experiment),
+        crate::experiments::registry::best_return(experiment),
+    ) else {
+        return String::new();
+    };
+    let half = floor + 0.5 * (best - floor);
+    let mut reached: Vec<(usize, UnitKind)> = Vec::new();
+    let mut never: Vec<UnitKind> = Vec::new();
+    for u in rows.iter().filter_map(|r| UnitKind::from_name(&r.unit).ok()) {
+        if u == UnitKind::NoComm {
+            continue;
+        }
+        let curve = evidence.mean_curve(e, u);
+        if curve.is_empty() {
+            continue;
+        }
+        match curve.iter().find(|p| p.1 >= half) {
+            Some(p) => reached.push((p.0, u)),
+            None => never.push(u),
+        }
+    }
+    if reached.is_empty() && never.is_empty() {
+        return String::new();
+    }
+    reached.sort();
+    let d = digits(experiment);
+    let mut s =
+        format!(". Halfway from no-comm to the best return ({half:.d$}), the mean curve over seeds first at iteration");
+    let list: Vec<String> = reached.iter().map(|(i, u)| format!("{} {i}", u.label())).collect();
+    if !list.is_empty() {
+        s.push_str(&format!(" {}", list.join(", ")));
+    }
+    if !never.is_empty() {
+        let names: Vec<&str> = never.iter().map(|u| u.label()).collect();
+        s.push_str(&format!(
+            "{}never: {}",
+            if list.is_empty() { " " } else { "; " },
+            names.join(", ")
+        ));
+    }
+    s
+}
+
 /// The findings: one line per experiment, then one per claim.
-pub fn findings(rows: &[Table4Row], judgements: &[Judgement]) -> String {
+pub fn findings(rows: &[Table4Row], judgements: &[Judgement], evidence: &Evidence) -> String {
     let mut experiments: Vec<&str> = rows.iter().map(|r| r.experiment.as_str()).collect();
     experiments.dedup();
     experiments.sort_by_key(|e| (table_rank(e), e.to_string()));
@@ -97,7 +148,7 @@ pub fn findings(rows: &[Table4Row], judgements: &[Judgement]) -> String {
     let mut s = String::new();
     for e in experiments {
         let cell: Vec<&Table4Row> = rows.iter().filter(|r| r.experiment == e).collect();
-        s.push_str(&experiment_line(e, &cell));
+        s.push_str(&experiment_line(e, &cell, evidence));
     }
     s.push('\n');
     for j in judgements {
@@ -123,4 +174,56 @@ pub fn findings(rows: &[Table4Row], judgements: &[Judgement]) -> String {
         s.push_str(".\n");
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::reports::claims::SeedRun;
+    use std::sync::Arc;
+
+    fn row(unit: &str, score: f64) -> Table4Row {
+        Table4Row {
+            experiment: "switch_riddle".into(),
+            unit: unit.into(),
+            mean: score,
+            std: 0.0,
+            iqm: score,
+            ci: (score, score),
+            seeds: 1,
+            scores: vec![score],
+            iterations: 400,
+            points: 4,
+            message_entropy: 0.0,
+            speaker_consistency: 0.0,
+            causal_influence: 0.0,
+            mechanism: Default::default(),
+        }
+    }
+
+    #[test]
+    fn the_speed_sentence_lists_who_reaches_halfway_first_and_who_never_does() {
+        // no-comm 0.7, best 1: halfway is 0.85.
+        let curves = [
+            ("dru", vec![0.7, 0.9, 1.0, 1.0]),
+            ("rial", vec![0.7, 0.8, 0.84, 0.86]),
+            ("ste", vec![0.7, 0.7, 0.8, 0.8]),
+            ("no-comm", vec![0.7; 4]),
+        ];
+        let mut evidence = Evidence::default();
+        let mut rows = Vec::new();
+        for (unit, c) in curves {
+            let curve: Vec<(usize, f64)> = c.iter().enumerate().map(|(i, &v)| ((i + 1) * 100, v)).collect();
+            let run = SeedRun::new(0, curve, vec![0.0; 4]);
+            rows.push(row(unit, run.score));
+            evidence
+                .cells
+                .insert(("switch_riddle".into(), unit.into()), vec![Arc::new(run)]);
+        }
+        let refs: Vec<&Table4Row> = rows.iter().collect();
+        let s = speed_sentence("switch_riddle", &refs, 0.7, &evidence);
+        assert!(s.contains("(0.850)"), "{s}");
+        assert!(s.contains("DRU 200, RIAL 400; never: STE"), "{s}");
+        assert!(!s.contains("No comm"), "{s}");
+    }
 }
