@@ -3,9 +3,11 @@
 //! rllib regime), at 5 and at 20 seeds, from the published run sets alone.
 //!
 //! Claim: none of the paper's; this asks which shared setting makes the most
-//! of its claims hold, and whether any makes all of them hold. Expect each
-//! setting's 560 runs (4 experiments x 7 units x 20 seeds) to take about an
-//! hour on 2 cores (the rllib regime longer), resumable: `--train` first
+//! of its claims hold, and whether any makes all of them hold. `--train`
+//! runs the units the claims judge (the paper's five and the two baselines;
+//! `--units` for others: the defaults' set, Table 4's, holds every method).
+//! Expect each setting's 560 runs (4 experiments x 7 units x 20 seeds) to
+//! take about an hour on 2 cores (the rllib regime longer), resumable: `--train` first
 //! imports the setting's committed set into `--work-dir`, trains only what is
 //! missing, and writes the set (`analysis/runs/<setting>.*.csv.gz`) back with
 //! every run on disk, so a session that ends mid-way loses only the runs in
@@ -21,6 +23,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clap::Parser;
+use disco::communication::units::UnitKind;
 use disco::experiments::registry::Experiment;
 use disco::experiments::settings::{by_name, Setting, SETTINGS};
 use disco::experiments::sweep::{Figure, SweepArgs};
@@ -47,6 +50,9 @@ struct Args {
     /// Seeds per unit of the map
     #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(5..=1000))]
     seeds: u64,
+    /// Units --train runs, comma-separated [default: the ones the claims judge, the paper's five and the two baselines]
+    #[arg(long, value_delimiter = ',', value_parser = disco::flags::unit_choice())]
+    units: Vec<disco::communication::units::UnitKind>,
     /// Worker threads for --train (0 = one per core)
     #[arg(long, default_value_t = 0)]
     threads: usize,
@@ -90,6 +96,14 @@ fn setting_flags(s: &Setting, args: &Args) -> anyhow::Result<SettingFlags> {
         argv.push(set.display().to_string());
     }
     argv.extend(s.flags.iter().map(|f| f.to_string()));
+    let claims_units: Vec<UnitKind> = UnitKind::PAPER.into_iter().chain(UnitKind::BASELINES).collect();
+    let units = if args.units.is_empty() {
+        &claims_units
+    } else {
+        &args.units
+    };
+    argv.push("--units".into());
+    argv.push(units.iter().map(|u| u.name()).collect::<Vec<_>>().join(","));
     SettingFlags::try_parse_from(&argv).with_context(|| format!("the flags of setting `{}`: {argv:?}", s.name))
 }
 
