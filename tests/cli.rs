@@ -137,6 +137,8 @@ fn matrix_figure_rejects_bad_budgets_and_bit_counts() {
             (&["--units", "rial", "--tau-schedule", "linear"], "tau-schedule"),
             (&["--units", "rial,ste", "--entropy-coef", "0.1"], "entropy-coef"),
             (&["--units", "reinforce", "--entropy-coef=-0.1"], "entropy-coef"),
+            // RIAL's message Q-values for 2^9 messages: refused before any unit trains.
+            (&["--bits", "9", "--units", "ste,rial"], "up to 8 bits"),
             // A schedule whose end is above its start.
             (
                 &["--units", "gs", "--tau-schedule", "linear", "--tau-end", "2"],

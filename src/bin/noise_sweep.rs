@@ -54,6 +54,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         ..registry::ERROR_CORRECTION
     };
     base.check()?;
+    args.train.check_units(&args.sweep.units)?;
     let channels = configs(&args.probs, &args.flips, args.bits)?;
     let mut planned: Vec<(Figure, SweepArgs)> = Vec::new();
     for c in &channels {

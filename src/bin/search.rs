@@ -77,6 +77,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     // of the space on top, all checked before anything trains or is written.
     let e = args.experiment;
     let mut sweep = args.sweep.clone();
+    args.train.check_units(&sweep.units)?;
     let base = e.train_config(&mut sweep, &args.train);
     let configs = read_space(&args.space, &base, args.sample, args.search_seed)
         .with_context(|| format!("reading the search space `{}`", args.space.display()))?;

@@ -197,9 +197,16 @@ struct Staged<'a> {
 /// outcome's `seconds` is the whole queue's wall time.
 pub fn run_sweeps(sweeps: &[(&Figure, &SweepArgs)]) -> Result<Vec<SweepOutcome>> {
     let start = Instant::now();
-    let mut staged = Vec::with_capacity(sweeps.len());
+    // Every sweep and each of its units is checked before any is imported,
+    // planned, trained or written.
     for &(fig, sweep) in sweeps {
         sweep.check()?;
+        for &u in &sweep.units {
+            fig.task.check_unit(u, &fig.train)?;
+        }
+    }
+    let mut staged = Vec::with_capacity(sweeps.len());
+    for &(fig, sweep) in sweeps {
         if !sweep.resume_from.is_empty() {
             let set = crate::reports::published::read(&sweep.resume_from, None)?;
             let n = crate::reports::published::import(&set, &sweep.out_dir)?;

@@ -154,6 +154,23 @@ pub trait Task: Debug + Send + Sync {
     fn check_config(&self, _train: &TrainConfig) -> Result<()> {
         Ok(())
     }
+    /// The checks a unit must pass on this task (a message too wide for it,
+    /// a method the task's trainer does not implement), so a sweep refuses
+    /// it before it trains or writes anything. By default a task's trainer
+    /// sends messages through the unit's pathwise gradient only: the
+    /// score-function method and RIAL are refused (the built-in tasks
+    /// implement both).
+    fn check_unit(&self, unit: UnitKind, train: &TrainConfig) -> Result<()> {
+        let built = unit.build(train.unit_params())?;
+        match built.discretizer().estimator() {
+            crate::communication::units::Estimator::Pathwise => Ok(()),
+            other => Err(crate::error::DiscoError::invalid(
+                "units",
+                unit.name(),
+                format!("this task's trainer has only the pathwise units' message path, not the {other:?} method (name other --units)"),
+            )),
+        }
+    }
     /// Names of the protocol matrices' axes (rows, columns).
     fn protocol_axes(&self) -> [&'static str; 2];
     /// Whether the channel corrupts messages (then the protocol is also shown as received).

@@ -1089,6 +1089,10 @@ impl Task for MatrixSetup {
         ["input number", "message"]
     }
 
+    fn check_unit(&self, unit: UnitKind, train: &TrainConfig) -> Result<()> {
+        super::rial::sender_width(&unit.build(train.unit_params())?, self.bits).map(|_| ())
+    }
+
     fn has_gradient_diagnostics(&self) -> bool {
         true
     }
@@ -1391,6 +1395,55 @@ mod tests {
                 c_before != c_after,
                 moves,
                 "{unit}: the senders' gradient moved: {moves}"
+            );
+        }
+    }
+
+    #[test]
+    fn rial_regresses_the_sent_messages_q_values_on_the_team_reward() {
+        // The C-Net's gradient on a replayed batch is the finite difference of
+        // (1/rows) sum_r loss(Q_m(number_r, message_r) - team reward_r): the
+        // Q-value of the message each sender sent, and no other, against the
+        // target its action had.
+        let mut rng = rng_from_seed(17);
+        let episodes = 8;
+        let mut numbers = vec![0usize; episodes * 3];
+        for ep in numbers.chunks_exact_mut(3) {
+            MatrixGame::sample_into(3, 4, &mut rng, ep);
+        }
+        let actions: Vec<usize> = (0..numbers.len()).map(|_| rng.random_range(0..2)).collect();
+        let messages: Vec<usize> = (0..numbers.len()).map(|_| rng.random_range(0..4)).collect();
+        let weights = vec![1.0f32; episodes];
+        let mut t = MatrixTrainer::new(simple(2, Channel::Identity), small_cfg(), UnitKind::Rial, 5).unwrap();
+        let batch = (numbers.as_slice(), actions.as_slice(), messages.as_slice());
+        let (_, grad, _) = t.replayed_gradient(batch, &weights, 1);
+        let loss = |t: &MatrixTrainer| {
+            let qm = t.c.net.predict(Obs::Index(numbers.clone()), None);
+            let mut rewards = vec![0.0f32; 3];
+            let mut total = 0.0f64;
+            for (e, (ns, acts)) in numbers.chunks_exact(3).zip(actions.chunks_exact(3)).enumerate() {
+                MatrixGame::rewards_into(ns, acts, &mut rewards);
+                let team: f32 = rewards.iter().sum();
+                for r in e * 3..(e + 1) * 3 {
+                    total += f64::from(t.cfg.loss.value_and_grad(qm[[r, messages[r]]] - team).0);
+                }
+            }
+            total / numbers.len() as f64
+        };
+        let largest = grad.iter().fold(0.0f32, |m, g| m.max(g.abs()));
+        assert!(largest > 1e-3, "the message Q-values get no gradient");
+        let h = 1e-2f32;
+        for (i, &g) in grad.iter().enumerate() {
+            let keep = t.c.net.params[i];
+            t.c.net.params[i] = keep + h;
+            let up = loss(&t);
+            t.c.net.params[i] = keep - h;
+            let down = loss(&t);
+            t.c.net.params[i] = keep;
+            let fd = (up - down) / (2.0 * f64::from(h));
+            assert!(
+                (fd - f64::from(g)).abs() < 1e-2 * f64::from(largest) + 1e-5,
+                "parameter {i}: gradient {g} vs finite difference {fd}"
             );
         }
     }

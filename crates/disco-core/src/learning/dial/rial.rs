@@ -3,10 +3,14 @@
 //! network (the C-Net here, the message head of the Switch Riddle's recurrent
 //! net) outputs one Q-value per message, 2^bits of them; in training a
 //! message is chosen epsilon-greedily (at the same epsilon as the actions),
-//! and its Q-value is regressed on the same target as the action it went
-//! with (the team reward on the Matrix games; the bootstrapped TD target on
-//! the speaker-listener and the Switch Riddle), with the target networks as
-//! DIAL's. Parameters are shared as DIAL shares them.
+//! and its Q-value is regressed on a TD target: the action's it went with on
+//! the Matrix games (the team reward) and the Switch Riddle (the target
+//! network's value of the next day); on the speaker-listener, where speaker
+//! and listener are different agents, the speaker's own bootstrap r + gamma
+//! max_m' Q_target(s', m') through the target C-Net. Parameters are shared
+//! as DIAL shares them. RIAL explores by epsilon, not by noise: its play in
+//! "training mode" (the train/eval gap's other return) is greedy, as its
+//! evaluation, so its gap is 0 by construction.
 //!
 //! Messages are joint actions over the 2^bits messages, as in the DIAL
 //! paper, not one Q-learner per bit: a message's bits are chosen together.
@@ -69,11 +73,13 @@ pub fn index_bits(index: usize, bits: usize, out: &mut [f32]) {
 
 /// Per row of message Q-values (rows x 2^bits), one value per bit: the best
 /// Q-value of the messages with that bit set less the best with it clear.
-/// H of it is the bit of the row's greedy message (the first of equal maxima
-/// has every tied bit clear, as H(0) = 0).
+/// H of it is the bit of the row's greedy message (the first of equal
+/// maxima): where the two bests tie, the gap is 0 for a greedy bit of 0 and
+/// the smallest positive float for a greedy bit of 1.
 pub fn bit_gaps(q: ArrayView2<f32>, bits: usize) -> Array2<f32> {
     let mut out = Array2::zeros((q.nrows(), bits));
-    for (row, mut o) in q.rows().into_iter().zip(out.rows_mut()) {
+    for (r, (row, mut o)) in q.rows().into_iter().zip(out.rows_mut()).enumerate() {
+        let best = super::agent::greedy(q, r);
         for (b, o) in o.iter_mut().enumerate() {
             let shift = bits - 1 - b;
             let (mut set, mut clear) = (f32::NEG_INFINITY, f32::NEG_INFINITY);
@@ -85,6 +91,9 @@ pub fn bit_gaps(q: ArrayView2<f32>, bits: usize) -> Array2<f32> {
                 }
             }
             *o = set - clear;
+            if *o == 0.0 && best >> shift & 1 == 1 {
+                *o = f32::MIN_POSITIVE;
+            }
         }
     }
     out
@@ -176,6 +185,18 @@ mod tests {
                     "row {r}"
                 );
             }
+        }
+        // Ties between messages that differ in more than one bit: the first
+        // of equal maxima, as the greedy choice takes it.
+        for (q, want) in [
+            (vec![0.0, 5.0, 5.0, 0.0], 1),
+            (vec![5.0, 0.0, 0.0, 5.0], 0),
+            (vec![0.0, 0.0, 0.0, 0.0], 0),
+            (vec![1.0, 2.0, 3.0, 3.0], 2),
+        ] {
+            let q = Array2::from_shape_vec((1, 4), q).unwrap();
+            let bits_of: Vec<f32> = bit_gaps(q.view(), 2).iter().map(|&g| heaviside(g)).collect();
+            assert_eq!(message_index(&bits_of), want, "{q}");
         }
     }
 

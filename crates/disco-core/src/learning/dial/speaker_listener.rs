@@ -812,6 +812,10 @@ impl Task for SlSetup {
         true
     }
 
+    fn check_unit(&self, unit: UnitKind, train: &TrainConfig) -> Result<()> {
+        super::rial::sender_width(&unit.build(train.unit_params())?, self.bits).map(|_| ())
+    }
+
     fn has_gradient_diagnostics(&self) -> bool {
         true
     }
@@ -881,11 +885,6 @@ mod tests {
         }
     }
 
-    /// The rllib regime: 4 timesteps and one update per iteration once a
-    /// batch is stored, the target networks copied exactly when 8 timesteps
-    /// have passed since the last copy (and not in between), and the speaker
-    /// still gets the listener's gradient through double-Q, Huber and a
-    /// dueling head.
     #[test]
     fn rial_speakers_get_no_gradient_from_the_listener() {
         // Two runs of one seed, the second's listener perturbed before the
@@ -925,6 +924,11 @@ mod tests {
         }
     }
 
+    /// The rllib regime: 4 timesteps and one update per iteration once a
+    /// batch is stored, the target networks copied exactly when 8 timesteps
+    /// have passed since the last copy (and not in between), and the speaker
+    /// still gets the listener's gradient through double-Q, Huber and a
+    /// dueling head.
     #[test]
     fn rllib_regime_copies_targets_on_schedule_and_reaches_the_speaker() {
         let mut c = cfg().into_inner();

@@ -299,6 +299,11 @@ impl Trainer for SwitchTrainer {
 }
 
 impl Task for SwitchSetup {
+    /// Every method: the switch is one bit, which RIAL's two Q-values cover.
+    fn check_unit(&self, unit: UnitKind, train: &TrainConfig) -> Result<()> {
+        unit.build(train.unit_params()).map(|_| ())
+    }
+
     fn cost_per_iteration(&self, train: &TrainConfig) -> f64 {
         // Every day: two GRU layers (six H x H maps each) and the head, for
         // every agent of every episode, online and target forward plus the

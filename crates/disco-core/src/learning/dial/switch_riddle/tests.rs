@@ -179,8 +179,8 @@ fn only_the_room_agents_act_and_only_their_messages_get_gradient() {
 }
 
 /// RIAL's room agents learn their message Q-values from their own TD loss:
-/// nothing comes back across the channel, yet the network's gradient reaches
-/// the message outputs (a DIAL unit's does come back: the control).
+/// nothing comes back across the channel (a DIAL unit's does: the control),
+/// and the head has RIAL's two message Q-values.
 #[test]
 fn rial_messages_get_no_gradient_through_the_channel() {
     for (unit, crosses) in [(UnitKind::Rial, false), (UnitKind::Ste, true)] {
