@@ -410,13 +410,11 @@ pub fn import(p: &Published, out_dir: &Path) -> Result<usize> {
         .collect::<Result<_>>()?;
     let mut points: BTreeMap<RunId, Vec<EvalPoint>> = BTreeMap::new();
     for i in 0..p.points.height() {
+        // Every value as the set has it, NaN and infinities included.
         let mut q = EvalPoint::zero(it[i] as usize);
-        let mut json = serde_json::to_value(&q).expect("a point serialises");
         for (m, v) in METRICS.iter().zip(&metrics) {
-            json[m.column] = serde_json::json!(v[i]);
+            (m.set)(&mut q, v[i]);
         }
-        // (NaN is not JSON: serde_json writes it as null, which the point reads back as NaN.)
-        q = serde_json::from_value(json).expect("the point's own columns");
         points
             .entry((e[i].clone(), u[i].clone(), s[i] as usize))
             .or_default()

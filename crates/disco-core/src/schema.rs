@@ -20,6 +20,8 @@ pub struct Metric {
     pub doc: &'static str,
     /// Reads the column of a point.
     pub get: fn(&EvalPoint) -> f64,
+    /// Writes the column of a point.
+    pub set: fn(&mut EvalPoint, f64),
 }
 
 impl Metric {
@@ -40,11 +42,38 @@ pub fn entity_of(column: &str) -> String {
     column.replacen('_', "/", 1)
 }
 
-/// A measured value as the run records hold it: JSON has no NaN, so serde
-/// writes a NaN (a column a unit or task does not measure) as `null`, read
-/// back here as NaN.
+/// A measured value as the run records hold it: JSON has no NaN and no
+/// infinity, so a NaN (a column a unit or task does not measure) is written
+/// as `null` and an infinity (a ratio to an exact gradient that underflowed
+/// to 0) as the string `"inf"` or `"-inf"`; both read back as they were, so
+/// a run loaded from its record is the run that was trained, bit for bit.
 fn float_or_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
-    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Stored {
+        Number(f64),
+        Word(String),
+    }
+    match Option::<Stored>::deserialize(d)? {
+        None => Ok(f64::NAN),
+        Some(Stored::Number(x)) => Ok(x),
+        Some(Stored::Word(w)) => match w.as_str() {
+            "inf" => Ok(f64::INFINITY),
+            "-inf" => Ok(f64::NEG_INFINITY),
+            other => Err(serde::de::Error::custom(format!(
+                "a measured value `{other}`: expected a number, null, \"inf\" or \"-inf\""
+            ))),
+        },
+    }
+}
+
+/// Writes a measured value as [`float_or_null`] reads it.
+fn float_out<S: serde::Serializer>(x: &f64, s: S) -> Result<S::Ok, S::Error> {
+    if x.is_infinite() {
+        s.serialize_str(if *x > 0.0 { "inf" } else { "-inf" })
+    } else {
+        s.serialize_f64(*x)
+    }
 }
 
 macro_rules! eval_point {
@@ -57,12 +86,12 @@ macro_rules! eval_point {
         pub struct EvalPoint {
             /// Training iterations done.
             pub iteration: usize,
-            $( $(#[doc = $doc])+ #[serde(deserialize_with = "float_or_null")] pub $field: f64, )+
+            $( $(#[doc = $doc])+ #[serde(deserialize_with = "float_or_null", serialize_with = "float_out")] pub $field: f64, )+
         }
 
         /// Every measured column of [`EvalPoint`], in table order.
         pub const METRICS: &[Metric] = &[
-            $( Metric { column: stringify!($field), doc: concat!($($doc),+), get: |p: &EvalPoint| p.$field }, )+
+            $( Metric { column: stringify!($field), doc: concat!($($doc),+), get: |p: &EvalPoint| p.$field, set: |p: &mut EvalPoint, v: f64| p.$field = v }, )+
         ];
 
         impl PartialEq for EvalPoint {
@@ -177,6 +206,31 @@ mod tests {
         let mut q = p.clone();
         q.grad_cosine = 0.5;
         assert_ne!(q, p);
+    }
+
+    /// An infinite ratio (an exact gradient that underflowed to 0) survives
+    /// the record as it was: the figure drawn from a run read back equals the
+    /// one drawn from it in memory (before, the record wrote `null`, read back
+    /// as NaN, and the error-correction game's mechanism figure differed).
+    #[test]
+    fn infinite_values_round_trip_through_their_words() {
+        let mut p = EvalPoint::zero(4);
+        (p.grad_bias, p.grad_variance, p.grad_cosine) = (f64::INFINITY, f64::NEG_INFINITY, f64::NAN);
+        p.grad_norm = 4.4e-162;
+        let text = serde_json::to_string(&p).unwrap();
+        assert!(text.contains("\"grad_bias\":\"inf\""), "{text}");
+        assert!(text.contains("\"grad_variance\":\"-inf\""), "{text}");
+        let back: EvalPoint = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, p);
+        // Each column's setter writes what its getter reads (the published sets' import).
+        for (k, m) in METRICS.iter().enumerate() {
+            (m.set)(&mut p, k as f64 + 0.5);
+        }
+        assert!(METRICS.iter().enumerate().all(|(k, m)| (m.get)(&p) == k as f64 + 0.5));
+        // A word that is no value is a clear error.
+        let bad = text.replace("\"inf\"", "\"lots\"");
+        let err = serde_json::from_str::<EvalPoint>(&bad).unwrap_err().to_string();
+        assert!(err.contains("lots"), "{err}");
     }
 
     #[test]
