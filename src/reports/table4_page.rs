@@ -22,17 +22,16 @@ pub fn table4_document(rows: &[Table4Row], sources: &str) -> String {
         aggregate_markdown(&aggregate(rows)),
         crate::reports::seeds::seeds_markdown(rows),
         mechanism_markdown(rows),
-        estimators_markdown(rows, crate::learning::config::TrainConfig::default().grad_draws)
+        estimators_markdown(rows)
     )
 }
 
-/// The score-function estimator's variance beside the pathwise units' bias,
-/// per experiment, early and late (empty without a score-function row that
-/// has diagnostics). An unbiased estimate averaged over `draws` draws still
-/// measures a bias of about sqrt(var / draws), its sampling floor: the
-/// score-function rows' bias is compared with that floor, the units' with
-/// their own.
-pub fn estimators_markdown(rows: &[Table4Row], draws: usize) -> String {
+/// The score-function estimator beside the pathwise units, per experiment,
+/// early and late (empty without a score-function row that has
+/// diagnostics): its bias, which the probe already clears of the sampling
+/// part of its draws (an unbiased estimate reads about 0), and its variance,
+/// each beside the paper's units' median.
+pub fn estimators_markdown(rows: &[Table4Row]) -> String {
     use crate::communication::units::{Estimator, UnitKind};
     let estimator = |r: &Table4Row| {
         UnitKind::from_name(&r.unit)
@@ -49,7 +48,6 @@ pub fn estimators_markdown(rows: &[Table4Row], draws: usize) -> String {
             n => (v[n / 2 - 1] + v[n / 2]) / 2.0,
         }
     };
-    let floor = |var: f64| (var / draws as f64).sqrt();
     let mut lines = Vec::new();
     for r in rows {
         let Some((kind, Estimator::ScoreFunction)) = estimator(r) else {
@@ -71,18 +69,16 @@ pub fn estimators_markdown(rows: &[Table4Row], draws: usize) -> String {
             pick(&|p| p.mechanism.late.variance),
         );
         lines.push(format!(
-            "- {}: {} bias {} early, {} late, against its sampling floor {} and {} (var {} and {}); \
-             the paper's units' median bias {} and {}, var {} and {}.",
+            "- {}: {} bias {} early and {} late against the paper's units' median {} and {}; \
+             its variance {} and {} against their {} and {}.",
             r.experiment,
             kind.label(),
             short(m.early.bias),
             short(m.late.bias),
-            short(floor(m.early.variance)),
-            short(floor(m.late.variance)),
-            short(m.early.variance),
-            short(m.late.variance),
             short(ub_e),
             short(ub_l),
+            short(m.early.variance),
+            short(m.late.variance),
             short(uv_e),
             short(uv_l),
         ));
@@ -92,9 +88,10 @@ pub fn estimators_markdown(rows: &[Table4Row], draws: usize) -> String {
     }
     format!(
         "\n### The score-function estimator beside the units\n\n\
-         The same columns, read across: an unbiased estimate averaged over the probe's {draws} draws still \
-         measures a bias of about sqrt(var / {draws}), its sampling floor; a bias at its floor is no bias, \
-         and what the score-function estimator pays instead is its variance. Early and late as above.\n\n{}\n",
+         The same columns, read across. The bias is already cleared of the sampling part of the probe's \
+         draws (the mean estimate's squared error less tr Cov / draws), so an unbiased estimate reads \
+         about 0 where the exact gradient is not vanishingly small; what the score-function estimator \
+         pays instead is its variance. Early and late as above.\n\n{}\n",
         lines.join("\n")
     )
 }
@@ -173,18 +170,17 @@ mod tests {
     }
 
     #[test]
-    fn the_estimators_paragraph_sets_the_score_function_bias_beside_its_floor() {
+    fn the_estimators_paragraph_sets_the_score_function_beside_the_units() {
         let mut rows = vec![row("dru", 0.2, 0.1), row("ste", 1.6, 0.0), row("gs", 0.4, 0.3)];
         // Without a score-function row there is no paragraph.
-        assert_eq!(estimators_markdown(&rows, 32), "");
-        // var 8 at 32 draws: floor sqrt(8 / 32) = 0.5; the units' median bias 0.4, var 0.1.
-        rows.push(row("reinforce", 0.52, 8.0));
+        assert_eq!(estimators_markdown(&rows), "");
+        // The units' median bias 0.4, variance 0.1.
+        rows.push(row("reinforce", 0.02, 8.0));
         rows.push(row("rial", f64::NAN, f64::NAN));
-        let text = estimators_markdown(&rows, 32);
-        assert!(text.contains("REINFORCE bias 0.52 early"), "{text}");
-        assert!(text.contains("sampling floor 0.50"), "{text}");
-        assert!(text.contains("median bias 0.40"), "{text}");
-        assert!(text.contains("var 0.10"), "{text}");
+        let text = estimators_markdown(&rows);
+        assert!(text.contains("REINFORCE bias 0.02 early"), "{text}");
+        assert!(text.contains("median 0.40 and 0.40"), "{text}");
+        assert!(text.contains("its variance 8.00 and 8.00 against their 0.10"), "{text}");
         assert!(!text.contains("RIAL"), "RIAL has no sender gradient: {text}");
     }
 }
