@@ -336,6 +336,18 @@ fn hear_in<'c>(
     a_net.forward_in(ObsRef::Index(numbers), Some(received.view()), a_cache)
 }
 
+/// Epsilon-greedy actions of every row of `q`, pushed onto `actions`: with
+/// probability `eps` a uniform one of the two, else the greedy one.
+fn explore_into(q: ArrayView2<f32>, eps: f32, rng: &mut Rng, actions: &mut Vec<usize>) {
+    for r in 0..q.nrows() {
+        actions.push(if rng.random::<f32>() < eps {
+            rng.random_range(0..2)
+        } else {
+            greedy(q, r)
+        });
+    }
+}
+
 /// The TD loss of one batch of one-step episodes against the team reward (no
 /// bootstrap), each episode weighted (importance weights; 1 without).
 struct TeamTd {
@@ -496,13 +508,7 @@ impl MatrixTrainer {
         actions.clear();
         let weights = match act {
             Act::Explore(eps) => {
-                for r in 0..rows {
-                    actions.push(if self.rng.random::<f32>() < eps {
-                        self.rng.random_range(0..2)
-                    } else {
-                        greedy(q.view(), r)
-                    });
-                }
+                explore_into(q.view(), eps, &mut self.rng, actions);
                 None
             }
             Act::Replayed {
@@ -607,15 +613,7 @@ impl MatrixTrainer {
             .forward_in(ObsRef::Index(numbers), Some(received.view()), a_cache);
         actions.clear();
         match act {
-            Act::Explore(eps) => {
-                for r in 0..rows {
-                    actions.push(if self.rng.random::<f32>() < eps {
-                        self.rng.random_range(0..2)
-                    } else {
-                        greedy(q.view(), r)
-                    });
-                }
-            }
+            Act::Explore(eps) => explore_into(q.view(), eps, &mut self.rng, actions),
             Act::Replayed { actions: taken, .. } => actions.extend_from_slice(taken),
         }
         let td = team_td(self.cfg.loss, n, numbers, actions, weights, q.view(), (dq, None));
@@ -771,15 +769,8 @@ impl MatrixTrainer {
             (Vec::new(), received)
         };
         let q = self.a.net.predict(Obs::Index(numbers.to_vec()), Some(received));
-        let actions: Vec<usize> = (0..numbers.len())
-            .map(|r| {
-                if self.rng.random::<f32>() < eps {
-                    self.rng.random_range(0..2)
-                } else {
-                    greedy(q.view(), r)
-                }
-            })
-            .collect();
+        let mut actions = Vec::with_capacity(numbers.len());
+        explore_into(q.view(), eps, &mut self.rng, &mut actions);
         let mut rewards = vec![0.0f32; n];
         let mut total = 0.0f64;
         for (ns, acts) in numbers.chunks_exact(n).zip(actions.chunks_exact(n)) {
@@ -1360,21 +1351,26 @@ mod tests {
         assert!((0.3..0.7).contains(&influence[1]), "continuous: {influence:?}");
     }
 
-    #[test]
-    fn rial_senders_get_no_gradient_from_the_receivers() {
-        // A replayed batch with its actions and messages held: perturbing the
-        // receivers' A-Net changes their loss, and moves DIAL's senders'
-        // gradient (STE, the control) but not RIAL's by a single bit.
-        let mut rng = rng_from_seed(7);
-        let setup = simple(2, Channel::Identity);
-        let episodes = 16;
+    /// A replayed batch of the Simple Matrix game (3 agents, 4 numbers, 2
+    /// bits) from `seed`: numbers, uniform actions and messages, unit weights.
+    fn replayed_batch(seed: u64, episodes: usize) -> (Vec<usize>, Vec<usize>, Vec<usize>, Vec<f32>) {
+        let mut rng = rng_from_seed(seed);
         let mut numbers = vec![0usize; episodes * 3];
         for ep in numbers.chunks_exact_mut(3) {
             MatrixGame::sample_into(3, 4, &mut rng, ep);
         }
         let actions: Vec<usize> = (0..numbers.len()).map(|_| rng.random_range(0..2)).collect();
         let messages: Vec<usize> = (0..numbers.len()).map(|_| rng.random_range(0..4)).collect();
-        let weights = vec![1.0f32; episodes];
+        (numbers, actions, messages, vec![1.0f32; episodes])
+    }
+
+    #[test]
+    fn rial_senders_get_no_gradient_from_the_receivers() {
+        // A replayed batch with its actions and messages held: perturbing the
+        // receivers' A-Net changes their loss, and moves DIAL's senders'
+        // gradient (STE, the control) but not RIAL's by a single bit.
+        let setup = simple(2, Channel::Identity);
+        let (numbers, actions, messages, weights) = replayed_batch(7, 16);
         for (unit, moves) in [(UnitKind::Rial, false), (UnitKind::Ste, true)] {
             let mut t = MatrixTrainer::new(setup.clone(), small_cfg(), unit, 3).unwrap();
             let batch = (numbers.as_slice(), actions.as_slice(), messages.as_slice());
@@ -1405,15 +1401,7 @@ mod tests {
         // (1/rows) sum_r loss(Q_m(number_r, message_r) - team reward_r): the
         // Q-value of the message each sender sent, and no other, against the
         // target its action had.
-        let mut rng = rng_from_seed(17);
-        let episodes = 8;
-        let mut numbers = vec![0usize; episodes * 3];
-        for ep in numbers.chunks_exact_mut(3) {
-            MatrixGame::sample_into(3, 4, &mut rng, ep);
-        }
-        let actions: Vec<usize> = (0..numbers.len()).map(|_| rng.random_range(0..2)).collect();
-        let messages: Vec<usize> = (0..numbers.len()).map(|_| rng.random_range(0..4)).collect();
-        let weights = vec![1.0f32; episodes];
+        let (numbers, actions, messages, weights) = replayed_batch(17, 8);
         let mut t = MatrixTrainer::new(simple(2, Channel::Identity), small_cfg(), UnitKind::Rial, 5).unwrap();
         let batch = (numbers.as_slice(), actions.as_slice(), messages.as_slice());
         let (_, grad, _) = t.replayed_gradient(batch, &weights, 1);

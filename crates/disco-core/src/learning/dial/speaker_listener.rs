@@ -158,6 +158,16 @@ fn next_q(
     a.predict(Obs::Dense(l.clone()), Some(m))
 }
 
+/// A replayed batch: the speaker's and listener's observations (now and
+/// next) and the listener's bootstrap Q-values at the next step.
+struct Replayed {
+    s: Array2<f32>,
+    s2: Array2<f32>,
+    l: Array2<f32>,
+    q2: Array2<f32>,
+    q2_online: Option<Array2<f32>>,
+}
+
 /// DIAL on the speaker-listener scenario, one run.
 pub struct SlTrainer {
     setup: SlSetup,
@@ -325,6 +335,29 @@ impl SlTrainer {
         out
     }
 
+    /// A replayed batch's observations and its listener's bootstrap Q-values:
+    /// r + gamma * Q_target(l', a') takes a' as the target's own argmax or,
+    /// with double Q, the online networks' (messages in training mode).
+    fn replayed(&mut self, idx: &[usize]) -> Replayed {
+        let pick = |v: &Vec<[f32; 3]>| rows(&idx.iter().map(|&i| v[i]).collect::<Vec<_>>());
+        let pick8 = |v: &Vec<[f32; 8]>| rows(&idx.iter().map(|&i| v[i]).collect::<Vec<_>>());
+        let (s, s2) = (pick(&self.replay.s), pick(&self.replay.s2));
+        let (l, l2) = (pick8(&self.replay.l), pick8(&self.replay.l2));
+        let path = (&self.unit, &self.setup.channel, self.setup.bits);
+        let q2 = next_q(path, (&self.c_target, &self.a_target), &s2, &l2, &mut self.rng);
+        let q2_online = self
+            .cfg
+            .double_q
+            .then(|| next_q(path, (&self.c.net, &self.a.net), &s2, &l2, &mut self.rng));
+        Replayed {
+            s,
+            s2,
+            l,
+            q2,
+            q2_online,
+        }
+    }
+
     /// The TD loss's gradients of a replayed batch, left in `a.grad` and `c.grad`;
     /// returns (loss, amplitude).
     fn gradients(&mut self) -> (f64, f64) {
@@ -333,19 +366,10 @@ impl SlTrainer {
         if self.unit.discretizer().estimator() == Estimator::QLearning {
             return self.rial_gradients(&idx, &weights);
         }
-        let pick = |v: &Vec<[f32; 3]>| rows(&idx.iter().map(|&i| v[i]).collect::<Vec<_>>());
-        let pick8 = |v: &Vec<[f32; 8]>| rows(&idx.iter().map(|&i| v[i]).collect::<Vec<_>>());
-        let (s, s2) = (pick(&self.replay.s), pick(&self.replay.s2));
-        let (l, l2) = (pick8(&self.replay.l), pick8(&self.replay.l2));
+        let Replayed {
+            s, l, q2, q2_online, ..
+        } = self.replayed(&idx);
         let bits = self.setup.bits;
-        // Target: r + gamma * Q_target(l', a') with a' the target's own argmax or, with
-        // double Q, the online networks' (messages in training mode).
-        let path = (&self.unit, &self.setup.channel, bits);
-        let q2 = next_q(path, (&self.c_target, &self.a_target), &s2, &l2, &mut self.rng);
-        let q2_online = self
-            .cfg
-            .double_q
-            .then(|| next_q(path, (&self.c.net, &self.a.net), &s2, &l2, &mut self.rng));
         // Online: messages recomputed from the stored speaker observations.
         let (c_cache, a_cache, msg) = &mut self.work;
         let x = self.c.net.forward_in(ObsRef::Dense(s.view()), None, c_cache);
@@ -422,17 +446,14 @@ impl SlTrainer {
     /// Returns (the listener's loss, amplitude).
     fn rial_gradients(&mut self, idx: &[usize], weights: &[f32]) -> (f64, f64) {
         let b = self.cfg.batch;
-        let pick = |v: &Vec<[f32; 3]>| rows(&idx.iter().map(|&i| v[i]).collect::<Vec<_>>());
-        let pick8 = |v: &Vec<[f32; 8]>| rows(&idx.iter().map(|&i| v[i]).collect::<Vec<_>>());
-        let (s, s2) = (pick(&self.replay.s), pick(&self.replay.s2));
-        let (l, l2) = (pick8(&self.replay.l), pick8(&self.replay.l2));
+        let Replayed {
+            s,
+            s2,
+            l,
+            q2,
+            q2_online,
+        } = self.replayed(idx);
         let bits = self.setup.bits;
-        let path = (&self.unit, &self.setup.channel, bits);
-        let q2 = next_q(path, (&self.c_target, &self.a_target), &s2, &l2, &mut self.rng);
-        let q2_online = self
-            .cfg
-            .double_q
-            .then(|| next_q(path, (&self.c.net, &self.a.net), &s2, &l2, &mut self.rng));
         let qm2 = self.c_target.predict(Obs::Dense(s2.clone()), None);
         let qm2_online = self.cfg.double_q.then(|| self.c.net.predict(Obs::Dense(s2), None));
         let (c_cache, a_cache, msg) = &mut self.work;
