@@ -5,7 +5,8 @@
 //! Claim: none of the paper's; this asks which shared setting makes the most
 //! of its claims hold, and whether any makes all of them hold. `--train`
 //! runs the units the claims judge (the paper's five and the two baselines;
-//! `--units` for others: the defaults' set, Table 4's, holds every method).
+//! `--units` for others; the methods beyond the paper at the defaults are
+//! the set `analysis/runs/beyond`, beside the defaults').
 //! Expect each setting's 560 runs (4 experiments x 7 units x 20 seeds) to
 //! take about an hour on 2 cores (the rllib regime longer), resumable: `--train` first
 //! imports the setting's committed set into `--work-dir`, trains only what is
