@@ -62,19 +62,19 @@ fn table4_from(sets: &[&str], seeds: Option<usize>, out: &Path) {
 }
 
 /// `analysis/table4.md`, `claims.md` and `findings.md` (5 seeds, with the
-/// Switch Riddle once its set is published) and `analysis/seeds20/` are what `table4 --from` makes of
+/// Switch Riddle) and `analysis/seeds20/` are what `table4 --from` makes of
 /// the committed sets, byte for byte; so is `analysis/claims_by_setting.md`.
 #[test]
 fn the_committed_tables_are_rebuilt_from_the_committed_sets() {
     let dir = common::tmp("disco-claims-committed");
-    // The 5-seed tables have the Switch Riddle's rows once its set is published.
-    let five: &[&str] = if disco::reports::published::points_path(&set("switch")).exists() {
-        &["defaults", "switch"]
-    } else {
-        &["defaults"]
-    };
-    table4_from(five, Some(5), &dir.join("5"));
-    table4_from(&["defaults"], None, &dir.join("20"));
+    // The defaults' sets (the paper's units and baselines, and the methods
+    // beyond the paper in a file of their own); the 5-seed tables also have
+    // the Switch Riddle's rows, each once its set is published.
+    let published = |name: &&str| disco::reports::published::points_path(&set(name)).exists();
+    let twenty: Vec<&str> = ["defaults", "beyond"].into_iter().filter(published).collect();
+    let five: Vec<&str> = ["defaults", "beyond", "switch"].into_iter().filter(published).collect();
+    table4_from(&five, Some(5), &dir.join("5"));
+    table4_from(&twenty, None, &dir.join("20"));
     for (out, committed) in [("5", "analysis"), ("20", "analysis/seeds20")] {
         for f in ["table4.md", "claims.md", "findings.md"] {
             let made = fs::read_to_string(dir.join(out).join(f)).unwrap();
