@@ -259,7 +259,7 @@ fn main() -> anyhow::Result<()> {
     println!(
         "{} runs trained, {} found on disk",
         out.trained,
-        out.runs.len() - out.trained
+        out.jobs.len() - out.trained
     );
     println!("{}", disco::reports::analysis::table4_markdown(&rows));
     Ok(())

@@ -196,6 +196,74 @@ fn union_of_shards_equals_the_whole() {
     assert!(claims.contains("| 1 |") && claims.contains("| 2023 |"), "{claims}");
 }
 
+/// Copies the files under `from` for which `keep` holds to the same place under `to`.
+fn copy_where(from: &Path, to: &Path, keep: impl Fn(&Path) -> bool) -> usize {
+    let mut n = 0;
+    for (p, bytes) in files(from).into_iter().filter(|(p, _)| keep(p)) {
+        let dest = to.join(p.strip_prefix(from).unwrap());
+        fs::create_dir_all(dest.parent().unwrap()).unwrap();
+        fs::write(dest, bytes).unwrap();
+        n += 1;
+    }
+    n
+}
+
+/// One path to every output (issue 29, item 2): a sweep trained live and the
+/// same sweep made again from its run records and saved networks alone (the
+/// per-run tables, whole tables, figures and documents all deleted) write
+/// every output byte for byte the same: the tables, Table 4, the claims, the
+/// findings, the marl-eval export, and every figure of both experiments
+/// (curves, communication, mechanism, protocols) and Fig. 11's.
+#[test]
+fn every_output_is_the_same_from_a_live_sweep_and_from_its_records() {
+    let (dir, live) = (tmp("one-path"), tmp("one-path-live"));
+    let out = dir.join("out");
+    let stdout = run_ok(&small(&out, 300, &[]));
+    assert!(
+        stdout.contains("4 trained") || stdout.contains("runs, 4 trained"),
+        "{stdout}"
+    );
+    let kept = copy_where(&out, &live, |_| true);
+    fs::remove_dir_all(&out).unwrap();
+    // Only the commit markers (records) and the networks stay.
+    let records = copy_where(&live, &out, |p| {
+        let s = p.to_string_lossy();
+        (s.contains("/data/runs/") && s.ends_with(".json")) || s.contains("/data/networks/")
+    });
+    assert_eq!(
+        records,
+        8 + 8 * 2,
+        "8 records and 8 networks, each with its final evaluation"
+    );
+    let stdout = run_ok(&small(&out, 300, &[]));
+    assert!(stdout.contains("0 trained"), "nothing is trained from disk:\n{stdout}");
+    let (a, b) = (files(&live), files(&out));
+    let names = |v: &[(PathBuf, Vec<u8>)], root: &Path| -> Vec<PathBuf> {
+        v.iter()
+            .map(|(p, _)| p.strip_prefix(root).unwrap().to_path_buf())
+            .collect()
+    };
+    assert_eq!(names(&a, &live), names(&b, &out), "the same files");
+    assert_eq!(a.len(), kept);
+    for kind in [
+        "_mechanism.png",
+        "_comm.png",
+        "_protocols.png",
+        "fig11",
+        "table4.md",
+        "claims.md",
+        "marl_eval.json",
+    ] {
+        assert!(
+            a.iter().any(|(p, _)| p.to_string_lossy().contains(kind)),
+            "the sweep writes a {kind}"
+        );
+    }
+    for ((p, x), (_, y)) in a.iter().zip(&b) {
+        assert!(x == y, "{} differs between the live sweep and its records", p.display());
+    }
+}
+
 #[test]
 fn a_killed_sweep_resumes_to_the_same_table_redoing_only_what_is_missing() {
     let (whole, killed) = (tmp("uninterrupted"), tmp("killed"));

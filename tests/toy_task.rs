@@ -16,7 +16,7 @@ fn a_task_written_outside_the_library_runs_through_sweep_resume_and_table4() {
     let sweep = coin_sweep(dir.path());
     let fig = coin_figure(600);
     let first = run_sweep(&fig, &sweep).unwrap();
-    assert_eq!((first.runs.len(), first.trained), (6, 6));
+    assert_eq!((first.jobs.len(), first.trained), (6, 6));
     let table = first.table_path.clone().expect("a whole sweep writes its table");
     assert!(table.ends_with("data/coin_game.csv"));
     assert!(dir.path().join("figures/coin_game.png").exists());

@@ -130,7 +130,7 @@ fn train(s: &Setting, args: &Args) -> anyhow::Result<()> {
             "{} under {}: {} runs, {:.0} s",
             fig.binary,
             s.name,
-            o.runs.len(),
+            o.jobs.len(),
             o.seconds
         );
     }

@@ -92,7 +92,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
 
     // The outcome: a table and the curves.
-    let pts = points(&channels, &outcomes, &args.sweep.units);
+    let pts = points(&channels, &outcomes, &args.sweep.units)?;
     let iterations = planned.first().map_or(0, |(f, _)| f.train.iterations);
     let md = markdown(&pts, &base, iterations);
     let out = &args.sweep.out_dir;

@@ -121,7 +121,7 @@ fn experiments(planned: &[(Experiment, Figure, SweepArgs)]) -> anyhow::Result<(V
         report.push(format!(
             "{}: {} runs, {} trained",
             fig.binary,
-            outcome.runs.len(),
+            outcome.jobs.len(),
             outcome.trained
         ));
         if outcome.table_path.is_some() {
@@ -181,6 +181,8 @@ fn write_table4(args: &Args, complete: &[Experiment]) -> anyhow::Result<()> {
     let export = out.join("marl_eval.json");
     disco::recording::tables::write_json(&export, &disco::reports::seeds::marl_eval_json(&all, &rows)?)?;
     println!("written: {}", export.display());
+    // The claims read the runs again: one frame of every run at a time.
+    drop(all);
     println!("\n== Table 4\n{}", table4_markdown(&rows));
     println!("written: {}", path.display());
     let mut train = TrainConfig::default();

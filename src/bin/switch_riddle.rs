@@ -80,7 +80,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     // The learned protocols, beside the paper's for n = 3.
     if out.table_path.is_some() {
         let path = sweep.out_dir.join(format!("{}_protocols.md", fig.binary));
-        let md = switch_protocols(&fig, &setup, (&out.runs, &out.summary), &path)?;
+        let md = switch_protocols(&fig, &setup, (&out.runs()?, &out.summary), &path)?;
         println!("\n{md}\nwritten: {}", path.display());
     }
     Ok(())

@@ -7,10 +7,11 @@
 //! `eval/return/<unit>/seed<k>` for the column `eval_return`.
 
 use rerun::blueprint::{
-    Blueprint, ContainerLike, Horizontal, Spatial2DView, Tabs, TensorView, TextDocumentView, TimeSeriesView, Vertical,
+    Blueprint, ContainerLike, Grid, Spatial2DView, Tabs, TensorView, TextDocumentView, TimeSeriesView,
 };
 use rerun::datatypes::{TensorBuffer, TensorData};
 
+use crate::communication::diagnostics::{log10_ratio, LOG_RATIO_CLIP};
 use crate::communication::units::UnitKind;
 use crate::error::{DiscoError, Result};
 use crate::experiments::sweep::{Figure, FinishedRun, Job, SweepArgs};
@@ -29,6 +30,17 @@ impl Entities {
     /// One run's series of a metric: `eval/return/<unit>/seed<k>`.
     pub fn run_metric(m: &Metric, unit: UnitKind, k: usize) -> String {
         format!("{}/{unit}/seed{k}", m.entity())
+    }
+
+    /// One run's series of a bias or variance ratio as it is drawn
+    /// ([`log10_ratio`]): `grad/bias_log10/<unit>/seed<k>` for the column `grad_bias`.
+    pub fn run_log_ratio(column: &str, unit: UnitKind, k: usize) -> String {
+        format!("{}_log10/{unit}/seed{k}", crate::schema::entity_of(column))
+    }
+
+    /// The root of a ratio's log10 series (a view's origin): `/grad/bias_log10`.
+    pub fn log_ratio_root(column: &str) -> String {
+        format!("/{}_log10", crate::schema::entity_of(column))
     }
 
     /// The root of a metric's per-run series (a view's origin): `/eval/return`.
@@ -85,14 +97,23 @@ impl Entities {
 }
 
 /// The metrics that get a per-run series style and a view of their own.
-const STYLED: [&str; 6] = [
+const STYLED: [&str; 9] = [
     "eval_return",
     "train_loss",
     "comm_amplitude",
     "message_entropy",
     "speaker_consistency",
     "causal_influence",
+    "eval_train_mode_return",
+    "grad_cosine",
+    "grad_norm",
 ];
+
+/// The ratios whose spikes (10^70 where the exact gradient vanishes) would
+/// flatten every other curve: besides their raw series, the recording keeps
+/// them as the mechanism PNG draws them, log10 clipped ([`log10_ratio`]), and
+/// its views show those.
+const LOG_RATIOS: [&str; 2] = ["grad_bias", "grad_variance"];
 
 fn rec_err(e: impl std::fmt::Display) -> DiscoError {
     DiscoError::Recording(e.to_string())
@@ -158,14 +179,15 @@ impl RunLog {
     fn styles(&self, units: &[UnitKind], seeds: usize) -> Result<()> {
         for &u in units {
             for k in 0..seeds {
+                let name = format!("{} seed {k}", u.label());
                 for column in STYLED {
                     let m = Metric::by_column(column).expect("a schema column");
-                    self.rec.series_style(
-                        &Entities::run_metric(m, u, k),
-                        &format!("{} seed {k}", u.label()),
-                        u.color(),
-                        1.0,
-                    )?;
+                    self.rec
+                        .series_style(&Entities::run_metric(m, u, k), &name, u.color(), 1.0)?;
+                }
+                for column in LOG_RATIOS {
+                    self.rec
+                        .series_style(&Entities::run_log_ratio(column, u, k), &name, u.color(), 1.0)?;
                 }
             }
             let name = |side: &str| format!("{} {side}", u.label());
@@ -202,11 +224,8 @@ impl RunLog {
         let (u, k) = (job.unit, job.seed_index);
         self.rec.set_iteration(p.iteration);
         if self.kept(p.iteration, self.strides.0) {
-            for m in METRICS {
-                let v = (m.get)(p);
-                if v.is_finite() {
-                    self.rec.scalar(&Entities::run_metric(m, u, k), v)?;
-                }
+            for (path, v) in recorded_values(p, u, k) {
+                self.rec.scalar(&path, v)?;
             }
         }
         if self.kept(p.iteration, self.strides.1) {
@@ -236,22 +255,25 @@ impl RunLog {
     pub fn loaded_run(&self, run: &FinishedRun) -> Result<()> {
         let (u, k) = (run.job.unit, run.job.seed_index);
         let stream = self.rec.stream();
-        for m in METRICS {
-            let (its, vals): (Vec<i64>, Vec<f64>) = run
-                .points
-                .iter()
-                .filter(|p| self.kept(p.iteration, self.strides.0))
-                .map(|p| (p.iteration as i64, (m.get)(p)))
-                .filter(|(_, v)| v.is_finite())
-                .unzip();
-            if its.is_empty() {
-                continue;
+        let kept: Vec<&EvalPoint> = run
+            .points
+            .iter()
+            .filter(|p| self.kept(p.iteration, self.strides.0))
+            .collect();
+        // Each series is one column chunk; a point's value enters its series
+        // only where it is finite, as [`Self::point`] logs it.
+        let mut series: std::collections::BTreeMap<String, (Vec<i64>, Vec<f64>)> = Default::default();
+        for p in &kept {
+            for (path, v) in recorded_values(p, u, k) {
+                let (its, vals) = series.entry(path).or_default();
+                its.push(p.iteration as i64);
+                vals.push(v);
             }
+        }
+        for (path, (its, vals)) in series {
             let times = rerun::TimeColumn::new_sequence(TIMELINE, its);
             let cols = rerun::Scalars::new(vals).columns_of_unit_batches().map_err(rec_err)?;
-            stream
-                .send_columns(Entities::run_metric(m, u, k), [times], cols)
-                .map_err(rec_err)?;
+            stream.send_columns(path, [times], cols).map_err(rec_err)?;
         }
         let n = run.eval_messages.len().min(run.points.len());
         let kept: Vec<usize> = (0..n)
@@ -349,10 +371,29 @@ impl RunLog {
         Ok(())
     }
 
+    /// Blocks until everything logged so far is with the sink (the file or
+    /// the viewer), so that logging a sweep's runs in quick succession does
+    /// not queue them all in memory.
+    pub fn flush(&self) -> Result<()> {
+        self.rec.stream().flush_blocking().map_err(rec_err)
+    }
+
     /// Flushes and moves the recording into place; returns its path.
     pub fn finish(self) -> Result<Option<std::path::PathBuf>> {
         self.rec.finish()
     }
+}
+
+/// What the recording keeps of one evaluation point of run (`u`, seed `k`):
+/// every metric's finite value at its entity path, and the bias and variance
+/// ratios again as clipped log10 ([`LOG_RATIOS`]).
+fn recorded_values(p: &EvalPoint, u: UnitKind, k: usize) -> Vec<(String, f64)> {
+    let raw = METRICS.iter().map(|m| (Entities::run_metric(m, u, k), (m.get)(p)));
+    let logged = LOG_RATIOS.iter().map(|&c| {
+        let m = Metric::by_column(c).expect("a schema column");
+        (Entities::run_log_ratio(c, u, k), log10_ratio((m.get)(p)))
+    });
+    raw.chain(logged).filter(|(_, v)| v.is_finite()).collect()
 }
 
 fn tensor_tabs(units: &[UnitKind], root: &str, title: &str) -> Tabs {
@@ -403,29 +444,99 @@ fn run_views(p: &mut ViewProperties, views: &[(&str, &str)]) -> Vec<ContainerLik
         .collect()
 }
 
-/// The train/eval gap's view and, where the task has them, the gradient
-/// diagnostics' (issue 15: why the units differ).
+/// The mechanism tab (issue 15: why the units differ): the train/eval gap
+/// (the greedy return with the units in training mode beside the
+/// evaluation-mode return) and, where the task has them, the gradient
+/// diagnostics, the bias and variance as the mechanism PNG draws them (log10,
+/// clipped).
 fn mechanism_views(p: &mut ViewProperties, fig: &Figure) -> Vec<ContainerLike> {
-    let mut views = vec![(
-        "Return with the units in training mode (train/eval gap), per run",
-        "eval_train_mode_return",
-    )];
+    let mut views = run_views(
+        p,
+        &[
+            (
+                "Return with the units in training mode (train/eval gap), per run",
+                "eval_train_mode_return",
+            ),
+            ("Return with the units in evaluation mode, per run", "eval_return"),
+        ],
+    );
     if fig.task.has_gradient_diagnostics() {
-        views.extend([
-            ("Gradient estimate vs exact: cosine, per run", "grad_cosine"),
-            ("Gradient bias ||E g_est - g|| / ||g||, per run", "grad_bias"),
-            ("Gradient variance tr Cov / ||g||^2, per run", "grad_variance"),
-        ]);
+        views.extend(run_views(
+            p,
+            &[("Gradient estimate vs exact: cosine, per run", "grad_cosine")],
+        ));
+        let clip = LOG_RATIO_CLIP;
+        for (title, column) in [
+            (
+                format!("Gradient bias, log10 ||E g_est - g|| / ||g||, clipped at ±{clip}, per run"),
+                "grad_bias",
+            ),
+            (
+                format!("Gradient variance, log10 tr Cov / ||g||^2, clipped at ±{clip} (STE: 0, not drawn), per run"),
+                "grad_variance",
+            ),
+        ] {
+            views.push(series_view(p, &title, Entities::log_ratio_root(column)));
+        }
+        views.extend(run_views(
+            p,
+            &[("Exact gradient norm ||g|| per sender, per run", "grad_norm")],
+        ));
     }
-    run_views(p, &views)
+    views
 }
 
-/// The sweep's layout: notebook and mean curves, per-run curves, the
-/// communication metrics, then messages, protocols and (if any) scenes.
+/// Views in a grid two wide: on a 1600-pixel window every view is about
+/// 800 pixels wide (a third of the window at the narrowest).
+fn grid(name: &str, views: Vec<ContainerLike>) -> ContainerLike {
+    Grid::new(views).with_grid_columns(2).with_name(name).into()
+}
+
+/// The sweep's layout: one tab per topic, each a grid two views wide, the
+/// side panels collapsed (the views get the window's width):
+/// - Returns (first): the notebook, the mean ± std over seeds (logged as soon
+///   as a unit's seeds are all done), the per-run returns, the amplitude's
+///   mean over seeds and the TD loss;
+/// - Communication: the amplitude per run and the communication metrics;
+/// - Mechanism: [`mechanism_views`];
+/// - Messages and protocols: seed 0's messages and final protocol per unit,
+///   and (if any) its scenes.
 fn blueprint(fig: &Figure, units: &[UnitKind]) -> Layout {
+    use rerun::blueprint::components::PanelState;
+    use rerun::blueprint::{BlueprintPanel, SelectionPanel, TimePanel};
     let mut props = ViewProperties::default();
     let p = &mut props;
-    let mut bottom: Vec<ContainerLike> = vec![
+    let returns = vec![
+        TextDocumentView::new("Notebook").with_origin("/notebook").into(),
+        series_view(
+            p,
+            "Evaluation return, mean ± std over seeds",
+            "/summary/eval/return".into(),
+        ),
+        series_view(p, "Evaluation return per run", Entities::metric_root("eval_return")),
+        series_view(
+            p,
+            "Communication amplitude mean |x| (EWMA), mean over seeds",
+            "/summary/comm/amplitude_ewma".into(),
+        ),
+        series_view(p, "TD loss per run", Entities::metric_root("train_loss")),
+    ];
+    let communication = run_views(
+        p,
+        &[
+            ("Communication amplitude mean |x|, per run", "comm_amplitude"),
+            ("Message entropy H(m), bits, per run", "message_entropy"),
+            (
+                "Speaker consistency I(observation; m), bits, per run",
+                "speaker_consistency",
+            ),
+            (
+                "Causal influence of a message on the action, bits, per run",
+                "causal_influence",
+            ),
+        ],
+    );
+    let mut messages: Vec<ContainerLike> = vec![
         tensor_tabs(
             units,
             "messages",
@@ -443,48 +554,19 @@ fn blueprint(fig: &Figure, units: &[UnitKind]) -> Layout {
                     .into()
             })
             .collect();
-        bottom.push(Tabs::new(views).into());
+        messages.push(Tabs::new(views).into());
     }
-    let blueprint = Blueprint::new(Vertical::new([
-        Horizontal::new([
-            TextDocumentView::new("Notebook").with_origin("/notebook").into(),
-            series_view(
-                p,
-                "Evaluation return, mean ± std over seeds",
-                "/summary/eval/return".into(),
-            ),
-        ])
-        .with_column_shares([1.0, 1.4])
-        .into(),
-        Horizontal::new([
-            series_view(p, "Evaluation return per run", Entities::metric_root("eval_return")),
-            series_view(
-                p,
-                "Communication amplitude mean |x| (EWMA), mean over seeds",
-                "/summary/comm/amplitude_ewma".into(),
-            ),
-            series_view(p, "TD loss per run", Entities::metric_root("train_loss")),
-        ])
-        .into(),
-        Horizontal::new(run_views(
-            p,
-            &[
-                ("Message entropy H(m), bits, per run", "message_entropy"),
-                (
-                    "Speaker consistency I(observation; m), bits, per run",
-                    "speaker_consistency",
-                ),
-                (
-                    "Causal influence of a message on the action, bits, per run",
-                    "causal_influence",
-                ),
-            ],
-        ))
-        .into(),
-        Horizontal::new(mechanism_views(p, fig)).into(),
-        Horizontal::new(bottom).into(),
-    ]))
-    .with_auto_views(false);
+    let tabs = Tabs::new([
+        grid("Returns", returns),
+        grid("Communication", communication),
+        grid("Mechanism", mechanism_views(p, fig)),
+        grid("Messages and protocols", messages),
+    ]);
+    let blueprint = Blueprint::new(tabs)
+        .with_auto_views(false)
+        .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
+        .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
+        .with_time_panel(TimePanel::new().with_state(PanelState::Collapsed));
     props.layout(blueprint)
 }
 

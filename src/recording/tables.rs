@@ -70,6 +70,36 @@ pub fn write_csv(path: &Path, df: &mut DataFrame) -> Result<()> {
     write_atomic(path, &buf)
 }
 
+/// Writes (atomically) the tables at `paths` one after another as one table
+/// at `out`: the first one's header, then every table's rows. Each must have
+/// that header; as every value's text depends only on itself, the result is
+/// byte for byte the table of all their rows ([`write_csv`] of their
+/// [`frame`]), without holding more than the text.
+pub fn concat_csv(paths: &[PathBuf], out: &Path) -> Result<()> {
+    let mut text: Vec<u8> = Vec::new();
+    let mut header: Option<Vec<u8>> = None;
+    for p in paths {
+        let bytes = fs::read(p).map_err(|e| DiscoError::io("read", p, e))?;
+        let end = bytes.iter().position(|&b| b == b'\n').map_or(bytes.len(), |i| i + 1);
+        let (head, rows) = bytes.split_at(end);
+        match &header {
+            None => {
+                text.extend_from_slice(head);
+                header = Some(head.to_vec());
+            }
+            Some(h) if h.as_slice() == head => {}
+            Some(_) => {
+                return Err(DiscoError::Malformed {
+                    path: p.clone(),
+                    why: "its header differs from the other run tables'".into(),
+                })
+            }
+        }
+        text.extend_from_slice(rows);
+    }
+    write_atomic(out, &text)
+}
+
 /// Reads one result table, checking that it has the columns [`crate::reports::analysis::table4`] needs.
 pub fn read_table(path: &Path) -> Result<DataFrame> {
     let malformed = |why: String| DiscoError::Malformed {
@@ -136,6 +166,29 @@ pub fn run_tables(dirs: &[PathBuf]) -> Result<Vec<PathBuf>> {
         });
     }
     Ok(paths)
+}
+
+/// A run's (experiment, unit, seed) and its rows in a frame.
+pub type RunSpan = ((String, String, i64), std::ops::Range<usize>);
+
+/// The runs of a frame of runs ([`read_runs`]) as they lie in it: each
+/// (experiment, unit, seed) with the range of its contiguous rows, in frame
+/// order (a run split in two places is two spans). The labels are read in
+/// place: a frame of every run has half a million rows, and a string per row
+/// would double its size.
+pub fn run_spans(t: &DataFrame) -> Result<Vec<RunSpan>> {
+    let label = |name: &str| -> Result<StringChunked> { Ok(t.column(name).tabled()?.str().tabled()?.clone()) };
+    let (e, u) = (label("experiment")?, label("unit")?);
+    let seed = floats(t, "seed")?;
+    let mut spans: Vec<RunSpan> = Vec::new();
+    for (i, (ei, ui)) in e.iter().zip(u.iter()).enumerate() {
+        let (ei, ui, si) = (ei.unwrap_or_default(), ui.unwrap_or_default(), seed[i] as i64);
+        match spans.last_mut() {
+            Some(((a, b, c), r)) if a == ei && b == ui && *c == si => r.end = i + 1,
+            _ => spans.push(((ei.to_string(), ui.to_string(), si), i..i + 1)),
+        }
+    }
+    Ok(spans)
 }
 
 /// A string column's values (empty cells as "").
@@ -223,7 +276,9 @@ pub fn read_runs(paths: &[PathBuf]) -> Result<DataFrame> {
 /// (but a training return, which is NaN until an episode ends), every file
 /// has rows, and no run is in two files.
 fn check_scanned(df: &DataFrame, paths: &[PathBuf]) -> Result<()> {
-    let files = strings(df, SOURCE)?;
+    // (The file names are read per row only to name a bad file: a frame of
+    // every run has half a million rows.)
+    let files = df.column(SOURCE).tabled()?.str().tabled()?;
     let malformed = |file: &str, why: String| DiscoError::Malformed {
         path: PathBuf::from(file),
         why,
@@ -234,10 +289,11 @@ fn check_scanned(df: &DataFrame, paths: &[PathBuf]) -> Result<()> {
             continue;
         }
         if let Some(i) = (0..c.len()).find(|&i| c.get(i).is_ok_and(|v| v.is_null())) {
-            return Err(malformed(&files[i], format!("column `{name}` has empty cells")));
+            let file = files.get(i).unwrap_or_default();
+            return Err(malformed(file, format!("column `{name}` has empty cells")));
         }
     }
-    let seen: std::collections::BTreeSet<&str> = files.iter().map(String::as_str).collect();
+    let seen: std::collections::BTreeSet<&str> = files.iter().flatten().collect();
     if let Some(p) = paths.iter().find(|p| !seen.contains(p.to_string_lossy().as_ref())) {
         return Err(malformed(&p.to_string_lossy(), "no rows".into()));
     }

@@ -515,15 +515,21 @@ mod tests {
 /// Message entropy and speaker consistency (bits) of final protocols
 /// (observation x message counts as sent), mean over the protocols given (NaN for none).
 pub fn protocol_metrics<'a>(protocols: impl Iterator<Item = &'a ndarray::Array2<u64>>) -> (f64, f64) {
-    let (h, sc): (Vec<f64>, Vec<f64>) = protocols
-        .map(|m| {
-            (
-                crate::communication::metrics::message_entropy(m),
-                crate::communication::metrics::speaker_consistency(m),
-            )
-        })
-        .unzip();
-    (mean_of(&h), mean_of(&sc))
+    mean_pairs(protocols.map(protocol_metric_pair))
+}
+
+/// One final protocol's (message entropy, speaker consistency), bits.
+pub fn protocol_metric_pair(protocol: &ndarray::Array2<u64>) -> (f64, f64) {
+    (
+        crate::communication::metrics::message_entropy(protocol),
+        crate::communication::metrics::speaker_consistency(protocol),
+    )
+}
+
+/// The means of pairs, each member over the pairs given, in their order (NaN for none).
+pub fn mean_pairs(pairs: impl Iterator<Item = (f64, f64)>) -> (f64, f64) {
+    let (a, b): (Vec<f64>, Vec<f64>) = pairs.unzip();
+    (mean_of(&a), mean_of(&b))
 }
 
 /// The share of received messages that could have come from more than one input

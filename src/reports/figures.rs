@@ -8,10 +8,11 @@ use std::path::{Path, PathBuf};
 use polars::prelude::{ChunkApply, DataFrame};
 use rerun::blueprint::{Blueprint, Grid, Horizontal, TensorView, TextDocumentView, TimeSeriesView};
 
+use crate::communication::diagnostics::log10_ratio;
 use crate::communication::units::UnitKind;
 use crate::error::{DiscoError, Result, Tabled as _};
 use crate::experiments::registry::{fig8_paper_reading, Experiment, FIG11_PAPER_WORDS, FIG8_PAPER_WORDS};
-use crate::experiments::sweep::{networks_dir, Figure, FinishedRun, SweepArgs};
+use crate::experiments::sweep::{networks_dir, Figure, FinishedRun, Job, SweepArgs};
 use crate::flags::TrainArgs;
 use crate::flags::ViewerArgs;
 use crate::learning::task::train_run;
@@ -302,22 +303,25 @@ fn fig10_run(args: &ProtocolArgs, unit: UnitKind) -> Result<(Box<dyn crate::lear
 /// `<binary>_protocols.png` (seed 0's final protocol per unit, as sent and, for
 /// a noisy channel, as received). `df` is the figure's table; the curves come
 /// from it by polars ([`Curves`]). Returns the paths written.
-pub fn sweep_figures(fig: &Figure, runs: &[&FinishedRun], df: DataFrame, figures_dir: &Path) -> Result<Vec<PathBuf>> {
+pub fn sweep_figures(fig: &Figure, runs: &RunSource<'_>, df: DataFrame, figures_dir: &Path) -> Result<Vec<PathBuf>> {
     let mut units: Vec<UnitKind> = Vec::new();
-    for r in runs {
-        if !units.contains(&r.job.unit) {
-            units.push(r.job.unit);
+    for j in runs.jobs {
+        if !units.contains(&j.unit) {
+            units.push(j.unit);
         }
     }
     let curves = Curves::of(&df)?;
     // Curves are smoothed over about 1% of the evaluations (the raw points are in
     // the recording and the tables).
-    let n_points = runs.first().map_or(0, |r| r.points.len());
+    let n_points = match runs.jobs.first() {
+        Some(j) => (runs.load)(j)?.points.len(),
+        None => 0,
+    };
     let window = (n_points / 100).max(1);
     let panel = |title: &str, y: &str, log_y: bool, column: &str| {
         curve_panel(&curves, &units, window, (title, y, log_y), column)
     };
-    let seeds = runs.iter().map(|r| r.job.seed_index).max().map_or(0, |k| k + 1);
+    let seeds = runs.jobs.iter().map(|j| j.seed_index).max().map_or(0, |k| k + 1);
     let mut written = Vec::new();
     let path = figures_dir.join(format!("{}.png", fig.binary));
     let whole = panel(
@@ -369,15 +373,10 @@ pub fn sweep_figures(fig: &Figure, runs: &[&FinishedRun], df: DataFrame, figures
     Ok(written)
 }
 
-/// The clip of the mechanism figure's log10 ratios: where the exact gradient
-/// vanishes (a unit saturated far past its noise) a ratio to it reaches
-/// 10^70, and one such seed would rule a mean over seeds.
-const LOG_RATIO_CLIP: f64 = 6.0;
-
 /// `<binary>_mechanism.png`: the greedy return with the units in training
 /// mode beside the evaluation-mode one, and, where the task has them, the
 /// gradient diagnostics (cosine; bias and variance as log10, clipped to
-/// +-[`LOG_RATIO_CLIP`], so the mean over seeds is a geometric one that a
+/// +-[`crate::communication::diagnostics::LOG_RATIO_CLIP`], so the mean over seeds is a geometric one that a
 /// vanishing ||g|| does not rule; the exact norm beside them).
 fn mechanism_figure(
     fig: &Figure,
@@ -396,13 +395,7 @@ fn mechanism_figure(
             .tabled()?
             .f64()
             .tabled()?
-            .apply_values(|v| {
-                if v > 0.0 {
-                    v.log10().clamp(-LOG_RATIO_CLIP, LOG_RATIO_CLIP)
-                } else {
-                    f64::NAN
-                }
-            })
+            .apply_values(log10_ratio)
             .with_name(c.into());
         df.with_column(polars::prelude::IntoColumn::into_column(logged))
             .tabled()?;
@@ -446,12 +439,23 @@ fn mechanism_figure(
     Ok(path)
 }
 
+/// A sweep's finished runs as the figures read them: their jobs in order,
+/// each run read back from its record on disk when it is needed (one at a
+/// time: a sweep's memory does not grow with its seeds).
+pub struct RunSource<'a> {
+    /// The runs' jobs, in job order.
+    pub jobs: &'a [Job],
+    /// Reads one run back from its record.
+    pub load: &'a dyn Fn(&Job) -> Result<FinishedRun>,
+}
+
 /// Seed 0's final protocols, one heat map per unit (and per stage on a noisy channel).
-fn protocol_figure(fig: &Figure, runs: &[&FinishedRun], figures_dir: &Path) -> Result<Option<PathBuf>> {
+fn protocol_figure(fig: &Figure, runs: &RunSource<'_>, figures_dir: &Path) -> Result<Option<PathBuf>> {
     let noisy = fig.task.noisy_channel();
     let [rows_label, _] = fig.task.protocol_axes();
     let mut heat = Vec::new();
-    for r in runs.iter().filter(|r| r.job.seed_index == 0) {
+    for j in runs.jobs.iter().filter(|j| j.seed_index == 0) {
+        let r = (runs.load)(j)?;
         let mut both = vec![("sent", &r.sent_codes)];
         if noisy {
             both.push(("received", &r.received_codes));

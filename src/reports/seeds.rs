@@ -207,18 +207,14 @@ pub const MARL_EVAL_METRIC: &str = "episode_return";
 /// not its episodes, so each list holds that one value; at most
 /// [`MARL_EVAL_STEPS`] evaluations per run are kept (evenly, and the last).
 pub fn marl_eval_json(all: &DataFrame, rows: &[Table4Row]) -> Result<serde_json::Value> {
-    use crate::recording::tables::{floats, strings};
-    let (e, u) = (strings(all, "experiment")?, strings(all, "unit")?);
-    let (seed, it, ret) = (
-        floats(all, "seed")?,
-        floats(all, "iteration")?,
-        floats(all, "eval_return")?,
-    );
+    use crate::recording::tables::{floats, run_spans};
+    let (it, ret) = (floats(all, "iteration")?, floats(all, "eval_return")?);
     type Runs = BTreeMap<(String, String, i64), Vec<(i64, f64)>>;
     let mut runs: Runs = BTreeMap::new();
-    for i in 0..all.height() {
-        let key = (e[i].clone(), u[i].clone(), seed[i] as i64);
-        runs.entry(key).or_default().push((it[i] as i64, ret[i]));
+    for (key, rows) in run_spans(all)? {
+        runs.entry(key)
+            .or_default()
+            .extend(rows.map(|i| (it[i] as i64, ret[i])));
     }
     let mut root = serde_json::Map::new();
     for ((exp, unit, k), mut points) in runs {

@@ -14,6 +14,15 @@
 //! `<out>/data/runs/<binary>/` ([`crate::experiments::results`]), so an interrupted sweep keeps
 //! every run that finished and the next sweep with the same config resumes from
 //! them; the figure's whole table is written when every run is on disk.
+//!
+//! One path to every output, and memory flat in the seed count: the driver
+//! keeps only the runs' jobs. Every table, summary, figure and protocol is
+//! made from the runs as read back from their records and tables, one run
+//! at a time where a run is needed whole, so a run trained now and the same
+//! run found on disk give byte-identical outputs, and a sweep of 20 seeds
+//! holds no more runs in memory than one of 5. The recording gets each unit's
+//! seed aggregates as soon as its seeds are all on disk (at once for a unit
+//! found whole), before the per-run series of runs found on disk.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -37,8 +46,10 @@ use crate::rng::{derive_seed, rng_from_seed};
 /// What a figure's sweep produced.
 #[derive(Debug)]
 pub struct SweepOutcome {
-    /// Every run, in job order.
-    pub runs: Vec<FinishedRun>,
+    /// Every run's job, in job order; each run is on disk ([`Self::load`]).
+    pub jobs: Vec<Job>,
+    /// Where the runs' records are.
+    pub runs_dir: PathBuf,
     /// The figure's whole table (written once every run of the sweep is on disk).
     pub table_path: Option<PathBuf>,
     /// The recording's path (if recorded).
@@ -47,8 +58,38 @@ pub struct SweepOutcome {
     pub seconds: f64,
     /// Per-unit summary of this sweep's runs (the same computation as Table 4), in unit order.
     pub summary: Vec<Table4Row>,
+    /// Per unit (in unit order): its final protocols' message entropy and
+    /// speaker consistency in bits, mean over seeds ([`analysis::protocol_metrics`]).
+    pub protocols: Vec<(UnitKind, f64, f64)>,
     /// Runs trained by this sweep (the others were found on disk).
     pub trained: usize,
+}
+
+impl SweepOutcome {
+    /// One run of the sweep, read back from its record.
+    pub fn load(&self, job: &Job) -> Result<FinishedRun> {
+        load_run(&self.runs_dir, job)
+    }
+
+    /// Every run of the sweep, read back from their records, in job order
+    /// (for small sweeps: this holds them all).
+    pub fn runs(&self) -> Result<Vec<FinishedRun>> {
+        self.jobs.iter().map(|j| self.load(j)).collect()
+    }
+
+    /// A unit's final protocols' (message entropy, speaker consistency), bits.
+    pub fn protocol_metrics(&self, unit: UnitKind) -> (f64, f64) {
+        self.protocols
+            .iter()
+            .find(|p| p.0 == unit)
+            .map_or((f64::NAN, f64::NAN), |p| (p.1, p.2))
+    }
+}
+
+/// A run read back from its record in `runs_dir`.
+pub fn load_run(runs_dir: &Path, job: &Job) -> Result<FinishedRun> {
+    let path = record_path(runs_dir, &run_stem(job));
+    finished_from_record(job, RunRecord::read(&path)?, &path)
 }
 
 /// Stage 1: the sweep's jobs and where their results go.
@@ -82,15 +123,16 @@ impl<'a> Plan<'a> {
         }
     }
 
-    /// Stage 2: looks jobs up on disk: (finished runs found, jobs to train).
-    /// An incompatible record is an error unless `overwrite`. Writes nothing.
-    fn look_up(&self, jobs: &[Job], overwrite: bool) -> Result<(Vec<FinishedRun>, Vec<Job>)> {
+    /// Stage 2: looks jobs up on disk: (jobs whose run is found, jobs to
+    /// train). An incompatible record is an error unless `overwrite`. Writes
+    /// nothing, and keeps no run: a found run is read again when it is needed.
+    fn look_up(&self, jobs: &[Job], overwrite: bool) -> Result<(Vec<Job>, Vec<Job>)> {
         let mut found = Vec::new();
         let mut missing = Vec::new();
         for job in jobs {
             let path = record_path(&self.runs_dir, &run_stem(job));
             match lookup(&path, &self.fig.run_key(job))? {
-                Lookup::Found(rec) if !overwrite => found.push(finished_from_record(job, *rec, &path)?),
+                Lookup::Found(_) if !overwrite => found.push(*job),
                 Lookup::Incompatible(why) if !overwrite => return Err(DiscoError::Incompatible { path, why }),
                 _ => missing.push(*job),
             }
@@ -139,18 +181,34 @@ impl<'a> Plan<'a> {
         }
     }
 
-    /// Every selected run in job order; a committed record whose (derived)
-    /// table went missing gets its table again.
-    fn in_job_order(&self, found: Vec<FinishedRun>, trained: Vec<FinishedRun>) -> Result<Vec<FinishedRun>> {
-        let mut runs: Vec<FinishedRun> = found.into_iter().chain(trained).collect();
-        let order = |j: &Job| self.all_jobs.iter().position(|x| x == j).unwrap_or(usize::MAX);
-        runs.sort_by_key(|r| order(&r.job));
-        for r in runs.iter().filter(|r| r.from_disk) {
-            if !self.table_path(&r.job).exists() {
-                self.write_run_table(r)?;
-            }
+    /// A run of this sweep, read back from its record.
+    fn load(&self, job: &Job) -> Result<FinishedRun> {
+        load_run(&self.runs_dir, job)
+    }
+
+    /// A committed record whose (derived) table went missing gets its table again.
+    fn restore_tables(&self, jobs: &[Job]) -> Result<()> {
+        for j in jobs.iter().filter(|j| !self.table_path(j).exists()) {
+            self.write_run_table(&self.load(j)?)?;
         }
-        Ok(runs)
+        Ok(())
+    }
+
+    /// Logs `unit`'s seed aggregates (mean ± std of the return, mean of the
+    /// amplitude) once its runs of this sweep are all on disk, from their tables.
+    fn log_aggregates(&self, unit: UnitKind, log: &RunLog) -> Result<()> {
+        let paths: Vec<PathBuf> = self
+            .jobs
+            .iter()
+            .filter(|j| j.unit == unit)
+            .map(|j| self.table_path(j))
+            .collect();
+        if paths.is_empty() {
+            return Ok(());
+        }
+        let curves = analysis::Curves::of(&tables::read_runs(&paths)?)?;
+        log.return_curve(unit, &curves.get(unit.name(), "eval_return"))?;
+        log.amplitude_curve(unit, &curves.get(unit.name(), "comm_amplitude_ewma"))
     }
 }
 
@@ -177,20 +235,22 @@ pub fn run_sweep(fig: &Figure, sweep: &SweepArgs) -> Result<SweepOutcome> {
         .expect("one sweep in, one outcome out"))
 }
 
-/// One sweep between planning and summary: its plan, its recording, the runs
-/// found on disk and the jobs left to train.
+/// One sweep between planning and summary: its plan, its recording, the
+/// jobs left to train, and per unit how many of its jobs are still training
+/// (its aggregates are logged when that reaches 0).
 struct Staged<'a> {
     plan: Plan<'a>,
     sweep: &'a SweepArgs,
     log: RunLog,
-    found: Vec<FinishedRun>,
     to_train: Vec<Job>,
+    pending: std::sync::Mutex<Vec<(UnitKind, usize)>>,
 }
 
 /// Several sweeps (`reproduce`'s figures, `search`'s configs) with one queue
-/// of training jobs: every sweep is planned, looked up and opened first (a
-/// bad flag fails before anything trains), then all missing runs are trained
-/// on the largest of the sweeps' thread counts, the most expensive first
+/// of training jobs: every sweep is planned and looked up first (a bad flag
+/// or an incompatible record fails before anything trains or is written),
+/// then opened, then all missing runs are trained on the largest of the
+/// sweeps' thread counts, the most expensive first
 /// (iterations x [`crate::learning::task::Task::cost_per_iteration`]), so short runs of
 /// one figure fill the cores while the last long runs of another finish;
 /// then each sweep is summarised and written as [`run_sweep`] would. Each
@@ -205,7 +265,7 @@ pub fn run_sweeps(sweeps: &[(&Figure, &SweepArgs)]) -> Result<Vec<SweepOutcome>>
             fig.task.check_unit(u, &fig.train)?;
         }
     }
-    let mut staged = Vec::with_capacity(sweeps.len());
+    let mut looked_up = Vec::with_capacity(sweeps.len());
     for &(fig, sweep) in sweeps {
         if !sweep.resume_from.is_empty() {
             let set = crate::reports::published::read(&sweep.resume_from, None)?;
@@ -219,17 +279,31 @@ pub fn run_sweeps(sweeps: &[(&Figure, &SweepArgs)]) -> Result<Vec<SweepOutcome>>
             }
         }
         let plan = Plan::new(fig, sweep);
-        // Every run is looked up before anything is trained or written.
         let (found, to_train) = plan.look_up(&plan.jobs, sweep.overwrite)?;
+        looked_up.push((plan, sweep, found, to_train));
+    }
+    let mut staged = Vec::with_capacity(sweeps.len());
+    for (plan, sweep, found, to_train) in looked_up {
         plan.prepare()?;
-        let log = RunLog::open(fig, sweep, &plan.jobs)?;
-        for r in &found {
-            log.loaded_run(r)?;
+        plan.restore_tables(&found)?;
+        let log = RunLog::open(plan.fig, sweep, &plan.jobs)?;
+        let pending: Vec<(UnitKind, usize)> = sweep
+            .units
+            .iter()
+            .map(|&u| (u, to_train.iter().filter(|j| j.unit == u).count()))
+            .collect();
+        // The units found whole: their aggregates first, so the views a user
+        // sees first fill first; then every found run's series.
+        for &(u, _) in pending.iter().filter(|p| p.1 == 0) {
+            plan.log_aggregates(u, &log)?;
+        }
+        for j in &found {
+            log.loaded_run(&plan.load(j)?)?;
         }
         if !found.is_empty() {
             println!(
                 "{}: {} of {} runs found on disk (same config), {} to train",
-                fig.binary,
+                plan.fig.binary,
                 found.len(),
                 plan.jobs.len(),
                 to_train.len()
@@ -239,30 +313,33 @@ pub fn run_sweeps(sweeps: &[(&Figure, &SweepArgs)]) -> Result<Vec<SweepOutcome>>
             plan,
             sweep,
             log,
-            found,
             to_train,
+            pending: std::sync::Mutex::new(pending),
         });
     }
     let threads = sweeps.iter().map(|(_, s)| s.thread_count()).max().unwrap_or(1);
-    let mut trained = train_missing(&staged, threads)?;
+    let trained = train_missing(&staged, threads)?;
     let mut outcomes = Vec::with_capacity(staged.len());
-    for (st, ran) in staged.into_iter().zip(trained.iter_mut()) {
-        let ran = std::mem::take(ran);
+    for (st, n_trained) in staged.into_iter().zip(trained) {
         let (fig, sweep, plan, log) = (st.plan.fig, st.sweep, &st.plan, &st.log);
-        let n_trained = ran.len();
-        let runs = plan.in_job_order(st.found, ran)?;
-        let summary = summarise(plan, &runs, &sweep.units, log)?;
+        // Every job of the sweep is on disk now, in job order.
+        let jobs = plan.jobs.clone();
+        let protocols = log_protocols(plan, &jobs, &sweep.units, log)?;
+        let summary = summarise(plan, &jobs, &sweep.units)?;
         let seconds = start.elapsed().as_secs_f64();
-        let outcome = outcome_markdown(fig, &summary, &runs, n_trained, seconds, threads);
+        let outcome = outcome_markdown(fig, (&summary, &protocols), jobs.len(), n_trained, seconds, threads);
         log.notebook(fig, sweep, &plan.jobs, Some(&outcome))?;
-        let table_path = write_whole_figure(plan, sweep, &runs)?;
+        let table_path = write_whole_figure(plan, sweep)?;
+        let runs_dir = plan.runs_dir.clone();
         let recording_path = st.log.finish()?;
         outcomes.push(SweepOutcome {
-            runs,
+            jobs,
+            runs_dir,
             table_path,
             recording_path,
             seconds,
             summary,
+            protocols,
             trained: n_trained,
         });
     }
@@ -271,8 +348,9 @@ pub fn run_sweeps(sweeps: &[(&Figure, &SweepArgs)]) -> Result<Vec<SweepOutcome>>
 
 /// Stage 3: trains every sweep's missing jobs from one queue, most expensive
 /// first, with progress bars, each run logged as it goes and committed as
-/// soon as it finishes. Returns each sweep's new runs.
-fn train_missing(staged: &[Staged<'_>], threads: usize) -> Result<Vec<Vec<FinishedRun>>> {
+/// soon as it finishes (a unit's aggregates logged when its last seed is).
+/// Returns how many runs each sweep trained.
+fn train_missing(staged: &[Staged<'_>], threads: usize) -> Result<Vec<usize>> {
     let queue: Vec<(usize, Job)> = staged
         .iter()
         .enumerate()
@@ -317,19 +395,24 @@ fn train_missing(staged: &[Staged<'_>], threads: usize) -> Result<Vec<Vec<Finish
             bar.set_message(format!("return {ret:.3}"));
         })?;
         plan.commit(&run)?;
-        // Its messages are in the record and the recording now; a queue of many
-        // sweeps would otherwise hold every run's until the last one finishes.
-        let run = FinishedRun {
-            eval_messages: Vec::new(),
-            ..run
+        // The run is on disk and in the recording now: nothing of it is kept.
+        drop(run);
+        let unit_done = {
+            let mut pending = staged[i].pending.lock().expect("a worker panicked");
+            let left = pending.iter_mut().find(|p| p.0 == job.unit).expect("a sweep's unit");
+            left.1 -= 1;
+            left.1 == 0
         };
+        if unit_done {
+            plan.log_aggregates(job.unit, log)?;
+        }
         bar.finish_and_clear();
-        Ok((i, run))
+        Ok(i)
     })?;
     overall.finish_and_clear();
-    let mut per_sweep: Vec<Vec<FinishedRun>> = staged.iter().map(|_| Vec::new()).collect();
-    for (i, run) in ran {
-        per_sweep[i].push(run);
+    let mut per_sweep = vec![0; staged.len()];
+    for i in ran {
+        per_sweep[i] += 1;
     }
     Ok(per_sweep)
 }
@@ -369,22 +452,33 @@ fn train_one(plan: &Plan<'_>, job: &Job, log: &RunLog, progress: impl Fn(usize, 
     })
 }
 
-/// Stage 4: the protocols and per-unit curves to the recording, and the
-/// per-unit summary of this sweep's runs, read back from their tables with
-/// the very computation of Table 4 (so the two cannot disagree).
-fn summarise(plan: &Plan<'_>, runs: &[FinishedRun], units: &[UnitKind], log: &RunLog) -> Result<Vec<Table4Row>> {
+/// Stage 4: every run's final protocol to the recording, one run read back
+/// at a time (the recording flushed after each, so neither holds a sweep's
+/// protocols); returns per unit the protocols' message entropy and speaker
+/// consistency, mean over its seeds.
+fn log_protocols(plan: &Plan<'_>, jobs: &[Job], units: &[UnitKind], log: &RunLog) -> Result<Vec<(UnitKind, f64, f64)>> {
     let axes = plan.fig.task.protocol_axes();
-    for r in runs {
-        log.protocol(r, plan.fig.train.iterations, axes)?;
+    let mut per_run = Vec::with_capacity(jobs.len());
+    for j in jobs {
+        let run = plan.load(j)?;
+        log.protocol(&run, plan.fig.train.iterations, axes)?;
+        log.flush()?;
+        per_run.push((j.unit, analysis::protocol_metric_pair(&run.sent_codes)));
     }
-    let paths: Vec<PathBuf> = runs.iter().map(|r| plan.table_path(&r.job)).collect();
-    let df = tables::read_runs(&paths)?;
-    let curves = analysis::Curves::of(&df)?;
-    for &u in units {
-        log.return_curve(u, &curves.get(u.name(), "eval_return"))?;
-        log.amplitude_curve(u, &curves.get(u.name(), "comm_amplitude_ewma"))?;
-    }
-    let rows = analysis::table4_rows(df)?;
+    Ok(units
+        .iter()
+        .map(|&u| {
+            let (h, sc) = analysis::mean_pairs(per_run.iter().filter(|r| r.0 == u).map(|r| r.1));
+            (u, h, sc)
+        })
+        .collect())
+}
+
+/// The per-unit summary of this sweep's runs, read back from their tables
+/// with the very computation of Table 4 (so the two cannot disagree).
+fn summarise(plan: &Plan<'_>, jobs: &[Job], units: &[UnitKind]) -> Result<Vec<Table4Row>> {
+    let paths: Vec<PathBuf> = jobs.iter().map(|j| plan.table_path(j)).collect();
+    let rows = analysis::table4_rows(tables::read_runs(&paths)?)?;
     Ok(units
         .iter()
         .filter_map(|u| rows.iter().find(|r| r.unit == u.name()).cloned())
@@ -395,8 +489,8 @@ fn summarise(plan: &Plan<'_>, runs: &[FinishedRun], units: &[UnitKind], log: &Ru
 /// metrics and the wall time.
 fn outcome_markdown(
     fig: &Figure,
-    summary: &[Table4Row],
-    runs: &[FinishedRun],
+    (summary, protocols): (&[Table4Row], &[(UnitKind, f64, f64)]),
+    runs: usize,
     trained: usize,
     seconds: f64,
     threads: usize,
@@ -407,7 +501,10 @@ fn outcome_markdown(
     );
     for row in summary {
         let u = UnitKind::from_name(&row.unit).expect("a sweep's unit");
-        let (h, sc) = protocol_metrics(runs, u);
+        let (h, sc) = protocols
+            .iter()
+            .find(|p| p.0 == u)
+            .map_or((f64::NAN, f64::NAN), |p| (p.1, p.2));
         md.push_str(&format!(
             "| {} | {:.3} ± {:.3} | {} | {h:.2} | {sc:.2} | {:.2} |\n",
             u.label(),
@@ -419,12 +516,12 @@ fn outcome_markdown(
     }
     md.push_str(&format!(
         "\n{} runs of {} iterations ({} trained now in {:.1} s on {} threads, {} found on disk).\n",
-        runs.len(),
+        runs,
         fig.train.iterations,
         trained,
         seconds,
         threads,
-        runs.len() - trained
+        runs - trained
     ));
     md
 }
@@ -437,24 +534,23 @@ fn paper_text(experiment: &str, u: UnitKind) -> String {
 
 /// Stage 5: once every run of the sweep is on disk (a slice looks up the other
 /// slices' records; the last one to finish writes them), the figure's whole
-/// table, its resolved config and its pictures. Returns the table's path.
-fn write_whole_figure(plan: &Plan<'_>, sweep: &SweepArgs, runs: &[FinishedRun]) -> Result<Option<PathBuf>> {
-    let others;
-    let all: Vec<&FinishedRun> = if sweep.shard.is_whole() {
-        runs.iter().collect()
+/// table (its runs' tables one after another), its resolved config and its
+/// pictures, from the runs' tables and records as read back. Returns the
+/// table's path.
+fn write_whole_figure(plan: &Plan<'_>, sweep: &SweepArgs) -> Result<Option<PathBuf>> {
+    let all: Vec<Job> = if sweep.shard.is_whole() {
+        plan.jobs.clone()
     } else {
         let (found, missing) = plan.look_up(&plan.all_jobs, false)?;
         if !missing.is_empty() {
             return Ok(None);
         }
-        others = found;
-        others.iter().collect()
+        found
     };
     let fig = plan.fig;
-    let tables: Vec<tables::RunTable<'_>> = all.iter().map(|r| plan.labelled(r)).collect();
-    let mut df = tables::frame(&tables)?;
+    let paths: Vec<PathBuf> = all.iter().map(|j| plan.table_path(j)).collect();
     let path = plan.data_dir.join(format!("{}.csv", fig.binary));
-    tables::write_csv(&path, &mut df)?;
+    tables::concat_csv(&paths, &path)?;
     tables::write_json(
         &plan.data_dir.join(format!("{}.config.json", fig.binary)),
         &ResolvedConfig {
@@ -465,14 +561,13 @@ fn write_whole_figure(plan: &Plan<'_>, sweep: &SweepArgs, runs: &[FinishedRun]) 
             jobs: &plan.all_jobs,
         },
     )?;
-    crate::reports::figures::sweep_figures(fig, &all, df, &sweep.out_dir.join("figures"))?;
+    let source = crate::reports::figures::RunSource {
+        jobs: &all,
+        load: &|j| plan.load(j),
+    };
+    let df = tables::read_runs(&paths)?;
+    crate::reports::figures::sweep_figures(fig, &source, df, &sweep.out_dir.join("figures"))?;
     Ok(Some(path))
-}
-
-/// Message entropy and speaker consistency (bits) of a unit's final protocols
-/// (messages as sent), mean over its seeds ([`analysis::protocol_metrics`]).
-pub fn protocol_metrics(runs: &[FinishedRun], unit: UnitKind) -> (f64, f64) {
-    analysis::protocol_metrics(runs.iter().filter(|r| r.job.unit == unit).map(|r| &r.sent_codes))
 }
 
 /// Prints what a sweep produced: the summary beside the paper's Table 4, the
@@ -483,15 +578,15 @@ pub fn print_outcome(fig: &Figure, out: &SweepOutcome) {
     println!("final protocols, mean over seeds: message entropy H(m) / speaker consistency I(input; m), bits");
     for row in &out.summary {
         let u = UnitKind::from_name(&row.unit).expect("a sweep's unit");
-        let (h, sc) = protocol_metrics(&out.runs, u);
+        let (h, sc) = out.protocol_metrics(u);
         println!("{:<8} {h:>6.2} / {sc:.2}", u.label());
     }
     println!(
         "{} runs ({} trained in {:.1} s, {} found on disk)",
-        out.runs.len(),
+        out.jobs.len(),
         out.trained,
         out.seconds,
-        out.runs.len() - out.trained
+        out.jobs.len() - out.trained
     );
     match &out.table_path {
         Some(p) => println!("table: {}", p.display()),

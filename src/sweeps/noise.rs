@@ -87,25 +87,30 @@ pub struct NoisePoint {
     pub seeds: usize,
 }
 
-/// The points of every finished configuration.
-pub fn points(configs: &[NoiseConfig], outcomes: &[SweepOutcome], units: &[UnitKind]) -> Vec<NoisePoint> {
+/// The points of every finished configuration; each unit's protocols are read back from its runs' records.
+pub fn points(configs: &[NoiseConfig], outcomes: &[SweepOutcome], units: &[UnitKind]) -> Result<Vec<NoisePoint>> {
     let mut out = Vec::new();
     for (c, o) in configs.iter().zip(outcomes) {
         for &u in units {
             let Some(row) = o.summary.iter().find(|r| r.unit == u.name()) else {
                 continue;
             };
-            let received = o.runs.iter().filter(|r| r.job.unit == u).map(|r| &r.received_codes);
+            let received: Vec<_> = o
+                .jobs
+                .iter()
+                .filter(|j| j.unit == u)
+                .map(|j| o.load(j).map(|r| r.received_codes))
+                .collect::<Result<_>>()?;
             out.push(NoisePoint {
                 config: *c,
                 unit: u,
                 ret: (row.mean, row.std),
-                information: protocol_metrics(received).1,
+                information: protocol_metrics(received.iter()).1,
                 seeds: row.seeds,
             });
         }
     }
-    out
+    Ok(out)
 }
 
 /// The Markdown document: what was run, then one row per channel and unit.

@@ -52,7 +52,7 @@ use crate::communication::units::{UnitKind, UnitParams};
 use crate::error::{DiscoError, Result};
 use crate::experiments::registry::Experiment;
 use crate::experiments::results::{count_matrix, RunRecord};
-use crate::recording::tables::{floats, read_runs, run_tables, strings};
+use crate::recording::tables::{floats, read_runs, run_spans, run_tables};
 use crate::reports::response::{histograms, Histogram};
 use crate::rng::{derive_seed, rng_from_seed, Rng};
 
@@ -191,14 +191,16 @@ impl Evidence {
 
     /// The cells of a frame of runs, without response histograms.
     pub fn of_runs(all: &DataFrame, protocols: &Protocols) -> Result<Self> {
-        let (e, u) = (strings(all, "experiment")?, strings(all, "unit")?);
-        let (s, it) = (floats(all, "seed")?, floats(all, "iteration")?);
-        let (ret, amp) = (floats(all, "eval_return")?, floats(all, "comm_amplitude_ewma")?);
+        let (it, ret, amp) = (
+            floats(all, "iteration")?,
+            floats(all, "eval_return")?,
+            floats(all, "comm_amplitude_ewma")?,
+        );
         let mut runs: BTreeMap<RunId, Curves> = BTreeMap::new();
-        for i in 0..all.height() {
-            let r = runs.entry((e[i].clone(), u[i].clone(), s[i] as usize)).or_default();
-            r.0.push((it[i] as usize, ret[i]));
-            r.1.push(amp[i]);
+        for ((e, u, seed), rows) in run_spans(all)? {
+            let r = runs.entry((e, u, seed as usize)).or_default();
+            r.0.extend(rows.clone().map(|i| (it[i] as usize, ret[i])));
+            r.1.extend(rows.map(|i| amp[i]));
         }
         let mut cells = Cells::new();
         for ((exp, unit, seed), (curve, amplitude)) in runs {

@@ -148,6 +148,23 @@ pub fn estimated_gradients(
     unit.backward(&unit_cache, d_m.view())
 }
 
+/// The clip of a bias or variance ratio drawn as log10 (the mechanism PNG,
+/// the recording's mechanism views): where the exact gradient vanishes (a
+/// unit saturated far past its noise) a ratio to it reaches 10^70, and one
+/// such seed would flatten every other curve or rule a mean over seeds.
+pub const LOG_RATIO_CLIP: f64 = 6.0;
+
+/// A bias or variance ratio as it is drawn: log10, clipped to
+/// +-[`LOG_RATIO_CLIP`] (+inf reads as the upper clip); NaN where the ratio is
+/// not positive (not measured, or STE's zero variance), so it is not drawn.
+pub fn log10_ratio(ratio: f64) -> f64 {
+    if ratio > 0.0 {
+        ratio.log10().clamp(-LOG_RATIO_CLIP, LOG_RATIO_CLIP)
+    } else {
+        f64::NAN
+    }
+}
+
 /// How one unit's estimate relates to the exact gradient (module doc).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GradientDiagnostics {
@@ -235,6 +252,21 @@ pub(crate) fn assert_score_function_agrees(
 
 #[cfg(test)]
 mod tests {
+    /// Ratios read as their log10 inside the clip, the clip beyond it, and
+    /// are not drawn where they are not positive.
+    #[test]
+    fn ratios_are_drawn_as_clipped_log10() {
+        use super::log10_ratio;
+        assert_eq!(log10_ratio(1000.0), 3.0);
+        assert_eq!(log10_ratio(1e-3), -3.0);
+        assert_eq!(log10_ratio(1e70), 6.0);
+        assert_eq!(log10_ratio(f64::INFINITY), 6.0);
+        assert_eq!(log10_ratio(1e-300), -6.0);
+        for v in [0.0, -1.0, f64::NAN, f64::NEG_INFINITY] {
+            assert!(log10_ratio(v).is_nan(), "{v}");
+        }
+    }
+
     use super::*;
     use crate::communication::units::{phi_cdf, DiscretizationUnit, UnitKind, UnitParams};
     use crate::rng::rng_from_seed;
