@@ -213,11 +213,24 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
     args.sweep.check()?;
     let start = Instant::now();
+    // What a killed run left half-written (never a result) goes, before and after.
+    let orphans = || -> anyhow::Result<usize> {
+        let mut n = 0;
+        for dir in [&args.sweep.out_dir, &args.recordings_dir] {
+            n += disco::io::remove_orphan_temporaries(dir).with_context(|| format!("cleaning {}", dir.display()))?;
+        }
+        Ok(n)
+    };
+    let removed = orphans()?;
+    if removed > 0 {
+        println!("removed {removed} temporary files that killed runs left");
+    }
     let planned = configure(&args)?;
     responses(&args)?;
     let (complete, report) = experiments(&planned)?;
     derived_figures(&args, &complete)?;
     write_table4(&args, &complete)?;
+    orphans()?;
     for line in &report {
         println!("{line}");
     }

@@ -386,6 +386,7 @@ impl Recorder {
         drop(rec);
         match (self.partial.take(), self.path.take()) {
             (Some(partial), Some(path)) => {
+                crate::io::fault_point("recording");
                 std::fs::rename(&partial, &path).map_err(|e| DiscoError::io("move recording to", &path, e))?;
                 Ok(Some(path))
             }

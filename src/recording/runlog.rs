@@ -646,12 +646,35 @@ const READING_GUIDE: &str = "- **Communication amplitude**: mean |x| of the C-Ne
 - **Messages**: bits sent in a few evaluation episodes (one row per agent and episode), for seed 0 of each unit; scrub the timeline to watch the code form.\n\
 - **Communication metrics** (Lowe et al. 2019), at every evaluation: message entropy H(m), speaker consistency I(observation; m), and the causal influence of one message on its receiver's greedy action (the message set by intervention to each observation's message in turn), all in bits.\n\
 - **Protocol**: for each input number (rows), how often each message (columns, bit 0 most significant) was sent at the end of training. The outcome table gives its message entropy and speaker consistency (final protocol) and the final-10% causal influence, mean over seeds.\n\
-- **Why the units differ** (the row above the messages): the greedy return with the units in training mode (noise and relaxation on) beside the evaluation return, the train/eval gap; and, on the Matrix games and the speaker-listener, each unit's gradient estimate against the exact gradient of the discrete objective on a fixed probe (every message enumerated): cosine of the mean estimate, relative bias ||E g_est - g|| / ||g||, relative variance tr Cov / ||g||^2.\n\
+- **Tabs**: Returns (this page, the returns and the TD loss), Communication (the amplitude and the metrics per run), Mechanism (why the units differ), Messages and protocols.\n\
+- **Why the units differ** (the Mechanism tab): the greedy return with the units in training mode (noise and relaxation on) beside the evaluation return, the train/eval gap; and, on the Matrix games and the speaker-listener, each unit's gradient estimate against the exact gradient of the discrete objective on a fixed probe (every message enumerated): cosine of the mean estimate, relative bias ||E g_est - g|| / ||g||, relative variance tr Cov / ||g||^2 (both drawn as log10, clipped at ±6: where the exact gradient vanishes a ratio reaches 10^70).\n\
 - **Baselines**: `No comm.` (channel cut: the floor) and `Continuous` (sigmoid(x), no discretization: the ceiling) run through the same trainer.\n\n";
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A point's bias and variance ratios are kept raw and as the PNG draws
+    /// them (clipped log10); what is not finite, or not positive for a log,
+    /// is not logged.
+    #[test]
+    fn ratios_are_recorded_raw_and_as_clipped_log10() {
+        let mut p = EvalPoint::zero(100);
+        (p.grad_bias, p.grad_variance, p.grad_cosine) = (1e70, 0.0, f64::NAN);
+        let v: std::collections::BTreeMap<String, f64> = recorded_values(&p, UnitKind::Ste, 2).into_iter().collect();
+        assert_eq!(v["grad/bias/ste/seed2"], 1e70);
+        assert_eq!(v["grad/bias_log10/ste/seed2"], LOG_RATIO_CLIP);
+        assert_eq!(v["grad/variance/ste/seed2"], 0.0);
+        assert!(
+            !v.contains_key("grad/variance_log10/ste/seed2"),
+            "log10 of 0 is not drawn"
+        );
+        assert!(!v.contains_key("grad/cosine/ste/seed2"), "NaN is not logged");
+        assert_eq!(Entities::log_ratio_root("grad_bias"), "/grad/bias_log10");
+        p.grad_variance = 1e-3;
+        let v: std::collections::BTreeMap<String, f64> = recorded_values(&p, UnitKind::Ste, 2).into_iter().collect();
+        assert_eq!(v["grad/variance_log10/ste/seed2"], -3.0);
+    }
 
     #[test]
     fn strides_keep_at_most_the_recorded_share_of_evaluations() {

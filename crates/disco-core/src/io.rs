@@ -17,6 +17,87 @@ pub const TEMP_SUFFIX: &str = ".tmp";
 /// Temporary files made by this process so far (their names' `n`).
 static TEMPORARIES: AtomicU64 = AtomicU64::new(0);
 
+/// The environment variable of the fault hook (off when unset): the chaos
+/// check (`scripts/chaos-check.sh`) kills a process inside a write with it.
+/// `write:K` aborts the process (as a kill would: no unwinding, no cleanup)
+/// in the middle of its K-th atomic write (1-based), half of the bytes in
+/// the temporary file; `recording:K` in its K-th recording's finish, the
+/// file written whole but not yet moved into place ([`fault_point`]).
+pub const FAULT_ENV: &str = "DISCO_FAULT";
+
+/// Events of each fault kind so far (`write`, `recording`).
+static FAULT_EVENTS: [AtomicU64; 2] = [AtomicU64::new(0), AtomicU64::new(0)];
+
+/// The fault hook: counts an event of `kind` (`"write"` or `"recording"`)
+/// and aborts the process if [`FAULT_ENV`] names this event. Off (one
+/// environment lookup, cached) unless the variable is set.
+pub fn fault_point(kind: &str) {
+    static TARGET: std::sync::OnceLock<Option<(String, u64)>> = std::sync::OnceLock::new();
+    let target = TARGET.get_or_init(|| {
+        let v = std::env::var(FAULT_ENV).ok()?;
+        let (k, n) = v.split_once(':')?;
+        Some((k.to_string(), n.parse().ok()?))
+    });
+    let Some((k, n)) = target else {
+        return;
+    };
+    let slot = match kind {
+        "write" => 0,
+        "recording" => 1,
+        _ => return,
+    };
+    let count = FAULT_EVENTS[slot].fetch_add(1, Ordering::SeqCst) + 1;
+    if k == kind && count == *n {
+        eprintln!("{FAULT_ENV}={k}:{n}: aborting inside {kind} {count}");
+        std::process::abort();
+    }
+}
+
+/// Removes the temporaries under `dir` (recursively) that no live write
+/// will rename: those of a process that is gone (its pid, from the name, no
+/// longer runs here) and older than a few seconds, and any older than ten
+/// minutes (an atomic write renames its temporary within a second; a
+/// process on another machine sharing the folder is only judged by age).
+/// Returns how many it removed.
+pub fn remove_orphan_temporaries(dir: &Path) -> Result<usize> {
+    let Ok(rd) = fs::read_dir(dir) else {
+        return Ok(0);
+    };
+    let mut n = 0;
+    for e in rd.flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            n += remove_orphan_temporaries(&p)?;
+            continue;
+        }
+        let name = p
+            .file_name()
+            .map(|x| x.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let Some(stem) = name.strip_suffix(TEMP_SUFFIX) else {
+            continue;
+        };
+        let pid = stem
+            .rsplit_once('.')
+            .and_then(|(_, tag)| tag.split_once('-'))
+            .and_then(|(pid, _)| pid.parse::<u32>().ok());
+        let age = e
+            .metadata()
+            .and_then(|m| m.modified())
+            .ok()
+            .and_then(|t| t.elapsed().ok())
+            .unwrap_or_default();
+        let gone = |pid: u32| pid != std::process::id() && !Path::new("/proc").join(pid.to_string()).exists();
+        let local = Path::new("/proc/self").exists();
+        let orphan = age.as_secs() >= 600 || (local && age.as_secs() >= 3 && pid.is_some_and(gone));
+        if orphan {
+            fs::remove_file(&p).map_err(|err| DiscoError::io("remove", &p, err))?;
+            n += 1;
+        }
+    }
+    Ok(n)
+}
+
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder,
 /// then renamed into place, so the file is whole or absent.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
@@ -43,7 +124,13 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
             Err(e) => return Err(DiscoError::io("create a temporary file in", dir, e)),
         }
     };
-    if let Err(e) = file.write_all(bytes) {
+    let half = bytes.len() / 2;
+    if let Err(e) = file.write_all(&bytes[..half]) {
+        let _ = fs::remove_file(&tmp);
+        return Err(DiscoError::io("write", tmp, e));
+    }
+    fault_point("write");
+    if let Err(e) = file.write_all(&bytes[half..]) {
         let _ = fs::remove_file(&tmp);
         return Err(DiscoError::io("write", tmp, e));
     }
@@ -63,6 +150,40 @@ pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A temporary is removed when its process is gone and it is a few
+    /// seconds old, or when it is ten minutes old; a fresh one, one of a live
+    /// process and every other file stay.
+    #[test]
+    fn only_orphaned_temporaries_are_removed() {
+        let dir = tempfile::tempdir().unwrap();
+        let ago = |secs: u64| std::time::SystemTime::now() - std::time::Duration::from_secs(secs);
+        let make = |name: &str, secs: u64| {
+            let p = dir.path().join("sub").join(name);
+            fs::create_dir_all(p.parent().unwrap()).unwrap();
+            let f = fs::File::create(&p).unwrap();
+            f.set_modified(ago(secs)).unwrap();
+            p
+        };
+        // (pid 1 always runs; 4294967 is above Linux's largest pid.)
+        let dead_old = make("a.json.4294967-0.tmp", 10);
+        let dead_fresh = make("b.json.4294967-1.tmp", 0);
+        let live_old = make("c.json.1-2.tmp", 60);
+        let ours = make(&format!("d.json.{}-3.tmp", std::process::id()), 60);
+        let ancient = make("e.json.1-4.tmp", 700);
+        let result = make("f.json", 700);
+        assert_eq!(remove_orphan_temporaries(dir.path()).unwrap(), 2);
+        for (p, kept) in [
+            (dead_old, false),
+            (dead_fresh, true),
+            (live_old, true),
+            (ours, true),
+            (ancient, false),
+            (result, true),
+        ] {
+            assert_eq!(p.exists(), kept, "{}", p.display());
+        }
+    }
 
     #[test]
     fn writes_replace_the_file_whole_and_leave_no_temporary() {
