@@ -262,6 +262,21 @@ fn every_output_is_the_same_from_a_live_sweep_and_from_its_records() {
     for ((p, x), (_, y)) in a.iter().zip(&b) {
         assert!(x == y, "{} differs between the live sweep and its records", p.display());
     }
+    // Table 4 and the marl-eval export read one figure at a time equal
+    // those of one frame of every run.
+    use disco::reports::{analysis, seeds};
+    let data = vec![out.join("data")];
+    let all = analysis::read_all(&data).unwrap();
+    let whole = analysis::table4_rows(all.clone()).unwrap();
+    let mut export = serde_json::Value::Null;
+    let by_figure = analysis::table4_by_figure(&data, |df, rows| {
+        seeds::merge_marl_eval(&mut export, seeds::marl_eval_json(df, rows)?);
+        Ok(())
+    })
+    .unwrap();
+    assert_eq!(format!("{whole:?}"), format!("{by_figure:?}"));
+    assert_eq!(export, seeds::marl_eval_json(&all, &whole).unwrap());
+    assert_eq!(export["disco"].as_object().unwrap().len(), 2, "both experiments");
 }
 
 #[test]

@@ -29,7 +29,7 @@ use disco::experiments::sweep::{runs_dir, Figure, SweepArgs};
 use disco::flags::TrainArgs;
 use disco::learning::config::TrainConfig;
 use disco::recording::tables::write_atomic;
-use disco::reports::analysis::{read_all, sources_label, table4_markdown, table4_rows};
+use disco::reports::analysis::{sources_label, table4_by_figure, table4_markdown};
 use disco::reports::claims::{document, judge, markdown, Evidence};
 use disco::reports::figures::{comm_amplitude, confusion_matrices, ProtocolArgs};
 use disco::reports::response::{run_figure, ResponseArgs};
@@ -173,16 +173,20 @@ fn write_table4(args: &Args, complete: &[Experiment]) -> anyhow::Result<()> {
     }
     let out = &args.sweep.out_dir;
     let data = out.join("data");
-    let all = read_all(std::slice::from_ref(&data)).context("reading the runs")?;
-    let rows = table4_rows(all.clone()).context("computing Table 4")?;
+    // One figure's runs in memory at a time.
+    let mut export = serde_json::Value::Null;
+    let rows = table4_by_figure(std::slice::from_ref(&data), |df, rows| {
+        disco::reports::seeds::merge_marl_eval(&mut export, disco::reports::seeds::marl_eval_json(df, rows)?);
+        Ok(())
+    })
+    .context("computing Table 4")?;
     let md = table4_document(&rows, &sources_label(&rows));
     let path = out.join("table4.md");
     write_atomic(&path, md.as_bytes())?;
-    let export = out.join("marl_eval.json");
-    disco::recording::tables::write_json(&export, &disco::reports::seeds::marl_eval_json(&all, &rows)?)?;
-    println!("written: {}", export.display());
-    // The claims read the runs again: one frame of every run at a time.
-    drop(all);
+    let export_path = out.join("marl_eval.json");
+    disco::recording::tables::write_json(&export_path, &export)?;
+    println!("written: {}", export_path.display());
+    drop(export);
     println!("\n== Table 4\n{}", table4_markdown(&rows));
     println!("written: {}", path.display());
     let mut train = TrainConfig::default();

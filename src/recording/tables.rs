@@ -191,6 +191,27 @@ pub fn run_spans(t: &DataFrame) -> Result<Vec<RunSpan>> {
     Ok(spans)
 }
 
+/// The run tables of the folders ([`run_tables`]) grouped by figure (their
+/// `runs/<binary>/` folder's name, the same name in several folders in one
+/// group), groups in order of first appearance, each in path order: what
+/// reads every run one figure at a time reads these, so a figure's runs
+/// are the most it holds in memory.
+pub fn run_tables_by_figure(dirs: &[PathBuf]) -> Result<Vec<Vec<PathBuf>>> {
+    let mut groups: Vec<(std::ffi::OsString, Vec<PathBuf>)> = Vec::new();
+    for p in run_tables(dirs)? {
+        let name = p
+            .parent()
+            .and_then(|d| d.file_name())
+            .unwrap_or_default()
+            .to_os_string();
+        match groups.iter_mut().find(|g| g.0 == name) {
+            Some(g) => g.1.push(p),
+            None => groups.push((name, vec![p])),
+        }
+    }
+    Ok(groups.into_iter().map(|g| g.1).collect())
+}
+
 /// A string column's values (empty cells as "").
 pub fn strings(t: &DataFrame, name: &str) -> Result<Vec<String>> {
     let c = t.column(name).tabled()?.str().tabled()?.clone();

@@ -151,7 +151,32 @@ pub fn table4_rows(all: DataFrame) -> Result<Vec<Table4Row>> {
             }
         })
         .collect();
-    // Paper order: experiments as in Table 4, units as in its columns, baselines after.
+    sort_paper_order(&mut rows);
+    Ok(rows)
+}
+
+/// Table 4 from every run table under the folders, one figure's runs read at
+/// a time ([`crate::recording::tables::run_tables_by_figure`]; a row depends
+/// on its experiment's runs only, so the rows are those of one frame of every
+/// run), `each` given each figure's frame and rows (the marl-eval export
+/// reads them there).
+pub fn table4_by_figure(
+    dirs: &[PathBuf],
+    mut each: impl FnMut(&DataFrame, &[Table4Row]) -> Result<()>,
+) -> Result<Vec<Table4Row>> {
+    let mut rows = Vec::new();
+    for paths in crate::recording::tables::run_tables_by_figure(dirs)? {
+        let df = read_runs(&paths)?;
+        let part = table4_rows(df.clone())?;
+        each(&df, &part)?;
+        rows.extend(part);
+    }
+    sort_paper_order(&mut rows);
+    Ok(rows)
+}
+
+/// Paper order: experiments as in Table 4, units as in its columns, baselines after.
+fn sort_paper_order(rows: &mut [Table4Row]) {
     rows.sort_by_key(|r| {
         let u = UnitKind::ALL
             .iter()
@@ -164,7 +189,6 @@ pub fn table4_rows(all: DataFrame) -> Result<Vec<Table4Row>> {
             r.unit.clone(),
         )
     });
-    Ok(rows)
 }
 
 /// Per-unit curves over seeds of every metric: at each iteration, the mean and

@@ -262,6 +262,25 @@ pub fn marl_eval_json(all: &DataFrame, rows: &[Table4Row]) -> Result<serde_json:
     Ok(serde_json::Value::Object(root))
 }
 
+/// Merges one figure's marl-eval export ([`marl_eval_json`]) into `into`
+/// (experiments are disjoint between figures).
+pub fn merge_marl_eval(into: &mut serde_json::Value, part: serde_json::Value) {
+    let serde_json::Value::Object(mut part) = part else {
+        return;
+    };
+    let Some(serde_json::Value::Object(experiments)) = part.remove("disco") else {
+        return;
+    };
+    if !into.is_object() {
+        *into = serde_json::json!({});
+    }
+    let root = into.as_object_mut().expect("an object");
+    let disco = root.entry("disco").or_insert_with(|| serde_json::json!({}));
+    if let Some(d) = disco.as_object_mut() {
+        d.extend(experiments);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -52,7 +52,7 @@ use crate::communication::units::{UnitKind, UnitParams};
 use crate::error::{DiscoError, Result};
 use crate::experiments::registry::Experiment;
 use crate::experiments::results::{count_matrix, RunRecord};
-use crate::recording::tables::{floats, read_runs, run_spans, run_tables};
+use crate::recording::tables::{floats, read_runs, run_spans, run_tables_by_figure};
 use crate::reports::response::{histograms, Histogram};
 use crate::rng::{derive_seed, rng_from_seed, Rng};
 
@@ -149,8 +149,27 @@ impl Evidence {
     /// the error-correction runs' protocols from their records, and draws the
     /// response histograms ([`RESPONSE_DRAWS`] draws, `params`, seed 0).
     pub fn read(data_dirs: &[PathBuf], params: UnitParams) -> Result<Self> {
-        let paths = run_tables(data_dirs)?;
-        let all = read_runs(&paths)?;
+        // One figure's runs in memory at a time: a cell's seeds are its
+        // figure's, in seed order, as from one frame of every run.
+        let mut cells = Cells::new();
+        for paths in run_tables_by_figure(data_dirs)? {
+            let part = Self::of_runs(&read_runs(&paths)?, &Self::protocols(&paths)?)?;
+            for (cell, runs) in part.cells {
+                let seeds = cells.entry(cell).or_default();
+                seeds.extend(runs);
+                seeds.sort_by_key(|r| r.seed);
+            }
+        }
+        Ok(Self {
+            cells,
+            responses: unit_responses(params)?,
+            response_draws: RESPONSE_DRAWS,
+        })
+    }
+
+    /// The final protocols of the error-correction runs among the tables at
+    /// `paths`, from their records.
+    fn protocols(paths: &[PathBuf]) -> Result<Protocols> {
         let mut protocols = BTreeMap::new();
         let ec_binary = Experiment::ErrorCorrection.entry().binary;
         for p in paths
@@ -177,7 +196,7 @@ impl Evidence {
             );
             protocols.insert(id, codes);
         }
-        Self::of_frame(&all, &protocols, params)
+        Ok(protocols)
     }
 
     /// From a frame of runs (the schema's columns) and the runs' protocols;
