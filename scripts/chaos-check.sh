@@ -12,9 +12,12 @@
 #      failure can be replayed), every run resuming what the one before
 #      left; at least 5 kills must land in a running process;
 #   3. two runs aborted inside a write by the fault hook (DISCO_FAULT,
-#      off by default): one in the middle of an atomic write (half of a table
-#      in its temporary), one in a recording's finish (the .rrd.partial whole,
-#      not moved into place);
+#      off by default): one in the middle of an atomic write (half of the
+#      file, a table, figure or record, in its temporary), one in a
+#      recording's finish (the .rrd.partial whole, not moved into place);
+#      the write's and the recording's numbers come from SEED too (which
+#      file that is depends on the thread timing: a seed replays the kill
+#      moments, not the exact state each kill finds);
 #   4. a final resume to the end.
 # Then every file of the two folders must be the same, byte for byte, but
 # for the recordings (a resumed recording logs the runs it found on disk in
@@ -40,7 +43,9 @@ for line in sys.stdin:
 [ -x "$bin" ] || { echo "chaos-check: could not build reproduce" >&2; exit 1; }
 
 work=$(mktemp -d "${TMPDIR:-/tmp}/disco-chaos.XXXXXX")
-trap 'rm -rf "$work"' EXIT
+# Kept on failure (its run logs say what happened), removed on success.
+trap 'rc=$?; if [ $rc -eq 0 ]; then rm -rf "$work"; else echo "chaos-check: failed; the runs are in $work" >&2; fi' EXIT
+ulimit -c 0  # an aborted run leaves no core file among the outputs
 mkdir -p "$work/ref" "$work/chaos"
 args=(--quick --threads "$threads" --out-dir out --recordings-dir recordings)
 start=$(date +%s)
@@ -60,17 +65,18 @@ for m in $moments; do
   (cd "$work/chaos" && exec "$bin" "${args[@]}" >>run.log 2>&1) &
   pid=$!
   sleep "$m"
-  if kill -9 "$pid" 2>/dev/null; then
-    wait "$pid" 2>/dev/null || true
-    landed=$((landed + 1))
-    echo "chaos-check: kill $i of $kills at $m s"
-  else
-    wait "$pid" || { tail -n 30 "$work/chaos/run.log"; echo "chaos-check: run $i failed before its kill" >&2; exit 1; }
-    echo "chaos-check: kill $i of $kills at $m s: the run had finished"
-  fi
+  kill -9 "$pid" 2>/dev/null || true
+  rc=0
+  wait "$pid" 2>/dev/null || rc=$?
+  case $rc in
+    137) landed=$((landed + 1)); echo "chaos-check: kill $i of $kills at $m s" ;;
+    0) echo "chaos-check: kill $i of $kills at $m s: the run had finished" ;;
+    *) tail -n 30 "$work/chaos/run.log"; echo "chaos-check: run $i failed (exit $rc) before its kill" >&2; exit 1 ;;
+  esac
 done
 
-[ "$landed" -ge 5 ] || { echo "chaos-check: only $landed of the kills landed in a running process (need 5)" >&2; exit 1; }
+need=$(( kills < 5 ? kills : 5 ))
+[ "$landed" -ge "$need" ] || { echo "chaos-check: only $landed of the kills landed in a running process (need $need)" >&2; exit 1; }
 
 # Inside a write: the fault hook aborts the process half-way through its
 # K-th atomic write and in its J-th recording's finish (K in 1..25 and J in
@@ -78,8 +84,14 @@ done
 # that whatever the kills left).
 faults=$(python3 -c "import random; r = random.Random($seed + 1); print(f'write:{r.randint(1, 25)} recording:{r.randint(1, 8)}')")
 for fault in $faults; do
-  if (cd "$work/chaos" && DISCO_FAULT=$fault "$bin" "${args[@]}" >>run.log 2>&1); then
-    echo "chaos-check: DISCO_FAULT=$fault did not abort the run" >&2
+  rc=0
+  (cd "$work/chaos" && DISCO_FAULT=$fault exec "$bin" "${args[@]}" >fault.log 2>&1) || rc=$?
+  cat "$work/chaos/fault.log" >>"$work/chaos/run.log"
+  rm -f "$work/chaos/fault.log"
+  # 134: killed by SIGABRT, from the hook (its line names the event).
+  if [ "$rc" -ne 134 ] || ! grep -q "DISCO_FAULT=$fault: aborting" "$work/chaos/run.log"; then
+    tail -n 30 "$work/chaos/run.log"
+    echo "chaos-check: DISCO_FAULT=$fault did not abort the run inside its write (exit $rc)" >&2
     exit 1
   fi
   echo "chaos-check: aborted inside a write (DISCO_FAULT=$fault)"

@@ -434,9 +434,17 @@ fn sweep_recording_shows_whole_runs_and_keeps_a_bounded_share_of_points() {
         .iter()
         .filter(|p| p.starts_with("/view/") && p.ends_with("/PlotLegend"))
         .count();
-    // 7 views of returns, losses and metrics, 4 of the mechanism (train-mode
-    // return, gradient cosine, bias, variance: a Matrix game has them).
-    assert_eq!((axes, legends), (11, 11), "every time-series view: {paths:?}");
+    // The Returns tab's 4 time-series views (mean ± std, per run, the
+    // amplitude's mean, the TD loss), Communication's 4 (amplitude, entropy,
+    // consistency, influence) and Mechanism's 6 (train- and eval-mode return,
+    // gradient cosine, bias and variance as clipped log10, the exact norm: a
+    // Matrix game has them).
+    assert_eq!((axes, legends), (14, 14), "every time-series view: {paths:?}");
+    // The bias is drawn as clipped log10 beside its raw series; STE's
+    // variance is 0, whose log is not drawn.
+    assert_eq!(rows("/grad/bias_log10/ste/seed0"), rows("/grad/bias/ste/seed0"));
+    assert!(rows("/grad/bias_log10/ste/seed0") > 0);
+    assert_eq!(rows("/grad/variance_log10/ste/seed0"), 0);
     // The table keeps every point.
     let table = fs::read_to_string(d.join("data/runs/fig6_simple_matrix/ste-seed0.csv")).unwrap();
     assert_eq!(table.lines().count(), 301);

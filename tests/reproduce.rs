@@ -219,10 +219,9 @@ fn every_output_is_the_same_from_a_live_sweep_and_from_its_records() {
     let (dir, live) = (tmp("one-path"), tmp("one-path-live"));
     let out = dir.join("out");
     let stdout = run_ok(&small(&out, 300, &[]));
-    assert!(
-        stdout.contains("4 trained") || stdout.contains("runs, 4 trained"),
-        "{stdout}"
-    );
+    for binary in ["fig6_simple_matrix", "fig10_error_correction"] {
+        assert!(stdout.contains(&format!("{binary}: 4 runs, 4 trained")), "{stdout}");
+    }
     let kept = copy_where(&out, &live, |_| true);
     fs::remove_dir_all(&out).unwrap();
     // Only the commit markers (records) and the networks stay.
@@ -262,14 +261,14 @@ fn every_output_is_the_same_from_a_live_sweep_and_from_its_records() {
     for ((p, x), (_, y)) in a.iter().zip(&b) {
         assert!(x == y, "{} differs between the live sweep and its records", p.display());
     }
-    // Table 4 and the marl-eval export read one figure at a time equal
+    // Table 4 and the marl-eval export read one cell at a time equal
     // those of one frame of every run.
     use disco::reports::{analysis, seeds};
     let data = vec![out.join("data")];
     let all = analysis::read_all(&data).unwrap();
     let whole = analysis::table4_rows(all.clone()).unwrap();
-    let mut export = serde_json::Value::Null;
-    let by_figure = analysis::table4_by_figure(&data, |df, rows| {
+    let mut export = serde_json::json!({});
+    let by_figure = analysis::table4_by_cell(&data, |df, rows| {
         seeds::merge_marl_eval(&mut export, seeds::marl_eval_json(df, rows)?);
         Ok(())
     })
@@ -277,6 +276,9 @@ fn every_output_is_the_same_from_a_live_sweep_and_from_its_records() {
     assert_eq!(format!("{whole:?}"), format!("{by_figure:?}"));
     assert_eq!(export, seeds::marl_eval_json(&all, &whole).unwrap());
     assert_eq!(export["disco"].as_object().unwrap().len(), 2, "both experiments");
+    for units in export["disco"].as_object().unwrap().values() {
+        assert_eq!(units.as_object().unwrap().len(), 2, "both units of each experiment");
+    }
 }
 
 #[test]

@@ -29,7 +29,7 @@ use disco::experiments::sweep::{runs_dir, Figure, SweepArgs};
 use disco::flags::TrainArgs;
 use disco::learning::config::TrainConfig;
 use disco::recording::tables::write_atomic;
-use disco::reports::analysis::{sources_label, table4_by_figure, table4_markdown};
+use disco::reports::analysis::{sources_label, table4_by_cell, table4_markdown};
 use disco::reports::claims::{document, judge, markdown, Evidence};
 use disco::reports::figures::{comm_amplitude, confusion_matrices, ProtocolArgs};
 use disco::reports::response::{run_figure, ResponseArgs};
@@ -173,9 +173,9 @@ fn write_table4(args: &Args, complete: &[Experiment]) -> anyhow::Result<()> {
     }
     let out = &args.sweep.out_dir;
     let data = out.join("data");
-    // One figure's runs in memory at a time.
-    let mut export = serde_json::Value::Null;
-    let rows = table4_by_figure(std::slice::from_ref(&data), |df, rows| {
+    // One cell's (figure and unit's) runs in memory at a time.
+    let mut export = serde_json::json!({});
+    let rows = table4_by_cell(std::slice::from_ref(&data), |df, rows| {
         disco::reports::seeds::merge_marl_eval(&mut export, disco::reports::seeds::marl_eval_json(df, rows)?);
         Ok(())
     })

@@ -296,8 +296,6 @@ pub struct FinishedRun {
     pub eval_messages: Vec<ndarray::Array2<u8>>,
     /// Wall time of the run (when it was trained).
     pub seconds: f64,
-    /// Whether it was loaded from disk rather than trained by this sweep.
-    pub from_disk: bool,
 }
 
 /// The resolved configuration of a figure, as saved next to its results.

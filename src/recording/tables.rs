@@ -79,7 +79,16 @@ pub fn concat_csv(paths: &[PathBuf], out: &Path) -> Result<()> {
     let mut text: Vec<u8> = Vec::new();
     let mut header: Option<Vec<u8>> = None;
     for p in paths {
-        let bytes = fs::read(p).map_err(|e| DiscoError::io("read", p, e))?;
+        let mut bytes = fs::read(p).map_err(|e| DiscoError::io("read", p, e))?;
+        if bytes.is_empty() {
+            return Err(DiscoError::Malformed {
+                path: p.clone(),
+                why: "an empty run table".into(),
+            });
+        }
+        if bytes.last() != Some(&b'\n') {
+            bytes.push(b'\n');
+        }
         let end = bytes.iter().position(|&b| b == b'\n').map_or(bytes.len(), |i| i + 1);
         let (head, rows) = bytes.split_at(end);
         match &header {
@@ -191,25 +200,39 @@ pub fn run_spans(t: &DataFrame) -> Result<Vec<RunSpan>> {
     Ok(spans)
 }
 
-/// The run tables of the folders ([`run_tables`]) grouped by figure (their
-/// `runs/<binary>/` folder's name, the same name in several folders in one
-/// group), groups in order of first appearance, each in path order: what
-/// reads every run one figure at a time reads these, so a figure's runs
-/// are the most it holds in memory.
-pub fn run_tables_by_figure(dirs: &[PathBuf]) -> Result<Vec<Vec<PathBuf>>> {
-    let mut groups: Vec<(std::ffi::OsString, Vec<PathBuf>)> = Vec::new();
-    for p in run_tables(dirs)? {
-        let name = p
+/// The run tables of the folders ([`run_tables`]) grouped by cell: figure
+/// (their `runs/<binary>/` folder's name, the same name in several folders
+/// in one group) and unit (the `<unit>-seed<k>.csv` file name's), groups in
+/// order of first appearance, each in path order. What reads every run one
+/// cell at a time reads these, so a cell's seeds are the most it holds in
+/// memory (Table 4's rows, the claims' cells and the figures' curves are
+/// each a cell's).
+pub fn run_tables_by_cell(dirs: &[PathBuf]) -> Result<Vec<Vec<PathBuf>>> {
+    Ok(group_by_cell(run_tables(dirs)?))
+}
+
+/// Run tables grouped by (figure folder, unit), groups in order of first
+/// appearance, each in the given order ([`run_tables_by_cell`]).
+pub fn group_by_cell(paths: Vec<PathBuf>) -> Vec<Vec<PathBuf>> {
+    let mut groups: Vec<((std::ffi::OsString, String), Vec<PathBuf>)> = Vec::new();
+    for p in paths {
+        let figure = p
             .parent()
             .and_then(|d| d.file_name())
             .unwrap_or_default()
             .to_os_string();
-        match groups.iter_mut().find(|g| g.0 == name) {
+        let stem = p
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let unit = stem.rsplit_once("-seed").map_or(stem.clone(), |(u, _)| u.to_string());
+        let cell = (figure, unit);
+        match groups.iter_mut().find(|g| g.0 == cell) {
             Some(g) => g.1.push(p),
-            None => groups.push((name, vec![p])),
+            None => groups.push((cell, vec![p])),
         }
     }
-    Ok(groups.into_iter().map(|g| g.1).collect())
+    groups.into_iter().map(|g| g.1).collect()
 }
 
 /// A string column's values (empty cells as "").
@@ -362,6 +385,49 @@ mod tests {
             points: &pts,
         }])
         .unwrap()
+    }
+
+    /// The run tables one after another are byte for byte the table of all
+    /// their rows (what the whole figure's table was before), infinities,
+    /// NaN and a table without its final newline included; an empty table
+    /// is an error naming it.
+    #[test]
+    fn concatenated_run_tables_are_the_table_of_all_their_rows() {
+        let dir = tempfile::tempdir().unwrap();
+        let points = |scale: f64| -> Vec<EvalPoint> {
+            (1..=4)
+                .map(|i| {
+                    let mut p = EvalPoint::zero(i * 10);
+                    p.eval_return = scale * i as f64 / 3.0;
+                    p.grad_bias = if i == 2 { f64::INFINITY } else { 1e-300 * scale };
+                    p.grad_cosine = if i == 3 { f64::NAN } else { -0.1 };
+                    p
+                })
+                .collect()
+        };
+        let (a, b) = (points(1.0), points(-7.5));
+        let run = |unit, seed, points| RunTable {
+            experiment: "x",
+            unit,
+            seed,
+            points,
+        };
+        let (pa, pb) = (dir.path().join("ste-seed0.csv"), dir.path().join("dru-seed1.csv"));
+        write_csv(&pa, &mut frame(&[run("ste", 0, &a)]).unwrap()).unwrap();
+        write_csv(&pb, &mut frame(&[run("dru", 1, &b)]).unwrap()).unwrap();
+        let whole = dir.path().join("whole.csv");
+        write_csv(&whole, &mut frame(&[run("ste", 0, &a), run("dru", 1, &b)]).unwrap()).unwrap();
+        let joined = dir.path().join("joined.csv");
+        concat_csv(&[pa.clone(), pb.clone()], &joined).unwrap();
+        let expected = fs::read(&whole).unwrap();
+        assert_eq!(fs::read(&joined).unwrap(), expected);
+        let text = fs::read(&pa).unwrap();
+        fs::write(&pa, &text[..text.len() - 1]).unwrap();
+        concat_csv(&[pa.clone(), pb.clone()], &joined).unwrap();
+        assert_eq!(fs::read(&joined).unwrap(), expected, "a missing final newline");
+        fs::write(&pa, b"").unwrap();
+        let e = concat_csv(&[pa, pb], &joined).unwrap_err().to_string();
+        assert!(e.contains("ste-seed0.csv") && e.contains("empty"), "{e}");
     }
 
     /// One scan reads many files; a file without rows, or with an empty

@@ -155,17 +155,25 @@ pub fn table4_rows(all: DataFrame) -> Result<Vec<Table4Row>> {
     Ok(rows)
 }
 
-/// Table 4 from every run table under the folders, one figure's runs read at
-/// a time ([`crate::recording::tables::run_tables_by_figure`]; a row depends
-/// on its experiment's runs only, so the rows are those of one frame of every
-/// run), `each` given each figure's frame and rows (the marl-eval export
+/// Table 4 from every run table under the folders, one cell's runs read at
+/// a time ([`crate::recording::tables::run_tables_by_cell`]; a row depends
+/// on its cell's runs only, so the rows are those of one frame of every
+/// run), `each` given each cell's frame and rows (the marl-eval export
 /// reads them there).
-pub fn table4_by_figure(
+pub fn table4_by_cell(
     dirs: &[PathBuf],
+    each: impl FnMut(&DataFrame, &[Table4Row]) -> Result<()>,
+) -> Result<Vec<Table4Row>> {
+    table4_of_cells(crate::recording::tables::run_tables_by_cell(dirs)?, each)
+}
+
+/// Table 4 of run tables grouped by cell, one group read at a time ([`table4_by_cell`]).
+pub fn table4_of_cells(
+    cells: Vec<Vec<PathBuf>>,
     mut each: impl FnMut(&DataFrame, &[Table4Row]) -> Result<()>,
 ) -> Result<Vec<Table4Row>> {
     let mut rows = Vec::new();
-    for paths in crate::recording::tables::run_tables_by_figure(dirs)? {
+    for paths in cells {
         let df = read_runs(&paths)?;
         let part = table4_rows(df.clone())?;
         each(&df, &part)?;
@@ -203,6 +211,17 @@ pub struct Curves {
 pub type Curve = Vec<(usize, f64, f64)>;
 
 impl Curves {
+    /// The curves of run tables grouped by cell (one unit's each), one group
+    /// read at a time, `prepare` applied to each group's frame first (a
+    /// unit's curves depend on its runs only).
+    pub fn of_cells(cells: &[Vec<PathBuf>], prepare: impl Fn(DataFrame) -> Result<DataFrame>) -> Result<Self> {
+        let mut curves = std::collections::BTreeMap::new();
+        for paths in cells {
+            curves.extend(Self::of(&prepare(read_runs(paths)?)?)?.curves);
+        }
+        Ok(Self { curves })
+    }
+
     /// The curves of a frame of runs ([`read_runs`]): one polars group_by,
     /// read out once.
     pub fn of(df: &DataFrame) -> Result<Self> {

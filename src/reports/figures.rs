@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use polars::prelude::{ChunkApply, DataFrame};
+use polars::prelude::ChunkApply;
 use rerun::blueprint::{Blueprint, Grid, Horizontal, TensorView, TextDocumentView, TimeSeriesView};
 
 use crate::communication::diagnostics::log10_ratio;
@@ -301,16 +301,23 @@ fn fig10_run(args: &ProtocolArgs, unit: UnitKind) -> Result<(Box<dyn crate::lear
 /// `<binary>.png` (evaluation return, mean ± std over seeds per unit),
 /// `<binary>_comm.png` (amplitude EWMA and the three communication metrics) and
 /// `<binary>_protocols.png` (seed 0's final protocol per unit, as sent and, for
-/// a noisy channel, as received). `df` is the figure's table; the curves come
-/// from it by polars ([`Curves`]). Returns the paths written.
-pub fn sweep_figures(fig: &Figure, runs: &RunSource<'_>, df: DataFrame, figures_dir: &Path) -> Result<Vec<PathBuf>> {
+/// a noisy channel, as received). `cells` are the figure's run tables grouped
+/// by unit ([`crate::recording::tables::group_by_cell`]); the curves come from
+/// them by polars ([`Curves::of_cells`], one unit's runs read at a time).
+/// Returns the paths written.
+pub fn sweep_figures(
+    fig: &Figure,
+    runs: &RunSource<'_>,
+    cells: &[Vec<PathBuf>],
+    figures_dir: &Path,
+) -> Result<Vec<PathBuf>> {
     let mut units: Vec<UnitKind> = Vec::new();
     for j in runs.jobs {
         if !units.contains(&j.unit) {
             units.push(j.unit);
         }
     }
-    let curves = Curves::of(&df)?;
+    let curves = Curves::of_cells(cells, Ok)?;
     // Curves are smoothed over about 1% of the evaluations (the raw points are in
     // the recording and the tables).
     let n_points = match runs.jobs.first() {
@@ -366,7 +373,7 @@ pub fn sweep_figures(fig: &Figure, runs: &RunSource<'_>, df: DataFrame, figures_
         2,
     )?;
     written.push(path);
-    written.push(mechanism_figure(fig, &units, window, seeds, &df, figures_dir)?);
+    written.push(mechanism_figure(fig, &units, window, seeds, cells, figures_dir)?);
     if let Some(path) = protocol_figure(fig, runs, figures_dir)? {
         written.push(path);
     }
@@ -383,24 +390,25 @@ fn mechanism_figure(
     units: &[UnitKind],
     window: usize,
     seeds: usize,
-    df: &DataFrame,
+    cells: &[Vec<PathBuf>],
     figures_dir: &Path,
 ) -> Result<PathBuf> {
-    let mut df = df.clone();
-    for c in ["grad_bias", "grad_variance"] {
-        let logged = df
-            .column(c)
-            .tabled()?
-            .cast(&polars::prelude::DataType::Float64)
-            .tabled()?
-            .f64()
-            .tabled()?
-            .apply_values(log10_ratio)
-            .with_name(c.into());
-        df.with_column(polars::prelude::IntoColumn::into_column(logged))
-            .tabled()?;
-    }
-    let curves = Curves::of(&df)?;
+    let curves = Curves::of_cells(cells, |mut df| {
+        for c in ["grad_bias", "grad_variance"] {
+            let logged = df
+                .column(c)
+                .tabled()?
+                .cast(&polars::prelude::DataType::Float64)
+                .tabled()?
+                .f64()
+                .tabled()?
+                .apply_values(log10_ratio)
+                .with_name(c.into());
+            df.with_column(polars::prelude::IntoColumn::into_column(logged))
+                .tabled()?;
+        }
+        Ok(df)
+    })?;
     let panel = |title: &str, y: &str, column: &str| curve_panel(&curves, units, window, (title, y, false), column);
     let mut panels = vec![
         panel("return, units in evaluation mode", "return", "eval_return"),

@@ -262,8 +262,9 @@ pub fn marl_eval_json(all: &DataFrame, rows: &[Table4Row]) -> Result<serde_json:
     Ok(serde_json::Value::Object(root))
 }
 
-/// Merges one figure's marl-eval export ([`marl_eval_json`]) into `into`
-/// (experiments are disjoint between figures).
+/// Merges one cell's (or figure's) marl-eval export ([`marl_eval_json`])
+/// into `into`, experiment by experiment and unit by unit (a unit's runs
+/// are in one part).
 pub fn merge_marl_eval(into: &mut serde_json::Value, part: serde_json::Value) {
     let serde_json::Value::Object(mut part) = part else {
         return;
@@ -276,8 +277,15 @@ pub fn merge_marl_eval(into: &mut serde_json::Value, part: serde_json::Value) {
     }
     let root = into.as_object_mut().expect("an object");
     let disco = root.entry("disco").or_insert_with(|| serde_json::json!({}));
-    if let Some(d) = disco.as_object_mut() {
-        d.extend(experiments);
+    let Some(disco) = disco.as_object_mut() else {
+        return;
+    };
+    for (experiment, units) in experiments {
+        let slot = disco.entry(experiment).or_insert_with(|| serde_json::json!({}));
+        match (slot.as_object_mut(), units) {
+            (Some(slot), serde_json::Value::Object(units)) => slot.extend(units),
+            (_, units) => *slot = units,
+        }
     }
 }
 

@@ -15,12 +15,12 @@
 //! every run that finished and the next sweep with the same config resumes from
 //! them; the figure's whole table is written when every run is on disk.
 //!
-//! One path to every output, and memory flat in the seed count: the driver
+//! One path to every output, and no finished run held in memory: the driver
 //! keeps only the runs' jobs. Every table, summary, figure and protocol is
 //! made from the runs as read back from their records and tables, one run
 //! at a time where a run is needed whole, so a run trained now and the same
-//! run found on disk give byte-identical outputs, and a sweep of 20 seeds
-//! holds no more runs in memory than one of 5. The recording gets each unit's
+//! run found on disk give byte-identical outputs, and a sweep holds at most
+//! one unit's tables of points at a time (the curves over its seeds). The recording gets each unit's
 //! seed aggregates as soon as its seeds are all on disk (at once for a unit
 //! found whole), before the per-run series of runs found on disk.
 
@@ -79,11 +79,17 @@ impl SweepOutcome {
 
     /// A unit's final protocols' (message entropy, speaker consistency), bits.
     pub fn protocol_metrics(&self, unit: UnitKind) -> (f64, f64) {
-        self.protocols
-            .iter()
-            .find(|p| p.0 == unit)
-            .map_or((f64::NAN, f64::NAN), |p| (p.1, p.2))
+        protocol_of(&self.protocols, unit)
     }
+}
+
+/// A unit's (message entropy, speaker consistency) among per-unit protocol
+/// metrics (NaN for a unit without runs).
+fn protocol_of(protocols: &[(UnitKind, f64, f64)], unit: UnitKind) -> (f64, f64) {
+    protocols
+        .iter()
+        .find(|p| p.0 == unit)
+        .map_or((f64::NAN, f64::NAN), |p| (p.1, p.2))
 }
 
 /// A run read back from its record in `runs_dir`.
@@ -224,7 +230,6 @@ fn finished_from_record(job: &Job, rec: RunRecord, path: &Path) -> Result<Finish
             .collect::<Result<_>>()?,
         points: rec.points,
         seconds: rec.seconds,
-        from_disk: true,
     })
 }
 
@@ -448,7 +453,6 @@ fn train_one(plan: &Plan<'_>, job: &Job, log: &RunLog, progress: impl Fn(usize, 
         received_codes: proto.received,
         eval_messages,
         seconds: t0.elapsed().as_secs_f64(),
-        from_disk: false,
     })
 }
 
@@ -475,10 +479,11 @@ fn log_protocols(plan: &Plan<'_>, jobs: &[Job], units: &[UnitKind], log: &RunLog
 }
 
 /// The per-unit summary of this sweep's runs, read back from their tables
-/// with the very computation of Table 4 (so the two cannot disagree).
+/// with the very computation of Table 4 (so the two cannot disagree), one
+/// unit's runs at a time.
 fn summarise(plan: &Plan<'_>, jobs: &[Job], units: &[UnitKind]) -> Result<Vec<Table4Row>> {
     let paths: Vec<PathBuf> = jobs.iter().map(|j| plan.table_path(j)).collect();
-    let rows = analysis::table4_rows(tables::read_runs(&paths)?)?;
+    let rows = analysis::table4_of_cells(tables::group_by_cell(paths), |_, _| Ok(()))?;
     Ok(units
         .iter()
         .filter_map(|u| rows.iter().find(|r| r.unit == u.name()).cloned())
@@ -501,10 +506,7 @@ fn outcome_markdown(
     );
     for row in summary {
         let u = UnitKind::from_name(&row.unit).expect("a sweep's unit");
-        let (h, sc) = protocols
-            .iter()
-            .find(|p| p.0 == u)
-            .map_or((f64::NAN, f64::NAN), |p| (p.1, p.2));
+        let (h, sc) = protocol_of(protocols, u);
         md.push_str(&format!(
             "| {} | {:.3} ± {:.3} | {} | {h:.2} | {sc:.2} | {:.2} |\n",
             u.label(),
@@ -545,6 +547,9 @@ fn write_whole_figure(plan: &Plan<'_>, sweep: &SweepArgs) -> Result<Option<PathB
         if !missing.is_empty() {
             return Ok(None);
         }
+        // Another slice's run may be committed (its record) without its
+        // table yet, or for good if that slice was killed between the two.
+        plan.restore_tables(&found)?;
         found
     };
     let fig = plan.fig;
@@ -565,8 +570,8 @@ fn write_whole_figure(plan: &Plan<'_>, sweep: &SweepArgs) -> Result<Option<PathB
         jobs: &all,
         load: &|j| plan.load(j),
     };
-    let df = tables::read_runs(&paths)?;
-    crate::reports::figures::sweep_figures(fig, &source, df, &sweep.out_dir.join("figures"))?;
+    let cells = tables::group_by_cell(paths);
+    crate::reports::figures::sweep_figures(fig, &source, &cells, &sweep.out_dir.join("figures"))?;
     Ok(Some(path))
 }
 

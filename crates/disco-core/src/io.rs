@@ -53,12 +53,13 @@ pub fn fault_point(kind: &str) {
     }
 }
 
-/// Removes the temporaries under `dir` (recursively) that no live write
-/// will rename: those of a process that is gone (its pid, from the name, no
-/// longer runs here) and older than a few seconds, and any older than ten
-/// minutes (an atomic write renames its temporary within a second; a
-/// process on another machine sharing the folder is only judged by age).
-/// Returns how many it removed.
+/// Removes the temporaries of [`write_atomic`] under `dir` (recursively,
+/// not following links; only files named as it names them,
+/// `<name>.<pid>-<n>.tmp`) that no live write will rename: those of a
+/// process that no longer runs on this machine, ten seconds old, and any ten
+/// minutes old. An atomic write renames its temporary within a second, so a
+/// slice on another machine that shares the folder (its pid unknown here)
+/// loses one only if its write takes ten seconds. Returns how many it removed.
 pub fn remove_orphan_temporaries(dir: &Path) -> Result<usize> {
     let Ok(rd) = fs::read_dir(dir) else {
         return Ok(0);
@@ -66,8 +67,14 @@ pub fn remove_orphan_temporaries(dir: &Path) -> Result<usize> {
     let mut n = 0;
     for e in rd.flatten() {
         let p = e.path();
-        if p.is_dir() {
+        let Ok(kind) = e.file_type() else {
+            continue;
+        };
+        if kind.is_dir() {
             n += remove_orphan_temporaries(&p)?;
+            continue;
+        }
+        if !kind.is_file() {
             continue;
         }
         let name = p
@@ -77,19 +84,25 @@ pub fn remove_orphan_temporaries(dir: &Path) -> Result<usize> {
         let Some(stem) = name.strip_suffix(TEMP_SUFFIX) else {
             continue;
         };
-        let pid = stem
+        let Some(pid) = stem
             .rsplit_once('.')
             .and_then(|(_, tag)| tag.split_once('-'))
-            .and_then(|(pid, _)| pid.parse::<u32>().ok());
+            .filter(|(_, k)| k.parse::<u64>().is_ok())
+            .and_then(|(pid, _)| pid.parse::<u32>().ok())
+        else {
+            continue;
+        };
         let age = e
             .metadata()
             .and_then(|m| m.modified())
             .ok()
             .and_then(|t| t.elapsed().ok())
             .unwrap_or_default();
-        let gone = |pid: u32| pid != std::process::id() && !Path::new("/proc").join(pid.to_string()).exists();
-        let local = Path::new("/proc/self").exists();
-        let orphan = age.as_secs() >= 600 || (local && age.as_secs() >= 3 && pid.is_some_and(gone));
+        // (Where there is no /proc, only the age decides.)
+        let gone = pid != std::process::id()
+            && Path::new("/proc/self").exists()
+            && !Path::new("/proc").join(pid.to_string()).exists();
+        let orphan = age.as_secs() >= 600 || (gone && age.as_secs() >= 10);
         if orphan {
             fs::remove_file(&p).map_err(|err| DiscoError::io("remove", &p, err))?;
             n += 1;
@@ -151,9 +164,9 @@ pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
 mod tests {
     use super::*;
 
-    /// A temporary is removed when its process is gone and it is a few
-    /// seconds old, or when it is ten minutes old; a fresh one, one of a live
-    /// process and every other file stay.
+    /// A temporary is removed when its process is gone and it is ten seconds
+    /// old, or when it is ten minutes old; a fresh one, one of a live process
+    /// and every other file (a `.tmp` not named as ours included) stay.
     #[test]
     fn only_orphaned_temporaries_are_removed() {
         let dir = tempfile::tempdir().unwrap();
@@ -166,12 +179,13 @@ mod tests {
             p
         };
         // (pid 1 always runs; 4294967 is above Linux's largest pid.)
-        let dead_old = make("a.json.4294967-0.tmp", 10);
+        let dead_old = make("a.json.4294967-0.tmp", 12);
         let dead_fresh = make("b.json.4294967-1.tmp", 0);
         let live_old = make("c.json.1-2.tmp", 60);
         let ours = make(&format!("d.json.{}-3.tmp", std::process::id()), 60);
         let ancient = make("e.json.1-4.tmp", 700);
         let result = make("f.json", 700);
+        let foreign = make("notes.tmp", 700);
         assert_eq!(remove_orphan_temporaries(dir.path()).unwrap(), 2);
         for (p, kept) in [
             (dead_old, false),
@@ -180,6 +194,7 @@ mod tests {
             (ours, true),
             (ancient, false),
             (result, true),
+            (foreign, true),
         ] {
             assert_eq!(p.exists(), kept, "{}", p.display());
         }

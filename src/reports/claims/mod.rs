@@ -52,7 +52,7 @@ use crate::communication::units::{UnitKind, UnitParams};
 use crate::error::{DiscoError, Result};
 use crate::experiments::registry::Experiment;
 use crate::experiments::results::{count_matrix, RunRecord};
-use crate::recording::tables::{floats, read_runs, run_spans, run_tables_by_figure};
+use crate::recording::tables::{floats, read_runs, run_spans, run_tables_by_cell};
 use crate::reports::response::{histograms, Histogram};
 use crate::rng::{derive_seed, rng_from_seed, Rng};
 
@@ -149,10 +149,10 @@ impl Evidence {
     /// the error-correction runs' protocols from their records, and draws the
     /// response histograms ([`RESPONSE_DRAWS`] draws, `params`, seed 0).
     pub fn read(data_dirs: &[PathBuf], params: UnitParams) -> Result<Self> {
-        // One figure's runs in memory at a time: a cell's seeds are its
-        // figure's, in seed order, as from one frame of every run.
+        // One cell's runs in memory at a time, its seeds in seed order, as
+        // from one frame of every run.
         let mut cells = Cells::new();
-        for paths in run_tables_by_figure(data_dirs)? {
+        for paths in run_tables_by_cell(data_dirs)? {
             let part = Self::of_runs(&read_runs(&paths)?, &Self::protocols(&paths)?)?;
             for (cell, runs) in part.cells {
                 let seeds = cells.entry(cell).or_default();
