@@ -287,41 +287,10 @@ pub fn run_sweeps(sweeps: &[(&Figure, &SweepArgs)]) -> Result<Vec<SweepOutcome>>
         let (found, to_train) = plan.look_up(&plan.jobs, sweep.overwrite)?;
         looked_up.push((plan, sweep, found, to_train));
     }
-    let mut staged = Vec::with_capacity(sweeps.len());
-    for (plan, sweep, found, to_train) in looked_up {
-        plan.prepare()?;
-        plan.restore_tables(&found)?;
-        let log = RunLog::open(plan.fig, sweep, &plan.jobs)?;
-        let pending: Vec<(UnitKind, usize)> = sweep
-            .units
-            .iter()
-            .map(|&u| (u, to_train.iter().filter(|j| j.unit == u).count()))
-            .collect();
-        // The units found whole: their aggregates first, so the views a user
-        // sees first fill first; then every found run's series.
-        for &(u, _) in pending.iter().filter(|p| p.1 == 0) {
-            plan.log_aggregates(u, &log)?;
-        }
-        for j in &found {
-            log.loaded_run(&plan.load(j)?)?;
-        }
-        if !found.is_empty() {
-            println!(
-                "{}: {} of {} runs found on disk (same config), {} to train",
-                plan.fig.binary,
-                found.len(),
-                plan.jobs.len(),
-                to_train.len()
-            );
-        }
-        staged.push(Staged {
-            plan,
-            sweep,
-            log,
-            to_train,
-            pending: std::sync::Mutex::new(pending),
-        });
-    }
+    let staged = looked_up
+        .into_iter()
+        .map(|(plan, sweep, found, to_train)| stage(plan, sweep, &found, to_train))
+        .collect::<Result<Vec<_>>>()?;
     let threads = sweeps.iter().map(|(_, s)| s.thread_count()).max().unwrap_or(1);
     let trained = train_missing(&staged, threads)?;
     let mut outcomes = Vec::with_capacity(staged.len());
@@ -349,6 +318,42 @@ pub fn run_sweeps(sweeps: &[(&Figure, &SweepArgs)]) -> Result<Vec<SweepOutcome>>
         });
     }
     Ok(outcomes)
+}
+
+/// Opens a looked-up sweep: its folders prepared, its recording opened with
+/// the units found whole's aggregates first (so the views a user sees first
+/// fill first), then every found run's series.
+fn stage<'a>(plan: Plan<'a>, sweep: &'a SweepArgs, found: &[Job], to_train: Vec<Job>) -> Result<Staged<'a>> {
+    plan.prepare()?;
+    plan.restore_tables(found)?;
+    let log = RunLog::open(plan.fig, sweep, &plan.jobs)?;
+    let pending: Vec<(UnitKind, usize)> = sweep
+        .units
+        .iter()
+        .map(|&u| (u, to_train.iter().filter(|j| j.unit == u).count()))
+        .collect();
+    for &(u, _) in pending.iter().filter(|p| p.1 == 0) {
+        plan.log_aggregates(u, &log)?;
+    }
+    for j in found {
+        log.loaded_run(&plan.load(j)?)?;
+    }
+    if !found.is_empty() {
+        println!(
+            "{}: {} of {} runs found on disk (same config), {} to train",
+            plan.fig.binary,
+            found.len(),
+            plan.jobs.len(),
+            to_train.len()
+        );
+    }
+    Ok(Staged {
+        plan,
+        sweep,
+        log,
+        to_train,
+        pending: std::sync::Mutex::new(pending),
+    })
 }
 
 /// Stage 3: trains every sweep's missing jobs from one queue, most expensive
