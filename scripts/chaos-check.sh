@@ -85,7 +85,8 @@ need=$(( kills < 5 ? kills : 5 ))
 faults=$(python3 -c "import random; r = random.Random($seed + 1); print(f'write:{r.randint(1, 25)} recording:{r.randint(1, 8)}')")
 for fault in $faults; do
   rc=0
-  (cd "$work/chaos" && DISCO_FAULT=$fault exec "$bin" "${args[@]}" >fault.log 2>&1) || rc=$?
+  # (The braces' redirection keeps bash's own "Aborted" line out of the log.)
+  { (cd "$work/chaos" && DISCO_FAULT=$fault exec "$bin" "${args[@]}" >fault.log 2>&1) || rc=$?; } 2>/dev/null
   cat "$work/chaos/fault.log" >>"$work/chaos/run.log"
   rm -f "$work/chaos/fault.log"
   # 134: killed by SIGABRT, from the hook (its line names the event).
