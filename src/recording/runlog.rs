@@ -371,6 +371,12 @@ impl RunLog {
         Ok(())
     }
 
+    /// Whether anything logged is kept (not `--no-recording`): what only the
+    /// recording shows need not be read or computed otherwise.
+    pub fn records(&self) -> bool {
+        self.rec.stream().is_enabled()
+    }
+
     /// Blocks until everything logged so far is with the sink (the file or
     /// the viewer), so that logging a sweep's runs in quick succession does
     /// not queue them all in memory.

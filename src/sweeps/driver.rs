@@ -322,7 +322,8 @@ pub fn run_sweeps(sweeps: &[(&Figure, &SweepArgs)]) -> Result<Vec<SweepOutcome>>
 
 /// Opens a looked-up sweep: its folders prepared, its recording opened with
 /// the units found whole's aggregates first (so the views a user sees first
-/// fill first), then every found run's series.
+/// fill first), then every found run's series (none of it read without a
+/// recording).
 fn stage<'a>(plan: Plan<'a>, sweep: &'a SweepArgs, found: &[Job], to_train: Vec<Job>) -> Result<Staged<'a>> {
     plan.prepare()?;
     plan.restore_tables(found)?;
@@ -332,11 +333,13 @@ fn stage<'a>(plan: Plan<'a>, sweep: &'a SweepArgs, found: &[Job], to_train: Vec<
         .iter()
         .map(|&u| (u, to_train.iter().filter(|j| j.unit == u).count()))
         .collect();
-    for &(u, _) in pending.iter().filter(|p| p.1 == 0) {
-        plan.log_aggregates(u, &log)?;
-    }
-    for j in found {
-        log.loaded_run(&plan.load(j)?)?;
+    if log.records() {
+        for &(u, _) in pending.iter().filter(|p| p.1 == 0) {
+            plan.log_aggregates(u, &log)?;
+        }
+        for j in found {
+            log.loaded_run(&plan.load(j)?)?;
+        }
     }
     if !found.is_empty() {
         println!(
@@ -413,7 +416,7 @@ fn train_missing(staged: &[Staged<'_>], threads: usize) -> Result<Vec<usize>> {
             left.1 -= 1;
             left.1 == 0
         };
-        if unit_done {
+        if unit_done && log.records() {
             plan.log_aggregates(job.unit, log)?;
         }
         bar.finish_and_clear();
