@@ -4,6 +4,13 @@
 pub const MMAP_THRESHOLD: usize = 64 << 20;
 /// Freed memory at the heap's top is kept until there is this much of it.
 pub const TRIM_THRESHOLD: usize = 256 << 20;
+/// malloc's arenas outside training (glibc makes one per thread, up to 8 per
+/// core, each keeping its own freed memory): one, so that what polars' and
+/// Rerun's threads free is reused by the next reader instead of staying
+/// resident in an arena of its own. Measured from the published runs
+/// (`reproduce --threads 1`): 20 seeds peak at 1.87x the memory of 5 with
+/// glibc's default, 1.16x with one arena.
+pub const ARENAS: usize = 1;
 
 /// Restores the default SIGPIPE action, so that `fig2_dru_response | head` ends
 /// quietly when `head` closes the pipe, as command-line tools do, instead of
@@ -25,6 +32,38 @@ pub fn init() {
     unsafe {
         libc::mallopt(libc::M_MMAP_THRESHOLD, MMAP_THRESHOLD as libc::c_int);
         libc::mallopt(libc::M_TRIM_THRESHOLD, TRIM_THRESHOLD as libc::c_int);
+    }
+    set_arenas(ARENAS);
+}
+
+/// Lets malloc make up to `n` arenas (glibc's `M_ARENA_MAX`; nothing
+/// elsewhere). A thread created while the cap is higher than the arenas in
+/// use gets one of its own: a sweep raises it to one per training worker
+/// plus the rest before it spawns the workers (two workers sharing one
+/// arena trained 5-10% slower) and lowers it to [`ARENAS`] when they are done.
+pub fn set_arenas(n: usize) {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only changes the cap on glibc's arena count, which malloc
+    // reads under its own lock when a thread first allocates.
+    unsafe {
+        libc::mallopt(libc::M_ARENA_MAX, n.max(1) as libc::c_int);
+    }
+    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+    let _ = n;
+}
+
+/// Hands the memory that malloc keeps free (in every arena, any size) back
+/// to the system (glibc's `malloc_trim`; nothing elsewhere). [`init`] keeps
+/// freed memory for reuse, which a training step wants; a sweep calls this
+/// between stages (after a figure's outputs are written), so that a stage's
+/// freed frames and buffers, which grow with the seed count, do not stay
+/// resident through the next. Results do not depend on it.
+pub fn release_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: malloc_trim only returns free pages of malloc's arenas to the
+    // system; it is thread-safe and changes no allocation in use.
+    unsafe {
+        libc::malloc_trim(0);
     }
 }
 

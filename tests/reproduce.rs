@@ -267,18 +267,15 @@ fn every_output_is_the_same_from_a_live_sweep_and_from_its_records() {
     let data = vec![out.join("data")];
     let all = analysis::read_all(&data).unwrap();
     let whole = analysis::table4_rows(all.clone()).unwrap();
-    let mut export = serde_json::json!({});
+    let mut export = seeds::MarlEvalExport::default();
     let by_figure = analysis::table4_by_cell(&data, |df, rows| {
-        seeds::merge_marl_eval(&mut export, seeds::marl_eval_json(df, rows)?);
+        export.merge(seeds::MarlEvalExport::of_runs(df, rows)?);
         Ok(())
     })
     .unwrap();
     assert_eq!(format!("{whole:?}"), format!("{by_figure:?}"));
-    assert_eq!(export, seeds::marl_eval_json(&all, &whole).unwrap());
-    assert_eq!(export["disco"].as_object().unwrap().len(), 2, "both experiments");
-    for units in export["disco"].as_object().unwrap().values() {
-        assert_eq!(units.as_object().unwrap().len(), 2, "both units of each experiment");
-    }
+    assert_eq!(export, seeds::MarlEvalExport::of_runs(&all, &whole).unwrap());
+    assert_eq!(export.counts(), (2, 4), "both experiments, both units of each");
 }
 
 #[test]

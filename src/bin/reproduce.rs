@@ -33,6 +33,7 @@ use disco::reports::analysis::{sources_label, table4_by_cell, table4_markdown};
 use disco::reports::claims::{document, judge, markdown, Evidence};
 use disco::reports::figures::{comm_amplitude, confusion_matrices, ProtocolArgs};
 use disco::reports::response::{run_figure, ResponseArgs};
+use disco::reports::seeds::MarlEvalExport;
 use disco::reports::table4_page::table4_document;
 use disco::sweeps::driver::{print_outcome, run_sweeps};
 
@@ -128,8 +129,8 @@ fn experiments(planned: &[(Experiment, Figure, SweepArgs)]) -> anyhow::Result<(V
             complete.push(*e);
         }
     }
-    if let Some(o) = outcomes.first() {
-        report.push(format!("training queue: {:.0} s wall", o.seconds));
+    if let Some(seconds) = outcomes.iter().map(|o| o.seconds).reduce(f64::max) {
+        report.push(format!("training queue: {seconds:.0} s wall"));
     }
     Ok((complete, report))
 }
@@ -174,9 +175,9 @@ fn write_table4(args: &Args, complete: &[Experiment]) -> anyhow::Result<()> {
     let out = &args.sweep.out_dir;
     let data = out.join("data");
     // One cell's (figure and unit's) runs in memory at a time.
-    let mut export = serde_json::json!({});
+    let mut export = MarlEvalExport::default();
     let rows = table4_by_cell(std::slice::from_ref(&data), |df, rows| {
-        disco::reports::seeds::merge_marl_eval(&mut export, disco::reports::seeds::marl_eval_json(df, rows)?);
+        export.merge(MarlEvalExport::of_runs(df, rows)?);
         Ok(())
     })
     .context("computing Table 4")?;

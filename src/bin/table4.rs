@@ -103,7 +103,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         .marl_eval
         .clone()
         .unwrap_or_else(|| args.output.with_file_name("marl_eval.json"));
-    disco::recording::tables::write_json(&export, &disco::reports::seeds::marl_eval_json(&all, &rows)?)
+    disco::recording::tables::write_json(&export, &disco::reports::seeds::MarlEvalExport::of_runs(&all, &rows)?)
         .context("writing the marl-eval export")?;
     println!("written: {}", export.display());
     let judged = judge(&evidence);

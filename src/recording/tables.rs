@@ -76,37 +76,57 @@ pub fn write_csv(path: &Path, df: &mut DataFrame) -> Result<()> {
 /// byte for byte the table of all their rows ([`write_csv`] of their
 /// [`frame`]), without holding more than the text.
 pub fn concat_csv(paths: &[PathBuf], out: &Path) -> Result<()> {
-    let mut text: Vec<u8> = Vec::new();
-    let mut header: Option<Vec<u8>> = None;
-    for p in paths {
-        let mut bytes = fs::read(p).map_err(|e| DiscoError::io("read", p, e))?;
-        if bytes.is_empty() {
-            return Err(DiscoError::Malformed {
-                path: p.clone(),
-                why: "an empty run table".into(),
-            });
-        }
-        if bytes.last() != Some(&b'\n') {
-            bytes.push(b'\n');
-        }
-        let end = bytes.iter().position(|&b| b == b'\n').map_or(bytes.len(), |i| i + 1);
-        let (head, rows) = bytes.split_at(end);
-        match &header {
-            None => {
-                text.extend_from_slice(head);
-                header = Some(head.to_vec());
+    // Streamed: one run table in memory at a time.
+    let mut failure: Option<DiscoError> = None;
+    let written = disco_core::io::write_atomic_with(out, |w| {
+        let mut header: Option<Vec<u8>> = None;
+        for (i, p) in paths.iter().enumerate() {
+            if i == paths.len() / 2 {
+                disco_core::io::fault_point("write");
             }
-            Some(h) if h.as_slice() == head => {}
-            Some(_) => {
-                return Err(DiscoError::Malformed {
-                    path: p.clone(),
-                    why: "its header differs from the other run tables'".into(),
-                })
+            match to_append(p, &mut header) {
+                Ok((bytes, from)) => std::io::Write::write_all(w, &bytes[from..])?,
+                Err(e) => {
+                    failure = Some(e);
+                    return Err(std::io::Error::other("a run table cannot be appended"));
+                }
             }
         }
-        text.extend_from_slice(rows);
+        Ok(())
+    });
+    match failure {
+        Some(e) => Err(e),
+        None => written,
     }
-    write_atomic(out, &text)
+}
+
+/// The table at `p` and where its part of the whole table starts: its header
+/// too if it is the first (`header` unset, then set to it), its rows only if
+/// its header is `header`, else an error.
+fn to_append(p: &Path, header: &mut Option<Vec<u8>>) -> Result<(Vec<u8>, usize)> {
+    let mut bytes = fs::read(p).map_err(|e| DiscoError::io("read", p, e))?;
+    if bytes.is_empty() {
+        return Err(DiscoError::Malformed {
+            path: p.to_path_buf(),
+            why: "an empty run table".into(),
+        });
+    }
+    if bytes.last() != Some(&b'\n') {
+        bytes.push(b'\n');
+    }
+    let end = bytes.iter().position(|&b| b == b'\n').map_or(bytes.len(), |i| i + 1);
+    let head = &bytes[..end];
+    match header {
+        None => {
+            *header = Some(head.to_vec());
+            Ok((bytes, 0))
+        }
+        Some(h) if h.as_slice() == head => Ok((bytes, end)),
+        Some(_) => Err(DiscoError::Malformed {
+            path: p.to_path_buf(),
+            why: "its header differs from the other run tables'".into(),
+        }),
+    }
 }
 
 /// Reads one result table, checking that it has the columns [`crate::reports::analysis::table4`] needs.
@@ -277,6 +297,61 @@ pub(crate) fn run_schema() -> Schema {
 /// The column naming each row's file in a scan.
 const SOURCE: &str = "source_file";
 
+/// One frame-of-runs table (a figure's CSV) read one unit's rows at a time,
+/// with [`read_runs`]'s checks, so that neither the whole table nor its
+/// file's mapping is ever in memory at once (a 20-seed Complex Matrix table
+/// is 27 MB): the file is read line by line, once for its units and once per
+/// unit for that unit's rows, each parsed alone. `each` gets every unit's
+/// rows, in unit order, in the table's row order.
+pub fn for_each_unit(path: &Path, mut each: impl FnMut(DataFrame) -> Result<()>) -> Result<()> {
+    use std::io::BufRead as _;
+    let malformed = |why: String| DiscoError::Malformed {
+        path: path.to_path_buf(),
+        why,
+    };
+    let lines = || -> Result<std::io::Lines<std::io::BufReader<fs::File>>> {
+        let file = fs::File::open(path).map_err(|e| DiscoError::io("read", path, e))?;
+        Ok(std::io::BufReader::new(file).lines())
+    };
+    let read_err = |e: std::io::Error| DiscoError::io("read", path, e);
+    let header = lines()?.next().transpose().map_err(read_err)?.unwrap_or_default();
+    let Some(at) = header.split(',').position(|c| c == "unit") else {
+        return read_runs(&[path.to_path_buf()]).map(drop);
+    };
+    let unit_of = |line: &str| line.split(',').nth(at).map(str::to_string);
+    let mut units = std::collections::BTreeSet::new();
+    for line in lines()?.skip(1) {
+        units.extend(unit_of(&line.map_err(read_err)?));
+    }
+    if units.is_empty() {
+        return Err(malformed("no rows".into()));
+    }
+    for unit in units {
+        let mut text = format!("{header}\n").into_bytes();
+        for line in lines()?.skip(1) {
+            let line = line.map_err(read_err)?;
+            if unit_of(&line).as_deref() == Some(unit.as_str()) {
+                text.extend_from_slice(line.as_bytes());
+                text.push(b'\n');
+            }
+        }
+        let df = CsvReadOptions::default()
+            .with_has_header(true)
+            .with_schema_overwrite(Some(Arc::new(run_schema())))
+            .into_reader_with_file_handle(std::io::Cursor::new(text))
+            .finish()
+            .and_then(|df| {
+                let mut cols = summary_columns();
+                cols.push(lit(path.to_string_lossy().into_owned()).alias(SOURCE));
+                df.lazy().select(cols).collect()
+            })
+            .map_err(|e| malformed(e.to_string()))?;
+        check_scanned(&df, &[path.to_path_buf()])?;
+        each(df.drop(SOURCE).tabled()?)?;
+    }
+    Ok(())
+}
+
 /// Reads run tables into one frame of the schema's columns, in one lazy scan
 /// of every file. A file that does not fit the schema, has empty cells or no
 /// rows is an error naming it (the scan's failure is diagnosed file by file
@@ -428,6 +503,79 @@ mod tests {
         fs::write(&pa, b"").unwrap();
         let e = concat_csv(&[pa, pb], &joined).unwrap_err().to_string();
         assert!(e.contains("ste-seed0.csv") && e.contains("empty"), "{e}");
+    }
+
+    /// A table read one unit at a time gives each unit's rows as the whole
+    /// table read at once has them (values, infinities and NaN, in row
+    /// order, its rows not contiguous included), in unit order; a table
+    /// with no rows, with an empty cell or without a needed column is an
+    /// error naming it, as a whole read is; an error of `each` is returned.
+    #[test]
+    fn a_table_read_unit_by_unit_is_the_whole_table_split_by_unit() {
+        let dir = tempfile::tempdir().unwrap();
+        let points = |scale: f64| -> Vec<EvalPoint> {
+            (1..=5)
+                .map(|i| {
+                    let mut p = EvalPoint::zero(i * 10);
+                    p.eval_return = scale * i as f64 / 3.0;
+                    p.grad_bias = if i == 2 { f64::INFINITY } else { 1e-300 * scale };
+                    p.grad_cosine = if i == 3 { f64::NAN } else { -0.1 };
+                    p
+                })
+                .collect()
+        };
+        let (a, b, c) = (points(1.0), points(-7.5), points(2.0));
+        let run = |unit, seed, points| RunTable {
+            experiment: "x",
+            unit,
+            seed,
+            points,
+        };
+        let whole = dir.path().join("whole.csv");
+        // ste, dru, ste again: a unit's rows in two places.
+        write_csv(
+            &whole,
+            &mut frame(&[run("ste", 0, &a), run("dru", 0, &b), run("ste", 1, &c)]).unwrap(),
+        )
+        .unwrap();
+        let all = read_runs(std::slice::from_ref(&whole)).unwrap();
+        let mut seen = Vec::new();
+        for_each_unit(&whole, |df| {
+            let unit = strings(&df, "unit")?[0].clone();
+            let want = all
+                .clone()
+                .lazy()
+                .filter(col("unit").eq(lit(unit.clone())))
+                .collect()
+                .tabled()?;
+            assert_eq!(df.height(), want.height(), "{unit}");
+            for name in df.get_column_names() {
+                let (x, y) = (df.column(name).unwrap(), want.column(name).unwrap());
+                assert_eq!(format!("{x:?}"), format!("{y:?}"), "{unit}: {name}");
+            }
+            seen.push(unit);
+            Ok(())
+        })
+        .unwrap();
+        assert_eq!(seen, ["dru", "ste"]);
+        let e = for_each_unit(&whole, |_| Err(DiscoError::Table("stop here".into()))).unwrap_err();
+        assert!(e.to_string().contains("stop here"), "{e}");
+        let text = fs::read_to_string(&whole).unwrap();
+        let header = text.lines().next().unwrap().to_string();
+        let bad = dir.path().join("bad.csv");
+        for (contents, why) in [
+            (format!("{header}\n"), "no rows"),
+            (text.replacen(",ste,0,10,", ",ste,0,,", 1), "empty cells"),
+            (text.replace("eval_return", "return_at_eval"), "eval_return"),
+        ] {
+            fs::write(&bad, contents).unwrap();
+            let e = for_each_unit(&bad, |_| Ok(())).unwrap_err().to_string();
+            assert!(e.contains("bad.csv") && e.contains(why), "{why}: {e}");
+        }
+        let e = for_each_unit(&dir.path().join("absent.csv"), |_| Ok(()))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("absent.csv"), "{e}");
     }
 
     /// One scan reads many files; a file without rows, or with an empty

@@ -201,7 +201,7 @@ fn sort_paper_order(rows: &mut [Table4Row]) {
 
 /// Per-unit curves over seeds of every metric: at each iteration, the mean and
 /// the standard deviation (ddof 1; 0 for one seed) over the seeds of a unit.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct Curves {
     /// (unit, column) -> the curve.
     curves: std::collections::BTreeMap<(String, &'static str), Curve>,
@@ -220,6 +220,11 @@ impl Curves {
             curves.extend(Self::of(&prepare(read_runs(paths)?)?)?.curves);
         }
         Ok(Self { curves })
+    }
+
+    /// Adds the curves of other units (those of a unit already here are replaced).
+    pub fn extend(&mut self, other: Curves) {
+        self.curves.extend(other.curves);
     }
 
     /// The curves of a frame of runs ([`read_runs`]): one polars group_by,

@@ -54,12 +54,15 @@ fn derived_info(binary: &str, experiment: &str, units: &[UnitKind], source: &Pat
 /// recording at `recording` (if any) and `figures_dir/fig8_comm_amplitude.png`.
 /// Returns the outcome table (Markdown).
 pub fn comm_amplitude(table: &Path, recording: Option<(&ViewerArgs, &Path)>, figures_dir: &Path) -> Result<String> {
-    let df = crate::recording::tables::read_runs(&[table.to_path_buf()])?;
-    let curves = Curves::of(&df)?;
-    let mut units: Vec<UnitKind> = crate::recording::tables::strings(&df, "unit")?
-        .iter()
-        .map(|u| UnitKind::from_name(u))
-        .collect::<Result<_>>()?;
+    // One unit's rows in memory at a time (a unit's curves depend on its runs only).
+    let (mut curves, mut units) = (Curves::default(), Vec::new());
+    crate::recording::tables::for_each_unit(table, |df| {
+        for u in crate::recording::tables::strings(&df, "unit")?.iter().take(1) {
+            units.push(UnitKind::from_name(u)?);
+        }
+        curves.extend(Curves::of(&df)?);
+        Ok(())
+    })?;
     units.sort();
     units.dedup();
     let mut props = ViewProperties::default();

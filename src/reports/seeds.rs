@@ -203,95 +203,180 @@ pub const MARL_EVAL_METRIC: &str = "episode_return";
 /// Every run in marl-eval's raw-data layout: `{"disco": {experiment: {unit:
 /// {"run_<seed>": {"step_<k>": {"step_count": iteration, "episode_return":
 /// [mean evaluation return]}, ..., "absolute_metrics": {"episode_return":
-/// [final-10% score]}}}}}}`. Our tables keep each evaluation's mean return,
-/// not its episodes, so each list holds that one value; at most
-/// [`MARL_EVAL_STEPS`] evaluations per run are kept (evenly, and the last).
-pub fn marl_eval_json(all: &DataFrame, rows: &[Table4Row]) -> Result<serde_json::Value> {
-    use crate::recording::tables::{floats, run_spans};
-    let (it, ret) = (floats(all, "iteration")?, floats(all, "eval_return")?);
-    type Runs = BTreeMap<(String, String, i64), Vec<(i64, f64)>>;
-    let mut runs: Runs = BTreeMap::new();
-    for (key, rows) in run_spans(all)? {
-        runs.entry(key)
-            .or_default()
-            .extend(rows.map(|i| (it[i] as i64, ret[i])));
-    }
-    let mut root = serde_json::Map::new();
-    for ((exp, unit, k), mut points) in runs {
-        points.sort_by_key(|p| p.0);
-        let stride = points.len().div_ceil(MARL_EVAL_STEPS).max(1);
-        let last = points.len() - 1;
-        let mut run = serde_json::Map::new();
-        let kept = points
-            .iter()
-            .enumerate()
-            .filter(|(j, _)| j % stride == 0 || *j == last)
-            .map(|(_, p)| p);
-        for (step, (iteration, value)) in kept.enumerate() {
-            run.insert(
-                format!("step_{step}"),
-                serde_json::json!({ "step_count": iteration, MARL_EVAL_METRIC: [value] }),
-            );
-        }
-        let score = rows
-            .iter()
-            .find(|r| r.experiment == exp && r.unit == unit)
-            .and_then(|r| r.scores.get(k as usize).copied());
-        if let Some(score) = score {
-            run.insert(
-                "absolute_metrics".into(),
-                serde_json::json!({ MARL_EVAL_METRIC: [score] }),
-            );
-        }
-        let units = root
-            .entry("disco")
-            .or_insert_with(|| serde_json::json!({}))
-            .as_object_mut()
-            .expect("an object")
-            .entry(exp)
-            .or_insert_with(|| serde_json::json!({}))
-            .as_object_mut()
-            .expect("an object");
-        units
-            .entry(unit)
-            .or_insert_with(|| serde_json::json!({}))
-            .as_object_mut()
-            .expect("an object")
-            .insert(format!("run_{k}"), serde_json::Value::Object(run));
-    }
-    Ok(serde_json::Value::Object(root))
+/// [final-10% score]}}}}}}` (keys in byte order, as a JSON map sorts them).
+/// Our tables keep each evaluation's mean return, not its episodes, so each
+/// list holds that one value; at most [`MARL_EVAL_STEPS`] evaluations per
+/// run are kept (evenly, and the last).
+///
+/// Typed rather than a `serde_json::Value` tree: a step is 16 bytes here
+/// and about 600 as a tree (two maps and their keys), which at 20 seeds of
+/// the paper was half the sweep's heap; [`crate::recording::tables::write_json`]
+/// streams it to its file.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MarlEvalExport {
+    /// experiment -> unit -> `run_<seed>` -> the run.
+    experiments: BTreeMap<String, BTreeMap<String, BTreeMap<String, MarlEvalRun>>>,
 }
 
-/// Merges one cell's (or figure's) marl-eval export ([`marl_eval_json`])
-/// into `into`, experiment by experiment and unit by unit (a unit's runs
-/// are in one part).
-pub fn merge_marl_eval(into: &mut serde_json::Value, part: serde_json::Value) {
-    let serde_json::Value::Object(mut part) = part else {
-        return;
-    };
-    let Some(serde_json::Value::Object(experiments)) = part.remove("disco") else {
-        return;
-    };
-    if !into.is_object() {
-        *into = serde_json::json!({});
-    }
-    let root = into.as_object_mut().expect("an object");
-    let disco = root.entry("disco").or_insert_with(|| serde_json::json!({}));
-    let Some(disco) = disco.as_object_mut() else {
-        return;
-    };
-    for (experiment, units) in experiments {
-        let slot = disco.entry(experiment).or_insert_with(|| serde_json::json!({}));
-        match (slot.as_object_mut(), units) {
-            (Some(slot), serde_json::Value::Object(units)) => slot.extend(units),
-            (_, units) => *slot = units,
+/// One run of the marl-eval export: its kept evaluations (iteration, mean
+/// return) in order, and its final-10% score where Table 4 has it.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MarlEvalRun {
+    steps: Vec<(i64, f64)>,
+    score: Option<f64>,
+}
+
+impl MarlEvalExport {
+    /// The export of the runs in `all` (every row of a run table), with
+    /// their scores from `rows`.
+    pub fn of_runs(all: &DataFrame, rows: &[Table4Row]) -> Result<Self> {
+        use crate::recording::tables::{floats, run_spans};
+        let (it, ret) = (floats(all, "iteration")?, floats(all, "eval_return")?);
+        type Runs = BTreeMap<(String, String, i64), Vec<(i64, f64)>>;
+        let mut runs: Runs = BTreeMap::new();
+        for (key, rows) in run_spans(all)? {
+            runs.entry(key)
+                .or_default()
+                .extend(rows.map(|i| (it[i] as i64, ret[i])));
         }
+        let mut export = Self::default();
+        for ((exp, unit, k), mut points) in runs {
+            points.sort_by_key(|p| p.0);
+            let stride = points.len().div_ceil(MARL_EVAL_STEPS).max(1);
+            let last = points.len().saturating_sub(1);
+            let steps = points
+                .iter()
+                .enumerate()
+                .filter(|(j, _)| j % stride == 0 || *j == last)
+                .map(|(_, p)| *p)
+                .collect();
+            let score = rows
+                .iter()
+                .find(|r| r.experiment == exp && r.unit == unit)
+                .and_then(|r| r.scores.get(k as usize).copied());
+            export
+                .experiments
+                .entry(exp)
+                .or_default()
+                .entry(unit)
+                .or_default()
+                .insert(format!("run_{k}"), MarlEvalRun { steps, score });
+        }
+        Ok(export)
+    }
+
+    /// Adds another part's runs (one cell's, or one figure's): a unit's runs
+    /// are in one part, so a unit already here is replaced.
+    pub fn merge(&mut self, part: MarlEvalExport) {
+        for (experiment, units) in part.experiments {
+            self.experiments.entry(experiment).or_default().extend(units);
+        }
+    }
+
+    /// How many experiments, and units over all of them, the export holds.
+    pub fn counts(&self) -> (usize, usize) {
+        (
+            self.experiments.len(),
+            self.experiments.values().map(BTreeMap::len).sum(),
+        )
+    }
+}
+
+impl serde::Serialize for MarlEvalExport {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> std::result::Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap as _;
+        let mut map = serializer.serialize_map(None)?;
+        if !self.experiments.is_empty() {
+            map.serialize_entry("disco", &self.experiments)?;
+        }
+        map.end()
+    }
+}
+
+impl serde::Serialize for MarlEvalRun {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> std::result::Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap as _;
+        /// One `{"episode_return": [value], "step_count": iteration}` (its keys in order).
+        struct Step(Option<i64>, f64);
+        impl serde::Serialize for Step {
+            fn serialize<S: serde::Serializer>(&self, serializer: S) -> std::result::Result<S::Ok, S::Error> {
+                let mut map = serializer.serialize_map(None)?;
+                map.serialize_entry(MARL_EVAL_METRIC, &[self.1])?;
+                if let Some(iteration) = self.0 {
+                    map.serialize_entry("step_count", &iteration)?;
+                }
+                map.end()
+            }
+        }
+        let mut entries: Vec<(String, Step)> = self
+            .steps
+            .iter()
+            .enumerate()
+            .map(|(k, &(iteration, value))| (format!("step_{k}"), Step(Some(iteration), value)))
+            .collect();
+        if let Some(score) = self.score {
+            entries.push(("absolute_metrics".into(), Step(None, score)));
+        }
+        // A JSON map's keys in byte order: "absolute_metrics", "step_0", "step_1", "step_10", ...
+        entries.sort_by(|a, b| a.0.cmp(&b.0));
+        let mut map = serializer.serialize_map(Some(entries.len()))?;
+        for (key, step) in &entries {
+            map.serialize_entry(key, step)?;
+        }
+        map.end()
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The typed export writes marl-eval's layout with a JSON map's key order
+    /// (the bytes of the same export as a `serde_json::Value`), a non-finite
+    /// return as null, and no "disco" key when empty.
+    #[test]
+    fn the_marl_eval_export_writes_its_layout_in_key_order() {
+        let steps: Vec<(i64, f64)> = (0..12)
+            .map(|k| (100 * (k + 1), if k == 3 { f64::NAN } else { k as f64 / 4.0 }))
+            .collect();
+        let run = |score| MarlEvalRun {
+            steps: steps.clone(),
+            score,
+        };
+        let mut export = MarlEvalExport::default();
+        let units = BTreeMap::from([(
+            "ste".to_string(),
+            BTreeMap::from([
+                ("run_0".to_string(), run(Some(2.5))),
+                ("run_10".to_string(), run(None)),
+                ("run_2".to_string(), run(Some(1.0))),
+            ]),
+        )]);
+        export.merge(MarlEvalExport {
+            experiments: BTreeMap::from([("complex_matrix".to_string(), units)]),
+        });
+        let text = serde_json::to_string_pretty(&export).unwrap();
+        let tree: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(
+            text,
+            serde_json::to_string_pretty(&tree).unwrap(),
+            "keys in a JSON map's order"
+        );
+        let r0 = &tree["disco"]["complex_matrix"]["ste"]["run_0"];
+        assert_eq!(r0["absolute_metrics"], serde_json::json!({ "episode_return": [2.5] }));
+        assert_eq!(
+            r0["step_11"],
+            serde_json::json!({ "episode_return": [2.75], "step_count": 1200 })
+        );
+        assert!(r0["step_3"]["episode_return"][0].is_null(), "NaN is written as null");
+        assert!(tree["disco"]["complex_matrix"]["ste"]["run_10"]
+            .get("absolute_metrics")
+            .is_none());
+        assert!(text.find("\"absolute_metrics\"").unwrap() < text.find("\"step_0\"").unwrap());
+        assert!(text.find("\"step_10\"").unwrap() < text.find("\"step_2\"").unwrap());
+        assert_eq!(export.counts(), (1, 1));
+        assert_eq!(serde_json::to_string(&MarlEvalExport::default()).unwrap(), "{}");
+    }
 
     fn row(experiment: &str, unit: &str, scores: &[f64]) -> Table4Row {
         Table4Row {

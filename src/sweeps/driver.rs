@@ -54,7 +54,7 @@ pub struct SweepOutcome {
     pub table_path: Option<PathBuf>,
     /// The recording's path (if recorded).
     pub recording_path: Option<PathBuf>,
-    /// Wall time of the sweep.
+    /// Wall time from the sweep's start to its summary (of the whole queue, with [`run_sweeps`]).
     pub seconds: f64,
     /// Per-unit summary of this sweep's runs (the same computation as Table 4), in unit order.
     pub summary: Vec<Table4Row>,
@@ -258,8 +258,9 @@ struct Staged<'a> {
 /// sweeps' thread counts, the most expensive first
 /// (iterations x [`crate::learning::task::Task::cost_per_iteration`]), so short runs of
 /// one figure fill the cores while the last long runs of another finish;
-/// then each sweep is summarised and written as [`run_sweep`] would. Each
-/// outcome's `seconds` is the whole queue's wall time.
+/// then each sweep is summarised and written as [`run_sweep`] would (a sweep
+/// with nothing to train at once, before the queue). Each outcome's
+/// `seconds` is the wall time from the start to its summary.
 pub fn run_sweeps(sweeps: &[(&Figure, &SweepArgs)]) -> Result<Vec<SweepOutcome>> {
     let start = Instant::now();
     // Every sweep and each of its units is checked before any is imported,
@@ -287,37 +288,62 @@ pub fn run_sweeps(sweeps: &[(&Figure, &SweepArgs)]) -> Result<Vec<SweepOutcome>>
         let (found, to_train) = plan.look_up(&plan.jobs, sweep.overwrite)?;
         looked_up.push((plan, sweep, found, to_train));
     }
-    let staged = looked_up
-        .into_iter()
-        .map(|(plan, sweep, found, to_train)| stage(plan, sweep, &found, to_train))
-        .collect::<Result<Vec<_>>>()?;
     let threads = sweeps.iter().map(|(_, s)| s.thread_count()).max().unwrap_or(1);
-    let trained = train_missing(&staged, threads)?;
-    let mut outcomes = Vec::with_capacity(staged.len());
-    for (st, n_trained) in staged.into_iter().zip(trained) {
-        let (fig, sweep, plan, log) = (st.plan.fig, st.sweep, &st.plan, &st.log);
-        // Every job of the sweep is on disk now, in job order.
-        let jobs = plan.jobs.clone();
-        let protocols = log_protocols(plan, &jobs, &sweep.units, log)?;
-        let summary = summarise(plan, &jobs, &sweep.units)?;
-        let seconds = start.elapsed().as_secs_f64();
-        let outcome = outcome_markdown(fig, (&summary, &protocols), jobs.len(), n_trained, seconds, threads);
-        log.notebook(fig, sweep, &plan.jobs, Some(&outcome))?;
-        let table_path = write_whole_figure(plan, sweep)?;
-        let runs_dir = plan.runs_dir.clone();
-        let recording_path = st.log.finish()?;
-        outcomes.push(SweepOutcome {
-            jobs,
-            runs_dir,
-            table_path,
-            recording_path,
-            seconds,
-            summary,
-            protocols,
-            trained: n_trained,
-        });
+    // A sweep found whole on disk is written (and its recording closed) as
+    // soon as it is opened, so that the recordings open at once are those of
+    // the sweeps that train: memory stays flat in the seed count.
+    let mut written: Vec<Option<SweepOutcome>> = Vec::with_capacity(looked_up.len());
+    let mut training = Vec::new();
+    for (plan, sweep, found, to_train) in looked_up {
+        let st = stage(plan, sweep, &found, to_train)?;
+        // (What a stage read is freed before the next.)
+        crate::cli::release_freed_memory();
+        if st.to_train.is_empty() {
+            written.push(Some(write_outcome(st, 0, start, threads)?));
+        } else {
+            written.push(None);
+            training.push(st);
+        }
     }
-    Ok(outcomes)
+    let trained = train_missing(&training, threads)?;
+    let mut rest = training.into_iter().zip(trained);
+    written
+        .into_iter()
+        .map(|o| match o {
+            Some(o) => Ok(o),
+            None => {
+                let (st, n_trained) = rest.next().expect("one outcome per sweep that trained");
+                write_outcome(st, n_trained, start, threads)
+            }
+        })
+        .collect()
+}
+
+/// Stages 4 and 5 of a sweep whose every job is on disk: its protocols and
+/// summary, its notebook's outcome, its whole figure, its recording closed.
+fn write_outcome(st: Staged<'_>, n_trained: usize, start: Instant, threads: usize) -> Result<SweepOutcome> {
+    let (fig, sweep, plan, log) = (st.plan.fig, st.sweep, &st.plan, &st.log);
+    // Every job of the sweep is on disk now, in job order.
+    let jobs = plan.jobs.clone();
+    let protocols = log_protocols(plan, &jobs, &sweep.units, log)?;
+    let summary = summarise(plan, &jobs, &sweep.units)?;
+    let seconds = start.elapsed().as_secs_f64();
+    let outcome = outcome_markdown(fig, (&summary, &protocols), jobs.len(), n_trained, seconds, threads);
+    log.notebook(fig, sweep, &plan.jobs, Some(&outcome))?;
+    let table_path = write_whole_figure(plan, sweep)?;
+    let runs_dir = plan.runs_dir.clone();
+    let recording_path = st.log.finish()?;
+    crate::cli::release_freed_memory();
+    Ok(SweepOutcome {
+        jobs,
+        runs_dir,
+        table_path,
+        recording_path,
+        seconds,
+        summary,
+        protocols,
+        trained: n_trained,
+    })
 }
 
 /// Opens a looked-up sweep: its folders prepared, its recording opened with
@@ -339,6 +365,9 @@ fn stage<'a>(plan: Plan<'a>, sweep: &'a SweepArgs, found: &[Job], to_train: Vec<
         }
         for j in found {
             log.loaded_run(&plan.load(j)?)?;
+            // (With the sink before the next run: a sweep's found runs are
+            // never all queued in memory.)
+            log.flush()?;
         }
     }
     if !found.is_empty() {
@@ -391,6 +420,8 @@ fn train_missing(staged: &[Staged<'_>], threads: usize) -> Result<Vec<usize>> {
         let fig = staged[i].plan.fig;
         fig.train.iterations as f64 * fig.task.cost_per_iteration(&fig.train)
     };
+    // Each worker trains in a malloc arena of its own (crate::cli::set_arenas).
+    crate::cli::set_arenas(crate::cli::ARENAS + threads);
     let ran = run_parallel(&queue, threads, cost, |&(i, job)| {
         let (plan, log) = (&staged[i].plan, &staged[i].log);
         let bar = multi.add(ProgressBar::new(iterations(i) as u64));
@@ -421,7 +452,9 @@ fn train_missing(staged: &[Staged<'_>], threads: usize) -> Result<Vec<usize>> {
         }
         bar.finish_and_clear();
         Ok(i)
-    })?;
+    });
+    crate::cli::set_arenas(crate::cli::ARENAS);
+    let ran = ran?;
     overall.finish_and_clear();
     let mut per_sweep = vec![0; staged.len()];
     for i in ran {

@@ -115,6 +115,22 @@ pub fn remove_orphan_temporaries(dir: &Path) -> Result<usize> {
 /// then renamed into place, so the file is whole or absent.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     use std::io::Write as _;
+    write_atomic_with(path, |file| {
+        let half = bytes.len() / 2;
+        file.write_all(&bytes[..half])?;
+        fault_point("write");
+        file.write_all(&bytes[half..])
+    })
+}
+
+/// Writes `path` atomically as [`write_atomic`] does, its bytes streamed by
+/// `write` into a buffered temporary (so a large file is never whole in
+/// memory); a `write` that fails leaves no temporary.
+pub fn write_atomic_with(
+    path: &Path,
+    write: impl FnOnce(&mut std::io::BufWriter<fs::File>) -> std::io::Result<()>,
+) -> Result<()> {
+    use std::io::Write as _;
     let dir = match path.parent().filter(|d| !d.as_os_str().is_empty()) {
         Some(d) => d,
         None => Path::new("."),
@@ -127,7 +143,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     // A fresh name: a temporary that a killed process of the same pid left
     // behind is stepped over, never reused or removed.
     let mut attempts = 0;
-    let (tmp, mut file) = loop {
+    let (tmp, file) = loop {
         let n = TEMPORARIES.fetch_add(1, Ordering::Relaxed);
         let tmp = dir.join(format!("{name}.{}-{n}{TEMP_SUFFIX}", std::process::id()));
         attempts += 1;
@@ -137,13 +153,9 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
             Err(e) => return Err(DiscoError::io("create a temporary file in", dir, e)),
         }
     };
-    let half = bytes.len() / 2;
-    if let Err(e) = file.write_all(&bytes[..half]) {
-        let _ = fs::remove_file(&tmp);
-        return Err(DiscoError::io("write", tmp, e));
-    }
-    fault_point("write");
-    if let Err(e) = file.write_all(&bytes[half..]) {
+    let mut file = std::io::BufWriter::new(file);
+    if let Err(e) = write(&mut file).and_then(|()| file.flush()) {
+        drop(file);
         let _ = fs::remove_file(&tmp);
         return Err(DiscoError::io("write", tmp, e));
     }
@@ -156,13 +168,43 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 
 /// Writes a value as pretty JSON, atomically (saved runs, resolved configs).
 pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
-    let json = serde_json::to_string_pretty(value).map_err(|e| DiscoError::Table(e.to_string()))?;
-    write_atomic(path, json.as_bytes())
+    use std::io::Write as _;
+    write_atomic_with(path, |file| {
+        serde_json::to_writer_pretty(&mut *file, value).map_err(std::io::Error::other)?;
+        // (Flushed first, so a fault here leaves a temporary with the bytes.)
+        file.flush()?;
+        fault_point("write");
+        Ok(())
+    })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A streamed write is the file whole once it returns, and a failed one
+    /// leaves neither the file nor a temporary (nor replaces an older file).
+    #[test]
+    fn a_streamed_write_is_whole_or_leaves_nothing() {
+        use std::io::Write as _;
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("t.json");
+        write_atomic_with(&path, |w| w.write_all(&[b'x'; 100_000])).unwrap();
+        assert_eq!(fs::read(&path).unwrap().len(), 100_000);
+        let e = write_atomic_with(&path, |w| {
+            w.write_all(&[b'y'; 50_000])?;
+            Err(std::io::Error::other("the writer gave up"))
+        })
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("the writer gave up"), "{e}");
+        assert_eq!(fs::read(&path).unwrap(), vec![b'x'; 100_000], "the older file stays");
+        let names: Vec<_> = fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, ["t.json"], "no temporary is left");
+    }
 
     /// A temporary is removed when its process is gone and it is ten seconds
     /// old, or when it is ten minutes old; a fresh one, one of a live process
