@@ -12,7 +12,7 @@
 #      failure can be replayed), every run resuming what the one before
 #      left; at least 5 kills must land in a running process;
 #   3. two runs aborted inside a write by the fault hook (DISCO_FAULT,
-#      off by default): one in the middle of an atomic write (half of the
+#      off by default): one in the middle of an atomic write (part of the
 #      file, a table, figure or record, in its temporary), one in a
 #      recording's finish (the .rrd.partial whole, not moved into place);
 #      the write's and the recording's numbers come from SEED too (which

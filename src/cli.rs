@@ -4,12 +4,15 @@
 pub const MMAP_THRESHOLD: usize = 64 << 20;
 /// Freed memory at the heap's top is kept until there is this much of it.
 pub const TRIM_THRESHOLD: usize = 256 << 20;
-/// malloc's arenas outside training (glibc makes one per thread, up to 8 per
-/// core, each keeping its own freed memory): one, so that what polars' and
-/// Rerun's threads free is reused by the next reader instead of staying
-/// resident in an arena of its own. Measured from the published runs
-/// (`reproduce --threads 1`): 20 seeds peak at 1.87x the memory of 5 with
-/// glibc's default, 1.16x with one arena.
+/// malloc's arenas (glibc makes one per thread, up to 8 per core, each
+/// keeping its own freed memory): one, so that what polars' and Rerun's
+/// threads free is reused by the next reader instead of staying resident in
+/// an arena of its own. Measured from the published runs (`reproduce
+/// --threads 1`): 20 seeds peak at 1.87x the memory of 5 with glibc's
+/// default, 1.32x with three arenas, 1.13-1.19x with one. Training does not
+/// slow down measurably: four 20k-iteration Complex Matrix runs on two
+/// threads took 9.12 s (one arena) against 9.62 s (glibc's 16), the means of
+/// six alternated pairs within the clock's drift.
 pub const ARENAS: usize = 1;
 
 /// Restores the default SIGPIPE action, so that `fig2_dru_response | head` ends
@@ -36,15 +39,13 @@ pub fn init() {
     set_arenas(ARENAS);
 }
 
-/// Lets malloc make up to `n` arenas (glibc's `M_ARENA_MAX`; nothing
-/// elsewhere). A thread created while the cap is higher than the arenas in
-/// use gets one of its own: a sweep raises it to one per training worker
-/// plus the rest before it spawns the workers (two workers sharing one
-/// arena trained 5-10% slower) and lowers it to [`ARENAS`] when they are done.
-pub fn set_arenas(n: usize) {
+/// Caps malloc's arenas at `n` (glibc's `M_ARENA_MAX`; nothing elsewhere).
+/// glibc reads the cap once, when a thread first needs an arena of its
+/// own, so it is set before any thread is spawned ([`init`]).
+fn set_arenas(n: usize) {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    // SAFETY: mallopt only changes the cap on glibc's arena count, which malloc
-    // reads under its own lock when a thread first allocates.
+    // SAFETY: mallopt only changes glibc's arena cap; called at program start,
+    // before any thread is spawned.
     unsafe {
         libc::mallopt(libc::M_ARENA_MAX, n.max(1) as libc::c_int);
     }

@@ -275,7 +275,11 @@ fn every_output_is_the_same_from_a_live_sweep_and_from_its_records() {
     .unwrap();
     assert_eq!(format!("{whole:?}"), format!("{by_figure:?}"));
     assert_eq!(export, seeds::MarlEvalExport::of_runs(&all, &whole).unwrap());
-    assert_eq!(export.counts(), (2, 4), "both experiments, both units of each");
+    assert_eq!(
+        export.units_per_experiment(),
+        [("error_correction", 2), ("simple_matrix", 2)],
+        "both experiments, both units of each"
+    );
 }
 
 #[test]

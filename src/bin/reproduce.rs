@@ -130,7 +130,7 @@ fn experiments(planned: &[(Experiment, Figure, SweepArgs)]) -> anyhow::Result<(V
         }
     }
     if let Some(seconds) = outcomes.iter().map(|o| o.seconds).reduce(f64::max) {
-        report.push(format!("training queue: {seconds:.0} s wall"));
+        report.push(format!("sweeps (training queue and summaries): {seconds:.0} s wall"));
     }
     Ok((complete, report))
 }

@@ -92,6 +92,9 @@ pub fn concat_csv(paths: &[PathBuf], out: &Path) -> Result<()> {
                 }
             }
         }
+        if paths.is_empty() {
+            disco_core::io::fault_point("write");
+        }
         Ok(())
     });
     match failure {
@@ -318,10 +321,17 @@ pub fn for_each_unit(path: &Path, mut each: impl FnMut(DataFrame) -> Result<()>)
     let Some(at) = header.split(',').position(|c| c == "unit") else {
         return read_runs(&[path.to_path_buf()]).map(drop);
     };
-    let unit_of = |line: &str| line.split(',').nth(at).map(str::to_string);
+    // (Our tables quote nothing; a quoted field would shift the columns.)
+    let unit_of = |line: &str| -> Result<String> {
+        match line.split(',').nth(at) {
+            Some(u) if !line.contains('"') => Ok(u.to_string()),
+            Some(_) => Err(malformed("a quoted field: a run table quotes nothing".into())),
+            None => Err(malformed(format!("a row without its `unit` column: `{line}`"))),
+        }
+    };
     let mut units = std::collections::BTreeSet::new();
     for line in lines()?.skip(1) {
-        units.extend(unit_of(&line.map_err(read_err)?));
+        units.insert(unit_of(&line.map_err(read_err)?)?);
     }
     if units.is_empty() {
         return Err(malformed("no rows".into()));
@@ -330,7 +340,7 @@ pub fn for_each_unit(path: &Path, mut each: impl FnMut(DataFrame) -> Result<()>)
         let mut text = format!("{header}\n").into_bytes();
         for line in lines()?.skip(1) {
             let line = line.map_err(read_err)?;
-            if unit_of(&line).as_deref() == Some(unit.as_str()) {
+            if unit_of(&line)? == unit {
                 text.extend_from_slice(line.as_bytes());
                 text.push(b'\n');
             }
@@ -567,6 +577,8 @@ mod tests {
             (format!("{header}\n"), "no rows"),
             (text.replacen(",ste,0,10,", ",ste,0,,", 1), "empty cells"),
             (text.replace("eval_return", "return_at_eval"), "eval_return"),
+            (format!("{text}x\n"), "without its `unit` column"),
+            (text.replacen(",ste,", ",\"ste\",", 1), "quoted"),
         ] {
             fs::write(&bad, contents).unwrap();
             let e = for_each_unit(&bad, |_| Ok(())).unwrap_err().to_string();

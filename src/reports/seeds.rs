@@ -273,12 +273,9 @@ impl MarlEvalExport {
         }
     }
 
-    /// How many experiments, and units over all of them, the export holds.
-    pub fn counts(&self) -> (usize, usize) {
-        (
-            self.experiments.len(),
-            self.experiments.values().map(BTreeMap::len).sum(),
-        )
+    /// Each experiment the export holds, with how many units it has runs of.
+    pub fn units_per_experiment(&self) -> Vec<(&str, usize)> {
+        self.experiments.iter().map(|(e, u)| (e.as_str(), u.len())).collect()
     }
 }
 
@@ -374,7 +371,7 @@ mod tests {
             .is_none());
         assert!(text.find("\"absolute_metrics\"").unwrap() < text.find("\"step_0\"").unwrap());
         assert!(text.find("\"step_10\"").unwrap() < text.find("\"step_2\"").unwrap());
-        assert_eq!(export.counts(), (1, 1));
+        assert_eq!(export.units_per_experiment(), [("complex_matrix", 1)]);
         assert_eq!(serde_json::to_string(&MarlEvalExport::default()).unwrap(), "{}");
     }
 

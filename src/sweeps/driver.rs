@@ -420,8 +420,6 @@ fn train_missing(staged: &[Staged<'_>], threads: usize) -> Result<Vec<usize>> {
         let fig = staged[i].plan.fig;
         fig.train.iterations as f64 * fig.task.cost_per_iteration(&fig.train)
     };
-    // Each worker trains in a malloc arena of its own (crate::cli::set_arenas).
-    crate::cli::set_arenas(crate::cli::ARENAS + threads);
     let ran = run_parallel(&queue, threads, cost, |&(i, job)| {
         let (plan, log) = (&staged[i].plan, &staged[i].log);
         let bar = multi.add(ProgressBar::new(iterations(i) as u64));
@@ -452,9 +450,7 @@ fn train_missing(staged: &[Staged<'_>], threads: usize) -> Result<Vec<usize>> {
         }
         bar.finish_and_clear();
         Ok(i)
-    });
-    crate::cli::set_arenas(crate::cli::ARENAS);
-    let ran = ran?;
+    })?;
     overall.finish_and_clear();
     let mut per_sweep = vec![0; staged.len()];
     for i in ran {

@@ -20,8 +20,9 @@ static TEMPORARIES: AtomicU64 = AtomicU64::new(0);
 /// The environment variable of the fault hook (off when unset): the chaos
 /// check (`scripts/chaos-check.sh`) kills a process inside a write with it.
 /// `write:K` aborts the process (as a kill would: no unwinding, no cleanup)
-/// in the middle of its K-th atomic write (1-based), half of the bytes in
-/// the temporary file; `recording:K` in its K-th recording's finish, the
+/// in the middle of its K-th atomic write (1-based), the temporary file
+/// made and part of the bytes (or none yet, still buffered) in it;
+/// `recording:K` in its K-th recording's finish, the
 /// file written whole but not yet moved into place ([`fault_point`]).
 pub const FAULT_ENV: &str = "DISCO_FAULT";
 
