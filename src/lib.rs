@@ -36,6 +36,7 @@ pub mod cli;
 pub mod error;
 pub mod experiments;
 pub mod flags;
+pub mod memory;
 pub mod recording;
 pub mod reports;
 pub mod sweeps;

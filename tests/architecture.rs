@@ -135,7 +135,7 @@ fn the_import_graph_has_no_circle() {
 /// The suite's folders, from the ground up: each imports only from its own
 /// floor and those below it (the core's folders are below them all).
 const SUITE_FLOORS: [&[&str]; 7] = [
-    &["error"],
+    &["error", "memory"],
     &["flags"],
     &["experiments"],
     &["recording"],

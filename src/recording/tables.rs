@@ -472,6 +472,21 @@ mod tests {
         .unwrap()
     }
 
+    /// `n` evaluation points every 10 iterations whose text is not trivial:
+    /// returns scaled by `scale`, an infinite bias (2nd), a NaN cosine (3rd)
+    /// and a bias near the smallest normal float.
+    fn varied_points(n: usize, scale: f64) -> Vec<EvalPoint> {
+        (1..=n)
+            .map(|i| {
+                let mut p = EvalPoint::zero(i * 10);
+                p.eval_return = scale * i as f64 / 3.0;
+                p.grad_bias = if i == 2 { f64::INFINITY } else { 1e-300 * scale };
+                p.grad_cosine = if i == 3 { f64::NAN } else { -0.1 };
+                p
+            })
+            .collect()
+    }
+
     /// The run tables one after another are byte for byte the table of all
     /// their rows (what the whole figure's table was before), infinities,
     /// NaN and a table without its final newline included; an empty table
@@ -479,18 +494,7 @@ mod tests {
     #[test]
     fn concatenated_run_tables_are_the_table_of_all_their_rows() {
         let dir = tempfile::tempdir().unwrap();
-        let points = |scale: f64| -> Vec<EvalPoint> {
-            (1..=4)
-                .map(|i| {
-                    let mut p = EvalPoint::zero(i * 10);
-                    p.eval_return = scale * i as f64 / 3.0;
-                    p.grad_bias = if i == 2 { f64::INFINITY } else { 1e-300 * scale };
-                    p.grad_cosine = if i == 3 { f64::NAN } else { -0.1 };
-                    p
-                })
-                .collect()
-        };
-        let (a, b) = (points(1.0), points(-7.5));
+        let (a, b) = (varied_points(4, 1.0), varied_points(4, -7.5));
         let run = |unit, seed, points| RunTable {
             experiment: "x",
             unit,
@@ -523,18 +527,7 @@ mod tests {
     #[test]
     fn a_table_read_unit_by_unit_is_the_whole_table_split_by_unit() {
         let dir = tempfile::tempdir().unwrap();
-        let points = |scale: f64| -> Vec<EvalPoint> {
-            (1..=5)
-                .map(|i| {
-                    let mut p = EvalPoint::zero(i * 10);
-                    p.eval_return = scale * i as f64 / 3.0;
-                    p.grad_bias = if i == 2 { f64::INFINITY } else { 1e-300 * scale };
-                    p.grad_cosine = if i == 3 { f64::NAN } else { -0.1 };
-                    p
-                })
-                .collect()
-        };
-        let (a, b, c) = (points(1.0), points(-7.5), points(2.0));
+        let (a, b, c) = (varied_points(5, 1.0), varied_points(5, -7.5), varied_points(5, 2.0));
         let run = |unit, seed, points| RunTable {
             experiment: "x",
             unit,

@@ -50,11 +50,9 @@ fn derived_info(binary: &str, experiment: &str, units: &[UnitKind], source: &Pat
     }
 }
 
-/// Fig. 8 from Fig. 7's table: the amplitude EWMA, mean over seeds per unit, as a
-/// recording at `recording` (if any) and `figures_dir/fig8_comm_amplitude.png`.
-/// Returns the outcome table (Markdown).
-pub fn comm_amplitude(table: &Path, recording: Option<(&ViewerArgs, &Path)>, figures_dir: &Path) -> Result<String> {
-    // One unit's rows in memory at a time (a unit's curves depend on its runs only).
+/// A figure table's curves and its units (sorted), one unit's rows in
+/// memory at a time (a unit's curves depend on its runs only).
+fn curves_by_unit(table: &Path) -> Result<(Curves, Vec<UnitKind>)> {
     let (mut curves, mut units) = (Curves::default(), Vec::new());
     crate::recording::tables::for_each_unit(table, |df| {
         for u in crate::recording::tables::strings(&df, "unit")?.iter().take(1) {
@@ -65,6 +63,14 @@ pub fn comm_amplitude(table: &Path, recording: Option<(&ViewerArgs, &Path)>, fig
     })?;
     units.sort();
     units.dedup();
+    Ok((curves, units))
+}
+
+/// Fig. 8 from Fig. 7's table: the amplitude EWMA, mean over seeds per unit, as a
+/// recording at `recording` (if any) and `figures_dir/fig8_comm_amplitude.png`.
+/// Returns the outcome table (Markdown).
+pub fn comm_amplitude(table: &Path, recording: Option<(&ViewerArgs, &Path)>, figures_dir: &Path) -> Result<String> {
+    let (curves, units) = curves_by_unit(table)?;
     let mut props = ViewProperties::default();
     let amplitude = props.series(
         TimeSeriesView::new("Communication amplitude (EWMA, alpha = 5e-5), mean over seeds")

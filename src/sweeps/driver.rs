@@ -297,7 +297,7 @@ pub fn run_sweeps(sweeps: &[(&Figure, &SweepArgs)]) -> Result<Vec<SweepOutcome>>
     for (plan, sweep, found, to_train) in looked_up {
         let st = stage(plan, sweep, &found, to_train)?;
         // (What a stage read is freed before the next.)
-        crate::cli::release_freed_memory();
+        crate::memory::release_freed_memory();
         if st.to_train.is_empty() {
             written.push(Some(write_outcome(st, 0, start, threads)?));
         } else {
@@ -333,7 +333,7 @@ fn write_outcome(st: Staged<'_>, n_trained: usize, start: Instant, threads: usiz
     let table_path = write_whole_figure(plan, sweep)?;
     let runs_dir = plan.runs_dir.clone();
     let recording_path = st.log.finish()?;
-    crate::cli::release_freed_memory();
+    crate::memory::release_freed_memory();
     Ok(SweepOutcome {
         jobs,
         runs_dir,
