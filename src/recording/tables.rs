@@ -319,7 +319,7 @@ pub fn for_each_unit(path: &Path, mut each: impl FnMut(DataFrame) -> Result<()>)
     let read_err = |e: std::io::Error| DiscoError::io("read", path, e);
     let header = lines()?.next().transpose().map_err(read_err)?.unwrap_or_default();
     let Some(at) = header.split(',').position(|c| c == "unit") else {
-        return read_runs(&[path.to_path_buf()]).map(drop);
+        return Err(malformed("no `unit` column".into()));
     };
     // (Our tables quote nothing; a quoted field would shift the columns.)
     let unit_of = |line: &str| -> Result<String> {
@@ -474,7 +474,7 @@ mod tests {
 
     /// `n` evaluation points every 10 iterations whose text is not trivial:
     /// returns scaled by `scale`, an infinite bias (2nd), a NaN cosine (3rd)
-    /// and a bias near the smallest normal float.
+    /// and a tiny bias (1e-300 times `scale`) elsewhere.
     fn varied_points(n: usize, scale: f64) -> Vec<EvalPoint> {
         (1..=n)
             .map(|i| {
@@ -570,6 +570,7 @@ mod tests {
             (format!("{header}\n"), "no rows"),
             (text.replacen(",ste,0,10,", ",ste,0,,", 1), "empty cells"),
             (text.replace("eval_return", "return_at_eval"), "eval_return"),
+            (text.replacen("unit", "arm", 1), "no `unit` column"),
             (format!("{text}x\n"), "without its `unit` column"),
             (text.replacen(",ste,", ",\"ste\",", 1), "quoted"),
         ] {
