@@ -390,6 +390,158 @@ fn bench_kernels() {
     }
 }
 
+/// The Complex Matrix step's products as they run inside the step against the
+/// same products run alone, one unit: each product's shape and layout is
+/// tallied over `iterations` steps, then run alone in a loop on operands of
+/// its shape. Returns (in-step product time, alone product time, step time), seconds per iteration.
+fn bench_products(unit: UnitKind, iterations: usize, print: bool) -> (f64, f64, f64) {
+    use disco::networks::gemm::{tally, Isa};
+    let e = Experiment::ComplexMatrix;
+    let mut sweep = SweepArgs::defaults(&std::env::temp_dir());
+    let fig = e.figure(e.task(), &mut sweep, &TrainArgs::default()).expect("valid");
+    let mut t = fig.task.build(&fig.train, unit, 1).expect("valid setup");
+    let mut window = TrainWindow::new(fig.ewma_alpha);
+    for _ in 0..2_000 {
+        t.train_iteration(&mut window).expect("trains");
+    }
+    tally::start();
+    let t0 = Instant::now();
+    for _ in 0..iterations {
+        t.train_iteration(&mut window).expect("trains");
+    }
+    let step = t0.elapsed().as_secs_f64() / iterations as f64;
+    let seen = tally::stop();
+    let isa = Isa::detect();
+    let (mut inside, mut alone) = (0.0, 0.0);
+    if print {
+        println!(
+            "\n{} step's products, inside the step and alone (GFLOP/s, one thread, {iterations} steps):",
+            unit.label()
+        );
+    }
+    for (p, calls, took) in seen {
+        let per_step = calls as f64 / iterations as f64;
+        let in_step = took.as_secs_f64() / iterations as f64;
+        let mut ops = p.operands();
+        let reps = ((5e8 / p.flops()) as usize).max(100);
+        for _ in 0..reps / 10 {
+            p.run(isa, &mut ops);
+        }
+        let t0 = Instant::now();
+        for _ in 0..reps {
+            p.run(isa, &mut ops);
+        }
+        let one = t0.elapsed().as_secs_f64() / reps as f64;
+        inside += in_step;
+        alone += one * per_step;
+        if print {
+            println!(
+                "  {:>3}x{:>3}x{:>3} {}{}{}{}  x{per_step:<4.0} inside {:>6.1}   alone {:>6.1}   ({:.1} us per step inside)",
+                p.m,
+                p.k,
+                p.n,
+                if p.a_transposed { "A^T " } else { "    " },
+                if p.b_transposed { "B^T " } else { "    " },
+                if p.accumulates { "+= " } else if p.biased { "+b " } else { "   " },
+                if p.relu { "relu" } else { "    " },
+                p.flops() * per_step / in_step / 1e9,
+                p.flops() / one / 1e9,
+                in_step * 1e6
+            );
+        }
+    }
+    if print {
+        println!(
+            "  products {:.1} us per step inside, {:.1} us alone: {:.0}% of the alone rate; the step takes {:.1} us ({:.0} it/s)",
+            inside * 1e6,
+            alone * 1e6,
+            100.0 * alone / inside,
+            step * 1e6,
+            1.0 / step
+        );
+    }
+    (inside, alone, step)
+}
+
+/// The Complex Matrix nets' parameter counts (C-Net, A-Net) at the defaults.
+fn complex_matrix_params() -> (usize, usize) {
+    use disco::networks::{InputSpec, Net, NetSpec};
+    let (cfg, setup) = (TrainConfig::default(), registry::COMPLEX_MATRIX);
+    let mut rng = disco::rng::rng_from_seed(0);
+    let mut count = |msg_in: usize, hidden: Vec<usize>, out: usize| {
+        let spec = NetSpec {
+            input: InputSpec::OneHot(setup.numbers),
+            msg_in,
+            hidden,
+            out,
+            dueling: 0,
+        };
+        Net::new(spec, &mut rng).expect("valid").n_params()
+    };
+    (
+        count(0, vec![cfg.c_hidden], setup.bits),
+        count(setup.received_width(), vec![cfg.a_hidden, cfg.a_hidden], 2),
+    )
+}
+
+/// Seconds of one Adam step over both Complex Matrix nets, run alone.
+fn adam_alone() -> f64 {
+    use disco::networks::{Optimizer, OptimizerKind};
+    let (c, a) = complex_matrix_params();
+    let mut nets: Vec<(Vec<f32>, Vec<f32>, Optimizer)> = [c, a]
+        .into_iter()
+        .map(|n| {
+            let p: Vec<f32> = (0..n).map(|i| (i % 97) as f32 * 0.01 - 0.5).collect();
+            let g: Vec<f32> = (0..n).map(|i| (i % 89) as f32 * 1e-3 - 0.04).collect();
+            (p, g, Optimizer::new(OptimizerKind::Adam, 1e-3, n))
+        })
+        .collect();
+    let reps = 5_000;
+    let t0 = Instant::now();
+    for _ in 0..reps {
+        for (p, g, opt) in nets.iter_mut() {
+            opt.step(p, g);
+        }
+    }
+    t0.elapsed().as_secs_f64() / reps as f64
+}
+
+/// The step's efficiency, STE and DRU: its products inside the step against
+/// the same products alone, and the whole step against the bound of its
+/// products at their alone rate plus Adam alone. Returns the Markdown rows.
+fn bench_efficiency(iterations: usize) -> Vec<String> {
+    let mut rows = Vec::new();
+    for unit in [UnitKind::Ste, UnitKind::Dru] {
+        let (inside, alone, step) = bench_products(unit, iterations, true);
+        let adam = adam_alone();
+        let bound = alone + adam;
+        println!(
+            "  bound: products alone {:.1} us + Adam alone {:.1} us = {:.1} us ({:.0} it/s); the step is at {:.2} of it",
+            alone * 1e6,
+            adam * 1e6,
+            bound * 1e6,
+            1.0 / bound,
+            bound / step
+        );
+        let flops = flops_per_iteration(&registry::COMPLEX_MATRIX, &TrainConfig::default());
+        rows.push(format!(
+            "| {} | {:.1} | {:.1} ({:.0} GFLOP/s) | {:.1} ({:.0} GFLOP/s) | **{:.0}%** | {:.1} | {:.1} | {:.1} | **{:.2}** |",
+            unit.label(),
+            step * 1e6,
+            inside * 1e6,
+            flops / inside / 1e9,
+            alone * 1e6,
+            flops / alone / 1e9,
+            100.0 * alone / inside,
+            adam * 1e6,
+            bound * 1e6,
+            (step - inside) * 1e6,
+            bound / step
+        ));
+    }
+    rows
+}
+
 /// Microseconds per call of the step's element-wise parts over the Complex
 /// Matrix's 39,818 parameters (C-Net and A-Net together).
 fn bench_parts() {
@@ -415,74 +567,289 @@ fn bench_parts() {
     println!("\nElement-wise parts over {n} parameters: Adam step {adam:.2} us, norm clip {clip:.2} us, zeroing {zero:.2} us");
 }
 
-/// Our Complex Matrix step beside the independent PyTorch DIAL of the same
-/// configuration (a script outside this repository, named by the environment
-/// variable `DISCO_TORCH_PEER`), both on one thread, one after the other:
-/// `-- --peer PYTHON` with the Python that has torch.
-fn bench_peer(python: &str) {
+/// A peer DIAL of the benchmark configuration, outside this repository: its
+/// name, the Python that runs it and its script (named by an environment
+/// variable, so no path of ours points outside the clone).
+struct Peer {
+    name: String,
+    python: String,
+    script: std::path::PathBuf,
+}
+
+impl Peer {
+    /// `jax=PYTHON` or `torch=PYTHON`; the script from `DISCO_JAX_PEER` /
+    /// `DISCO_TORCH_PEER`. A bad spec is an error that says what to give.
+    fn parse(spec: &str) -> Result<Peer, String> {
+        let (name, python) = spec
+            .split_once('=')
+            .ok_or_else(|| format!("--peer {spec}: give NAME=PYTHON, e.g. jax=jax-venv/bin/python"))?;
+        let var = match name {
+            "jax" => "DISCO_JAX_PEER",
+            "torch" => "DISCO_TORCH_PEER",
+            other => return Err(format!("--peer {other}=...: the peers are jax and torch")),
+        };
+        let script = std::env::var_os(var)
+            .map(std::path::PathBuf::from)
+            .ok_or_else(|| format!("--peer {name}=...: set {var} to the peer's script ({name}_dial_matrix.py)"))?;
+        if !script.is_file() {
+            return Err(format!("{var}={}: no such file", script.display()));
+        }
+        Ok(Peer {
+            name: name.to_string(),
+            python: python.to_string(),
+            script,
+        })
+    }
+
+    /// One run of `iterations` at `seed`, one thread: its iterations per second
+    /// (the training loop alone, as the peer times it) and its final line.
+    fn run(&self, unit: UnitKind, iterations: usize, seed: u64) -> Result<(f64, String), String> {
+        let out = std::process::Command::new(&self.python)
+            .arg(&self.script)
+            .args(["--unit", unit.name(), "--threads", "1"])
+            .args(["--iters", &iterations.to_string(), "--seed", &seed.to_string()])
+            .env("OMP_NUM_THREADS", "1")
+            .output()
+            .map_err(|e| format!("running {} {}: {e}", self.python, self.script.display()))?;
+        let text = String::from_utf8_lossy(&out.stdout);
+        if !out.status.success() {
+            return Err(format!(
+                "{} peer failed ({}): {}{}",
+                self.name,
+                out.status,
+                text,
+                String::from_utf8_lossy(&out.stderr)
+            ));
+        }
+        let line = text
+            .lines()
+            .find(|l| l.contains("it/s"))
+            .ok_or_else(|| format!("no speed in the {} peer's output: {text}", self.name))?;
+        let rate = line
+            .split(" = ")
+            .nth(1)
+            .and_then(|r| r.split_whitespace().next())
+            .and_then(|v| v.parse().ok())
+            .ok_or_else(|| format!("cannot read the {} peer's speed from: {line}", self.name))?;
+        Ok((rate, line.to_string()))
+    }
+}
+
+/// Pins this thread (and so every process it starts) to one core.
+fn pin_to_core(core: usize) -> Result<(), String> {
+    // SAFETY: a zeroed cpu_set_t is the empty set; CPU_SET writes inside it;
+    // sched_setaffinity reads it for this thread (pid 0).
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(core, &mut set);
+        if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
+            return Err(format!(
+                "cannot pin to core {core}: {}",
+                std::io::Error::last_os_error()
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Our whole training loop of `iterations` from a fresh Complex Matrix
+/// trainer at `seed` (what the peers time: their loop from iteration 0).
+fn ours_complex_matrix(unit: UnitKind, iterations: usize, seed: u64) -> f64 {
     let e = Experiment::ComplexMatrix;
     let mut sweep = SweepArgs::defaults(&std::env::temp_dir());
     let fig = e.figure(e.task(), &mut sweep, &TrainArgs::default()).expect("valid");
-    let mut t = fig.task.build(&fig.train, UnitKind::Ste, 1).expect("valid setup");
+    let mut t = fig.task.build(&fig.train, unit, seed).expect("valid setup");
     let mut window = TrainWindow::new(fig.ewma_alpha);
-    for _ in 0..2_000 {
+    let t0 = Instant::now();
+    for _ in 0..iterations {
         t.train_iteration(&mut window).expect("trains");
     }
-    let iterations = 20_000;
-    // Ours is timed before and after the peer's run (this VM's speed drifts
-    // over the minute the peer takes), with the clock measured beside each.
-    let mut time_ours = || {
-        let ghz = measured_ghz();
-        let t0 = Instant::now();
-        for _ in 0..iterations {
-            t.train_iteration(&mut window).expect("trains");
+    iterations as f64 / t0.elapsed().as_secs_f64()
+}
+
+/// The median and the range of some values.
+fn spread(v: &[f64]) -> (f64, f64, f64) {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let mid = if s.len() % 2 == 1 {
+        s[s.len() / 2]
+    } else {
+        (s[s.len() / 2 - 1] + s[s.len() / 2]) / 2.0
+    };
+    (mid, s[0], s[s.len() - 1])
+}
+
+/// Our Complex Matrix step beside each peer on one pinned core: for STE and
+/// DRU, `pairs` pairs of runs of the same configuration and iteration count,
+/// ours and the peer's in turn (which goes first alternates, so a drift of
+/// the clock cancels), the clock measured around each run. Each pair gives
+/// one ratio of iteration rates; the median and the range over pairs are the
+/// figures. Returns the Markdown rows.
+fn bench_ratios(peers: &[Peer], pairs: usize, iterations: usize, core: usize) -> Result<Vec<String>, String> {
+    pin_to_core(core)?;
+    println!("Speed ratios: Complex Matrix (N = 5, M = 256, 8 bits, hidden 64, batch 32), {iterations} iterations per run, one thread on core {core}, {pairs} pairs");
+    let mut rows = Vec::new();
+    for peer in peers {
+        for unit in [UnitKind::Ste, UnitKind::Dru] {
+            let (mut ours, mut theirs, mut ratios, mut clocks) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+            for pair in 0..pairs {
+                let seed = pair as u64;
+                let mut clocked = |f: &mut dyn FnMut() -> Result<f64, String>| -> Result<f64, String> {
+                    let before = measured_ghz();
+                    let r = f()?;
+                    if let (Some(a), Some(b)) = (before, measured_ghz()) {
+                        clocks.extend([a, b]);
+                    }
+                    Ok(r)
+                };
+                let mut run_ours = || Ok(ours_complex_matrix(unit, iterations, seed));
+                let mut run_peer = || peer.run(unit, iterations, seed).map(|(r, _)| r);
+                let (a, b) = if pair % 2 == 0 {
+                    let a = clocked(&mut run_ours)?;
+                    (a, clocked(&mut run_peer)?)
+                } else {
+                    let b = clocked(&mut run_peer)?;
+                    (clocked(&mut run_ours)?, b)
+                };
+                println!(
+                    "  {:<5} {:<4} pair {pair}: disco {a:>7.0} it/s   {} {b:>7.0} it/s   ratio {:.2}",
+                    peer.name,
+                    unit.label(),
+                    peer.name,
+                    a / b
+                );
+                ours.push(a);
+                theirs.push(b);
+                ratios.push(a / b);
+            }
+            let (r, r_lo, r_hi) = spread(&ratios);
+            let (o, o_lo, o_hi) = spread(&ours);
+            let (t, t_lo, t_hi) = spread(&theirs);
+            let (_, g_lo, g_hi) = if clocks.is_empty() {
+                (0.0, f64::NAN, f64::NAN)
+            } else {
+                spread(&clocks)
+            };
+            println!(
+                "  {:<5} {:<4} ratio {r:.2} (range {r_lo:.2}-{r_hi:.2} over {pairs} pairs)",
+                peer.name,
+                unit.label()
+            );
+            rows.push(format!(
+                "| {} | {} | **{r:.2}** | {r_lo:.2}-{r_hi:.2} | {o:.0} ({o_lo:.0}-{o_hi:.0}) | {t:.0} ({t_lo:.0}-{t_hi:.0}) | {g_lo:.2}-{g_hi:.2} |",
+                peer.name,
+                unit.label()
+            ));
         }
-        (iterations as f64 / t0.elapsed().as_secs_f64(), ghz)
+    }
+    Ok(rows)
+}
+
+/// Replaces the part of the Markdown file at `path` between
+/// `<!-- NAME -->` and `<!-- end of NAME -->` with `body` (added at the end
+/// when the file has no such part), leaving the rest as it was.
+fn write_section(path: &str, name: &str, body: &str) {
+    let (open, close) = (format!("<!-- {name} -->"), format!("<!-- end of {name} -->"));
+    let old = std::fs::read_to_string(path).unwrap_or_default();
+    let section = format!("{open}\n{body}{close}");
+    let new = match (old.find(&open), old.find(&close)) {
+        (Some(a), Some(b)) if a < b => format!("{}{section}{}", &old[..a], &old[b + close.len()..]),
+        _ => format!("{old}\n{section}\n"),
     };
-    let before = time_ours();
-    let Some(script) = std::env::var_os("DISCO_TORCH_PEER").map(std::path::PathBuf::from) else {
-        eprintln!("--peer: set DISCO_TORCH_PEER to the PyTorch peer's script (torch_dial_matrix.py)");
+    std::fs::write(path, new).unwrap_or_else(|e| panic!("writing {path}: {e}"));
+    println!("\nwritten: {path} ({name})");
+}
+
+/// Every value of a repeatable flag (`--peer jax=... --peer torch=...`).
+fn values_of<'a>(args: &'a [String], flag: &str) -> Vec<&'a str> {
+    args.windows(2)
+        .filter(|w| w[0] == flag)
+        .map(|w| w[1].as_str())
+        .collect()
+}
+
+/// A number flag's value, or its default; a bad value exits with a clear message.
+fn number_of(args: &[String], flag: &str, default: usize) -> usize {
+    match values_of(args, flag).last() {
+        None => default,
+        Some(v) => v.parse().unwrap_or_else(|_| {
+            eprintln!("{flag} {v}: give a whole number");
+            std::process::exit(2)
+        }),
+    }
+}
+
+/// `-- --peer jax=PY [--peer torch=PY] [--pairs 3] [--iters 20000] [--core N] [--markdown PATH]`:
+/// the ratio table and the step's efficiency, written as the `ratios` part of PATH.
+fn ratios(args: &[String]) {
+    let peers: Vec<Peer> = values_of(args, "--peer")
+        .into_iter()
+        .map(Peer::parse)
+        .collect::<Result<_, _>>()
+        .unwrap_or_else(|e| {
+            eprintln!("{e}");
+            std::process::exit(2)
+        });
+    let pairs = number_of(args, "--pairs", 3);
+    let iterations = number_of(args, "--iters", 20_000);
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let core = number_of(args, "--core", cores - 1);
+    if pairs == 0 || iterations == 0 || core >= cores {
+        eprintln!("--pairs and --iters must be positive and --core below {cores}");
         std::process::exit(2);
-    };
-    let out = std::process::Command::new(python)
-        .arg(&script)
-        .args(["--unit", "ste", "--iters", "20000", "--threads", "1"])
-        .env("OMP_NUM_THREADS", "1")
+    }
+    let started = std::process::Command::new("date")
+        .args(["-u", "+%Y-%m-%d %H:%M"])
         .output()
-        .unwrap_or_else(|e| panic!("running {python} {}: {e}", script.display()));
-    let text = String::from_utf8_lossy(&out.stdout);
-    let line = text
-        .lines()
-        .find(|l| l.contains("it/s"))
-        .unwrap_or_else(|| panic!("no speed in the peer's output: {text}"));
-    let theirs: f64 = line
-        .split(" = ")
-        .nth(1)
-        .and_then(|r| r.split_whitespace().next())
-        .and_then(|v| v.parse().ok())
-        .unwrap_or_else(|| panic!("cannot read the peer's speed from: {line}"));
-    let peer_ghz = measured_ghz();
-    let after = time_ours();
-    let ours = (before.0 + after.0) / 2.0;
-    let clock = |g: Option<f64>| g.map_or(String::new(), |g| format!(" at {g:.2} GHz"));
-    println!("\nComplex Matrix, STE, one thread, 20k iterations each:");
-    println!(
-        "  disco   {ours:>8.0} it/s   (the mean of {:.0}{} before and {:.0}{} after the peer)",
-        before.0,
-        clock(before.1),
-        after.0,
-        clock(after.1)
-    );
-    println!("  PyTorch {theirs:>8.0} it/s   ({line}){}", clock(peer_ghz));
-    println!("  ratio   {:>8.1} x", ours / theirs);
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_else(|_| "an unknown date".into());
+    let rows = bench_ratios(&peers, pairs, iterations, core).unwrap_or_else(|e| {
+        eprintln!("{e}");
+        std::process::exit(1)
+    });
+    println!("\nThe step's efficiency (one thread, core {core}):");
+    let efficiency = bench_efficiency(4_000);
+    if let Some(path) = values_of(args, "--markdown").last() {
+        let mut body = format!(
+            "## Speed as ratios to peers measured beside us\n\n\
+             Written by `cargo bench --profile dev --bench training -- {} --pairs {pairs} --iters {iterations} --markdown {path}` on {started} (UTC), on {}, every run pinned to core {core}. \
+             Each pair runs our Complex Matrix training loop and the peer's (the same configuration: N = 5, M = 256, 8 bits, hidden 64, batch 32, Adam 1e-3; {iterations} iterations from a fresh start at the pair's seed; the peer's own timing of its loop, without its import and compilation) one after the other on that core, which goes first alternating; each pair gives one ratio of iteration rates. \
+             The ratio is the figure; the rates beside it only say where it came from, and the clock column is the range measured around the runs (a chain of dependent additions, one per cycle).\n\n\
+             | peer | unit | ratio (median) | ratio range | disco it/s (median, range) | peer it/s (median, range) | clock (GHz) |\n|---|---|---|---|---|---|---|\n",
+            values_of(args, "--peer").iter().map(|p| format!("--peer {p}")).collect::<Vec<_>>().join(" "),
+            machine(),
+        );
+        for r in &rows {
+            body.push_str(r);
+            body.push('\n');
+        }
+        body.push_str(
+            "\n### The step against its bound\n\n\
+             The products' time inside the step is tallied per product (shape and layout) by the product kernels' own timer over 4,000 steps; each product is then run alone in a loop on operands of its shape, in the same run. \
+             The bound is the step's products at their alone rate plus one Adam step over both nets' parameters alone (its square root and division are the step's other fixed cost): \
+             `bound = sum over products of (calls per step x alone time) + Adam alone`. Everything else in the step (gathers, the unit, the TD targets, the embedding's scatter, zeroing, the clip) is the distance to the bound.\n\n\
+             | unit | step (us) | products inside (us) | products alone (us) | inside at (of alone rate) | Adam alone (us) | bound (us) | step minus products (us) | step at (of bound) |\n|---|---|---|---|---|---|---|---|---|\n",
+        );
+        for r in &efficiency {
+            body.push_str(r);
+            body.push('\n');
+        }
+        write_section(path, "ratios", &body);
+    }
 }
 
 fn main() {
     // As every binary: the sweeps train with these allocation settings.
     disco::cli::init();
     let args: Vec<String> = std::env::args().collect();
-    if let Some(python) = args.iter().position(|a| a == "--peer").and_then(|i| args.get(i + 1)) {
-        bench_peer(python);
+    if args.iter().any(|a| a == "--peer") {
+        ratios(&args);
+        return;
+    }
+    if std::env::args().any(|a| a == "--products") {
+        for unit in [UnitKind::Ste, UnitKind::Dru] {
+            bench_products(unit, 4_000, true);
+        }
         return;
     }
     if std::env::args().any(|a| a == "--kernels") {

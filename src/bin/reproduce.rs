@@ -132,6 +132,10 @@ fn experiments(planned: &[(Experiment, Figure, SweepArgs)]) -> anyhow::Result<(V
     if let Some(seconds) = outcomes.iter().map(|o| o.seconds).reduce(f64::max) {
         report.push(format!("sweeps (training queue and summaries): {seconds:.0} s wall"));
     }
+    // One queue trained every sweep that had runs to train.
+    if let Some(queue) = outcomes.iter().find_map(|o| o.queue) {
+        report.push(queue.words());
+    }
     Ok((complete, report))
 }
 

@@ -63,6 +63,56 @@ pub struct SweepOutcome {
     pub protocols: Vec<(UnitKind, f64, f64)>,
     /// Runs trained by this sweep (the others were found on disk).
     pub trained: usize,
+    /// How the training queue this sweep trained in used its cores (`None`
+    /// when it trained nothing).
+    pub queue: Option<QueueUse>,
+}
+
+/// How a training queue used its worker threads: its wall time, and of the
+/// threads' time (wall x threads) how much went to jobs and how much of that
+/// to training iterations. The rest of a job is its evaluations, metrics,
+/// gradient probes, recording and writing; the rest of the threads' time is
+/// idle (a queue's last jobs leave a core without work).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QueueUse {
+    /// Wall seconds from the first job's start to the last one's end.
+    pub wall_seconds: f64,
+    /// Worker threads.
+    pub threads: usize,
+    /// Seconds the workers spent in jobs, summed over workers.
+    pub job_seconds: f64,
+    /// Seconds spent in training iterations, summed over jobs.
+    pub step_seconds: f64,
+}
+
+impl QueueUse {
+    /// The threads' time: wall x threads.
+    pub fn capacity(&self) -> f64 {
+        self.wall_seconds * self.threads as f64
+    }
+
+    /// The share of the threads' time spent in jobs (the cores busy).
+    pub fn busy_share(&self) -> f64 {
+        self.job_seconds / self.capacity()
+    }
+
+    /// The share of the threads' time that is not training iterations:
+    /// evaluations, metrics, gradient probes, recording, writing, and idle.
+    pub fn overhead_share(&self) -> f64 {
+        1.0 - self.step_seconds / self.capacity()
+    }
+
+    /// One line for a sweep's report.
+    pub fn words(&self) -> String {
+        format!(
+            "training queue: {:.1} s wall on {} threads; the cores busy {:.1}% of it; training iterations {:.1}% of the threads' time, everything else (evaluations, metrics, gradient probes, recording, writing, idle) {:.1}%",
+            self.wall_seconds,
+            self.threads,
+            100.0 * self.busy_share(),
+            100.0 * self.step_seconds / self.capacity(),
+            100.0 * self.overhead_share()
+        )
+    }
 }
 
 impl SweepOutcome {
@@ -299,13 +349,13 @@ pub fn run_sweeps(sweeps: &[(&Figure, &SweepArgs)]) -> Result<Vec<SweepOutcome>>
         // (What a stage read is freed before the next.)
         crate::memory::release_freed_memory();
         if st.to_train.is_empty() {
-            written.push(Some(write_outcome(st, 0, start, threads)?));
+            written.push(Some(write_outcome(st, (0, None), start, threads)?));
         } else {
             written.push(None);
             training.push(st);
         }
     }
-    let trained = train_missing(&training, threads)?;
+    let (trained, queue) = train_missing(&training, threads)?;
     let mut rest = training.into_iter().zip(trained);
     written
         .into_iter()
@@ -313,7 +363,7 @@ pub fn run_sweeps(sweeps: &[(&Figure, &SweepArgs)]) -> Result<Vec<SweepOutcome>>
             Some(o) => Ok(o),
             None => {
                 let (st, n_trained) = rest.next().expect("one outcome per sweep that trained");
-                write_outcome(st, n_trained, start, threads)
+                write_outcome(st, (n_trained, Some(queue)), start, threads)
             }
         })
         .collect()
@@ -321,7 +371,12 @@ pub fn run_sweeps(sweeps: &[(&Figure, &SweepArgs)]) -> Result<Vec<SweepOutcome>>
 
 /// Stages 4 and 5 of a sweep whose every job is on disk: its protocols and
 /// summary, its notebook's outcome, its whole figure, its recording closed.
-fn write_outcome(st: Staged<'_>, n_trained: usize, start: Instant, threads: usize) -> Result<SweepOutcome> {
+fn write_outcome(
+    st: Staged<'_>,
+    (n_trained, queue): (usize, Option<QueueUse>),
+    start: Instant,
+    threads: usize,
+) -> Result<SweepOutcome> {
     let (fig, sweep, plan, log) = (st.plan.fig, st.sweep, &st.plan, &st.log);
     // Every job of the sweep is on disk now, in job order.
     let jobs = plan.jobs.clone();
@@ -343,6 +398,7 @@ fn write_outcome(st: Staged<'_>, n_trained: usize, start: Instant, threads: usiz
         summary,
         protocols,
         trained: n_trained,
+        queue,
     })
 }
 
@@ -391,8 +447,8 @@ fn stage<'a>(plan: Plan<'a>, sweep: &'a SweepArgs, found: &[Job], to_train: Vec<
 /// Stage 3: trains every sweep's missing jobs from one queue, most expensive
 /// first, with progress bars, each run logged as it goes and committed as
 /// soon as it finishes (a unit's aggregates logged when its last seed is).
-/// Returns how many runs each sweep trained.
-fn train_missing(staged: &[Staged<'_>], threads: usize) -> Result<Vec<usize>> {
+/// Returns how many runs each sweep trained, and how the queue used its threads.
+fn train_missing(staged: &[Staged<'_>], threads: usize) -> Result<(Vec<usize>, QueueUse)> {
     let queue: Vec<(usize, Job)> = staged
         .iter()
         .enumerate()
@@ -420,7 +476,11 @@ fn train_missing(staged: &[Staged<'_>], threads: usize) -> Result<Vec<usize>> {
         let fig = staged[i].plan.fig;
         fig.train.iterations as f64 * fig.task.cost_per_iteration(&fig.train)
     };
+    // Seconds in jobs and in training iterations, summed over the workers.
+    let used = std::sync::Mutex::new((0.0f64, 0.0f64));
+    let queue_start = Instant::now();
     let ran = run_parallel(&queue, threads, cost, |&(i, job)| {
+        let job_start = Instant::now();
         let (plan, log) = (&staged[i].plan, &staged[i].log);
         let bar = multi.add(ProgressBar::new(iterations(i) as u64));
         bar.set_style(run_style.clone());
@@ -430,7 +490,7 @@ fn train_missing(staged: &[Staged<'_>], threads: usize) -> Result<Vec<usize>> {
             format!("{} ", plan.fig.experiment)
         };
         bar.set_prefix(format!("{fig_tag}{}#{}", job.unit, job.seed_index));
-        let run = train_one(plan, &job, log, |it, ret| {
+        let (run, step_seconds) = train_one(plan, &job, log, |it, ret| {
             let delta = (it as u64).saturating_sub(bar.position());
             bar.inc(delta);
             overall.inc(delta);
@@ -449,6 +509,9 @@ fn train_missing(staged: &[Staged<'_>], threads: usize) -> Result<Vec<usize>> {
             plan.log_aggregates(job.unit, log)?;
         }
         bar.finish_and_clear();
+        let mut used = used.lock().expect("a worker panicked");
+        used.0 += job_start.elapsed().as_secs_f64();
+        used.1 += step_seconds;
         Ok(i)
     })?;
     overall.finish_and_clear();
@@ -456,12 +519,19 @@ fn train_missing(staged: &[Staged<'_>], threads: usize) -> Result<Vec<usize>> {
     for i in ran {
         per_sweep[i] += 1;
     }
-    Ok(per_sweep)
+    let (job_seconds, step_seconds) = used.into_inner().expect("a worker panicked");
+    let queue = QueueUse {
+        wall_seconds: queue_start.elapsed().as_secs_f64(),
+        threads: threads.clamp(1, queue.len().max(1)),
+        job_seconds,
+        step_seconds,
+    };
+    Ok((per_sweep, queue))
 }
 
 /// Trains one job: logs every evaluation (and seed 0's scenes), counts the
-/// final protocol and saves the networks.
-fn train_one(plan: &Plan<'_>, job: &Job, log: &RunLog, progress: impl Fn(usize, f64)) -> Result<FinishedRun> {
+/// final protocol and saves the networks. Returns the run and its seconds in training iterations.
+fn train_one(plan: &Plan<'_>, job: &Job, log: &RunLog, progress: impl Fn(usize, f64)) -> Result<(FinishedRun, f64)> {
     let fig = plan.fig;
     let t0 = Instant::now();
     let mut eval_messages = Vec::new();
@@ -469,6 +539,7 @@ fn train_one(plan: &Plan<'_>, job: &Job, log: &RunLog, progress: impl Fn(usize, 
         points,
         trainer,
         final_eval,
+        step_seconds,
     } = train_run(&*fig.task, &fig.train, job.unit, job.seed, fig.ewma_alpha, |p, ev| {
         progress(p.iteration, p.eval_return);
         eval_messages.push(ev.messages.clone());
@@ -483,14 +554,15 @@ fn train_one(plan: &Plan<'_>, job: &Job, log: &RunLog, progress: impl Fn(usize, 
     let stem = run_stem(job);
     trainer.save(&plan.nets_dir.join(format!("{stem}.json")))?;
     crate::recording::tables::write_json(&plan.nets_dir.join(format!("{stem}.final_eval.json")), &final_eval)?;
-    Ok(FinishedRun {
+    let run = FinishedRun {
         job: *job,
         points,
         sent_codes: proto.sent,
         received_codes: proto.received,
         eval_messages,
         seconds: t0.elapsed().as_secs_f64(),
-    })
+    };
+    Ok((run, step_seconds))
 }
 
 /// Stage 4: every run's final protocol to the recording, one run read back

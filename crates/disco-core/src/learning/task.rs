@@ -138,6 +138,10 @@ pub struct TrainedRun {
     pub trainer: Box<dyn Trainer>,
     /// The final evaluation's stream.
     pub final_eval: FinalEvaluation,
+    /// Wall seconds spent in training iterations (the rest of the run's time
+    /// is its evaluations and what `on_eval` did): for the sweep's overhead
+    /// figures, never recorded (it differs from one run of a seed to the next).
+    pub step_seconds: f64,
 }
 
 /// An environment with its message size and channel: what a figure trains on.
@@ -217,9 +221,12 @@ pub fn train_run(
     let mut gradient_rng = rng_from_seed(derive_seed(seed, &["gradient"]));
     let mut points = Vec::with_capacity(train.iterations / train.eval_every + 1);
     let mut window = TrainWindow::new(ewma_alpha);
+    // Timed per stretch between evaluations: two clock reads per evaluation.
+    let (mut step_seconds, mut stretch) = (0.0, std::time::Instant::now());
     for it in 1..=train.iterations {
         trainer.train_iteration(&mut window)?;
         if it % train.eval_every == 0 || it == train.iterations {
+            step_seconds += stretch.elapsed().as_secs_f64();
             let word_pos = eval_rng.get_word_pos();
             let ev = trainer.evaluate(train.eval_episodes, &mut eval_rng)?;
             if it == train.iterations {
@@ -244,6 +251,7 @@ pub fn train_run(
             let p = window.point(it, &measured);
             on_eval(&p, &ev)?;
             points.push(p);
+            stretch = std::time::Instant::now();
         }
     }
     let final_eval = final_eval.expect("the last iteration is always evaluated");
@@ -251,6 +259,7 @@ pub fn train_run(
         points,
         trainer,
         final_eval,
+        step_seconds,
     })
 }
 

@@ -157,6 +157,147 @@ pub fn matmul_with(
     init: Init,
     relu: bool,
 ) {
+    if tally::is_on() {
+        let t0 = std::time::Instant::now();
+        product(isa, a, b, c, init, relu);
+        tally::add(Product::of(&a, &b, init, relu), t0.elapsed());
+    } else {
+        product(isa, a, b, c, init, relu);
+    }
+}
+
+/// One product's shape and layout: what decides its kernel's speed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Product {
+    /// Rows of A and C.
+    pub m: usize,
+    /// The inner dimension.
+    pub k: usize,
+    /// Columns of B and C.
+    pub n: usize,
+    /// A is read column by column (`X^T`, a weight gradient).
+    pub a_transposed: bool,
+    /// B is read column by column (`W^T`, an input gradient).
+    pub b_transposed: bool,
+    /// The sum starts from C's old value (`Init::Keep`) rather than zero or a bias.
+    pub accumulates: bool,
+    /// A bias starts the sum.
+    pub biased: bool,
+    /// A ReLU follows.
+    pub relu: bool,
+}
+
+impl Product {
+    fn of(a: &ArrayView2<f32>, b: &ArrayView2<f32>, init: Init, relu: bool) -> Self {
+        let (m, k) = a.dim();
+        let n = b.ncols();
+        Product {
+            m,
+            k,
+            n,
+            a_transposed: m > 1 && a.strides()[0] == 1 && k > 1,
+            b_transposed: n > 1 && b.strides()[1] != 1,
+            accumulates: matches!(init, Init::Keep),
+            biased: matches!(init, Init::Bias(_)),
+            relu,
+        }
+    }
+
+    /// Multiply-add FLOPs (2 per MAC).
+    pub fn flops(&self) -> f64 {
+        2.0 * (self.m * self.k * self.n) as f64
+    }
+
+    /// Runs this product once on the given operands (made by [`Product::operands`]).
+    pub fn run(&self, isa: Isa, ops: &mut Operands) {
+        let a = if self.a_transposed { ops.a.t() } else { ops.a.view() };
+        let b = if self.b_transposed { ops.b.t() } else { ops.b.view() };
+        let init = if self.accumulates {
+            Init::Keep
+        } else if self.biased {
+            Init::Bias(&ops.bias)
+        } else {
+            Init::Zero
+        };
+        product(isa, a, b, &mut ops.c.view_mut(), init, self.relu);
+    }
+
+    /// Operands of this shape and layout, filled with small values.
+    pub fn operands(&self) -> Operands {
+        let fill = |rows: usize, cols: usize, scale: f32| {
+            ndarray::Array2::from_shape_fn((rows, cols), |(i, j)| ((i * 7 + j * 3) % 11) as f32 * scale - 0.2)
+        };
+        let (m, k, n) = (self.m, self.k, self.n);
+        Operands {
+            a: if self.a_transposed {
+                fill(k, m, 0.05)
+            } else {
+                fill(m, k, 0.05)
+            },
+            b: if self.b_transposed {
+                fill(n, k, 0.03)
+            } else {
+                fill(k, n, 0.03)
+            },
+            c: fill(m, n, 0.01),
+            bias: vec![0.1; n],
+        }
+    }
+}
+
+/// Storage for running a [`Product`] alone (A and B stored transposed where the product reads them so).
+#[derive(Debug, Clone)]
+pub struct Operands {
+    a: ndarray::Array2<f32>,
+    b: ndarray::Array2<f32>,
+    c: ndarray::Array2<f32>,
+    bias: Vec<f32>,
+}
+
+/// The products one thread ran while a tally was on, by shape and layout:
+/// how many and how long, for the benchmark's in-step kernel rate. Off (one
+/// thread-local flag read per product) unless [`tally::start`] turned it on.
+pub mod tally {
+    use super::Product;
+    use std::cell::{Cell, RefCell};
+    use std::collections::BTreeMap;
+    use std::time::Duration;
+
+    thread_local! {
+        static ON: Cell<bool> = const { Cell::new(false) };
+        static SEEN: RefCell<BTreeMap<Product, (u64, Duration)>> = const { RefCell::new(BTreeMap::new()) };
+    }
+
+    pub(super) fn is_on() -> bool {
+        ON.with(Cell::get)
+    }
+
+    pub(super) fn add(p: Product, took: Duration) {
+        SEEN.with(|s| {
+            let mut s = s.borrow_mut();
+            let e = s.entry(p).or_insert((0, Duration::ZERO));
+            e.0 += 1;
+            e.1 += took;
+        });
+    }
+
+    /// Starts tallying this thread's products, from nothing.
+    pub fn start() {
+        SEEN.with(|s| s.borrow_mut().clear());
+        ON.with(|o| o.set(true));
+    }
+
+    /// Stops and returns each product seen with its count and total time.
+    pub fn stop() -> Vec<(Product, u64, Duration)> {
+        ON.with(|o| o.set(false));
+        SEEN.with(|s| std::mem::take(&mut *s.borrow_mut()))
+            .into_iter()
+            .map(|(p, (n, t))| (p, n, t))
+            .collect()
+    }
+}
+
+fn product(isa: Isa, a: ArrayView2<f32>, b: ArrayView2<f32>, c: &mut ArrayViewMut2<f32>, init: Init, relu: bool) {
     let (k, n) = b.dim();
     if n > 1 && b.strides()[1] != 1 {
         // A transposed (or otherwise strided) B: one copy into row-major order.
@@ -214,6 +355,12 @@ thread_local! {
     static NARROW_OUT: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
 }
 
+thread_local! {
+    /// A row-major A's rows, transposed into column vectors of 8 rows for the
+    /// narrow kernel (see `x86::narrow`).
+    static NARROW_PANEL: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
+}
+
 /// Below this many columns a product whose A is column-major (`X^T`, a weight
 /// gradient) is computed as `C^T = B^T A^T`: its rows fill the vector lanes
 /// that C's few columns would leave empty. Each element's chain of FMAs is the
@@ -223,6 +370,20 @@ const NARROW: usize = 16;
 fn run(isa: Isa, a: ArrayView2<f32>, b: ArrayView2<f32>, c: &mut ArrayViewMut2<f32>, init: Init, relu: bool) {
     let (m, n) = c.dim();
     if m == 0 || n == 0 {
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
+    if m >= 8 && isa != Isa::Portable && x86::narrow_suits(n, a.strides()) {
+        assert!(
+            std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma"),
+            "AVX2 + FMA asked for on a CPU without them"
+        );
+        let mut cv = c.view_mut();
+        let job = Job::new(&a, &b, &mut cv, init, relu);
+        NARROW_PANEL.with(|panel| {
+            // SAFETY: AVX2 and FMA are present (checked above); Job::new checked the bounds.
+            unsafe { x86::narrow(&job, &mut panel.borrow_mut()) }
+        });
         return;
     }
     if n < NARROW && m > n && a.strides()[0] == 1 && m > 1 {
@@ -388,6 +549,193 @@ mod x86 {
         }
     }
 
+    /// Widest C the narrow kernel takes.
+    pub(super) const NARROW_COLUMNS: usize = 8;
+
+    /// Whether the narrow kernel beats the row-wise one on a product of `n`
+    /// columns with A's strides: up to 8 columns when A is column-major (its
+    /// column vectors read in place), up to 4 when A is row-major (measured
+    /// in a Complex Matrix step: 160 x 64 x 2 in 2.4 us against 3.9, but
+    /// 160 x 64 x 8 in 3.9 against 3.3, where the row-wise kernel's vectors
+    /// are already full and the narrow one pays for transposing A).
+    pub(super) fn narrow_suits(n: usize, a_strides: &[isize]) -> bool {
+        match (a_strides[0], a_strides[1]) {
+            (1, _) => (1..=NARROW_COLUMNS).contains(&n),
+            (_, 1) => (1..=4).contains(&n),
+            _ => false,
+        }
+    }
+
+    /// A narrow product (n <= 8 columns, at least 8 rows; A with a unit row or
+    /// column stride) with C's rows in the vector lanes: the accumulator of
+    /// column j holds rows i0..i0+8 of it, so a product of 2 columns fills
+    /// all 8 lanes where a row-wise kernel would fill 2. For each k, one
+    /// vector of A's column k (8 rows) meets a broadcast of B[k][j] per
+    /// column: still each element's own chain of FMAs in k order from its
+    /// init, the same bits as every other path. A's column vectors are read
+    /// in place when A is column-major (`X^T`: a weight gradient) and
+    /// transposed 8 x 8 in registers into `panel` first when A is row-major.
+    /// Rows past the last whole group of 8 go to the row-wise kernel.
+    ///
+    /// # Safety
+    /// AVX2 and FMA must be available; the job's views must be valid;
+    /// `job.n <= NARROW_COLUMNS`.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn narrow(job: &Job, panel: &mut Vec<f32>) {
+        assert!(job.n <= NARROW_COLUMNS && job.n > 0, "a narrow product");
+        let mut i0 = 0;
+        macro_rules! groups {
+            ($($n:literal => $g:literal),*) => {
+                match job.n {
+                    $($n => {
+                        while i0 + 8 * $g <= job.m {
+                            narrow_rows::<$n, $g>(job, i0, panel);
+                            i0 += 8 * $g;
+                        }
+                        while i0 + 8 <= job.m {
+                            narrow_rows::<$n, 1>(job, i0, panel);
+                            i0 += 8;
+                        }
+                    })*
+                    _ => unreachable!("1 <= n <= NARROW_COLUMNS"),
+                }
+            };
+        }
+        // Groups of 8 rows side by side: enough independent FMA chains
+        // (groups x columns) to hide the FMA's latency, within 16 registers.
+        groups!(1 => 6, 2 => 4, 3 => 2, 4 => 2, 5 => 1, 6 => 1, 7 => 1, 8 => 1);
+        if i0 < job.m {
+            let rest = Job {
+                a: job.a.add(i0 * job.a_rs),
+                c: job.c.add(i0 * job.ldc),
+                m: job.m - i0,
+                ..*job
+            };
+            avx2(&rest);
+        }
+    }
+
+    /// Rows i0 .. i0 + 8 G of a narrow product, N columns.
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    unsafe fn narrow_rows<const N: usize, const G: usize>(job: &Job, i0: usize, panel: &mut Vec<f32>) {
+        let k = job.k;
+        // Column k of group g: 8 rows of A, contiguous in A or in the panel.
+        let in_place = job.a_rs == 1;
+        if !in_place {
+            panel.clear();
+            panel.resize(G * k * 8, 0.0);
+            for g in 0..G {
+                let src = job.a.add((i0 + 8 * g) * job.a_rs);
+                let out = panel.as_mut_ptr().add(g * k * 8);
+                let k8 = k - k % 8;
+                for k0 in (0..k8).step_by(8) {
+                    transpose8(src.add(k0), job.a_rs, out.add(k0 * 8), 8);
+                }
+                for kk in k8..k {
+                    for t in 0..8 {
+                        *out.add(kk * 8 + t) = *src.add(t * job.a_rs + kk);
+                    }
+                }
+            }
+        }
+        let column = |g: usize, kk: usize| -> *const f32 {
+            if in_place {
+                job.a.add(i0 + 8 * g + kk * job.a_cs)
+            } else {
+                panel.as_ptr().add((g * k + kk) * 8)
+            }
+        };
+        let mut acc = [[_mm256_setzero_ps(); N]; G];
+        for (g, accs) in acc.iter_mut().enumerate() {
+            for (j, a) in accs.iter_mut().enumerate() {
+                *a = match job.init {
+                    Init::Zero => _mm256_setzero_ps(),
+                    Init::Bias(b) => _mm256_set1_ps(b[j]),
+                    Init::Keep => {
+                        let mut lanes = [0.0f32; 8];
+                        for (t, l) in lanes.iter_mut().enumerate() {
+                            *l = *job.c.add((i0 + 8 * g + t) * job.ldc + j);
+                        }
+                        _mm256_loadu_ps(lanes.as_ptr())
+                    }
+                };
+            }
+        }
+        let mut brow = job.b;
+        for kk in 0..k {
+            let mut col = [_mm256_setzero_ps(); G];
+            for (g, c) in col.iter_mut().enumerate() {
+                *c = _mm256_loadu_ps(column(g, kk));
+            }
+            for j in 0..N {
+                let b = _mm256_broadcast_ss(&*brow.add(j));
+                for (accs, &c) in acc.iter_mut().zip(&col) {
+                    accs[j] = _mm256_fmadd_ps(c, b, accs[j]);
+                }
+            }
+            brow = brow.add(job.ldb);
+        }
+        let zero = _mm256_setzero_ps();
+        for (g, accs) in acc.iter().enumerate() {
+            for (j, &a) in accs.iter().enumerate() {
+                // max(x, 0) returns 0 for NaN and for -0, as the other paths.
+                let out = if job.relu { _mm256_max_ps(a, zero) } else { a };
+                let mut lanes = [0.0f32; 8];
+                _mm256_storeu_ps(lanes.as_mut_ptr(), out);
+                for (t, &l) in lanes.iter().enumerate() {
+                    *job.c.add((i0 + 8 * g + t) * job.ldc + j) = l;
+                }
+            }
+        }
+    }
+
+    /// `out[c * ldo + r] = src[r * ls + c]` for r, c < 8: one 8 x 8 tile
+    /// transposed in registers (8 loads, 24 shuffles, 8 stores).
+    ///
+    /// # Safety
+    /// AVX2 must be available; `src` must hold 8 rows of 8 values at stride
+    /// `ls`, `out` 8 rows of 8 at stride `ldo`.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn transpose8(src: *const f32, ls: usize, out: *mut f32, ldo: usize) {
+        let row = |i: usize| _mm256_loadu_ps(src.add(i * ls));
+        for (i, v) in transpose_registers([row(0), row(1), row(2), row(3), row(4), row(5), row(6), row(7)])
+            .into_iter()
+            .enumerate()
+        {
+            _mm256_storeu_ps(out.add(i * ldo), v);
+        }
+    }
+
+    /// The 8 x 8 transpose of 8 vectors: lane l of output i is lane i of input l.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn transpose_registers(a: [__m256; 8]) -> [__m256; 8] {
+        let (t0, t1) = (_mm256_unpacklo_ps(a[0], a[1]), _mm256_unpackhi_ps(a[0], a[1]));
+        let (t2, t3) = (_mm256_unpacklo_ps(a[2], a[3]), _mm256_unpackhi_ps(a[2], a[3]));
+        let (t4, t5) = (_mm256_unpacklo_ps(a[4], a[5]), _mm256_unpackhi_ps(a[4], a[5]));
+        let (t6, t7) = (_mm256_unpacklo_ps(a[6], a[7]), _mm256_unpackhi_ps(a[6], a[7]));
+        let u0 = _mm256_shuffle_ps::<0x44>(t0, t2);
+        let u1 = _mm256_shuffle_ps::<0xEE>(t0, t2);
+        let u2 = _mm256_shuffle_ps::<0x44>(t1, t3);
+        let u3 = _mm256_shuffle_ps::<0xEE>(t1, t3);
+        let u4 = _mm256_shuffle_ps::<0x44>(t4, t6);
+        let u5 = _mm256_shuffle_ps::<0xEE>(t4, t6);
+        let u6 = _mm256_shuffle_ps::<0x44>(t5, t7);
+        let u7 = _mm256_shuffle_ps::<0xEE>(t5, t7);
+        [
+            _mm256_permute2f128_ps::<0x20>(u0, u4),
+            _mm256_permute2f128_ps::<0x20>(u1, u5),
+            _mm256_permute2f128_ps::<0x20>(u2, u6),
+            _mm256_permute2f128_ps::<0x20>(u3, u7),
+            _mm256_permute2f128_ps::<0x31>(u0, u4),
+            _mm256_permute2f128_ps::<0x31>(u1, u5),
+            _mm256_permute2f128_ps::<0x31>(u2, u6),
+            _mm256_permute2f128_ps::<0x31>(u3, u7),
+        ]
+    }
+
     /// `buf[r * n + c] = src[c * cs + r]` for r < k8, c < n8 (multiples of 8),
     /// one 8 x 8 tile at a time: the tile's 8 source rows (c) are loaded as
     /// vectors over r, transposed in registers and stored as 8 rows of `buf`.
@@ -401,34 +749,7 @@ mod x86 {
         let out = buf.as_mut_ptr();
         for c0 in (0..n8).step_by(8) {
             for r0 in (0..k8).step_by(8) {
-                let row = |i: usize| _mm256_loadu_ps(src.add((c0 + i) * cs + r0));
-                let (a0, a1, a2, a3) = (row(0), row(1), row(2), row(3));
-                let (a4, a5, a6, a7) = (row(4), row(5), row(6), row(7));
-                let (t0, t1) = (_mm256_unpacklo_ps(a0, a1), _mm256_unpackhi_ps(a0, a1));
-                let (t2, t3) = (_mm256_unpacklo_ps(a2, a3), _mm256_unpackhi_ps(a2, a3));
-                let (t4, t5) = (_mm256_unpacklo_ps(a4, a5), _mm256_unpackhi_ps(a4, a5));
-                let (t6, t7) = (_mm256_unpacklo_ps(a6, a7), _mm256_unpackhi_ps(a6, a7));
-                let u0 = _mm256_shuffle_ps::<0x44>(t0, t2);
-                let u1 = _mm256_shuffle_ps::<0xEE>(t0, t2);
-                let u2 = _mm256_shuffle_ps::<0x44>(t1, t3);
-                let u3 = _mm256_shuffle_ps::<0xEE>(t1, t3);
-                let u4 = _mm256_shuffle_ps::<0x44>(t4, t6);
-                let u5 = _mm256_shuffle_ps::<0xEE>(t4, t6);
-                let u6 = _mm256_shuffle_ps::<0x44>(t5, t7);
-                let u7 = _mm256_shuffle_ps::<0xEE>(t5, t7);
-                let rows = [
-                    _mm256_permute2f128_ps::<0x20>(u0, u4),
-                    _mm256_permute2f128_ps::<0x20>(u1, u5),
-                    _mm256_permute2f128_ps::<0x20>(u2, u6),
-                    _mm256_permute2f128_ps::<0x20>(u3, u7),
-                    _mm256_permute2f128_ps::<0x31>(u0, u4),
-                    _mm256_permute2f128_ps::<0x31>(u1, u5),
-                    _mm256_permute2f128_ps::<0x31>(u2, u6),
-                    _mm256_permute2f128_ps::<0x31>(u3, u7),
-                ];
-                for (i, v) in rows.into_iter().enumerate() {
-                    _mm256_storeu_ps(out.add((r0 + i) * n + c0), v);
-                }
+                transpose8(src.add(c0 * cs + r0), cs, out.add(r0 * n + c0), n);
             }
         }
     }
@@ -551,7 +872,7 @@ mod tests {
     /// chain in k order (computed here one element at a time), for
     /// shapes that exercise every block size and mask (widths 1-70 cross the
     /// 8-, 16-, 24- and 64-lane panels), a transposed A and B, each init and
-    /// the ReLU, and narrow products (computed transposed); and the result
+    /// the ReLU, and narrow products (rows in lanes, or computed transposed); and the result
     /// agrees with an f64 product.
     #[test]
     fn every_path_gives_the_same_bits() {
@@ -570,6 +891,16 @@ mod tests {
             (11, 2, 33),
             (64, 160, 2),
             (64, 160, 8),
+            // The narrow kernel: every width 1-8, whole groups of 8 rows and
+            // a rest, k a multiple of 8 or not.
+            (160, 64, 2),
+            (160, 64, 8),
+            (57, 13, 1),
+            (33, 9, 3),
+            (40, 16, 4),
+            (23, 7, 5),
+            (8, 1, 6),
+            (17, 24, 7),
         ] {
             for transpose_a in [false, true] {
                 for transpose_b in [false, true] {
@@ -624,7 +955,7 @@ mod tests {
                 }
             }
         }
-        assert_eq!(cases, 10 * 4 * 4);
+        assert_eq!(cases, 18 * 4 * 4);
     }
 
     /// A sliced B (a row stride wider than its width) and a sliced C are read

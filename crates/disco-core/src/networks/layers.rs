@@ -150,18 +150,18 @@ impl Embedding {
         Self { n, dim, w }
     }
 
-    /// Adds row `idx[r]` of the table to row r of `y`.
+    /// Adds row `idx[r]` of the table to row r of `y` (compiled for the
+    /// widest instruction set: the same additions, 8 or 16 lanes at a time).
     pub fn forward_add(&self, p: &[f32], idx: &[usize], y: &mut Array2<f32>) {
         let dim = self.dim;
         let table = &p[self.w..self.w + self.n * dim];
         match y.as_slice_mut() {
-            Some(out) => {
-                for (out, &i) in out.chunks_exact_mut(dim).zip(idx) {
-                    out.iter_mut()
-                        .zip(&table[i * dim..(i + 1) * dim])
-                        .for_each(|(o, &v)| *o += v);
-                }
-            }
+            Some(out) => dispatch_simd(RowsAdd {
+                to: out,
+                dim,
+                pairs: idx.iter().enumerate().map(|(r, &i)| (r, i)),
+                from: table,
+            }),
             None => {
                 for (mut out, &i) in y.rows_mut().into_iter().zip(idx) {
                     out.iter_mut()
@@ -172,22 +172,45 @@ impl Embedding {
         }
     }
 
-    /// Scatter-adds dL/dy rows into the gradient of the gathered table rows.
+    /// Scatter-adds dL/dy rows into the gradient of the gathered table rows,
+    /// in row order (compiled as [`Embedding::forward_add`]).
     pub fn backward(&self, idx: &[usize], dy: ArrayView2<f32>, g: &mut [f32]) {
         let dim = self.dim;
         let table = &mut g[self.w..self.w + self.n * dim];
         let dy = dy.as_standard_layout();
-        for (d, &i) in dy.as_slice().expect("standard layout").chunks_exact(dim).zip(idx) {
-            table[i * dim..(i + 1) * dim]
-                .iter_mut()
-                .zip(d)
-                .for_each(|(gv, &v)| *gv += v);
-        }
+        dispatch_simd(RowsAdd {
+            to: table,
+            dim,
+            pairs: idx.iter().enumerate().map(|(r, &i)| (i, r)),
+            from: dy.as_slice().expect("standard layout"),
+        });
     }
 
     pub(super) fn init(&self, p: &mut [f32], fan_in: usize, rng: &mut Rng) {
         let w = Array2::random_using((self.n, self.dim), init_distribution(fan_in), rng);
         p[self.w..self.w + self.n * self.dim].copy_from_slice(w.as_slice().expect("a fresh array is contiguous"));
+    }
+}
+
+/// `to[row a] += from[row b]` for each `(a, b)` of `pairs` in order, rows of
+/// `dim` values: an embedding's gather-add and its scatter-add (a [`SimdKernel`]).
+pub(super) struct RowsAdd<'a, I: Iterator<Item = (usize, usize)>> {
+    pub(super) to: &'a mut [f32],
+    pub(super) dim: usize,
+    pub(super) pairs: I,
+    pub(super) from: &'a [f32],
+}
+
+impl<I: Iterator<Item = (usize, usize)>> SimdKernel for RowsAdd<'_, I> {
+    #[inline(always)]
+    fn run(self) {
+        let dim = self.dim;
+        for (a, b) in self.pairs {
+            self.to[a * dim..(a + 1) * dim]
+                .iter_mut()
+                .zip(&self.from[b * dim..(b + 1) * dim])
+                .for_each(|(t, &f)| *t += f);
+        }
     }
 }
 

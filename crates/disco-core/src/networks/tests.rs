@@ -104,6 +104,17 @@ fn simd_and_portable_kernels_agree_bit_for_bit() {
     let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     assert_eq!((bits(&pa), bits(&ma), bits(&va)), (bits(&pb), bits(&mb), bits(&vb)));
     assert_ne!(bits(&pa), bits(&p0), "the kernel moved the parameters");
+    // The clearing kernel: the same parameters and moments, and a zero gradient.
+    let (mut pc, mut mc, mut vc, mut gc) = (p0.clone(), m0.clone(), v0.clone(), g.clone());
+    dispatch_simd(AdamClearingKernel {
+        k: &k,
+        params: &mut pc,
+        g: &mut gc,
+        m: &mut mc,
+        v: &mut vc,
+    });
+    assert_eq!((bits(&pa), bits(&ma), bits(&va)), (bits(&pc), bits(&mc), bits(&vc)));
+    assert!(gc.iter().all(|&x| x.to_bits() == 0), "the gradient is cleared to +0");
     let (mut pa, mut va) = (p0.clone(), v0.clone());
     RmspropKernel {
         lr: 1e-3,

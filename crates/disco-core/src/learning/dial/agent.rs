@@ -19,8 +19,13 @@ pub struct Learner {
     opt: Optimizer,
     weight_decay: f32,
     clip: ClipMode,
-    /// dL/dtheta, accumulated by backward passes since the last step.
+    /// dL/dtheta, accumulated by backward passes since the last step. Write
+    /// into it only after [`Learner::zero_grad`] (which skips the clearing
+    /// when the last step already left it zero).
     pub grad: Vec<f32>,
+    /// `grad` is all zeros: the last step cleared it and nothing has been
+    /// handed it since (so [`Learner::zero_grad`] has nothing to do).
+    cleared: bool,
 }
 
 impl Learner {
@@ -32,27 +37,43 @@ impl Learner {
             weight_decay: cfg.weight_decay,
             clip: cfg.clip,
             grad: net.zero_grad(),
+            cleared: true,
             net,
         })
     }
 
     /// Clears the gradient.
     pub fn zero_grad(&mut self) {
-        self.grad.iter_mut().for_each(|g| *g = 0.0);
+        if !self.cleared {
+            self.grad.iter_mut().for_each(|g| *g = 0.0);
+        }
+        // The caller accumulates into it next.
+        self.cleared = false;
     }
 
     /// Clips the gradient (its norm or each component, by the config's
     /// `clip`; a limit of 0: no clipping), adds the L2 weight decay
     /// `weight_decay * theta` (as PyTorch's optimizers do, after the clip) and
-    /// takes one optimizer step.
+    /// takes one optimizer step, which leaves the gradient cleared.
     pub fn step(&mut self, clip: f32) {
-        update(
-            &mut self.opt,
-            &mut self.net.params,
+        clip_and_decay(
+            &self.net.params,
             &mut self.grad,
             (self.clip, clip),
             self.weight_decay,
         );
+        self.opt.step_and_clear(&mut self.net.params, &mut self.grad);
+        self.cleared = true;
+    }
+}
+
+/// The gradient as the optimizer takes it: clipped, then the weight decay added.
+fn clip_and_decay(params: &[f32], grad: &mut [f32], (mode, limit): (ClipMode, f32), weight_decay: f32) {
+    mode.apply(grad, limit);
+    if weight_decay > 0.0 {
+        grad.iter_mut()
+            .zip(params.iter())
+            .for_each(|(g, &p)| *g += weight_decay * p);
     }
 }
 
@@ -66,12 +87,7 @@ pub fn update(
     (mode, limit): (ClipMode, f32),
     weight_decay: f32,
 ) {
-    mode.apply(grad, limit);
-    if weight_decay > 0.0 {
-        grad.iter_mut()
-            .zip(params.iter())
-            .for_each(|(g, &p)| *g += weight_decay * p);
-    }
+    clip_and_decay(params, grad, (mode, limit), weight_decay);
     opt.step(params, grad);
 }
 
@@ -278,6 +294,49 @@ mod tests {
         l.step(0.0);
         for (a, b) in l.net.params.iter().zip(&before) {
             assert!((a - b * (1.0 - 0.1 * 0.5)).abs() < 1e-7, "{a} vs {b}");
+        }
+    }
+
+    /// A learner's step (which clears the gradient in Adam's pass and lets
+    /// the next zero_grad skip its pass) moves the parameters to the same
+    /// bits as the plain update followed by a zeroing, step after step, with
+    /// the clip on; and leaves the gradient at zeros.
+    #[test]
+    fn the_clearing_step_is_the_plain_update_then_a_zeroing() {
+        let cfg = TrainConfig::default();
+        let spec = NetSpec {
+            input: InputSpec::OneHot(7),
+            msg_in: 3,
+            hidden: vec![5, 4],
+            out: 2,
+            dueling: 0,
+        };
+        let mut fused = Learner::new(spec, &cfg, &mut rng_from_seed(2)).unwrap();
+        let mut plain = fused.clone();
+        let mut rng = rng_from_seed(3);
+        for step in 0..6 {
+            fused.zero_grad();
+            plain.grad.iter_mut().for_each(|g| *g = 0.0);
+            for (f, p) in fused.grad.iter_mut().zip(plain.grad.iter_mut()) {
+                let g: f32 = rand::Rng::random_range(&mut rng, -3.0..3.0);
+                *f += g;
+                *p += g;
+            }
+            // A limit the gradient's norm exceeds: the clip scales it.
+            fused.step(0.5);
+            update(
+                &mut plain.opt,
+                &mut plain.net.params,
+                &mut plain.grad,
+                (plain.clip, 0.5),
+                0.0,
+            );
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&fused.net.params), bits(&plain.net.params), "step {step}");
+            assert!(
+                fused.grad.iter().all(|&g| g == 0.0),
+                "step {step} left the gradient cleared"
+            );
         }
     }
 }
