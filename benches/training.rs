@@ -123,11 +123,14 @@ fn peak_words() -> String {
     }
 }
 
-/// Writes the speed table (every trainer line of this run) to `path`.
+/// Writes the speed table (every trainer line of this run) as the
+/// `trainers` part of the Markdown file at `path` (its other parts, the
+/// ratios to the peers, left as they are).
 fn write_markdown(path: &str, started: &str) {
     let mut md = format!(
-        "# Training speed, one thread\n\nWritten by `cargo bench --profile dev --bench training -- --markdown {path}` on {started} (UTC), on {}. \
+        "## Every trainer, one thread\n\nWritten by `cargo bench --profile dev --bench training -- --markdown {path}` on {started} (UTC), on {}. \
          Each speed is the median of five timed blocks (the fastest beside it): this virtual machine's speed drifts by up to 2x over minutes, and the last column is the core's clock measured around the blocks (a chain of dependent additions, one per cycle). \
+         These absolute rates are for reading one trainer against another in the same run; against another implementation, the ratios above are the figures. \
          GFLOP/s counts the Complex Matrix step's dense products (6.51 MFLOP per iteration); {}.\n\n\
          | experiment | regime | unit | iterations/s | fastest block | GFLOP/s in products | metrics per evaluation | diagnostics per evaluation | clock (GHz) |\n|---|---|---|---|---|---|---|---|---|\n",
         machine(),
@@ -137,8 +140,7 @@ fn write_markdown(path: &str, started: &str) {
         md.push_str(r);
         md.push('\n');
     }
-    std::fs::write(path, md).unwrap_or_else(|e| panic!("writing {path}: {e}"));
-    println!("\nwritten: {path}");
+    write_section(path, "trainers", &md);
 }
 
 /// Timed blocks per unit; the median block's speed is reported.
@@ -746,15 +748,19 @@ fn bench_ratios(peers: &[Peer], pairs: usize, iterations: usize, core: usize) ->
 }
 
 /// Replaces the part of the Markdown file at `path` between
-/// `<!-- NAME -->` and `<!-- end of NAME -->` with `body` (added at the end
-/// when the file has no such part), leaving the rest as it was.
+/// `<!-- NAME -->` and `<!-- end of NAME -->` with `body`, leaving the rest
+/// as it was. A file without that part gets it at the end (a new file starts
+/// with the page's title); the ratios go first, before the trainers' table.
 fn write_section(path: &str, name: &str, body: &str) {
     let (open, close) = (format!("<!-- {name} -->"), format!("<!-- end of {name} -->"));
-    let old = std::fs::read_to_string(path).unwrap_or_default();
+    let old = std::fs::read_to_string(path).unwrap_or_else(|_| "# Training speed\n".to_string());
     let section = format!("{open}\n{body}{close}");
     let new = match (old.find(&open), old.find(&close)) {
         (Some(a), Some(b)) if a < b => format!("{}{section}{}", &old[..a], &old[b + close.len()..]),
-        _ => format!("{old}\n{section}\n"),
+        _ => match old.find("<!-- trainers -->") {
+            Some(at) if name == "ratios" => format!("{}{section}\n\n{}", &old[..at], &old[at..]),
+            _ => format!("{}\n\n{section}\n", old.trim_end()),
+        },
     };
     std::fs::write(path, new).unwrap_or_else(|e| panic!("writing {path}: {e}"));
     println!("\nwritten: {path} ({name})");
@@ -803,6 +809,8 @@ fn ratios(args: &[String]) {
         .output()
         .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
         .unwrap_or_else(|_| "an unknown date".into());
+    // Before pinning, which narrows what the process sees to one core.
+    let machine = machine();
     let rows = bench_ratios(&peers, pairs, iterations, core).unwrap_or_else(|e| {
         eprintln!("{e}");
         std::process::exit(1)
@@ -817,7 +825,7 @@ fn ratios(args: &[String]) {
              The ratio is the figure; the rates beside it only say where it came from, and the clock column is the range measured around the runs (a chain of dependent additions, one per cycle).\n\n\
              | peer | unit | ratio (median) | ratio range | disco it/s (median, range) | peer it/s (median, range) | clock (GHz) |\n|---|---|---|---|---|---|---|\n",
             values_of(args, "--peer").iter().map(|p| format!("--peer {p}")).collect::<Vec<_>>().join(" "),
-            machine(),
+            machine,
         );
         for r in &rows {
             body.push_str(r);

@@ -82,6 +82,10 @@ struct Job<'a> {
     k: usize,
     init: Init<'a>,
     relu: bool,
+    /// Where set, C is kept only where this matrix (C's shape; pointer and
+    /// row stride) is positive, +0 elsewhere: a ReLU's backward fused into
+    /// the product of its gradient.
+    keep_where: Option<(*const f32, usize)>,
 }
 
 impl<'a> Job<'a> {
@@ -116,6 +120,7 @@ impl<'a> Job<'a> {
             k,
             init,
             relu,
+            keep_where: None,
         }
     }
 
@@ -148,6 +153,34 @@ pub fn matmul(a: ArrayView2<f32>, b: ArrayView2<f32>, c: &mut ArrayViewMut2<f32>
     matmul_with(Isa::detect(), a, b, c, init, relu);
 }
 
+/// `c = a b` where `keep` (of c's shape, row-major) is positive, +0
+/// elsewhere: an input gradient through the ReLU whose output is `keep`,
+/// in the product's own pass (the same bits as the product followed by
+/// that ReLU's backward).
+pub fn matmul_keep_where(a: ArrayView2<f32>, b: ArrayView2<f32>, c: &mut ArrayViewMut2<f32>, keep: ArrayView2<f32>) {
+    matmul_keep_where_with(Isa::detect(), a, b, c, keep);
+}
+
+/// [`matmul_keep_where`] on a given instruction set (which must be one of [`Isa::available`]).
+pub fn matmul_keep_where_with(
+    isa: Isa,
+    a: ArrayView2<f32>,
+    b: ArrayView2<f32>,
+    c: &mut ArrayViewMut2<f32>,
+    keep: ArrayView2<f32>,
+) {
+    assert_eq!(keep.dim(), c.dim(), "the mask has the output's shape");
+    if tally::is_on() {
+        let t0 = std::time::Instant::now();
+        product(isa, a, b, c, Init::Zero, false, Some(keep));
+        let mut p = Product::of(&a, &b, Init::Zero, false);
+        p.masked = true;
+        tally::add(p, t0.elapsed());
+    } else {
+        product(isa, a, b, c, Init::Zero, false, Some(keep));
+    }
+}
+
 /// [`matmul`] on a given instruction set (which must be one of [`Isa::available`]).
 pub fn matmul_with(
     isa: Isa,
@@ -159,10 +192,10 @@ pub fn matmul_with(
 ) {
     if tally::is_on() {
         let t0 = std::time::Instant::now();
-        product(isa, a, b, c, init, relu);
+        product(isa, a, b, c, init, relu, None);
         tally::add(Product::of(&a, &b, init, relu), t0.elapsed());
     } else {
-        product(isa, a, b, c, init, relu);
+        product(isa, a, b, c, init, relu, None);
     }
 }
 
@@ -185,6 +218,8 @@ pub struct Product {
     pub biased: bool,
     /// A ReLU follows.
     pub relu: bool,
+    /// A ReLU's backward follows ([`matmul_keep_where`]).
+    pub masked: bool,
 }
 
 impl Product {
@@ -200,6 +235,7 @@ impl Product {
             accumulates: matches!(init, Init::Keep),
             biased: matches!(init, Init::Bias(_)),
             relu,
+            masked: false,
         }
     }
 
@@ -219,7 +255,8 @@ impl Product {
         } else {
             Init::Zero
         };
-        product(isa, a, b, &mut ops.c.view_mut(), init, self.relu);
+        let keep = self.masked.then(|| ops.keep.view());
+        product(isa, a, b, &mut ops.c.view_mut(), init, self.relu, keep);
     }
 
     /// Operands of this shape and layout, filled with small values.
@@ -240,6 +277,7 @@ impl Product {
                 fill(k, n, 0.03)
             },
             c: fill(m, n, 0.01),
+            keep: fill(m, n, 0.1),
             bias: vec![0.1; n],
         }
     }
@@ -251,6 +289,7 @@ pub struct Operands {
     a: ndarray::Array2<f32>,
     b: ndarray::Array2<f32>,
     c: ndarray::Array2<f32>,
+    keep: ndarray::Array2<f32>,
     bias: Vec<f32>,
 }
 
@@ -297,7 +336,15 @@ pub mod tally {
     }
 }
 
-fn product(isa: Isa, a: ArrayView2<f32>, b: ArrayView2<f32>, c: &mut ArrayViewMut2<f32>, init: Init, relu: bool) {
+fn product(
+    isa: Isa,
+    a: ArrayView2<f32>,
+    b: ArrayView2<f32>,
+    c: &mut ArrayViewMut2<f32>,
+    init: Init,
+    relu: bool,
+    keep: Option<ArrayView2<f32>>,
+) {
     let (k, n) = b.dim();
     if n > 1 && b.strides()[1] != 1 {
         // A transposed (or otherwise strided) B: one copy into row-major order.
@@ -305,10 +352,10 @@ fn product(isa: Isa, a: ArrayView2<f32>, b: ArrayView2<f32>, c: &mut ArrayViewMu
             let mut buf = buf.borrow_mut();
             transpose_into(b, &mut buf);
             let bt = ArrayView2::from_shape((k, n), &buf[..]).expect("k x n elements");
-            run(isa, a, bt, c, init, relu);
+            run(isa, a, bt, c, init, relu, keep);
         });
     } else {
-        run(isa, a, b, c, init, relu);
+        run(isa, a, b, c, init, relu, keep);
     }
 }
 
@@ -367,10 +414,33 @@ thread_local! {
 /// same products in the same order, so the bits do not change.
 const NARROW: usize = 16;
 
-fn run(isa: Isa, a: ArrayView2<f32>, b: ArrayView2<f32>, c: &mut ArrayViewMut2<f32>, init: Init, relu: bool) {
+fn run(
+    isa: Isa,
+    a: ArrayView2<f32>,
+    b: ArrayView2<f32>,
+    c: &mut ArrayViewMut2<f32>,
+    init: Init,
+    relu: bool,
+    keep: Option<ArrayView2<f32>>,
+) {
     let (m, n) = c.dim();
     if m == 0 || n == 0 {
         return;
+    }
+    // The row-wise kernels apply the mask as they store C; a narrow product
+    // (computed another way) gets it after, the same bits.
+    let keep_row_major = keep.filter(|k| k.strides()[0] >= 0 && (k.ncols() <= 1 || k.strides()[1] == 1));
+    let row_wise = !(n < NARROW && m > n && a.strides()[0] == 1 && m > 1);
+    #[cfg(target_arch = "x86_64")]
+    let row_wise = row_wise && !(m >= 8 && isa != Isa::Portable && x86::narrow_suits(n, a.strides()));
+    if let Some(k) = keep {
+        if !(row_wise && keep_row_major.is_some()) {
+            run(isa, a, b, c, init, relu, None);
+            ndarray::Zip::from(c.view_mut()).and(k).for_each(|cv, &kv| {
+                *cv = if kv > 0.0 { *cv } else { 0.0 };
+            });
+            return;
+        }
     }
     #[cfg(target_arch = "x86_64")]
     if m >= 8 && isa != Isa::Portable && x86::narrow_suits(n, a.strides()) {
@@ -406,7 +476,7 @@ fn run(isa: Isa, a: ArrayView2<f32>, b: ArrayView2<f32>, c: &mut ArrayViewMut2<f
             } else {
                 Init::Keep
             };
-            run(isa, b.t(), a.t(), &mut t, init_t, relu);
+            run(isa, b.t(), a.t(), &mut t, init_t, relu, None);
             c.assign(&t.t());
         });
         return;
@@ -414,7 +484,8 @@ fn run(isa: Isa, a: ArrayView2<f32>, b: ArrayView2<f32>, c: &mut ArrayViewMut2<f
     // SAFETY (for the reborrows): the job's pointers come from views that
     // outlive this call and are only used inside it.
     let mut cv = c.view_mut();
-    let job = Job::new(&a, &b, &mut cv, init, relu);
+    let mut job = Job::new(&a, &b, &mut cv, init, relu);
+    job.keep_where = keep_row_major.map(|k| (k.as_ptr(), k.strides()[0] as usize));
     match isa {
         #[cfg(target_arch = "x86_64")]
         Isa::Avx512 => {
@@ -450,6 +521,14 @@ fn portable(job: &Job) {
             }
             if job.relu {
                 acc = if acc > 0.0 { acc } else { 0.0 };
+            }
+            if let Some((keep, ld)) = job.keep_where {
+                // SAFETY: the mask has C's shape (checked by matmul_keep_where).
+                acc = if unsafe { *keep.add(i * ld + j) } > 0.0 {
+                    acc
+                } else {
+                    0.0
+                };
             }
             // SAFETY: inside C's view.
             unsafe { *job.c.add(i * job.ldc + j) = acc };
@@ -544,6 +623,13 @@ mod x86 {
             for (v, &a) in row.iter().enumerate() {
                 // max(x, 0) returns 0 for NaN and for -0, as the portable path's `x > 0 ? x : 0`.
                 let out = if job.relu { _mm512_max_ps(a, zero) } else { a };
+                let out = match job.keep_where {
+                    Some((keep, ld)) => {
+                        let k = _mm512_maskz_loadu_ps(mask(v), keep.add((i0 + r) * ld + j0 + 16 * v));
+                        _mm512_maskz_mov_ps(_mm512_cmp_ps_mask::<_CMP_GT_OQ>(k, zero), out)
+                    }
+                    None => out,
+                };
                 _mm512_mask_storeu_ps(job.c.add((i0 + r) * job.ldc + j0 + 16 * v), mask(v), out);
             }
         }
@@ -846,6 +932,13 @@ mod x86 {
         for (r, row) in acc.iter().enumerate() {
             for (v, &a) in row.iter().enumerate() {
                 let out = if job.relu { _mm256_max_ps(a, zero) } else { a };
+                let out = match job.keep_where {
+                    Some((keep, ld)) => {
+                        let k = load(keep.add((i0 + r) * ld + j0 + 8 * v), v);
+                        _mm256_and_ps(out, _mm256_cmp_ps::<_CMP_GT_OQ>(k, zero))
+                    }
+                    None => out,
+                };
                 let p = job.c.add((i0 + r) * job.ldc + j0 + 8 * v);
                 if MASKED && v + 1 == NV {
                     _mm256_maskstore_ps(p, tail, out);
@@ -956,6 +1049,51 @@ mod tests {
             }
         }
         assert_eq!(cases, 18 * 4 * 4);
+    }
+
+    /// A product through a ReLU's backward gives, on every instruction set
+    /// (against the detected one's plain product: every path's bits agree) and path (row-wise, narrow, transposed narrow; a transposed B), the
+    /// bits of the plain product followed by `x > 0 ? d : +0`, with a mask
+    /// that has zeros, negatives and NaN in it.
+    #[test]
+    fn a_product_through_a_relu_is_the_product_then_its_mask() {
+        let mut rng = rng_from_seed(7);
+        for &(m, k, n, transpose_a, transpose_b) in &[
+            (160, 64, 64, false, true),
+            (160, 2, 64, false, true),
+            (13, 5, 21, false, false),
+            (160, 64, 2, false, false),
+            (64, 160, 8, true, false),
+            (7, 9, 3, true, true),
+        ] {
+            let a_store = if transpose_a {
+                random(k, m, &mut rng)
+            } else {
+                random(m, k, &mut rng)
+            };
+            let b_store = if transpose_b {
+                random(n, k, &mut rng)
+            } else {
+                random(k, n, &mut rng)
+            };
+            let a = if transpose_a { a_store.t() } else { a_store.view() };
+            let b = if transpose_b { b_store.t() } else { b_store.view() };
+            let mut keep = random(m, n, &mut rng);
+            keep[[0, 0]] = 0.0;
+            keep[[m - 1, n - 1]] = f32::NAN;
+            let mut want = Array2::zeros((m, n));
+            matmul(a, b, &mut want.view_mut(), Init::Zero, false);
+            ndarray::Zip::from(&mut want)
+                .and(&keep)
+                .for_each(|w, &x| *w = if x > 0.0 { *w } else { 0.0 });
+            for isa in Isa::available() {
+                let mut got = random(m, n, &mut rng);
+                matmul_keep_where_with(isa, a, b, &mut got.view_mut(), keep.view());
+                let bits = |v: &Array2<f32>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&got), bits(&want), "{m}x{k}x{n} on {isa:?}");
+                assert!(got.iter().zip(keep.iter()).all(|(g, &x)| x > 0.0 || g.to_bits() == 0));
+            }
+        }
     }
 
     /// A sliced B (a row stride wider than its width) and a sliced C are read

@@ -95,6 +95,31 @@ impl Linear {
         g: &mut [f32],
         dx: Option<ArrayViewMut2<f32>>,
     ) {
+        self.backward_keeping(p, x, dy, g, dx.map(|d| (d, None)));
+    }
+
+    /// [`Linear::backward_into`] for a layer whose input `x` is a ReLU's
+    /// output: `dx` is the gradient at the ReLU's input (dL/dx where x > 0,
+    /// +0 elsewhere), the ReLU's backward done in the product's own pass.
+    pub fn backward_through_relu(
+        &self,
+        p: &[f32],
+        x: ArrayView2<f32>,
+        dy: ArrayView2<f32>,
+        g: &mut [f32],
+        dx: ArrayViewMut2<f32>,
+    ) {
+        self.backward_keeping(p, x, dy, g, Some((dx, Some(x))));
+    }
+
+    fn backward_keeping(
+        &self,
+        p: &[f32],
+        x: ArrayView2<f32>,
+        dy: ArrayView2<f32>,
+        g: &mut [f32],
+        dx: Option<(ArrayViewMut2<f32>, Option<ArrayView2<f32>>)>,
+    ) {
         {
             let mut gw =
                 ArrayViewMut2::from_shape((self.n_in, self.n_out), &mut g[self.w..self.w + self.n_in * self.n_out])
@@ -104,8 +129,10 @@ impl Linear {
         if let Some(b) = self.b {
             add_column_sums(&mut g[b..b + self.n_out], dy);
         }
-        if let Some(mut dx) = dx {
-            matmul(dy, self.w(p).t(), &mut dx, Init::Zero, false);
+        match dx {
+            Some((mut dx, None)) => matmul(dy, self.w(p).t(), &mut dx, Init::Zero, false),
+            Some((mut dx, Some(keep))) => gemm::matmul_keep_where(dy, self.w(p).t(), &mut dx, keep),
+            None => {}
         }
     }
 

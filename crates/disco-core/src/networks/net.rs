@@ -543,8 +543,7 @@ impl Net {
             let dy = above.first().map_or(top, |d| d.view());
             let x = &cache.acts[i];
             let dx = fit(&mut below[i], rows, l.n_in);
-            l.backward_into(p, x.view(), dy, g, Some(dx.view_mut()));
-            relu_backward(dx, x);
+            l.backward_through_relu(p, x.view(), dy, g, dx.view_mut());
         }
     }
 

@@ -56,12 +56,7 @@ impl Learner {
     /// `weight_decay * theta` (as PyTorch's optimizers do, after the clip) and
     /// takes one optimizer step, which leaves the gradient cleared.
     pub fn step(&mut self, clip: f32) {
-        clip_and_decay(
-            &self.net.params,
-            &mut self.grad,
-            (self.clip, clip),
-            self.weight_decay,
-        );
+        clip_and_decay(&self.net.params, &mut self.grad, (self.clip, clip), self.weight_decay);
         self.opt.step_and_clear(&mut self.net.params, &mut self.grad);
         self.cleared = true;
     }
