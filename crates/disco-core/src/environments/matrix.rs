@@ -104,6 +104,16 @@ impl MatrixGame {
         self.n_numbers
     }
 
+    /// This episode's numbers, one per agent.
+    pub fn numbers(&self) -> &[usize] {
+        &self.numbers
+    }
+
+    /// Whether the episode is over (or not started): `step` needs a `reset` first.
+    pub fn is_done(&self) -> bool {
+        self.done
+    }
+
     /// Draws one episode's numbers into `out` (length N) from `rng`.
     pub fn sample_into(n_agents: usize, n_numbers: usize, rng: &mut Rng, out: &mut [usize]) {
         debug_assert_eq!(out.len(), n_agents);

@@ -172,6 +172,11 @@ impl SwitchRiddle {
             .collect()
     }
 
+    /// Prisoner `i`'s own action of yesterday (`None` on day 1).
+    pub fn previous(&self, i: usize) -> Option<SwitchAction> {
+        self.previous[i]
+    }
+
     /// The agent in the room today.
     pub fn room(&self) -> usize {
         self.schedule[self.today.min(self.days() - 1)]
