@@ -13,10 +13,11 @@ episodes). What comes from disco:
   closed-form derivative for the backward, so the receivers' Q-learning loss
   reaches the senders' C-Net through the unit, as in DIAL.
 
-Everything else (the C-Net and A-Net, epsilon-greedy, the loss, Adam) is plain
-PyTorch. At the end it evaluates greedily (the unit in evaluation mode: hard
-bits) on 1,000 fresh episodes and prints the mean return (at most N = 5; no
-communication scores about 2.5). Run:
+Everything else (the C-Net and A-Net, initialised as disco initialises them,
+epsilon-greedy, the loss, Adam) is plain PyTorch. At the end it evaluates
+greedily (the unit in evaluation mode: hard bits) on 1,000 fresh episodes
+and prints the mean return (at most N = 5; no communication scores about
+2.5). Run:
 
     python python/examples/dial_matrix_torch.py --unit ste --iterations 20000
 
@@ -57,15 +58,35 @@ def parse():
     return p.parse_args()
 
 
+def first_layer(m, heard, hidden):
+    """disco's first layer: one linear map of the concatenated [one-hot number,
+    heard messages] with a bias, every weight uniform in +-1/sqrt(m + heard)
+    (PyTorch's rule for a linear layer of that fan-in; ``nn.Embedding``'s own
+    N(0, 1) would start the logits some 16 times larger than disco's). The
+    one-hot part is an embedding lookup, as in disco."""
+    bound = 1.0 / (m + heard) ** 0.5
+    own = nn.Embedding(m, hidden)
+    nn.init.uniform_(own.weight, -bound, bound)
+    rest = nn.Linear(heard, hidden, bias=True) if heard else None
+    bias = None
+    if rest is not None:
+        nn.init.uniform_(rest.weight, -bound, bound)
+        nn.init.uniform_(rest.bias, -bound, bound)
+    else:
+        bias = nn.Parameter(torch.empty(hidden).uniform_(-bound, bound))
+    return own, rest, bias
+
+
 class CNet(nn.Module):
-    """Number (one-hot) -> hidden -> one logit per bit."""
+    """Number (one-hot) -> hidden (ReLU) -> one logit per bit."""
 
     def __init__(self, m, hidden, bits):
         super().__init__()
-        self.net = nn.Sequential(nn.Embedding(m, hidden), nn.ReLU(), nn.Linear(hidden, bits))
+        self.own, _, self.bias = first_layer(m, 0, hidden)
+        self.out = nn.Linear(hidden, bits)
 
     def forward(self, numbers):
-        return self.net(numbers)
+        return self.out(torch.relu(self.own(numbers) + self.bias))
 
 
 class ANet(nn.Module):
@@ -73,8 +94,7 @@ class ANet(nn.Module):
 
     def __init__(self, m, heard, hidden):
         super().__init__()
-        self.own = nn.Embedding(m, hidden)
-        self.heard = nn.Linear(heard, hidden, bias=False)
+        self.own, self.heard, _ = first_layer(m, heard, hidden)
         self.body = nn.Sequential(nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, 2))
 
     def forward(self, numbers, heard):
