@@ -189,10 +189,25 @@ fn held(c: &MapColumn) -> usize {
     c.judged.iter().filter(|x| x.verdict == Verdict::Holds).count()
 }
 
-/// The map's summary: how many claims hold per column, the most, and what is not complete yet.
-fn summary(columns: &[MapColumn], missing: &[String], claims: usize) -> String {
+/// The claims of `paper` (by id) that `keep` selects, as "1, 4" or "none".
+fn ids(paper: &[Judgement], keep: impl Fn(usize) -> bool) -> String {
+    let picked: Vec<&str> = (0..paper.len()).filter(|&i| keep(i)).map(|i| paper[i].id).collect();
+    if picked.is_empty() {
+        "none".to_string()
+    } else {
+        picked.join(", ")
+    }
+}
+
+/// The map's summary: how many claims hold per column, the most, which
+/// claims no column makes hold although the paper's own numbers do (what the
+/// map leaves unexplained), and what is not complete yet.
+fn summary(columns: &[MapColumn], missing: &[String], paper: &[Judgement]) -> String {
+    let claims = paper.len();
     let mut md = String::new();
-    md.push_str("\nClaims that hold (at >= 95% of the resamples), of 9: ");
+    md.push_str(&format!(
+        "\nClaims that hold (at >= 95% of the resamples), of {claims}: "
+    ));
     md.push_str(
         &columns
             .iter()
@@ -219,6 +234,22 @@ fn summary(columns: &[MapColumn], missing: &[String], claims: usize) -> String {
             "no column makes every claim hold"
         }
     ));
+    let holds_in = |i: usize| -> Vec<bool> { columns.iter().map(|c| c.judged[i].verdict == Verdict::Holds).collect() };
+    let paper_holds = |i: usize| paper[i].verdict == Verdict::Holds;
+    if !columns.is_empty() {
+        // The same paragraph (README.md quotes it as one block).
+        md.pop();
+        md.push_str(&format!(
+            " Held in every column: {}. Held in some column but not all: {}. Held on the paper's own numbers but in no column (unexplained by these settings): {}. Held neither on the paper's numbers nor in any column: {}.\n",
+            ids(paper, |i| holds_in(i).iter().all(|&h| h)),
+            ids(paper, |i| {
+                let h = holds_in(i);
+                h.iter().any(|&x| x) && !h.iter().all(|&x| x)
+            }),
+            ids(paper, |i| paper_holds(i) && !holds_in(i).iter().any(|&h| h)),
+            ids(paper, |i| !paper_holds(i) && !holds_in(i).iter().any(|&h| h)),
+        ));
+    }
     let partial: Vec<String> = columns
         .iter()
         .filter(|c| c.runs < 4 * 7 * c.seeds)
@@ -272,7 +303,7 @@ fn map(args: &Args, settings: &[Setting]) -> anyhow::Result<String> {
         }
         md.push_str(&format!(" {} |\n", verdict_text(p.verdict, p.share)));
     }
-    md.push_str(&summary(&columns, &missing, paper.len()));
+    md.push_str(&summary(&columns, &missing, &paper));
     md.push_str("\nThe settings:\n\n");
     for s in settings {
         md.push_str(&format!(

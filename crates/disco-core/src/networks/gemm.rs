@@ -961,6 +961,35 @@ mod tests {
         Array2::from_shape_fn((rows, cols), |_| rng.random_range(-2.0f32..2.0))
     }
 
+    /// Random operands of an m x k by k x n product, each stored transposed
+    /// where asked (read through `.t()` then, as the networks pass them).
+    fn operands(
+        (m, k, n): (usize, usize, usize),
+        (transpose_a, transpose_b): (bool, bool),
+        rng: &mut crate::rng::Rng,
+    ) -> (Array2<f32>, Array2<f32>) {
+        let a = if transpose_a {
+            random(k, m, rng)
+        } else {
+            random(m, k, rng)
+        };
+        let b = if transpose_b {
+            random(n, k, rng)
+        } else {
+            random(k, n, rng)
+        };
+        (a, b)
+    }
+
+    /// The view of an operand of [`operands`]: its transpose where it is stored transposed.
+    fn read(store: &Array2<f32>, transposed: bool) -> ArrayView2<'_, f32> {
+        if transposed {
+            store.t()
+        } else {
+            store.view()
+        }
+    }
+
     /// Every instruction set this CPU has gives the bits of each element's FMA
     /// chain in k order (computed here one element at a time), for
     /// shapes that exercise every block size and mask (widths 1-70 cross the
@@ -998,18 +1027,8 @@ mod tests {
             for transpose_a in [false, true] {
                 for transpose_b in [false, true] {
                     for (init_kind, relu) in [(0, false), (1, true), (2, false), (2, true)] {
-                        let a_store = if transpose_a {
-                            random(k, m, &mut rng)
-                        } else {
-                            random(m, k, &mut rng)
-                        };
-                        let b_store = if transpose_b {
-                            random(n, k, &mut rng)
-                        } else {
-                            random(k, n, &mut rng)
-                        };
-                        let a = if transpose_a { a_store.t() } else { a_store.view() };
-                        let b = if transpose_b { b_store.t() } else { b_store.view() };
+                        let (a_store, b_store) = operands((m, k, n), (transpose_a, transpose_b), &mut rng);
+                        let (a, b) = (read(&a_store, transpose_a), read(&b_store, transpose_b));
                         let c0 = random(m, n, &mut rng);
                         let bias: Vec<f32> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
                         let init = match init_kind {
@@ -1066,18 +1085,8 @@ mod tests {
             (64, 160, 8, true, false),
             (7, 9, 3, true, true),
         ] {
-            let a_store = if transpose_a {
-                random(k, m, &mut rng)
-            } else {
-                random(m, k, &mut rng)
-            };
-            let b_store = if transpose_b {
-                random(n, k, &mut rng)
-            } else {
-                random(k, n, &mut rng)
-            };
-            let a = if transpose_a { a_store.t() } else { a_store.view() };
-            let b = if transpose_b { b_store.t() } else { b_store.view() };
+            let (a_store, b_store) = operands((m, k, n), (transpose_a, transpose_b), &mut rng);
+            let (a, b) = (read(&a_store, transpose_a), read(&b_store, transpose_b));
             let mut keep = random(m, n, &mut rng);
             keep[[0, 0]] = 0.0;
             keep[[m - 1, n - 1]] = f32::NAN;
