@@ -78,25 +78,67 @@ pub fn index_bits(index: usize, bits: usize, out: &mut [f32]) {
 /// the smallest positive float for a greedy bit of 1.
 pub fn bit_gaps(q: ArrayView2<f32>, bits: usize) -> Array2<f32> {
     let mut out = Array2::zeros((q.nrows(), bits));
-    for (r, (row, mut o)) in q.rows().into_iter().zip(out.rows_mut()).enumerate() {
-        let best = super::agent::greedy(q, r);
-        for (b, o) in o.iter_mut().enumerate() {
-            let shift = bits - 1 - b;
-            let (mut set, mut clear) = (f32::NEG_INFINITY, f32::NEG_INFINITY);
-            for (m, &v) in row.iter().enumerate() {
-                if m >> shift & 1 == 1 {
-                    set = set.max(v);
-                } else {
-                    clear = clear.max(v);
-                }
+    // Rows in blocks of GAP_LANES, side by side: each lane's maxima are the
+    // same `f32::max` calls in the same order (messages ascending) as one row
+    // alone, but the lanes' chains are independent, so they do not wait on
+    // each other's latency (one row's two chains made this a quarter of a
+    // RIAL Complex Matrix step). Tested against the row-by-row loop,
+    // signed zeros and NaNs included: `bit_gaps_are_the_row_loops_bits`.
+    let mut block = vec![[0.0f32; GAP_LANES]; q.ncols()];
+    let mut best = vec![[f32::NEG_INFINITY; GAP_LANES]; 2 * bits];
+    for r0 in (0..q.nrows()).step_by(GAP_LANES) {
+        let lanes = (q.nrows() - r0).min(GAP_LANES);
+        for (m, col) in block.iter_mut().enumerate() {
+            for (l, v) in col.iter_mut().enumerate() {
+                *v = if l < lanes { q[[r0 + l, m]] } else { 0.0 };
             }
-            *o = set - clear;
-            if *o == 0.0 && best >> shift & 1 == 1 {
-                *o = f32::MIN_POSITIVE;
+        }
+        best.iter_mut().for_each(|b| *b = [f32::NEG_INFINITY; GAP_LANES]);
+        crate::networks::dispatch_simd(GapMaxima {
+            block: &block,
+            best: &mut best,
+            bits,
+        });
+        for l in 0..lanes {
+            let greedy = super::agent::greedy(q, r0 + l);
+            for b in 0..bits {
+                let shift = bits - 1 - b;
+                // best[2b] holds the messages with bit b clear, best[2b + 1] those with it set.
+                let mut o = best[2 * b + 1][l] - best[2 * b][l];
+                if o == 0.0 && greedy >> shift & 1 == 1 {
+                    o = f32::MIN_POSITIVE;
+                }
+                out[[r0 + l, b]] = o;
             }
         }
     }
     out
+}
+
+/// Rows per block of [`bit_gaps`].
+const GAP_LANES: usize = 8;
+
+/// [`bit_gaps`]'s maxima over one block of rows (a [`crate::networks::SimdKernel`]):
+/// `best[2b + s][l]` is the largest Q-value of lane `l` among the messages
+/// whose bit `b` is `s`, taken message by message in ascending order.
+struct GapMaxima<'a> {
+    block: &'a [[f32; GAP_LANES]],
+    best: &'a mut [[f32; GAP_LANES]],
+    bits: usize,
+}
+
+impl crate::networks::SimdKernel for GapMaxima<'_> {
+    #[inline(always)]
+    fn run(self) {
+        for (m, col) in self.block.iter().enumerate() {
+            for b in 0..self.bits {
+                let acc = &mut self.best[2 * b + (m >> (self.bits - 1 - b) & 1)];
+                for (a, &v) in acc.iter_mut().zip(col) {
+                    *a = a.max(v);
+                }
+            }
+        }
+    }
 }
 
 /// What a sender's output means to the unit: the logits themselves, or for
@@ -197,6 +239,52 @@ mod tests {
             let q = Array2::from_shape_vec((1, 4), q).unwrap();
             let bits_of: Vec<f32> = bit_gaps(q.view(), 2).iter().map(|&g| heaviside(g)).collect();
             assert_eq!(message_index(&bits_of), want, "{q}");
+        }
+    }
+
+    /// The row-by-row loop `bit_gaps` replaced: one row at a time, each bit's
+    /// two maxima over the messages in ascending order.
+    fn bit_gaps_row_loop(q: ArrayView2<f32>, bits: usize) -> Array2<f32> {
+        let mut out = Array2::zeros((q.nrows(), bits));
+        for (r, (row, mut o)) in q.rows().into_iter().zip(out.rows_mut()).enumerate() {
+            let best = super::super::agent::greedy(q, r);
+            for (b, o) in o.iter_mut().enumerate() {
+                let shift = bits - 1 - b;
+                let (mut set, mut clear) = (f32::NEG_INFINITY, f32::NEG_INFINITY);
+                for (m, &v) in row.iter().enumerate() {
+                    if m >> shift & 1 == 1 {
+                        set = set.max(v);
+                    } else {
+                        clear = clear.max(v);
+                    }
+                }
+                *o = set - clear;
+                if *o == 0.0 && best >> shift & 1 == 1 {
+                    *o = f32::MIN_POSITIVE;
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn bit_gaps_are_the_row_loops_bits() {
+        // Random rows (block sizes that leave a remainder), then rows made of
+        // signed zeros, NaNs, infinities and ties, where which of two equal
+        // maxima a max keeps is visible in the sign of a zero gap.
+        let mut rng = rng_from_seed(11);
+        let special = [0.0f32, -0.0, f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 1.0, -1.0];
+        for bits in 1..=8 {
+            for rows in [1, 7, 8, 9, 161] {
+                let random = Array2::from_shape_fn((rows, 1 << bits), |_| rng.random::<f32>() * 4.0 - 2.0);
+                let odd = Array2::from_shape_fn((rows, 1 << bits), |_| special[rng.random_range(0..special.len())]);
+                for q in [random, odd] {
+                    let (got, want) = (bit_gaps(q.view(), bits), bit_gaps_row_loop(q.view(), bits));
+                    for (g, w) in got.iter().zip(want.iter()) {
+                        assert_eq!(g.to_bits(), w.to_bits(), "bits {bits}, rows {rows}: {g} against {w}");
+                    }
+                }
+            }
         }
     }
 
