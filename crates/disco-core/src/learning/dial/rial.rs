@@ -81,8 +81,8 @@ pub fn bit_gaps(q: ArrayView2<f32>, bits: usize) -> Array2<f32> {
     // Rows in blocks of GAP_LANES, side by side: each lane's maxima are the
     // same `f32::max` calls in the same order (messages ascending) as one row
     // alone, but the lanes' chains are independent, so they do not wait on
-    // each other's latency (one row's two chains made this a quarter of a
-    // RIAL Complex Matrix step). Tested against the row-by-row loop,
+    // each other's latency (one row at a time, a RIAL Complex Matrix run
+    // took 1.65x as long). Tested against the row-by-row loop,
     // signed zeros and NaNs included: `bit_gaps_are_the_row_loops_bits`.
     let mut block = vec![[0.0f32; GAP_LANES]; q.ncols()];
     let mut best = vec![[f32::NEG_INFINITY; GAP_LANES]; 2 * bits];
