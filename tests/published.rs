@@ -162,3 +162,77 @@ fn a_broken_set_is_an_error_naming_its_file() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("missing.points.csv.gz"), "{stderr}");
 }
+
+/// The rows of a set's points file (`<prefix>.points.csv.gz`) of one
+/// experiment below `seeds`, without the `setting` column (the first).
+fn points_rows(prefix: &Path, experiment: &str, seeds: usize) -> Vec<String> {
+    use std::io::Read as _;
+    let file = fs::File::open(disco::reports::published::points_path(prefix)).expect("the set's points file");
+    let mut text = String::new();
+    flate2::read::GzDecoder::new(file)
+        .read_to_string(&mut text)
+        .expect("gzip text");
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().expect("a header").split(',').collect();
+    let col = |name: &str| header.iter().position(|&h| h == name).expect("the column");
+    let (e, seed) = (col("experiment"), col("seed"));
+    lines
+        .filter(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            f[e] == experiment && f[seed].parse::<usize>().expect("a seed index") < seeds
+        })
+        .map(|l| l.split_once(',').expect("a setting column").1.to_string())
+        .collect()
+}
+
+/// The published sets are what today's code trains: every method on the
+/// speaker-listener (the cheapest experiment at the paper's budget), seeds
+/// 0-2, retrained here and published again, gives the committed sets'
+/// points line for line. A change of the code's numerics that leaves the
+/// published runs behind (as the tie rule of RIAL's greedy message did, seen
+/// first at seed 2 from iteration 7,450) fails here.
+#[test]
+fn the_published_sets_are_what_todays_code_trains() {
+    let dir = common::tmp("disco-published-retrain");
+    let out = dir.join("run");
+    let mut args = s(&[
+        "--experiments=speaker_listener",
+        "--units=dru,ste,gs,st-dru,st-gs,no-comm,continuous,reinforce,rial",
+        "--seeds=3",
+        "--no-recording",
+        "--no-responses",
+        "--threads=2",
+    ]);
+    args.push(format!("--out-dir={}", out.display()));
+    run(REPRODUCE, &args);
+    let prefix = dir.join("retrained");
+    run(
+        TABLE4,
+        &[
+            format!("--data-dir={}", out.join("data").display()),
+            format!("--publish={}", prefix.display()),
+            "--setting=defaults".to_string(),
+            format!("--output={}", dir.join("t").join("table4.md").display()),
+        ],
+    );
+    let mut retrained = points_rows(&prefix, "speaker_listener", 3);
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("analysis").join("runs");
+    let mut published = points_rows(&root.join("defaults"), "speaker_listener", 3);
+    published.extend(points_rows(&root.join("beyond"), "speaker_listener", 3));
+    assert_eq!(
+        retrained.len(),
+        published.len(),
+        "the same points (9 methods x 3 seeds)"
+    );
+    retrained.sort();
+    published.sort();
+    let differ: Vec<_> = retrained.iter().zip(&published).filter(|(a, b)| a != b).collect();
+    assert!(
+        differ.is_empty(),
+        "{} of {} points differ from the published sets, e.g. retrained {}\npublished {}",
+        differ.len(),
+        retrained.len(),
+        differ[0].0,
+        differ[0].1
+    );
+}
