@@ -185,10 +185,11 @@ fn points_rows(prefix: &Path, experiment: &str, seeds: usize) -> Vec<String> {
         .collect()
 }
 
-/// The published sets are what today's code trains: every method on the
-/// speaker-listener (the cheapest experiment at the paper's budget), seeds
-/// 0-2, retrained here and published again, gives the committed sets'
-/// points line for line. A change of the code's numerics that leaves the
+/// The published sets are what today's code trains, checked on a sample:
+/// every method on the speaker-listener (the cheapest experiment at the
+/// paper's budget), seeds 0-2, retrained here and published again, gives
+/// the committed sets' points line for line (the 6-significant-digit
+/// columns as published). A change of the code's numerics that leaves the
 /// published runs behind (as the tie rule of RIAL's greedy message did, seen
 /// first at seed 2 from iteration 7,450) fails here.
 #[test]
@@ -219,11 +220,13 @@ fn the_published_sets_are_what_todays_code_trains() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("analysis").join("runs");
     let mut published = points_rows(&root.join("defaults"), "speaker_listener", 3);
     published.extend(points_rows(&root.join("beyond"), "speaker_listener", 3));
+    // 9 methods x 3 seeds x 400 evaluation points (every 50 of 20,000 iterations).
     assert_eq!(
-        retrained.len(),
         published.len(),
-        "the same points (9 methods x 3 seeds)"
+        9 * 3 * 400,
+        "the committed sets' speaker-listener points"
     );
+    assert_eq!(retrained.len(), published.len(), "the same points retrained");
     retrained.sort();
     published.sort();
     let differ: Vec<_> = retrained.iter().zip(&published).filter(|(a, b)| a != b).collect();
