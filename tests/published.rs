@@ -238,4 +238,29 @@ fn the_published_sets_are_what_todays_code_trains() {
         differ[0].0,
         differ[0].1
     );
+    // The runs files too: each run's score, amplitudes and final protocol,
+    // bit for bit. Not its wall time, nor its key's text: a run trained
+    // before a config field was added has a key without it, and a sweep
+    // resuming from the set still finds it (the field's default is the
+    // value it was trained with).
+    let runs_of = |prefixes: &[std::path::PathBuf]| {
+        let set = disco::reports::published::read(prefixes, Some(3)).expect("a set");
+        let mut rows: Vec<_> = set
+            .runs
+            .iter()
+            .filter(|r| r.id.0 == "speaker_listener")
+            .map(|r| {
+                (
+                    r.id.clone(),
+                    [r.final_return, r.final_amplitude_ewma, r.peak_amplitude_ewma].map(f64::to_bits),
+                    (r.sent_codes.clone(), r.received_codes.clone()),
+                )
+            })
+            .collect();
+        rows.sort();
+        rows
+    };
+    let published_runs = runs_of(&[root.join("defaults"), root.join("beyond")]);
+    assert_eq!(published_runs.len(), 9 * 3, "the committed sets' speaker-listener runs");
+    assert!(runs_of(&[prefix]) == published_runs, "the runs files differ");
 }
