@@ -166,12 +166,9 @@ fn a_broken_set_is_an_error_naming_its_file() {
 /// The rows of a set's points file (`<prefix>.points.csv.gz`) of one
 /// experiment below `seeds`, without the `setting` column (the first).
 fn points_rows(prefix: &Path, experiment: &str, seeds: usize) -> Vec<String> {
-    use std::io::Read as _;
-    let file = fs::File::open(disco::reports::published::points_path(prefix)).expect("the set's points file");
-    let mut text = String::new();
-    flate2::read::GzDecoder::new(file)
-        .read_to_string(&mut text)
-        .expect("gzip text");
+    let bytes = disco::reports::published::gunzip(&disco::reports::published::points_path(prefix))
+        .expect("the set's points file");
+    let text = String::from_utf8(bytes).expect("CSV text");
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().expect("a header").split(',').collect();
     let col = |name: &str| header.iter().position(|&h| h == name).expect("the column");

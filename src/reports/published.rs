@@ -141,7 +141,8 @@ fn gzip(bytes: &[u8]) -> Result<Vec<u8>> {
         .map_err(|e| DiscoError::Table(format!("gzip: {e}")))
 }
 
-fn gunzip(path: &Path) -> Result<Vec<u8>> {
+/// A set's file (`.points.csv.gz`, `.runs.csv.gz`) unpacked: its CSV bytes.
+pub fn gunzip(path: &Path) -> Result<Vec<u8>> {
     let file = std::fs::read(path).map_err(|e| DiscoError::io("read", path, e))?;
     let mut out = Vec::new();
     flate2::read::GzDecoder::new(file.as_slice())

@@ -100,12 +100,13 @@ pub fn bit_gaps(q: ArrayView2<f32>, bits: usize) -> Array2<f32> {
             bits,
         });
         for l in 0..lanes {
-            let greedy = super::agent::greedy(q, r0 + l);
+            // The row's greedy message decides a tie's bit; only a tie reads it.
+            let mut greedy = None;
             for b in 0..bits {
                 let shift = bits - 1 - b;
                 // best[2b] holds the messages with bit b clear, best[2b + 1] those with it set.
                 let mut o = best[2 * b + 1][l] - best[2 * b][l];
-                if o == 0.0 && greedy >> shift & 1 == 1 {
+                if o == 0.0 && *greedy.get_or_insert_with(|| super::agent::greedy(q, r0 + l)) >> shift & 1 == 1 {
                     o = f32::MIN_POSITIVE;
                 }
                 out[[r0 + l, b]] = o;
