@@ -72,7 +72,10 @@ fn the_committed_tables_are_rebuilt_from_the_committed_sets() {
     // the Switch Riddle's rows, each once its set is published.
     let published = |name: &&str| disco::reports::published::points_path(&set(name)).exists();
     let twenty: Vec<&str> = ["defaults", "beyond"].into_iter().filter(published).collect();
-    let five: Vec<&str> = ["defaults", "beyond", "switch"].into_iter().filter(published).collect();
+    let five: Vec<&str> = ["defaults", "beyond", "switch", "switch4"]
+        .into_iter()
+        .filter(published)
+        .collect();
     table4_from(&five, Some(5), &dir.join("5"));
     table4_from(&twenty, None, &dir.join("20"));
     for (out, committed) in [("5", "analysis"), ("20", "analysis/seeds20")] {

@@ -13,7 +13,7 @@
 //! sentences the book quotes to `analysis/findings.md`.
 //!
 //! `cargo run --bin table4`, or from the committed data alone:
-//! `cargo run --bin table4 -- --from analysis/runs/defaults --from analysis/runs/beyond --from analysis/runs/switch --seeds 5`
+//! `cargo run --bin table4 -- --from analysis/runs/defaults --from analysis/runs/beyond --from analysis/runs/switch --from analysis/runs/switch4 --seeds 5`
 //! (the committed `analysis/table4.md` and `analysis/claims.md`, byte for byte).
 
 use std::path::PathBuf;

@@ -116,6 +116,10 @@ pub struct Entry {
     /// scripted goal-seeking listener on our environment (-12.29,
     /// `tests/speaker_listener.rs`; the reference scores -12).
     pub best_return: f64,
+    /// The best return is an oracle's (the Switch Riddle's normalised 1: the
+    /// return of a team that knows when everyone has been in), so the
+    /// findings say how far each unit gets towards it and which reach it.
+    pub best_is_oracle: bool,
     /// Training iterations (read off the paper's figure).
     pub iterations: usize,
     /// Evaluation every this many iterations (the shared default when `None`).
@@ -139,6 +143,7 @@ const ENTRIES: [Entry; 6] = [
         paper_table4: Some([(2.924, 0.152), (2.999, 0.005), (2.685, 0.275), (2.944, 0.112), (2.906, 0.123)]),
         defaults: None,
         best_return: 3.0,
+        best_is_oracle: false,
         iterations: 80_000,
         eval_every: None,
         eval_episodes: None,
@@ -154,6 +159,7 @@ const ENTRIES: [Entry; 6] = [
         paper_table4: Some([(4.600, 0.118), (4.972, 0.018), (4.588, 0.048), (4.672, 0.134), (4.764, 0.047)]),
         defaults: None,
         best_return: 5.0,
+        best_is_oracle: false,
         iterations: 100_000,
         eval_every: None,
         eval_episodes: None,
@@ -175,6 +181,7 @@ const ENTRIES: [Entry; 6] = [
         ]),
         defaults: None,
         best_return: -12.29,
+        best_is_oracle: false,
         iterations: 20_000,
         eval_every: Some(50),
         eval_episodes: Some(10),
@@ -190,6 +197,7 @@ const ENTRIES: [Entry; 6] = [
         paper_table4: Some([(9.904, 0.051), (5.140, 0.413), (9.892, 0.051), (9.906, 0.048), (9.842, 0.059)]),
         defaults: None,
         best_return: 10.0,
+        best_is_oracle: false,
         iterations: 50_000,
         eval_every: None,
         eval_episodes: None,
@@ -205,6 +213,7 @@ const ENTRIES: [Entry; 6] = [
         paper_table4: None,
         defaults: Some(dial_switch_defaults),
         best_return: 1.0,
+        best_is_oracle: true,
         iterations: 5_000,
         eval_every: Some(10),
         eval_episodes: Some(32),
@@ -220,6 +229,7 @@ const ENTRIES: [Entry; 6] = [
         paper_table4: None,
         defaults: Some(dial_switch_defaults),
         best_return: 1.0,
+        best_is_oracle: true,
         iterations: 40_000,
         eval_every: Some(50),
         eval_episodes: Some(32),

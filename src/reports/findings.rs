@@ -49,8 +49,7 @@ fn experiment_line(experiment: &str, rows: &[&Table4Row], evidence: &Evidence) -
     // Methods beyond the paper's units and the baselines (the score-function
     // estimator, a researcher's own unit).
     let (beyond, beyond_list) = best_first(&|u| !UnitKind::PAPER.contains(&u) && !u.is_baseline());
-    let seeds = rows.iter().map(|r| r.seeds).max().unwrap_or(0);
-    let mut s = format!("- **{}** ({seeds} seeds per unit):", title(experiment));
+    let mut s = format!("- **{}** ({}):", title(experiment), seeds_text(rows));
     if !paper.is_empty() {
         s.push_str(&format!(" the paper's units best to worst {paper_list}"));
     }
@@ -86,9 +85,73 @@ fn experiment_line(experiment: &str, rows: &[&Table4Row], evidence: &Evidence) -
     }
     if let Some(f) = floor {
         s.push_str(&speed_sentence(experiment, rows, score(f), evidence));
+        s.push_str(&oracle_sentence(experiment, rows, score(f)));
     }
     s.push_str(".\n");
     s
+}
+
+/// "5 seeds per unit", or the range while a set is still training.
+fn seeds_text(rows: &[&Table4Row]) -> String {
+    let most = rows.iter().map(|r| r.seeds).max().unwrap_or(0);
+    let least = rows.iter().map(|r| r.seeds).min().unwrap_or(0);
+    let plural = |n: usize| if n == 1 { "seed" } else { "seeds" };
+    if least == most {
+        format!("{most} {} per unit", plural(most))
+    } else {
+        format!("{least}-{most} seeds per unit, still training")
+    }
+}
+
+/// A seed reaches the oracle when its final score is at least this share of
+/// the oracle's return. Greedy evaluation is deterministic and the score
+/// divides by the oracle's reward on the same episodes, so a protocol as good
+/// as the oracle's scores exactly 1; the 1% allows a few episodes lost in the
+/// final 10%'s evaluations (a lost episode costs about 0.1% of the score at
+/// n = 4: 80 evaluations of 32 episodes; 0.15% at n = 3: 50 of 32).
+pub const ORACLE_REACHED: f64 = 0.99;
+
+/// Where the best return is an oracle's: how much of the gap from no-comm to
+/// the oracle each unit closes (mean of its seeds' scores), how many of its
+/// seeds reach the oracle, and which units reach it on every seed.
+fn oracle_sentence(experiment: &str, rows: &[&Table4Row], floor: f64) -> String {
+    let Some(e) = Experiment::from_name(experiment).filter(|e| e.entry().best_is_oracle) else {
+        return String::new();
+    };
+    let best = e.entry().best_return;
+    let score = |r: &Table4Row| r.scores.iter().sum::<f64>() / r.scores.len().max(1) as f64;
+    let mut units: Vec<&&Table4Row> = rows.iter().filter(|r| r.unit != UnitKind::NoComm.name()).collect();
+    if units.is_empty() {
+        return String::new();
+    }
+    units.sort_by(|a, b| score(b).total_cmp(&score(a)).then_with(|| a.unit.cmp(&b.unit)));
+    let reached = |r: &Table4Row| r.scores.iter().filter(|&&x| x >= ORACLE_REACHED * best).count();
+    let list: Vec<String> = units
+        .iter()
+        .map(|r| {
+            format!(
+                "{} {:.0}% ({} of {})",
+                label(&r.unit),
+                100.0 * (score(r) - floor) / (best - floor),
+                reached(r),
+                r.scores.len()
+            )
+        })
+        .collect();
+    let every: Vec<String> = units
+        .iter()
+        .filter(|r| !r.scores.is_empty() && reached(r) == r.scores.len())
+        .map(|r| label(&r.unit))
+        .collect();
+    let verdict = if every.is_empty() {
+        "no unit reaches it on every seed".to_string()
+    } else {
+        format!("on every seed: {}", every.join(", "))
+    };
+    format!(
+        ". Of the gap from no-comm to the oracle ({best}), each closes (its seeds at the oracle, a final score >= {ORACLE_REACHED} of it): {}; {verdict}",
+        list.join(", ")
+    )
 }
 
 /// How fast each unit learns: the first evaluated iteration at which its
@@ -145,12 +208,21 @@ pub fn findings(rows: &[Table4Row], judgements: &[Judgement], evidence: &Evidenc
     experiments.dedup();
     experiments.sort_by_key(|e| (table_rank(e), e.to_string()));
     experiments.dedup();
+    // The paper's experiments, then (a block of their own, which the README
+    // quotes) those beyond the paper, then the claims.
     let mut s = String::new();
-    for e in experiments {
-        let cell: Vec<&Table4Row> = rows.iter().filter(|r| r.experiment == e).collect();
-        s.push_str(&experiment_line(e, &cell, evidence));
+    let beyond = |e: &str| Experiment::from_name(e).is_none_or(|x| !Experiment::PAPER.contains(&x));
+    for block in [false, true] {
+        let mut any = false;
+        for &e in experiments.iter().filter(|e| beyond(e) == block) {
+            let cell: Vec<&Table4Row> = rows.iter().filter(|r| r.experiment == e).collect();
+            s.push_str(&experiment_line(e, &cell, evidence));
+            any = true;
+        }
+        if any {
+            s.push('\n');
+        }
     }
-    s.push('\n');
     for j in judgements {
         s.push_str(&format!("- Claim {}: **{}**", j.id, j.verdict_text()));
         if !j.parts.is_empty() {
@@ -225,5 +297,34 @@ mod tests {
         assert!(s.contains("(0.850)"), "{s}");
         assert!(s.contains("DRU 200, RIAL 400; never: STE"), "{s}");
         assert!(!s.contains("No comm"), "{s}");
+    }
+
+    #[test]
+    fn the_oracle_sentence_says_how_far_each_unit_gets_and_who_reaches_it() {
+        let mut dru = row("dru", 1.0);
+        dru.scores = vec![1.0, 0.995];
+        let mut ste = row("ste", 0.85);
+        ste.scores = vec![1.0, 0.7];
+        let rows = [dru, ste, row("no-comm", 0.7)];
+        let refs: Vec<&Table4Row> = rows.iter().collect();
+        let s = oracle_sentence("switch_riddle", &refs, 0.7);
+        // DRU: mean 0.9975 closes 99% of 0.7 -> 1; STE: 0.85, 50%.
+        assert!(s.contains("DRU 99% (2 of 2), STE 50% (1 of 2)"), "{s}");
+        assert!(s.ends_with("on every seed: DRU"), "{s}");
+        assert!(!s.contains("No comm"), "{s}");
+        let refs: Vec<&Table4Row> = rows[1..].iter().collect();
+        assert!(oracle_sentence("switch_riddle", &refs, 0.7).ends_with("no unit reaches it on every seed"));
+        // Only where the best return is an oracle's.
+        assert_eq!(oracle_sentence("complex_matrix", &refs, 0.7), "");
+    }
+
+    #[test]
+    fn a_set_still_training_says_so() {
+        let mut five = row("dru", 1.0);
+        five.seeds = 5;
+        let (one, other) = (row("ste", 1.0), row("gs", 1.0));
+        assert_eq!(seeds_text(&[&five, &one]), "1-5 seeds per unit, still training");
+        assert_eq!(seeds_text(&[&one, &other]), "1 seed per unit");
+        assert_eq!(seeds_text(&[&five]), "5 seeds per unit");
     }
 }
