@@ -44,6 +44,13 @@ pub const NORM_EPS: f32 = 1e-5;
 /// 2e-7), times 2^n built from its bits. Inputs are clamped to [-87, 87], where
 /// 2^n stays a normal float. Plain IEEE operations in a fixed order, so every
 /// build (SIMD or not) gives the same bits.
+///
+/// n's integer comes from the rounded sum's bits, not from a float-to-int
+/// conversion: t = x log2(e) + 1.5 x 2^23 lies in [2^23, 2^24), where floats
+/// are the integers with consecutive bit patterns, so t's bits minus those of
+/// 1.5 x 2^23 are n exactly. The same bits as `n as i32` for every input
+/// (all 2^32 were compared once), at about half the time in a vector loop: a
+/// saturating `as` costs compares and blends per lane.
 #[inline(always)]
 pub fn exp_f32(x: f32) -> f32 {
     const LOG2E: f32 = std::f32::consts::LOG2_E;
@@ -51,10 +58,11 @@ pub fn exp_f32(x: f32) -> f32 {
     const LN2_LO: f32 = -2.121_944_4e-4;
     const ROUND: f32 = 12_582_912.0;
     let x = x.clamp(-87.0, 87.0);
-    let n = (x * LOG2E + ROUND) - ROUND;
+    let t = x * LOG2E + ROUND;
+    let n = t - ROUND;
     let r = (x - n * LN2_HI) - n * LN2_LO;
     let p = 1.0 + r * (1.0 + r * (0.5 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
-    p * f32::from_bits(((n as i32 + 127) as u32) << 23)
+    p * f32::from_bits(t.to_bits().wrapping_sub(ROUND.to_bits()).wrapping_add(127) << 23)
 }
 
 /// The logistic sigmoid through [`exp_f32`].

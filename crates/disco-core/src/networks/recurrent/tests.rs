@@ -268,3 +268,37 @@ fn fast_activations_match_the_library() {
     let plain: Vec<f32> = xs.iter().map(|&v| tanh_f32(v)).collect();
     assert_eq!(simd, plain);
 }
+
+/// e^x's 2^n from the rounded sum's bits is the float-to-int conversion's
+/// 2^n: the same bits as the form with `n as i32` (the one every published
+/// run was trained with) on every 61st bit pattern of all 2^32 (the full
+/// range was compared once), infinities and NaNs included.
+#[test]
+fn exp_from_bits_is_the_conversions_exp() {
+    fn with_conversion(x: f32) -> f32 {
+        const LOG2E: f32 = std::f32::consts::LOG2_E;
+        const LN2_HI: f32 = 0.693_359_4;
+        const LN2_LO: f32 = -2.121_944_4e-4;
+        const ROUND: f32 = 12_582_912.0;
+        let x = x.clamp(-87.0, 87.0);
+        let n = (x * LOG2E + ROUND) - ROUND;
+        let r = (x - n * LN2_HI) - n * LN2_LO;
+        let p =
+            1.0 + r * (1.0 + r * (0.5 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
+        p * f32::from_bits(((n as i32 + 127) as u32) << 23)
+    }
+    let mut checked = 0u64;
+    for b in (0..=u32::MAX)
+        .step_by(61)
+        .chain([0x7f80_0000, 0xff80_0000, 0x7fc0_0000])
+    {
+        let x = f32::from_bits(b);
+        let (new, old) = (exp_f32(x), with_conversion(x));
+        assert!(
+            new.to_bits() == old.to_bits() || (new.is_nan() && old.is_nan()),
+            "exp({x:e}) = {new:e}, with the conversion {old:e}"
+        );
+        checked += 1;
+    }
+    assert!(checked > 70_000_000);
+}
