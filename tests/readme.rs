@@ -119,6 +119,15 @@ fn every_quoted_result_is_its_generated_file() {
             want,
             "the quoted block `{spec}` differs from its file: run scripts/sync_readme.py"
         );
+        // A block number that slid onto a heading or a lead-in line (a new
+        // section earlier in the file) quotes nothing of substance.
+        let lines: Vec<&str> = want.lines().filter(|l| !l.trim().is_empty()).collect();
+        let bare = lines.len() == 1 && (lines[0].starts_with('#') || lines[0].trim_end().ends_with(':'));
+        assert!(
+            !bare,
+            "the quoted block `{spec}` is only `{}`: its number slid",
+            lines[0]
+        );
     }
     let specs: Vec<&str> = found.iter().map(|f| f.0.as_str()).collect();
     for needed in [

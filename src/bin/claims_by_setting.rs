@@ -31,7 +31,7 @@ use disco::experiments::sweep::{Figure, SweepArgs};
 use disco::flags::TrainArgs;
 use disco::learning::config::TrainConfig;
 use disco::recording::tables::write_atomic;
-use disco::reports::claims::{controls, judge, verdict_text, Judgement, Verdict, RESAMPLES};
+use disco::reports::claims::{controls, judge, rules, verdict_text, Judgement, Verdict, RESAMPLES};
 use disco::reports::published;
 use disco::sweeps::driver::run_sweeps;
 
@@ -185,10 +185,6 @@ fn columns_of(args: &Args, s: &Setting) -> anyhow::Result<Vec<MapColumn>> {
     Ok(out)
 }
 
-fn held(c: &MapColumn) -> usize {
-    c.judged.iter().filter(|x| x.verdict == Verdict::Holds).count()
-}
-
 /// The claims of `paper` (by id) that `keep` selects, as "1, 4" or "none".
 fn ids(paper: &[Judgement], keep: impl Fn(usize) -> bool) -> String {
     let picked: Vec<&str> = (0..paper.len()).filter(|&i| keep(i)).map(|i| paper[i].id).collect();
@@ -199,56 +195,115 @@ fn ids(paper: &[Judgement], keep: impl Fn(usize) -> bool) -> String {
     }
 }
 
-/// The map's summary: how many claims hold per column, the most, which
+/// The map's summary: how many of the claims judged on training runs hold
+/// per column (claim 8, judged on the units alone, apart), the most, which
 /// claims no column makes hold although the paper's own numbers do (what the
-/// map leaves unexplained), and what is not complete yet.
+/// map leaves unexplained, with where those numbers come from), and what is
+/// not complete yet (or that nothing is missing).
 fn summary(columns: &[MapColumn], missing: &[String], paper: &[Judgement]) -> String {
-    let claims = paper.len();
+    let trained = |i: usize| !rules::UNITS_ALONE.contains(&paper[i].id);
+    let n_trained = (0..paper.len()).filter(|&i| trained(i)).count();
+    let held_trained = |c: &MapColumn| {
+        (0..paper.len())
+            .filter(|&i| trained(i) && c.judged[i].verdict == Verdict::Holds)
+            .count()
+    };
+    let judged_trained = |c: &MapColumn| {
+        (0..paper.len())
+            .filter(|&i| trained(i) && c.judged[i].verdict != Verdict::NotJudged)
+            .count()
+    };
     let mut md = String::new();
     md.push_str(&format!(
-        "\nClaims that hold (at >= 95% of the resamples), of {claims}: "
+        "\nOf the {n_trained} claims judged on training runs, those that hold (at >= 95% of the resamples): "
     ));
     md.push_str(
         &columns
             .iter()
-            .map(|c| format!("{} {}", c.label, held(c)))
+            .map(|c| {
+                let judged = judged_trained(c);
+                let of = if judged == n_trained {
+                    String::new()
+                } else {
+                    format!(" ({judged} judged so far)")
+                };
+                format!("{} {}{of}", c.label, held_trained(c))
+            })
             .collect::<Vec<_>>()
             .join("; "),
     );
-    let most = columns.iter().map(held).max().unwrap_or(0);
+    let most = columns.iter().map(held_trained).max().unwrap_or(0);
     let best: Vec<&str> = columns
         .iter()
-        .filter(|c| held(c) == most)
+        .filter(|c| held_trained(c) == most)
         .map(|c| c.label.as_str())
         .collect();
-    md.push_str(&format!(
-        ". The most: {} ({most}); {}.\n",
-        if best.is_empty() {
-            "none".to_string()
-        } else {
-            best.join(", ")
-        },
-        if columns.iter().any(|c| held(c) == claims) {
-            "some column makes every claim hold"
-        } else {
-            "no column makes every claim hold"
-        }
-    ));
+    if !columns.is_empty() && best.len() == columns.len() {
+        md.push_str(&format!(". Every column makes {most} of them hold"));
+    } else {
+        md.push_str(&format!(
+            ". The most: {} ({most})",
+            if best.is_empty() {
+                "none".to_string()
+            } else {
+                best.join(", ")
+            }
+        ));
+    }
+    md.push_str(if columns.iter().any(|c| held_trained(c) == n_trained) {
+        "; some column makes every one hold."
+    } else {
+        "; no column makes every one hold."
+    });
+    let apart: Vec<String> = (0..paper.len())
+        .filter(|&i| !trained(i))
+        .map(|i| {
+            let verdicts: Vec<Verdict> = columns.iter().map(|c| c.judged[i].verdict).collect();
+            let same = verdicts.windows(2).all(|w| w[0] == w[1]);
+            match (same, verdicts.first()) {
+                (true, Some(v)) => format!(
+                    " Claim {} is judged on the units alone (no training), the same in every column: {}.",
+                    paper[i].id,
+                    v.label()
+                ),
+                _ => format!(" Claim {} is judged on the units alone (no training).", paper[i].id),
+            }
+        })
+        .collect();
+    md.push_str(&apart.concat());
     let holds_in = |i: usize| -> Vec<bool> { columns.iter().map(|c| c.judged[i].verdict == Verdict::Holds).collect() };
     let paper_holds = |i: usize| paper[i].verdict == Verdict::Holds;
     if !columns.is_empty() {
+        let pick = |keep: &dyn Fn(usize) -> bool| ids(paper, |i| trained(i) && keep(i));
+        let unexplained: Vec<usize> = (0..paper.len())
+            .filter(|&i| trained(i) && paper_holds(i) && !holds_in(i).iter().any(|&h| h))
+            .collect();
+        let built: Vec<&str> = unexplained
+            .iter()
+            .map(|&i| paper[i].id)
+            .filter(|id| controls::BY_CONSTRUCTION.contains(id))
+            .collect();
+        let source = if built.is_empty() {
+            String::new()
+        } else {
+            format!(
+                " (of them {} on curves, amplitudes or protocols written from the paper's figure descriptions, the rest on its Table 4)",
+                built.join(", ")
+            )
+        };
         // The same paragraph (README.md quotes it as one block).
-        md.pop();
         md.push_str(&format!(
-            " Held in every column: {}. Held in some column but not all: {}. Held on the paper's own numbers but in no column (unexplained by these settings): {}. Held neither on the paper's numbers nor in any column: {}.\n",
-            ids(paper, |i| holds_in(i).iter().all(|&h| h)),
-            ids(paper, |i| {
+            " Held in every column: {}. Held in some column but not all: {}. Held on the paper's own numbers but in no column (unexplained by these settings): {}{source}. Held neither on the paper's numbers nor in any column: {}.\n",
+            pick(&|i| holds_in(i).iter().all(|&h| h)),
+            pick(&|i| {
                 let h = holds_in(i);
                 h.iter().any(|&x| x) && !h.iter().all(|&x| x)
             }),
-            ids(paper, |i| paper_holds(i) && !holds_in(i).iter().any(|&h| h)),
-            ids(paper, |i| !paper_holds(i) && !holds_in(i).iter().any(|&h| h)),
+            pick(&|i| paper_holds(i) && !holds_in(i).iter().any(|&h| h)),
+            pick(&|i| !paper_holds(i) && !holds_in(i).iter().any(|&h| h)),
         ));
+    } else {
+        md.push('\n');
     }
     let partial: Vec<String> = columns
         .iter()
@@ -265,6 +320,8 @@ fn summary(columns: &[MapColumn], missing: &[String], paper: &[Judgement]) -> St
         }
         md.push_str(&notes.join("; "));
         md.push_str(".\n");
+    } else {
+        md.push_str("\nComplete: every column has every run of its seeds (4 experiments x 7 methods).\n");
     }
     md
 }

@@ -132,6 +132,13 @@ fn fig11_protocol(u: UnitKind) -> (Array2<u64>, Array2<u64>) {
     (sent, received)
 }
 
+/// The claims whose evidence here is (wholly or in part) written from the
+/// figure descriptions or taken from our units rather than read off the
+/// paper's Table 4: claim 2's curves, claim 4's amplitudes, claim 7's
+/// protocols, claim 8's histograms. Holding on them shows that the rule says
+/// what the description says, not that the paper's data support it.
+pub const BY_CONSTRUCTION: &[&str] = &["2", "4", "7", "8"];
+
 /// The paper's own numbers as evidence, `seeds` seeds per cell (see the module doc).
 pub fn paper_evidence(seeds: usize) -> Evidence {
     let z = spaced(seeds);

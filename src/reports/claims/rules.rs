@@ -2,7 +2,11 @@
 //! of one clause of the paper's sentence.
 //!
 //! The thresholds, and why (written from the paper's words, its Table 4 and
-//! its figure descriptions, before our numbers were looked at):
+//! its figure descriptions; the first rules before our numbers were seen,
+//! their rewrite on the controls with our 5-seed results known: claims 2, 4,
+//! 5, 6, 7 and the 2023 finding, old and new thresholds in CHANGELOG.md, and
+//! where one of our numbers showed a part to be uninformative it is named
+//! below):
 //!
 //! - **"near the maximum"** lies between what the paper calls near and what it
 //!   does not: on the Simple Matrix (claim 1) 2.85 (95% of 3), between its GS
@@ -538,6 +542,11 @@ pub fn later_finding(ev: &Evidence) -> Option<Vec<Part>> {
         ),
     ])
 }
+
+/// The claims judged on the units alone, not on training runs (claim 8: the
+/// response histograms of the units' own draws), so every setting's column
+/// has the same verdict: the map counts them apart.
+pub const UNITS_ALONE: &[&str] = &["8"];
 
 /// The claims, in order.
 pub const CLAIMS: [Claim; 9] = [
