@@ -13,7 +13,7 @@
 //! episodes per second with the FLOPs of the days played against the core's
 //! peak (`-- --switch` runs only that part; the Switch Riddle issue's target:
 //! 1,500 episodes per second for n = 3). `cargo bench --bench training -- --fig7` also times the
-//! whole `fig7_complex_matrix` sweep at its defaults (35 runs, about 8 minutes).
+//! whole `fig7_complex_matrix` sweep at its defaults (45 runs).
 
 use std::time::Instant;
 

@@ -13,8 +13,9 @@
 //! then finds every run on disk and only writes the figures and Table 4 (the
 //! book's sweeps page has a Slurm example).
 //!
-//! Expect (the README's two commands, the book's quick start): 15-17 minutes on 2 cores at the paper's
-//! budgets (5 seeds x 7 units x 4 experiments); `--quick` in about 90 seconds.
+//! Expect (the README's two commands, the book's quick start): about 20 minutes on 2 cores of an
+//! AVX2 EPYC at the paper's budgets (5 seeds x 9 methods x 4 experiments, 180 runs: 20 min 25 s
+//! on 2026-12-22); `--quick` in about 90 seconds.
 //!
 //! `cargo run --bin reproduce`
 

@@ -16,7 +16,7 @@
 //! action -> message counts); the table is printed and compared with the
 //! paper's n = 3 protocol in `analysis/<binary>_protocols.md`.
 //!
-//! `cargo run --bin switch_riddle` (n = 3: 7 units x 5 seeds x 5k
+//! `cargo run --bin switch_riddle` (n = 3: 9 methods x 5 seeds x 5k
 //! iterations), `--agents 4` (40k iterations, written as `switch_riddle_4`),
 //! `--quick` for a look in a few minutes.
 

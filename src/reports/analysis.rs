@@ -385,15 +385,19 @@ pub fn table4_markdown(rows: &[Table4Row]) -> String {
         let paper = crate::experiments::registry::paper_cell(&r.experiment, &r.unit)
             .map(|(m, sd)| format!("{m:.3} ± {sd:.3}"))
             .unwrap_or_else(|| "–".into());
+        // One seed has no interval of its mean (a resample is the seed itself).
+        let ci = if r.seeds < 2 {
+            "–".to_string()
+        } else {
+            format!("[{:.3}, {:.3}]", r.ci.0, r.ci.1)
+        };
         s.push_str(&format!(
-            "| {} | {} | {:.3} ± {:.3} | {:.3} | [{:.3}, {:.3}] | {} | {} | {} | {:.2} | {:.2} | {:.2} |\n",
+            "| {} | {} | {:.3} ± {:.3} | {:.3} | {ci} | {} | {} | {} | {:.2} | {:.2} | {:.2} |\n",
             r.experiment,
             r.unit,
             r.mean,
             r.std,
             r.iqm,
-            r.ci.0,
-            r.ci.1,
             paper,
             r.seeds,
             r.iterations,

@@ -70,15 +70,20 @@ fn experiment_line(experiment: &str, rows: &[&Table4Row], evidence: &Evidence) -
             let near = score(f) + 0.1 * (best - score(f));
             let stuck = c.scores.iter().filter(|&&x| x < near).count();
             s.push_str(&format!(
-                " ({stuck} of its {} seeds below {:.d$}, a tenth of the way from no-comm to the best return {best})",
+                " ({stuck} of its {} seeds stuck near no-comm: below {:.d$}, a tenth of the way from no-comm to the best return {best})",
                 c.scores.len(),
                 near
             ));
         }
     }
     if let Some(top) = paper.first() {
+        let of = if paper.len() < UnitKind::PAPER.len() {
+            format!("the {} of the paper's units with runs", paper.len())
+        } else {
+            "the paper's units".to_string()
+        };
         s.push_str(&format!(
-            ". The best of the paper's units is {} ({:.d$})",
+            ". The best of {of} is {} ({:.d$})",
             label(&top.unit),
             score(top)
         ));
@@ -149,7 +154,7 @@ fn oracle_sentence(experiment: &str, rows: &[&Table4Row], floor: f64) -> String 
         format!("on every seed: {}", every.join(", "))
     };
     format!(
-        ". Of the gap from no-comm to the oracle ({best}), each closes (its seeds at the oracle, a final score >= {ORACLE_REACHED} of it): {}; {verdict}",
+        ". Share of the gap from no-comm to the oracle ({best}) each closes, and its seeds at the oracle (a final score >= {ORACLE_REACHED} of it): {}; {verdict}",
         list.join(", ")
     )
 }
@@ -185,17 +190,23 @@ fn speed_sentence(experiment: &str, rows: &[&Table4Row], floor: f64, evidence: &
     }
     reached.sort();
     let d = digits(experiment);
-    let mut s =
-        format!(". Halfway from no-comm to the best return ({half:.d$}), the mean curve over seeds first at iteration");
+    let mut s = format!(". Halfway from no-comm to the best return ({half:.d$}),");
     let list: Vec<String> = reached.iter().map(|(i, u)| format!("{} {i}", u.label())).collect();
     if !list.is_empty() {
-        s.push_str(&format!(" {}", list.join(", ")));
+        s.push_str(&format!(
+            " the mean curve over seeds first reaches it at iteration: {}",
+            list.join(", ")
+        ));
     }
     if !never.is_empty() {
         let names: Vec<&str> = never.iter().map(|u| u.label()).collect();
         s.push_str(&format!(
-            "{}never: {}",
-            if list.is_empty() { " " } else { "; " },
+            "{} never: {}",
+            if list.is_empty() {
+                " the mean curve over seeds reaches it"
+            } else {
+                ";"
+            },
             names.join(", ")
         ));
     }

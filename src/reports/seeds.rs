@@ -185,6 +185,11 @@ fn improvement_markdown(rows: &[Table4Row]) -> String {
                 let seed = crate::rng::derive_seed(0, &["improvement", e, &a.unit, &b.unit]);
                 let mut rng = crate::rng::rng_from_seed(seed);
                 let p = probability_of_improvement(&a.scores, &b.scores);
+                if a.scores.len() < 2 && b.scores.len() < 2 {
+                    // One seed against one: a single comparison, no interval.
+                    let _ = write!(s, " {p:.2} (1 seed each) |");
+                    continue;
+                }
                 let (lo, hi) = improvement_ci(&a.scores, &b.scores, BOOTSTRAP_RESAMPLES, &mut rng);
                 let _ = write!(s, " {p:.2} [{lo:.2}, {hi:.2}] |");
             }
