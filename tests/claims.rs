@@ -51,6 +51,42 @@ fn nothing_holds_when_every_unit_is_our_no_comm_baseline() {
     }
 }
 
+/// The same control with the units told apart by seed noise: at 20 seeds
+/// each of the paper's units gets its own 4 of the no-comm baseline's seeds,
+/// so an ordering part meets two samples of one method rather than an exact
+/// tie, and still no claim and no part may hold.
+#[test]
+fn nothing_holds_when_the_units_are_disjoint_seeds_of_no_comm() {
+    let published = disco::reports::published::read(&[set("defaults")], None).unwrap();
+    let ev = published.evidence(TrainConfig::default().unit_params()).unwrap();
+    let control = controls::no_comm_blocks_control(&ev)
+        .unwrap()
+        .expect("20 no-comm seeds");
+    let mut held = Vec::new();
+    for j in judge_with(&control, 2000, 3) {
+        assert_ne!(j.verdict, Verdict::NotJudged, "claim {}", j.id);
+        if matches!(j.verdict, Verdict::Holds | Verdict::Partly) {
+            held.push(format!("claim {} is `{}`", j.id, j.verdict_text()));
+        }
+        for p in &j.parts {
+            if p.holds || p.verdict == Verdict::Holds {
+                held.push(format!(
+                    "claim {} part `{}` ({}): {}",
+                    j.id,
+                    p.what,
+                    p.verdict.label(),
+                    p.numbers
+                ));
+            }
+        }
+    }
+    assert!(
+        held.is_empty(),
+        "with the units as disjoint no-comm seeds:\n{}",
+        held.join("\n")
+    );
+}
+
 fn table4_from(sets: &[&str], seeds: Option<usize>, out: &Path) {
     let mut args: Vec<String> = sets.iter().map(|s| format!("--from={}", set(s).display())).collect();
     if let Some(n) = seeds {

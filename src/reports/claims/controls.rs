@@ -297,7 +297,20 @@ pub fn random_policy_evidence(seeds: usize, seed: u64) -> Evidence {
 /// `ev` with every paper unit's runs replaced by the no-comm baseline's and
 /// every unit's responses by the no-comm unit's.
 pub fn no_comm_control(ev: &Evidence) -> Result<Evidence> {
-    let mut out = ev.with_units_as(&UnitKind::PAPER, UnitKind::NoComm);
+    no_comm_responses(ev.with_units_as(&UnitKind::PAPER, UnitKind::NoComm))
+}
+
+/// The no-comm control with each of the paper's units given its own block
+/// of the no-comm seeds (4 each of 20), so the units differ as runs of one
+/// method differ; `None` with fewer no-comm seeds than units.
+pub fn no_comm_blocks_control(ev: &Evidence) -> Result<Option<Evidence>> {
+    ev.with_units_as_blocks(&UnitKind::PAPER, UnitKind::NoComm)
+        .map(no_comm_responses)
+        .transpose()
+}
+
+/// Every unit's responses replaced by the no-comm unit's (H(x) in both modes).
+fn no_comm_responses(mut out: Evidence) -> Result<Evidence> {
     let no_comm = histograms(
         UnitKind::NoComm,
         UnitParams {

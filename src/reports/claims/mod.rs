@@ -338,6 +338,29 @@ impl Evidence {
         }
     }
 
+    /// The same evidence with the listed units' cells replaced by disjoint
+    /// blocks of another unit's seeds (the first unit the first block, and so
+    /// on; seeds that do not fill a block are left out): a control in which
+    /// the units differ by seed noise alone, so an ordering part cannot fail
+    /// on exact ties. `None` when the source has fewer seeds than units.
+    pub fn with_units_as_blocks(&self, units: &[UnitKind], source: UnitKind) -> Option<Self> {
+        let mut out = self.clone();
+        let experiments: Vec<String> = self.cells.keys().map(|k| k.0.clone()).collect();
+        for e in experiments {
+            if let Some(src) = self.cells.get(&(e.clone(), source.name().to_string())) {
+                let per = src.len() / units.len();
+                if per == 0 {
+                    return None;
+                }
+                for (k, u) in units.iter().enumerate() {
+                    out.cells
+                        .insert((e.clone(), u.name().to_string()), src[k * per..(k + 1) * per].to_vec());
+                }
+            }
+        }
+        Some(out)
+    }
+
     /// The same evidence with the listed units' cells replaced by another
     /// unit's (the controls: every unit as the no-comm baseline's runs).
     pub fn with_units_as(&self, units: &[UnitKind], source: UnitKind) -> Self {

@@ -13,6 +13,15 @@
 //!   2.685 and its lowest other unit 2.906; on the Complex Matrix (claim 2)
 //!   4.9 (98% of 5), between its STE 4.972 and its best other unit 4.764
 //!   (Fig. 7: the others "reach a reward of 4.6").
+//! - **Orderings** ("GS lowest", "ST-DRU above DRU", "STE worst", "GS and
+//!   DRU the best two"): a gap of at least 2% of the span from the no-comm
+//!   baseline to the best return ([`ORDER_MARGIN`]: 0.03 on the Simple
+//!   Matrix, 0.05 on the Complex Matrix, about 0.4 on the speaker-listener).
+//!   Added with our numbers known, on a control: with each of the paper's
+//!   units given its own 4 of the no-comm baseline's 20 seeds, a strict
+//!   "above" held for ST-GS over GS (+0.038, 1.5% of the span) on seed noise
+//!   alone; the paper's smallest gap that it orders is claim 3's ST-DRU over
+//!   DRU, +0.072 (2.9%).
 //! - **"after about 5k" / "until about 15k"**: within a factor of two, 2.5k to
 //!   10k and 7.5k to 30k. A noisy unit "stays near 2.5 until" it *departs*:
 //!   the first evaluation at which its mean curve exceeds 3.0 (2.5 plus a fifth
@@ -122,12 +131,22 @@ fn k(it: Option<usize>) -> String {
     it.map_or("never".into(), |i| format!("{:.1}k", i as f64 / 1000.0))
 }
 
-/// `u`'s score is below every other listed unit's.
-fn lowest(scores: &[(UnitKind, f64)], u: UnitKind) -> bool {
+/// An ordering of two units holds only when the gap is at least this share
+/// of the span from the no-comm baseline to the experiment's best return.
+pub const ORDER_MARGIN: f64 = 0.02;
+
+/// The experiment's ordering margin: [`ORDER_MARGIN`] of the span from the
+/// evidence's no-comm score to the best return (`None` without no-comm runs).
+fn margin(ev: &Evidence, e: Experiment) -> Option<f64> {
+    Some(ORDER_MARGIN * (e.entry().best_return - ev.score(e, UnitKind::NoComm)?))
+}
+
+/// `u`'s score is at least `m` below every other listed unit's.
+fn lowest(scores: &[(UnitKind, f64)], u: UnitKind, m: f64) -> bool {
     let Some(&(_, s)) = scores.iter().find(|x| x.0 == u) else {
         return false;
     };
-    scores.iter().filter(|x| x.0 != u).all(|x| s < x.1)
+    scores.iter().filter(|x| x.0 != u).all(|x| s <= x.1 - m)
 }
 
 fn get(scores: &[(UnitKind, f64)], u: UnitKind) -> f64 {
@@ -140,15 +159,20 @@ const NOISY: [UnitKind; 4] = [UnitKind::Dru, UnitKind::Gs, UnitKind::StDru, Unit
 /// Claim 1: Simple Matrix.
 pub fn claim1(ev: &Evidence) -> Option<Vec<Part>> {
     let s = ev.scores(Experiment::SimpleMatrix, &PAPER)?;
+    let m = margin(ev, Experiment::SimpleMatrix)?;
     let near = s.iter().filter(|(u, _)| *u != UnitKind::Gs).all(|(_, v)| *v >= 2.85);
-    let gs_lowest = lowest(&s, UnitKind::Gs);
+    let gs_lowest = lowest(&s, UnitKind::Gs, m);
     Some(vec![
         Part::new(
             "every unit but GS >= 2.85",
             near,
             format!("{}; all but GS >= 2.85: {}", list(&s, 3), yes(near)),
         ),
-        Part::new("GS lowest", gs_lowest, format!("GS lowest: {}", yes(gs_lowest))),
+        Part::new(
+            "GS lowest",
+            gs_lowest,
+            format!("GS lowest by at least {m:.3}: {}", yes(gs_lowest)),
+        ),
     ])
 }
 
@@ -192,6 +216,7 @@ pub fn claim2(ev: &Evidence) -> Option<Vec<Part>> {
 /// Claim 3: the straight-through units beat their plain units.
 pub fn claim3(ev: &Evidence) -> Option<Vec<Part>> {
     let s = ev.scores(Experiment::ComplexMatrix, &PAPER)?;
+    let m = margin(ev, Experiment::ComplexMatrix)?;
     let mut parts = Vec::new();
     for (st, plain, what) in [
         (UnitKind::StDru, UnitKind::Dru, "ST-DRU above DRU"),
@@ -200,8 +225,13 @@ pub fn claim3(ev: &Evidence) -> Option<Vec<Part>> {
         let (a, b) = (get(&s, st), get(&s, plain));
         parts.push(Part::new(
             what,
-            a > b,
-            format!("{} {a:.3} vs {} {b:.3} ({:+.3})", st.label(), plain.label(), a - b),
+            a >= b + m,
+            format!(
+                "{} {a:.4} vs {} {b:.4} ({:+.4}, want >= {m:.3})",
+                st.label(),
+                plain.label(),
+                a - b
+            ),
         ));
     }
     Some(parts)
@@ -268,23 +298,28 @@ pub fn claim5(ev: &Evidence) -> Option<Vec<Part>> {
     let e = Experiment::SpeakerListener;
     let mut s = ev.scores(e, &PAPER)?;
     let floor = ev.score(e, UnitKind::NoComm)?;
+    let m = margin(ev, e)?;
     s.sort_by(|a, b| b.1.total_cmp(&a.1));
-    let worst = lowest(&s, UnitKind::Ste);
+    let worst = lowest(&s, UnitKind::Ste, m);
     let others = [UnitKind::Ste, UnitKind::StDru, UnitKind::StGs];
     let best = [UnitKind::Gs, UnitKind::Dru]
         .iter()
-        .all(|&b| others.iter().all(|&o| get(&s, b) > get(&s, o)));
+        .all(|&b| others.iter().all(|&o| get(&s, b) >= get(&s, o) + m));
     let above = s.iter().all(|x| x.1 > floor);
     Some(vec![
         Part::new(
             "STE worst",
             worst,
-            format!("best to worst: {}; STE worst: {}", list(&s, 1), yes(worst)),
+            format!(
+                "best to worst: {}; STE worst by at least {m:.2}: {}",
+                list(&s, 1),
+                yes(worst)
+            ),
         ),
         Part::new(
             "GS and DRU the best two",
             best,
-            format!("GS and DRU the best two: {}", yes(best)),
+            format!("GS and DRU the best two by at least {m:.2}: {}", yes(best)),
         ),
         Part::new(
             "every unit above the no-comm plateau",
@@ -554,7 +589,7 @@ pub const CLAIMS: [Claim; 9] = [
         id: "1",
         experiment: Some(Experiment::SimpleMatrix),
         claim: "Simple Matrix: every unit but GS ends near the maximum 3; GS is lowest",
-        rule_text: "every unit but GS >= 2.85; GS's score below every other unit's",
+        rule_text: "every unit but GS >= 2.85; GS's score below every other unit's by at least 2% of the span from no-comm to the best return",
         rule: claim1,
     },
     Claim {
@@ -568,7 +603,7 @@ pub const CLAIMS: [Claim; 9] = [
         id: "3",
         experiment: Some(Experiment::ComplexMatrix),
         claim: "Complex Matrix: ST-DRU beats DRU and ST-GS beats GS",
-        rule_text: "each straight-through unit's score above its plain unit's (the share is the test)",
+        rule_text: "each straight-through unit's score above its plain unit's by at least 2% of the span from no-comm to the best return (0.05)",
         rule: claim3,
     },
     Claim {
@@ -582,7 +617,7 @@ pub const CLAIMS: [Claim; 9] = [
         id: "5",
         experiment: Some(Experiment::SpeakerListener),
         claim: "Speaker Listener: STE is worst; GS and DRU are best; all pass a first plateau near -40",
-        rule_text: "STE's score the lowest; GS's and DRU's above the other three; every unit above the no-comm baseline (the plateau)",
+        rule_text: "STE's score the lowest and GS's and DRU's above the other three, each by at least 2% of the span from no-comm to the best return; every unit above the no-comm baseline (the plateau)",
         rule: claim5,
     },
     Claim {
@@ -596,7 +631,7 @@ pub const CLAIMS: [Claim; 9] = [
         id: "7",
         experiment: Some(Experiment::ErrorCorrection),
         claim: "Error correction protocols (Fig. 11): DRU and ST-DRU map each input to messages that never overlap after a bit flip; STE sends the same message for both inputs; GS and ST-GS overlap in under 1% of cases",
-        rule_text: "final protocols after the channel, majority decoder: DRU, ST-DRU misread 0% on every seed; STE puts >= 90% of both inputs on one message on most seeds and each other unit on at most half; GS, ST-GS misread < 1% on every seed",
+        rule_text: "final protocols, read after the channel by a majority decoder: DRU, ST-DRU misread 0% on every seed; STE's sender (as sent) puts >= 90% of both inputs on one message on most seeds and each other unit on at most half; GS, ST-GS misread < 1% on every seed",
         rule: claim7,
     },
     Claim {
