@@ -284,6 +284,12 @@ pub struct AggregateRow {
     pub iqm: f64,
     /// 95% stratified-bootstrap CI of that IQM (experiments are the strata).
     pub ci: (f64, f64),
+    /// Mean of the normalised per-seed scores (the IQM trims a quarter of the
+    /// runs at each end, so a failure on one experiment in four can vanish
+    /// from it; the mean and the worst experiment keep it in view).
+    pub mean: f64,
+    /// The experiment with the lowest normalised mean, and that mean.
+    pub worst: (String, f64),
     /// Experiments pooled.
     pub experiments: usize,
     /// Runs pooled.
@@ -333,11 +339,20 @@ pub fn aggregate(rows: &[Table4Row]) -> Vec<AggregateRow> {
                 .collect::<Option<_>>()?;
             let pooled: Vec<f64> = strata.iter().flatten().copied().collect();
             let refs: Vec<&[f64]> = strata.iter().map(|v| v.as_slice()).collect();
+            let mean_of = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+            let worst = floors
+                .iter()
+                .zip(&strata)
+                .map(|(f, v)| (f.0.to_string(), mean_of(v)))
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .unwrap_or_default();
             let mut rng = crate::rng::rng_from_seed(crate::rng::derive_seed(0, &["aggregate", u]));
             Some(AggregateRow {
                 unit: u.to_string(),
                 iqm: iqm(&pooled),
                 ci: stratified_bootstrap_ci(&refs, iqm, BOOTSTRAP_RESAMPLES, 0.95, &mut rng),
+                mean: mean_of(&pooled),
+                worst,
                 experiments: strata.len(),
                 runs: pooled.len(),
             })
@@ -354,12 +369,24 @@ pub fn aggregate_markdown(rows: &[AggregateRow]) -> String {
         "\n## Across experiments\n\nEach seed's score normalised to (score - floor) / (best - floor): floor = the \
          no-comm baseline's mean on that experiment, best = the game's maximum (3, 5, 10) or, for the \
          speaker-listener, a scripted goal-seeking listener (-12.29). IQM over all runs, 95% stratified-bootstrap \
-         CI (seeds resampled within each experiment).\n\n| unit | normalised IQM | 95% CI | experiments | runs |\n|---|---|---|---|---|\n",
+         CI (seeds resampled within each experiment); the mean, and the experiment with the lowest normalised \
+         mean, because the IQM drops a quarter of the runs at each end and so can hide a failure on one \
+         experiment of four.\n\n| unit | normalised IQM | 95% CI | normalised mean | worst experiment | experiments | runs |\n|---|---|---|---|---|---|---|\n",
     );
+    // -0.000 reads as a sign where there is none.
+    let f = |x: f64| format!("{:.3}", if x.abs() < 5e-4 { 0.0 } else { x });
     for r in rows {
         s.push_str(&format!(
-            "| {} | {:.3} | [{:.3}, {:.3}] | {} | {} |\n",
-            r.unit, r.iqm, r.ci.0, r.ci.1, r.experiments, r.runs
+            "| {} | {} | [{}, {}] | {} | {} {} | {} | {} |\n",
+            r.unit,
+            f(r.iqm),
+            f(r.ci.0),
+            f(r.ci.1),
+            f(r.mean),
+            r.worst.0,
+            f(r.worst.1),
+            r.experiments,
+            r.runs
         ));
     }
     s
@@ -508,18 +535,25 @@ mod tests {
             row("error_correction", "no-comm", vec![5.0, 5.0, 5.0]),
             // A unit missing from one experiment is left out.
             row("error_correction", "gs", vec![9.0, 9.0, 9.0]),
+            // Perfect on one experiment, at no-comm on the other.
+            row("simple_matrix", "st-gs", vec![3.0, 3.0, 3.0]),
+            row("error_correction", "st-gs", vec![5.0, 5.0, 5.0]),
         ];
         let agg = aggregate(&rows);
         // One row per unit, in first-seen order.
         let names: Vec<&str> = agg.iter().map(|r| r.unit.as_str()).collect();
-        assert_eq!(names, ["ste", "dru", "no-comm"]);
+        assert_eq!(names, ["ste", "dru", "no-comm", "st-gs"]);
         let get = |u: &str| agg.iter().find(|r| r.unit == u).cloned();
         let ste = get("ste").unwrap();
         assert_eq!((ste.iqm, ste.ci, ste.experiments, ste.runs), (1.0, (1.0, 1.0), 2, 6));
         assert_eq!(get("dru").unwrap().iqm, 0.5);
         assert_eq!(get("no-comm").unwrap().iqm, 0.0);
         assert!(get("gs").is_none());
-        assert!(aggregate_markdown(&agg).contains("| ste | 1.000 | [1.000, 1.000] | 2 | 6 |"));
+        let st_gs = get("st-gs").unwrap();
+        assert_eq!((st_gs.mean, st_gs.worst.clone()), (0.5, ("error_correction".to_string(), 0.0)));
+        let md = aggregate_markdown(&agg);
+        assert!(md.contains("| ste | 1.000 | [1.000, 1.000] | 1.000 | simple_matrix 1.000 | 2 | 6 |"), "{md}");
+        assert!(md.contains("| 0.500 | error_correction 0.000 | 2 | 6 |"), "{md}");
         // Without a floor there is nothing to normalise by.
         assert!(aggregate(&rows[..2]).is_empty());
     }

@@ -685,16 +685,18 @@ pub fn about(judgements: &[Judgement], e: Experiment) -> Vec<&Judgement> {
     judgements.iter().filter(|j| j.experiment == Some(e)).collect()
 }
 
-/// A judgement's parts: `clause: yes (97%)` each.
+/// A judgement's parts: `clause: holds (97%; point estimate yes)` each, the
+/// part's verdict first, as the findings and the claims' verdicts read.
 pub fn parts_text(j: &Judgement) -> String {
     j.parts
         .iter()
         .map(|p| {
             format!(
-                "{}: {} ({})",
+                "{}: {} ({}; point estimate {})",
                 p.what,
-                rules::yes(p.holds),
-                share_text(p.verdict, p.share)
+                p.verdict.label(),
+                share_text(p.verdict, p.share),
+                rules::yes(p.holds)
             )
         })
         .collect::<Vec<_>>()
@@ -705,7 +707,7 @@ pub fn parts_text(j: &Judgement) -> String {
 /// parts (on the runs, and their shares), the numbers.
 pub fn markdown(judgements: &[Judgement]) -> String {
     let mut s = String::from(
-        "| # | claim | rule | verdict (share of resamples) | parts: hold on our runs? (share) | our numbers |\n|---|---|---|---|---|---|\n",
+        "| # | claim | rule | verdict (share of resamples) | parts: verdict (share; on the point estimate) | our numbers |\n|---|---|---|---|---|---|\n",
     );
     for j in judgements {
         s.push_str(&format!(
