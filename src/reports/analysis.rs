@@ -550,9 +550,15 @@ mod tests {
         assert_eq!(get("no-comm").unwrap().iqm, 0.0);
         assert!(get("gs").is_none());
         let st_gs = get("st-gs").unwrap();
-        assert_eq!((st_gs.mean, st_gs.worst.clone()), (0.5, ("error_correction".to_string(), 0.0)));
+        assert_eq!(
+            (st_gs.mean, st_gs.worst.clone()),
+            (0.5, ("error_correction".to_string(), 0.0))
+        );
         let md = aggregate_markdown(&agg);
-        assert!(md.contains("| ste | 1.000 | [1.000, 1.000] | 1.000 | simple_matrix 1.000 | 2 | 6 |"), "{md}");
+        assert!(
+            md.contains("| ste | 1.000 | [1.000, 1.000] | 1.000 | simple_matrix 1.000 | 2 | 6 |"),
+            "{md}"
+        );
         assert!(md.contains("| 0.500 | error_correction 0.000 | 2 | 6 |"), "{md}");
         // Without a floor there is nothing to normalise by.
         assert!(aggregate(&rows[..2]).is_empty());
