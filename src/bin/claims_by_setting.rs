@@ -195,72 +195,85 @@ fn ids(paper: &[Judgement], keep: impl Fn(usize) -> bool) -> String {
     }
 }
 
+/// Whether claim `i` of `paper` is judged on training runs (not on the units alone).
+fn trained(paper: &[Judgement], i: usize) -> bool {
+    !rules::UNITS_ALONE.contains(&paper[i].id)
+}
+
+/// How many of the claims judged on training runs hold in a column.
+fn held_trained(paper: &[Judgement], c: &MapColumn) -> usize {
+    (0..paper.len())
+        .filter(|&i| trained(paper, i) && c.judged[i].verdict == Verdict::Holds)
+        .count()
+}
+
 /// The map's summary: how many of the claims judged on training runs hold
 /// per column (claim 8, judged on the units alone, apart), the most, which
 /// claims no column makes hold although the paper's own numbers do (what the
 /// map leaves unexplained, with where those numbers come from), and what is
 /// not complete yet (or that nothing is missing).
 fn summary(columns: &[MapColumn], missing: &[String], paper: &[Judgement]) -> String {
-    let trained = |i: usize| !rules::UNITS_ALONE.contains(&paper[i].id);
-    let n_trained = (0..paper.len()).filter(|&i| trained(i)).count();
-    let held_trained = |c: &MapColumn| {
-        (0..paper.len())
-            .filter(|&i| trained(i) && c.judged[i].verdict == Verdict::Holds)
-            .count()
-    };
-    let judged_trained = |c: &MapColumn| {
-        (0..paper.len())
-            .filter(|&i| trained(i) && c.judged[i].verdict != Verdict::NotJudged)
-            .count()
-    };
-    let mut md = String::new();
-    md.push_str(&format!(
-        "\nOf the {n_trained} claims judged on training runs, those that hold (at >= 95% of the resamples): "
-    ));
-    md.push_str(
-        &columns
-            .iter()
-            .map(|c| {
-                let judged = judged_trained(c);
-                let of = if judged == n_trained {
-                    String::new()
-                } else {
-                    format!(" ({judged} judged so far)")
-                };
-                format!("{} {}{of}", c.label, held_trained(c))
-            })
-            .collect::<Vec<_>>()
-            .join("; "),
+    let mut md = held_counts(columns, paper);
+    md.push_str(&units_alone(columns, paper));
+    if columns.is_empty() {
+        md.push('\n');
+    } else {
+        md.push_str(&held_lists(columns, paper));
+    }
+    md.push_str(&completeness(columns, missing));
+    md
+}
+
+/// Per column, how many of the trained claims hold (and how many are judged
+/// while a column is partial); the most, and whether any makes all hold.
+fn held_counts(columns: &[MapColumn], paper: &[Judgement]) -> String {
+    let n_trained = (0..paper.len()).filter(|&i| trained(paper, i)).count();
+    let per_column: Vec<String> = columns
+        .iter()
+        .map(|c| {
+            let judged = (0..paper.len())
+                .filter(|&i| trained(paper, i) && c.judged[i].verdict != Verdict::NotJudged)
+                .count();
+            let of = if judged == n_trained {
+                String::new()
+            } else {
+                format!(" ({judged} judged so far)")
+            };
+            format!("{} {}{of}", c.label, held_trained(paper, c))
+        })
+        .collect();
+    let mut md = format!(
+        "\nOf the {n_trained} claims judged on training runs, those that hold (at >= 95% of the resamples): {}",
+        per_column.join("; ")
     );
-    let most = columns.iter().map(held_trained).max().unwrap_or(0);
+    let most = columns.iter().map(|c| held_trained(paper, c)).max().unwrap_or(0);
     let best: Vec<&str> = columns
         .iter()
-        .filter(|c| held_trained(c) == most)
+        .filter(|c| held_trained(paper, c) == most)
         .map(|c| c.label.as_str())
         .collect();
     if !columns.is_empty() && best.len() == columns.len() {
         md.push_str(&format!(". Every column makes {most} of them hold"));
+    } else if best.is_empty() {
+        md.push_str(". The most: none");
     } else {
-        md.push_str(&format!(
-            ". The most: {} ({most})",
-            if best.is_empty() {
-                "none".to_string()
-            } else {
-                best.join(", ")
-            }
-        ));
+        md.push_str(&format!(". The most: {} ({most})", best.join(", ")));
     }
-    md.push_str(if columns.iter().any(|c| held_trained(c) == n_trained) {
+    md.push_str(if columns.iter().any(|c| held_trained(paper, c) == n_trained) {
         "; some column makes every one hold."
     } else {
         "; no column makes every one hold."
     });
-    let apart: Vec<String> = (0..paper.len())
-        .filter(|&i| !trained(i))
+    md
+}
+
+/// The claims judged on the units alone, with their verdict when every column agrees.
+fn units_alone(columns: &[MapColumn], paper: &[Judgement]) -> String {
+    (0..paper.len())
+        .filter(|&i| !trained(paper, i))
         .map(|i| {
             let verdicts: Vec<Verdict> = columns.iter().map(|c| c.judged[i].verdict).collect();
-            let same = verdicts.windows(2).all(|w| w[0] == w[1]);
-            match (same, verdicts.first()) {
+            match (verdicts.windows(2).all(|w| w[0] == w[1]), verdicts.first()) {
                 (true, Some(v)) => format!(
                     " Claim {} is judged on the units alone (no training), the same in every column: {}.",
                     paper[i].id,
@@ -269,61 +282,60 @@ fn summary(columns: &[MapColumn], missing: &[String], paper: &[Judgement]) -> St
                 _ => format!(" Claim {} is judged on the units alone (no training).", paper[i].id),
             }
         })
-        .collect();
-    md.push_str(&apart.concat());
+        .collect()
+}
+
+/// Which trained claims hold in every column, in some, on the paper's
+/// numbers but in none (with where those numbers come from), and nowhere.
+fn held_lists(columns: &[MapColumn], paper: &[Judgement]) -> String {
     let holds_in = |i: usize| -> Vec<bool> { columns.iter().map(|c| c.judged[i].verdict == Verdict::Holds).collect() };
     let paper_holds = |i: usize| paper[i].verdict == Verdict::Holds;
-    if !columns.is_empty() {
-        let pick = |keep: &dyn Fn(usize) -> bool| ids(paper, |i| trained(i) && keep(i));
-        let unexplained: Vec<usize> = (0..paper.len())
-            .filter(|&i| trained(i) && paper_holds(i) && !holds_in(i).iter().any(|&h| h))
-            .collect();
-        let built: Vec<&str> = unexplained
-            .iter()
-            .map(|&i| paper[i].id)
-            .filter(|id| controls::BY_CONSTRUCTION.contains(id))
-            .collect();
-        let source = if built.is_empty() {
-            String::new()
-        } else {
-            format!(
-                " (of them {} on curves, amplitudes or protocols written from the paper's figure descriptions, the rest on its Table 4)",
-                built.join(", ")
-            )
-        };
-        // The same paragraph (README.md quotes it as one block).
-        md.push_str(&format!(
-            " Held in every column: {}. Held in some column but not all: {}. Held on the paper's own numbers but in no column (unexplained by these settings): {}{source}. Held neither on the paper's numbers nor in any column: {}.\n",
-            pick(&|i| holds_in(i).iter().all(|&h| h)),
-            pick(&|i| {
-                let h = holds_in(i);
-                h.iter().any(|&x| x) && !h.iter().all(|&x| x)
-            }),
-            pick(&|i| paper_holds(i) && !holds_in(i).iter().any(|&h| h)),
-            pick(&|i| !paper_holds(i) && !holds_in(i).iter().any(|&h| h)),
-        ));
+    let unexplained = |i: usize| trained(paper, i) && paper_holds(i) && !holds_in(i).iter().any(|&h| h);
+    let pick = |keep: &dyn Fn(usize) -> bool| ids(paper, |i| trained(paper, i) && keep(i));
+    let built: Vec<&str> = (0..paper.len())
+        .filter(|&i| unexplained(i))
+        .map(|i| paper[i].id)
+        .filter(|id| controls::BY_CONSTRUCTION.contains(id))
+        .collect();
+    let source = if built.is_empty() {
+        String::new()
     } else {
-        md.push('\n');
-    }
-    let partial: Vec<String> = columns
+        format!(
+            " (of them {} on curves, amplitudes or protocols written from the paper's figure descriptions, the rest on its Table 4)",
+            built.join(", ")
+        )
+    };
+    // The same paragraph (README.md quotes it as one block).
+    format!(
+        " Held in every column: {}. Held in some column but not all: {}. Held on the paper's own numbers but in no column (unexplained by these settings): {}{source}. Held neither on the paper's numbers nor in any column: {}.\n",
+        pick(&|i| holds_in(i).iter().all(|&h| h)),
+        pick(&|i| {
+            let h = holds_in(i);
+            h.iter().any(|&x| x) && !h.iter().all(|&x| x)
+        }),
+        pick(&|i| unexplained(i)),
+        pick(&|i| !paper_holds(i) && !holds_in(i).iter().any(|&h| h)),
+    )
+}
+
+/// What is not complete yet (partial columns, settings without a set), or that nothing is missing.
+fn completeness(columns: &[MapColumn], missing: &[String]) -> String {
+    let mut notes: Vec<String> = columns
         .iter()
         .filter(|c| c.runs < 4 * 7 * c.seeds)
         .map(|c| format!("{} has {} of {} runs", c.label, c.runs, 4 * 7 * c.seeds))
         .collect();
-    if !partial.is_empty() || !missing.is_empty() {
-        md.push_str(
-            "\nNot complete yet (a cell is judged on the seeds it has; a claim whose units lack runs is not judged): ",
-        );
-        let mut notes = partial;
-        if !missing.is_empty() {
-            notes.push(format!("no published runs of {}", missing.join(", ")));
-        }
-        md.push_str(&notes.join("; "));
-        md.push_str(".\n");
-    } else {
-        md.push_str("\nComplete: every column has every run of its seeds (4 experiments x 7 methods).\n");
+    if !missing.is_empty() {
+        notes.push(format!("no published runs of {}", missing.join(", ")));
     }
-    md
+    if notes.is_empty() {
+        "\nComplete: every column has every run of its seeds (4 experiments x 7 methods).\n".to_string()
+    } else {
+        format!(
+            "\nNot complete yet (a cell is judged on the seeds it has; a claim whose units lack runs is not judged): {}.\n",
+            notes.join("; ")
+        )
+    }
 }
 
 fn map(args: &Args, settings: &[Setting]) -> anyhow::Result<String> {
