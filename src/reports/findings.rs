@@ -200,15 +200,11 @@ fn speed_sentence(experiment: &str, rows: &[&Table4Row], floor: f64, evidence: &
     }
     if !never.is_empty() {
         let names: Vec<&str> = never.iter().map(|u| u.label()).collect();
-        s.push_str(&format!(
-            "{} never: {}",
-            if list.is_empty() {
-                " the mean curve over seeds reaches it"
-            } else {
-                ";"
-            },
-            names.join(", ")
-        ));
+        s.push_str(&if list.is_empty() {
+            format!(" no unit's mean curve over seeds reaches it: {}", names.join(", "))
+        } else {
+            format!("; never: {}", names.join(", "))
+        });
     }
     s
 }
@@ -308,6 +304,12 @@ mod tests {
         assert!(s.contains("(0.850)"), "{s}");
         assert!(s.contains("DRU 200, RIAL 400; never: STE"), "{s}");
         assert!(!s.contains("No comm"), "{s}");
+        let slow: Vec<&Table4Row> = rows.iter().filter(|r| r.unit == "ste" || r.unit == "no-comm").collect();
+        let s = speed_sentence("switch_riddle", &slow, 0.7, &evidence);
+        assert!(
+            s.ends_with("(0.850), no unit's mean curve over seeds reaches it: STE"),
+            "{s}"
+        );
     }
 
     #[test]
