@@ -25,12 +25,17 @@ fn digits(experiment: &str) -> usize {
     }
 }
 
+/// A row's score: the mean of its seeds' scores.
+fn mean_score(r: &Table4Row) -> f64 {
+    r.scores.iter().sum::<f64>() / r.scores.len().max(1) as f64
+}
+
 /// One sentence per experiment: the paper's units best to worst with their
 /// scores (mean of the per-seed scores), the baselines, and how many seeds of
 /// the continuous baseline stay at the no-comm level.
 fn experiment_line(experiment: &str, rows: &[&Table4Row], evidence: &Evidence) -> String {
     let d = digits(experiment);
-    let score = |r: &Table4Row| r.scores.iter().sum::<f64>() / r.scores.len().max(1) as f64;
+    let score = mean_score;
     // The rows of the units `keep` accepts, best first, and their list.
     let best_first = |keep: &dyn Fn(UnitKind) -> bool| {
         let mut kept: Vec<&&Table4Row> = rows
@@ -124,7 +129,7 @@ fn oracle_sentence(experiment: &str, rows: &[&Table4Row], floor: f64) -> String 
         return String::new();
     };
     let best = e.entry().best_return;
-    let score = |r: &Table4Row| r.scores.iter().sum::<f64>() / r.scores.len().max(1) as f64;
+    let score = mean_score;
     let mut units: Vec<&&Table4Row> = rows.iter().filter(|r| r.unit != UnitKind::NoComm.name()).collect();
     if units.is_empty() {
         return String::new();
