@@ -75,8 +75,8 @@ fn experiment_line(experiment: &str, rows: &[&Table4Row], evidence: &Evidence) -
             let near = score(f) + 0.1 * (best - score(f));
             let stuck = c.scores.iter().filter(|&&x| x < near).count();
             s.push_str(&format!(
-                " ({stuck} of its {} seeds stuck near no-comm: below {:.d$}, a tenth of the way from no-comm to the best return {best})",
-                c.scores.len(),
+                " ({stuck} of its {} stuck near no-comm: below {:.d$}, a tenth of the way from no-comm to the best return {best})",
+                seeds_count(c.scores.len()),
                 near
             ));
         }
@@ -99,6 +99,11 @@ fn experiment_line(experiment: &str, rows: &[&Table4Row], evidence: &Evidence) -
     }
     s.push_str(".\n");
     s
+}
+
+/// "1 seed", "5 seeds".
+fn seeds_count(n: usize) -> String {
+    format!("{n} {}", if n == 1 { "seed" } else { "seeds" })
 }
 
 /// "5 seeds per unit", or the range while a set is still training.
@@ -139,8 +144,10 @@ fn oracle_sentence(experiment: &str, rows: &[&Table4Row], floor: f64) -> String 
     let list: Vec<String> = units
         .iter()
         .map(|r| {
+            // A unit that ends below no-comm "closes" a negative share: say so.
+            let below = if score(r) < floor { ", below no-comm" } else { "" };
             format!(
-                "{} {:.0}% ({} of {})",
+                "{} {:.0}% ({} of {}{below})",
                 label(&r.unit),
                 100.0 * (score(r) - floor) / (best - floor),
                 reached(r),
@@ -323,11 +330,17 @@ mod tests {
         dru.scores = vec![1.0, 0.995];
         let mut ste = row("ste", 0.85);
         ste.scores = vec![1.0, 0.7];
-        let rows = [dru, ste, row("no-comm", 0.7)];
+        let mut gs = row("gs", 0.4);
+        gs.scores = vec![0.4];
+        let rows = [dru, ste, gs, row("no-comm", 0.7)];
         let refs: Vec<&Table4Row> = rows.iter().collect();
         let s = oracle_sentence("switch_riddle", &refs, 0.7);
-        // DRU: mean 0.9975 closes 99% of 0.7 -> 1; STE: 0.85, 50%.
-        assert!(s.contains("DRU 99% (2 of 2), STE 50% (1 of 2)"), "{s}");
+        // DRU: mean 0.9975 closes 99% of 0.7 -> 1; STE: 0.85, 50%; GS
+        // ends below no-comm: -100%, and the sentence says why it is negative.
+        assert!(
+            s.contains("DRU 99% (2 of 2), STE 50% (1 of 2), GS -100% (0 of 1, below no-comm)"),
+            "{s}"
+        );
         assert!(s.ends_with("on every seed: DRU"), "{s}");
         assert!(!s.contains("No comm"), "{s}");
         let refs: Vec<&Table4Row> = rows[1..].iter().collect();
