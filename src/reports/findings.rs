@@ -110,9 +110,8 @@ fn seeds_count(n: usize) -> String {
 fn seeds_text(rows: &[&Table4Row]) -> String {
     let most = rows.iter().map(|r| r.seeds).max().unwrap_or(0);
     let least = rows.iter().map(|r| r.seeds).min().unwrap_or(0);
-    let plural = |n: usize| if n == 1 { "seed" } else { "seeds" };
     if least == most {
-        format!("{most} {} per unit", plural(most))
+        format!("{} per unit", seeds_count(most))
     } else {
         format!("{least}-{most} seeds per unit, still training")
     }
