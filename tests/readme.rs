@@ -139,16 +139,18 @@ fn every_quoted_result_is_its_generated_file() {
     ] {
         assert!(specs.contains(&needed), "the README or the book quotes {needed}");
     }
-    // The README quotes Table 4, the map and the choices.
-    let readme: Vec<String> = includes_of(&root().join("README.md"))
-        .into_iter()
-        .map(|f| f.0)
-        .collect();
-    for needed in [
-        "analysis/table4.md table 1",
-        "analysis/claims_by_setting.md table 1",
-        "docs/src/choices.md table 1",
-    ] {
+    // The README quotes Table 4 at a glance (its last table: one row per
+    // unit, every experiment a column), the map and the choices.
+    let quoted = includes_of(&root().join("README.md"));
+    assert!(
+        quoted
+            .iter()
+            .any(|(spec, block, _)| spec.starts_with("analysis/table4.md table ")
+                && block.starts_with("| unit | simple_matrix (")),
+        "the README quotes Table 4 at a glance"
+    );
+    let readme: Vec<String> = quoted.into_iter().map(|f| f.0).collect();
+    for needed in ["analysis/claims_by_setting.md table 1", "docs/src/choices.md table 1"] {
         assert!(readme.iter().any(|s| s == needed), "the README quotes {needed}");
     }
     // Every claim and the later finding are judged in the quoted claims table.

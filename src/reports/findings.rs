@@ -106,15 +106,25 @@ fn seeds_count(n: usize) -> String {
     format!("{n} {}", if n == 1 { "seed" } else { "seeds" })
 }
 
-/// "5 seeds per unit", or the range while a set is still training.
-fn seeds_text(rows: &[&Table4Row]) -> String {
+/// "5 seeds", or their range "3-5 seeds" where the rows' seed counts differ.
+pub(crate) fn seeds_span(rows: &[&Table4Row]) -> String {
     let most = rows.iter().map(|r| r.seeds).max().unwrap_or(0);
     let least = rows.iter().map(|r| r.seeds).min().unwrap_or(0);
     if least == most {
-        format!("{} per unit", seeds_count(most))
+        seeds_count(most)
     } else {
-        format!("{least}-{most} seeds per unit, still training")
+        format!("{least}-{most} seeds")
     }
+}
+
+/// "5 seeds per unit", or the range while a set is still training.
+fn seeds_text(rows: &[&Table4Row]) -> String {
+    let still = if rows.windows(2).all(|w| w[0].seeds == w[1].seeds) {
+        ""
+    } else {
+        ", still training"
+    };
+    format!("{} per unit{still}", seeds_span(rows))
 }
 
 /// A seed reaches the oracle when its final score is at least this share of
