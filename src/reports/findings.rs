@@ -153,12 +153,12 @@ fn oracle_sentence(experiment: &str, rows: &[&Table4Row], floor: f64) -> String 
     let list: Vec<String> = units
         .iter()
         .map(|r| {
+            let share = gap_share(100.0 * (score(r) - floor) / (best - floor));
             // A unit that ends below no-comm "closes" a negative share: say so.
-            let below = if score(r) < floor { ", below no-comm" } else { "" };
+            let below = if share.starts_with('-') { ", below no-comm" } else { "" };
             format!(
-                "{} {:.0}% ({} of {}{below})",
+                "{} {share} ({} of {}{below})",
                 label(&r.unit),
-                100.0 * (score(r) - floor) / (best - floor),
                 reached(r),
                 r.scores.len()
             )
@@ -178,6 +178,21 @@ fn oracle_sentence(experiment: &str, rows: &[&Table4Row], floor: f64) -> String 
         ". Share of the gap from no-comm to the oracle ({best}) each closes, and its seeds at the oracle (a final score >= {ORACLE_REACHED} of it): {}; {verdict}",
         list.join(", ")
     )
+}
+
+/// A share of the gap in percent: whole percents, one decimal under 1% (so
+/// that a unit just below no-comm reads "-0.3%", not "-0%"), and never "-0.0%".
+fn gap_share(percent: f64) -> String {
+    let text = if percent.abs() >= 0.95 {
+        format!("{percent:.0}%")
+    } else {
+        format!("{percent:.1}%")
+    };
+    if text == "-0.0%" {
+        "0.0%".to_string()
+    } else {
+        text
+    }
 }
 
 /// How fast each unit learns: the first evaluated iteration at which its
@@ -352,6 +367,17 @@ mod tests {
         );
         assert!(s.ends_with("on every seed: DRU"), "{s}");
         assert!(!s.contains("No comm"), "{s}");
+        // Just below no-comm: a decimal, and the sign agrees with the words.
+        assert_eq!(gap_share(-0.3), "-0.3%");
+        assert_eq!(gap_share(-0.01), "0.0%");
+        assert_eq!(gap_share(0.96), "1%");
+        assert_eq!(gap_share(-142.4), "-142%");
+        let mut st_gs = row("st-gs", 0.699);
+        st_gs.scores = vec![0.699];
+        let near = [st_gs, row("no-comm", 0.7)];
+        let refs: Vec<&Table4Row> = near.iter().collect();
+        let s = oracle_sentence("switch_riddle", &refs, 0.7);
+        assert!(s.contains("ST-GS -0.3% (0 of 1, below no-comm)"), "{s}");
         let refs: Vec<&Table4Row> = rows[1..].iter().collect();
         assert!(oracle_sentence("switch_riddle", &refs, 0.7).ends_with("no unit reaches it on every seed"));
         // Only where the best return is an oracle's.
