@@ -320,13 +320,7 @@ pub fn aggregate(rows: &[Table4Row]) -> Vec<AggregateRow> {
     if floors.is_empty() {
         return Vec::new();
     }
-    let mut units: Vec<&str> = Vec::new();
-    for r in rows {
-        if !units.contains(&r.unit.as_str()) {
-            units.push(&r.unit);
-        }
-    }
-    units
+    first_seen(rows, |r| &r.unit)
         .into_iter()
         .filter_map(|u| {
             let strata: Vec<Vec<f64>> = floors
@@ -399,6 +393,19 @@ pub fn sources_label(rows: &[Table4Row]) -> String {
     format!(
         "{runs} runs (their tables under `analysis/data/runs/`, or the published sets `analysis/runs/*.csv.gz`, whose schema is in `analysis/README.md`)"
     )
+}
+
+/// The distinct values of `key` over the rows, in the order they first appear
+/// (Table 4's rows are sorted, so: the experiments or units in table order).
+pub fn first_seen<'a>(rows: &'a [Table4Row], key: impl Fn(&'a Table4Row) -> &'a str) -> Vec<&'a str> {
+    let mut out: Vec<&str> = Vec::new();
+    for r in rows {
+        let k = key(r);
+        if !out.contains(&k) {
+            out.push(k);
+        }
+    }
+    out
 }
 
 /// Our Table 4 beside the paper's, as Markdown, with the statistics beyond mean ± std

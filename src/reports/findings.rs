@@ -181,17 +181,14 @@ fn oracle_sentence(experiment: &str, rows: &[&Table4Row], floor: f64) -> String 
 }
 
 /// A share of the gap in percent: whole percents, one decimal under 1% (so
-/// that a unit just below no-comm reads "-0.3%", not "-0%"), and never "-0.0%".
+/// that a unit just below no-comm reads "-0.3%", not "-0%"); a share that
+/// rounds to zero is 0, never "-0.0%".
 fn gap_share(percent: f64) -> String {
-    let text = if percent.abs() >= 0.95 {
-        format!("{percent:.0}%")
+    let p = if percent.abs() < 0.05 { 0.0 } else { percent };
+    if p.abs() >= 0.95 {
+        format!("{p:.0}%")
     } else {
-        format!("{percent:.1}%")
-    };
-    if text == "-0.0%" {
-        "0.0%".to_string()
-    } else {
-        text
+        format!("{p:.1}%")
     }
 }
 

@@ -162,13 +162,7 @@ fn improvement_markdown(rows: &[Table4Row]) -> String {
          run of the column's unit B (every pair of their seeds; a tie counts 1/2; rliable's probability of \
          improvement), with a 95% percentile bootstrap interval (each unit's seeds resampled).\n",
     );
-    let mut experiments: Vec<&str> = Vec::new();
-    for r in rows {
-        if !experiments.contains(&r.experiment.as_str()) {
-            experiments.push(&r.experiment);
-        }
-    }
-    for e in experiments {
+    for e in crate::reports::analysis::first_seen(rows, |r| &r.experiment) {
         let cells: Vec<&Table4Row> = rows.iter().filter(|r| r.experiment == e).collect();
         let _ = write!(s, "\n### {e}\n\n| A \\ B |");
         for b in &cells {

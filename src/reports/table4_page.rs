@@ -3,7 +3,7 @@
 //! outcomes, why the units differ, and Table 4 at a glance (one row per
 //! unit, the README's headline).
 
-use crate::reports::analysis::{aggregate, aggregate_markdown, table4_markdown, Table4Row};
+use crate::reports::analysis::{aggregate, aggregate_markdown, first_seen, table4_markdown, Table4Row};
 use crate::reports::mechanism::short;
 use crate::reports::stats::BOOTSTRAP_RESAMPLES;
 
@@ -34,16 +34,8 @@ pub fn table4_document(rows: &[Table4Row], sources: &str) -> String {
 /// the paper's in brackets where the paper has one; – where a unit has no
 /// runs of that experiment.
 pub fn glance_markdown(rows: &[Table4Row]) -> String {
-    let mut experiments: Vec<&str> = Vec::new();
-    let mut units: Vec<&str> = Vec::new();
-    for r in rows {
-        if !experiments.contains(&r.experiment.as_str()) {
-            experiments.push(&r.experiment);
-        }
-        if !units.contains(&r.unit.as_str()) {
-            units.push(&r.unit);
-        }
-    }
+    let experiments = first_seen(rows, |r| &r.experiment);
+    let units = first_seen(rows, |r| &r.unit);
     let seeds = |e: &str| {
         let of: Vec<&Table4Row> = rows.iter().filter(|r| r.experiment == e).collect();
         crate::reports::findings::seeds_span(&of)
