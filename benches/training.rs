@@ -467,7 +467,7 @@ fn bench_products(unit: UnitKind, iterations: usize, print: bool) -> (f64, f64, 
 
 /// The Complex Matrix nets' parameter counts (C-Net, A-Net) at the defaults.
 fn complex_matrix_params() -> (usize, usize) {
-    use disco::networks::{InputSpec, Net, NetSpec};
+    use disco::networks::{InputSpec, Net, NetModel, NetSpec};
     let (cfg, setup) = (TrainConfig::default(), registry::COMPLEX_MATRIX);
     let mut rng = disco::rng::rng_from_seed(0);
     let mut count = |msg_in: usize, hidden: Vec<usize>, out: usize| {
@@ -477,6 +477,7 @@ fn complex_matrix_params() -> (usize, usize) {
             hidden,
             out,
             dueling: 0,
+            model: NetModel::Dial,
         };
         Net::new(spec, &mut rng).expect("valid").n_params()
     };

@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 use crate::communication::units::UnitParams;
 use crate::error::{DiscoError, Result};
 use crate::learning::dqn::{LossKind, Regime, ReinforceBaseline};
-use crate::networks::{ClipMode, OptimizerKind};
+use crate::networks::{ClipMode, NetModel, OptimizerKind};
 
 /// A value that passed its checks: only [`TrainConfig::checked`] (and the
 /// like for other configs) makes one, so whoever holds it need not check again.
@@ -107,6 +107,13 @@ fn non_negative(name: &'static str, v: f32) -> Result<()> {
     Ok(())
 }
 
+fn momentum_range(name: &'static str, v: f32) -> Result<()> {
+    if !(v.is_finite() && (0.0..1.0).contains(&v)) {
+        return Err(DiscoError::invalid(name, v, "must lie in [0, 1) (0: plain SGD)"));
+    }
+    Ok(())
+}
+
 fn unit_interval(name: &'static str, v: f32) -> Result<()> {
     if !(v.is_finite() && v > 0.0 && v <= 1.0) {
         return Err(DiscoError::invalid(name, v, "must lie in (0, 1]"));
@@ -148,7 +155,7 @@ macro_rules! train_config {
 /// shows it", check;` lines: this crate makes [`TrainConfig`] of it, and a
 /// command line its flags (the `disco` suite's `TrainArgs`, one flag per
 /// line, the doc its `--help`). The types are named as this module imports
-/// them (`Regime`, `OptimizerKind`, `ClipMode`, `LossKind`): the caller has
+/// them (`Regime`, `OptimizerKind`, `ClipMode`, `LossKind`, `NetModel`): the caller has
 /// them in scope. The defaults and checks are only this crate's.
 #[macro_export]
 macro_rules! with_hyperparameters {
@@ -169,10 +176,18 @@ macro_rules! with_hyperparameters {
             optimizer: OptimizerKind = OptimizerKind::Adam, "optimizer", "adam (switch riddle: rmsprop)", any;
             /// Learning rate
             lr: f32 = 1e-3, "lr", "1e-3 (rllib: 5e-4; switch riddle: 5e-4)", finite_positive;
+            /// Adam's epsilon, added to the root of its second moment (RLlib 1.x DQN's adam_epsilon): far above a component's gradient, Adam's step shrinks with that gradient as SGD's does; --optimizer adam only
+            adam_eps: f32 = 1e-8, "adam-eps", "1e-8", finite_positive;
+            /// SGD's momentum mu, PyTorch's form (buf <- mu buf + g, theta -= lr buf; 0: plain SGD); --optimizer sgd only
+            momentum: f32 = 0.0, "momentum", "0", momentum_range;
+            /// One gradient step every this many training iterations: the others play as usual and take no step (the Matrix games discard their batch's gradient), so lr x updates shrinks by this factor at the same budget; the dial regime's Matrix games and speaker-listener
+            update_every: usize = 1, "update-every", "1", positive;
             /// Gradient clip per network, 0 disables: the largest global L2 norm (--clip norm) or the largest absolute component (--clip value)
             grad_clip: f32 = 10.0, "grad-clip", "10 (rllib: 40; switch riddle: 10, per component)", non_negative;
             /// How --grad-clip limits the gradient: norm (rescale the whole gradient) or value (clamp each component, as DIAL's code does)
             clip: ClipMode = ClipMode::Norm, "clip", "norm (switch riddle: value)", any;
+            /// Both networks' family: dial (ours: ReLU, --c-hidden and --a-hidden wide, PyTorch's initialiser) or rllib (RLlib 1.x's default DQN model: two tanh hidden layers of 256 with its normc initialiser, a dueling head's layers Xavier-uniform; --c-hidden and --a-hidden are the dial model's)
+            model: NetModel = NetModel::Dial, "model", "dial (rllib: rllib)", any;
             /// Hidden width of the C-Net (one hidden layer)
             c_hidden: usize = 64, "c-hidden", "64", positive;
             /// Hidden width of the A-Net's two hidden layers (the Switch Riddle: every embedding, GRU state and the head's layer)
@@ -282,6 +297,41 @@ impl TrainConfig {
                 ));
             }
         }
+        if self.adam_eps != crate::networks::OPT_EPS && self.optimizer != OptimizerKind::Adam {
+            return Err(DiscoError::invalid(
+                "adam-eps",
+                self.adam_eps,
+                format!("only Adam reads it, and the optimizer is {}", self.optimizer),
+            ));
+        }
+        if self.momentum > 0.0 && self.optimizer != OptimizerKind::Sgd {
+            return Err(DiscoError::invalid(
+                "momentum",
+                self.momentum,
+                format!(
+                    "only SGD reads it (--optimizer sgd), and the optimizer is {}",
+                    self.optimizer
+                ),
+            ));
+        }
+        let d = TrainConfig::default();
+        if self.model == NetModel::Rllib && (self.c_hidden != d.c_hidden || self.a_hidden != d.a_hidden) {
+            return Err(DiscoError::invalid(
+                "model",
+                "rllib",
+                format!(
+                    "RLlib's model has its own widths ({:?}); --c-hidden and --a-hidden are the dial model's",
+                    NetModel::RLLIB_HIDDEN
+                ),
+            ));
+        }
+        if self.update_every > 1 && self.regime != Regime::Dial {
+            return Err(DiscoError::invalid(
+                "update-every",
+                self.update_every,
+                "the rllib regime updates once per --rollout-fragment timesteps: use that, or --regime dial",
+            ));
+        }
         if self.grad_draws < 2 {
             return Err(DiscoError::invalid(
                 "grad-draws",
@@ -299,7 +349,8 @@ impl TrainConfig {
     /// 0.02 over 10,000 timesteps, a 50,000-transition prioritized buffer
     /// (alpha 0.6, beta 0.4) learning after 1,000 timesteps, double Q, a
     /// dueling head of 256, the Huber loss, gamma 0.99, the target copied
-    /// every 500 timesteps, rollout fragments of 4. Budgets, evaluation,
+    /// every 500 timesteps, rollout fragments of 4, and RLlib's default
+    /// model (`--model rllib`, [`NetModel::Rllib`]). Budgets, evaluation,
     /// network widths, the units' sigma and tau and the metrics stay.
     pub fn set_regime(&mut self, regime: Regime) {
         let d = TrainConfig::default();
@@ -325,6 +376,7 @@ impl TrainConfig {
                 target_update_every: 500,
                 timesteps_per_iteration: 4,
                 rollout_fragment: 4,
+                model: NetModel::Rllib,
                 ..d
             },
         };
@@ -348,6 +400,20 @@ impl TrainConfig {
     pub fn checked(self) -> Result<Checked<TrainConfig>> {
         self.check()?;
         Ok(Checked(self))
+    }
+
+    /// The optimizer's parameters beyond its kind and learning rate.
+    pub fn optimizer_params(&self) -> crate::networks::OptimizerParams {
+        crate::networks::OptimizerParams {
+            adam_eps: self.adam_eps,
+            momentum: self.momentum,
+        }
+    }
+
+    /// Whether iteration `iteration` (0-based) takes a gradient step: every
+    /// `update_every`-th, starting with the first.
+    pub fn updates_at(&self, iteration: usize) -> bool {
+        iteration.is_multiple_of(self.update_every.max(1))
     }
 
     /// The discretization units' parameters.
@@ -416,6 +482,18 @@ mod tests {
             (Box::new(|c| c.entropy_coef = -0.1), "entropy-coef"),
             (Box::new(|c| c.reinforce_baseline_rate = 0.0), "reinforce-baseline-rate"),
             (Box::new(|c| c.sigma_end = 0.0), "sigma-end"),
+            (Box::new(|c| c.adam_eps = 0.0), "adam-eps"),
+            (Box::new(|c| c.momentum = 1.0), "momentum"),
+            (Box::new(|c| c.momentum = 0.9), "momentum"),
+            (Box::new(|c| c.update_every = 0), "update-every"),
+            (
+                Box::new(|c| (c.regime, c.update_every) = (Regime::Rllib, 2)),
+                "update-every",
+            ),
+            (
+                Box::new(|c| (c.optimizer, c.adam_eps) = (OptimizerKind::Rmsprop, 1e-4)),
+                "adam-eps",
+            ),
             (
                 Box::new(|c| (c.tau_schedule, c.tau_end) = (Schedule::Linear, 1.5)),
                 "tau-end",
@@ -431,6 +509,20 @@ mod tests {
             let e = c.check().unwrap_err().to_string();
             assert!(e.contains(name), "{e} should name {name}");
         }
+        // The new optimiser flags pass with the optimizer that reads them.
+        let sgd = TrainConfig {
+            optimizer: OptimizerKind::Sgd,
+            momentum: 0.9,
+            ..TrainConfig::default()
+        };
+        assert!(sgd.checked().is_ok());
+        let eps = TrainConfig {
+            adam_eps: 1e-4,
+            update_every: 11,
+            ..TrainConfig::default()
+        };
+        assert!((0..33).filter(|&i| eps.updates_at(i)).eq([0, 11, 22]));
+        assert!(eps.checked().is_ok());
         // Learning may start exactly when the buffer is full, not later.
         let edge = TrainConfig {
             learning_starts: 50_000,

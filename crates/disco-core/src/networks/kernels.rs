@@ -9,6 +9,16 @@ pub(super) fn relu_in_place(a: &mut Array2<f32>) {
     a.mapv_inplace(|v| if v > 0.0 { v } else { 0.0 });
 }
 
+/// tanh in place (RLlib's model's hidden activation).
+pub(super) fn tanh_in_place(a: &mut Array2<f32>) {
+    a.mapv_inplace(f32::tanh);
+}
+
+/// dL/dz = dL/dx (1 - x^2) for x = tanh(z), in place.
+pub(super) fn tanh_backward(d: &mut Array2<f32>, x: &Array2<f32>) {
+    ndarray::Zip::from(d).and(x).for_each(|dv, &xv| *dv *= 1.0 - xv * xv);
+}
+
 /// dL/dz = dL/dx where the ReLU's output x is positive, 0 elsewhere (in place).
 pub(super) fn relu_backward(d: &mut Array2<f32>, x: &Array2<f32>) {
     match (d.as_slice_mut(), x.as_slice()) {

@@ -146,6 +146,39 @@ impl Linear {
     }
 }
 
+impl Linear {
+    /// Sets W (`n_in x n_out` values, row-major) and a zero bias.
+    pub(super) fn init_with(&self, p: &mut [f32], w: &[f32]) {
+        p[self.w..self.w + self.n_in * self.n_out].copy_from_slice(w);
+        if let Some(b) = self.b {
+            p[b..b + self.n_out].fill(0.0);
+        }
+    }
+}
+
+/// RLlib's `normc_initializer(std)` of an `n_in x n_out` weight (row-major,
+/// input by output): standard normal draws, each output unit's column of
+/// incoming weights scaled to L2 norm `std`. Draws in row-major order.
+pub fn normc(n_in: usize, n_out: usize, std: f32, rng: &mut Rng) -> Vec<f32> {
+    let mut w = Array2::<f32>::random_using((n_in, n_out), ndarray_rand::rand_distr::StandardNormal, rng);
+    for mut col in w.columns_mut() {
+        let norm = col.iter().map(|v| v * v).sum::<f32>().sqrt();
+        col.mapv_inplace(|v| v * std / norm);
+    }
+    w.iter().copied().collect()
+}
+
+/// Xavier-uniform (Glorot) weights, U(+-sqrt(6 / (n_in + n_out))): PyTorch's
+/// `xavier_uniform_`, `SlimFC`'s default in RLlib. Row-major, input by output.
+pub fn xavier_uniform(n_in: usize, n_out: usize, rng: &mut Rng) -> Vec<f32> {
+    let bound = (6.0 / (n_in + n_out) as f32).sqrt();
+    let d = Uniform::new(-bound, bound).expect("a finite bound > 0 gives a valid range");
+    Array2::<f32>::random_using((n_in, n_out), d, rng)
+        .iter()
+        .copied()
+        .collect()
+}
+
 /// U(-1/sqrt(fan_in), 1/sqrt(fan_in)), PyTorch's default initialisation of a linear layer.
 pub(super) fn init_distribution(fan_in: usize) -> Uniform<f32> {
     let bound = 1.0 / (fan_in.max(1) as f32).sqrt();

@@ -21,6 +21,44 @@ impl InputSpec {
     }
 }
 
+/// Which family a [`Net`] belongs to: its hidden activation and its initialiser.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NetModel {
+    /// Ours: ReLU hidden layers; every weight and bias U(+-1/sqrt(fan_in)),
+    /// PyTorch's default for a linear layer.
+    #[default]
+    Dial,
+    /// RLlib 1.x's default model for DQN (the book's choices page cites the
+    /// files): tanh hidden layers (`fcnet_activation`) whose weights are
+    /// `normc_initializer(1.0)` (each unit's incoming weights a standard
+    /// normal draw scaled to L2 norm 1) and biases 0; a plain output layer
+    /// (a logits layer, the C-Net's) `normc_initializer(0.01)`, bias 0; a
+    /// dueling head's layers (`SlimFC`'s default) Xavier-uniform,
+    /// U(+-sqrt(6 / (fan_in + fan_out))), biases 0, its hidden layer ReLU.
+    Rllib,
+}
+
+crate::named::named!(NetModel, "model", [Dial => "dial", Rllib => "rllib"]);
+
+impl NetModel {
+    /// RLlib's `fcnet_hiddens` default, both networks' hidden layers under `rllib`.
+    pub const RLLIB_HIDDEN: [usize; 2] = [256, 256];
+
+    /// Whether this is our own model (the default, not written in saved specs).
+    pub fn is_dial(&self) -> bool {
+        *self == NetModel::Dial
+    }
+
+    /// The hidden widths of a network: `dial` the given ones, `rllib` RLlib's.
+    pub fn hidden(self, dial: Vec<usize>) -> Vec<usize> {
+        match self {
+            NetModel::Dial => dial,
+            NetModel::Rllib => NetModel::RLLIB_HIDDEN.to_vec(),
+        }
+    }
+}
+
 /// A network's shape: `relu(enc(obs) + W_m msg + b0)` of width `hidden[0]`, then
 /// linear layers through the rest of `hidden` (ReLU between) to `out`; or, with
 /// `dueling > 0`, the last hidden layer (after its ReLU) feeds a dueling head
@@ -40,6 +78,11 @@ pub struct NetSpec {
     /// Hidden width of each stream of a dueling head (0: a plain linear output layer).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub dueling: usize,
+    /// The family: ReLU and PyTorch's initialiser, or RLlib's tanh and its
+    /// initialisers ([`NetModel`]; tanh replaces every trunk ReLU, the
+    /// dueling head keeps its own).
+    #[serde(default, skip_serializing_if = "NetModel::is_dial")]
+    pub model: NetModel,
 }
 
 pub(super) fn is_zero(v: &usize) -> bool {
@@ -313,6 +356,9 @@ impl Net {
     }
 
     pub(super) fn init(&mut self, rng: &mut Rng) {
+        if self.spec.model == NetModel::Rllib {
+            return self.init_rllib(rng);
+        }
         let fan0 = self.spec.input.width() + self.spec.msg_in;
         let p = &mut self.params;
         match &self.encoder {
@@ -328,6 +374,61 @@ impl Net {
         }
         if let Some(d) = &self.dueling {
             d.init(p, rng);
+        }
+    }
+
+    /// RLlib's initialisers ([`NetModel::Rllib`]): the first layer's
+    /// observation and message weights are one layer of RLlib's (its input is
+    /// the two concatenated), so each unit's incoming weights over both are
+    /// normalised together; then the trunk, the output or the dueling head.
+    fn init_rllib(&mut self, rng: &mut Rng) {
+        let h0 = self.spec.hidden[0];
+        let (n_obs, n_msg) = (self.spec.input.width(), self.spec.msg_in);
+        let first = normc(n_obs + n_msg, h0, 1.0, rng);
+        let (obs_w, msg_w) = first.split_at(n_obs * h0);
+        let p = &mut self.params;
+        let obs_at = match &self.encoder {
+            Encoder::OneHot(e) => e.w,
+            Encoder::Dense(l) => l.w,
+        };
+        p[obs_at..obs_at + obs_w.len()].copy_from_slice(obs_w);
+        if let Some(m) = &self.msg {
+            p[m.w..m.w + msg_w.len()].copy_from_slice(msg_w);
+        }
+        p[self.b0..self.b0 + h0].fill(0.0);
+        let last = self.trunk.len().saturating_sub(1);
+        for (i, l) in self.trunk.iter().enumerate() {
+            // Without a dueling head the trunk's last layer is the output (the logits layer).
+            let std = if self.dueling.is_none() && i == last { 0.01 } else { 1.0 };
+            l.init_with(p, &normc(l.n_in, l.n_out, std, rng));
+        }
+        if let Some(d) = &self.dueling {
+            for l in [d.adv_hidden, d.adv_out, d.val_hidden, d.val_out] {
+                l.init_with(p, &xavier_uniform(l.n_in, l.n_out, rng));
+            }
+        }
+    }
+
+    /// Whether the trunk's activation is tanh (RLlib's model) rather than ReLU.
+    fn tanh(&self) -> bool {
+        self.spec.model == NetModel::Rllib
+    }
+
+    /// The trunk's activation in place.
+    fn activate(&self, z: &mut Array2<f32>) {
+        if self.tanh() {
+            tanh_in_place(z);
+        } else {
+            relu_in_place(z);
+        }
+    }
+
+    /// From dL/d(activation) to dL/d(pre-activation), given the activations.
+    fn activation_backward(&self, d: &mut Array2<f32>, act: &Array2<f32>) {
+        if self.tanh() {
+            tanh_backward(d, act);
+        } else {
+            relu_backward(d, act);
         }
     }
 
@@ -378,8 +479,9 @@ impl Net {
     }
 
     /// z = b0 + enc(obs) + msg W_m into `z` (rows x the first hidden width),
-    /// then the ReLU when `relu` (fused into the last product).
-    pub(super) fn first_layer_into(&self, obs: &Obs, msg: Option<&Array2<f32>>, z: &mut Array2<f32>, relu: bool) {
+    /// then the activation when `activate` (a ReLU fused into the last product).
+    pub(super) fn first_layer_into(&self, obs: &Obs, msg: Option<&Array2<f32>>, z: &mut Array2<f32>, activate: bool) {
+        let relu = activate && !self.tanh();
         let h0 = self.spec.hidden[0];
         let p = &self.params;
         let b0 = &p[self.b0..self.b0 + h0];
@@ -404,6 +506,9 @@ impl Net {
             (None, None) => {}
             _ => panic!("message input given to a network without one, or missing"),
         }
+        if activate && self.tanh() {
+            tanh_in_place(z);
+        }
     }
 
     /// The trunk and head from `cache.acts[0]` (the first hidden layer's
@@ -416,7 +521,13 @@ impl Net {
             let (below, above) = cache.acts.split_at_mut(i + 1);
             let x = below[i].view();
             match above.first_mut() {
-                Some(y) => l.forward_act(p, x, fit(y, rows, l.n_out), true),
+                Some(y) => {
+                    let y = fit(y, rows, l.n_out);
+                    l.forward_act(p, x, y, !self.tanh());
+                    if self.tanh() {
+                        tanh_in_place(y);
+                    }
+                }
                 None => l.forward_act(p, x, fit(&mut cache.out, rows, l.n_out), false),
             }
         }
@@ -454,7 +565,7 @@ impl Net {
     /// The forward from the first pre-activations `z` (their ReLU, the
     /// trunk, the head), its activations kept for a backward.
     pub(super) fn cache_from_first(&self, mut z: Array2<f32>) -> NetCache {
-        relu_in_place(&mut z);
+        self.activate(&mut z);
         let layers = self.trunk.len() + usize::from(self.dueling.is_some());
         let mut cache = NetCache {
             acts: vec![z],
@@ -530,7 +641,7 @@ impl Net {
             (Some(head), Some(hc)) => {
                 let features = cache.acts.last().expect("at least one activation");
                 let mut d = head.backward(p, features.view(), hc, dout, g);
-                relu_backward(&mut d, features);
+                self.activation_backward(&mut d, features);
                 Some(d)
             }
             _ => None,
@@ -543,7 +654,12 @@ impl Net {
             let dy = above.first().map_or(top, |d| d.view());
             let x = &cache.acts[i];
             let dx = fit(&mut below[i], rows, l.n_in);
-            l.backward_through_relu(p, x.view(), dy, g, dx.view_mut());
+            if self.tanh() {
+                l.backward_into(p, x.view(), dy, g, Some(dx.view_mut()));
+                tanh_backward(dx, x);
+            } else {
+                l.backward_through_relu(p, x.view(), dy, g, dx.view_mut());
+            }
         }
     }
 

@@ -118,6 +118,8 @@ pub enum Optimizer {
     Adam {
         /// Learning rate.
         lr: f32,
+        /// The constant added to the root of the second moment.
+        eps: f32,
         /// First moments.
         m: Vec<f32>,
         /// Second moments.
@@ -132,42 +134,89 @@ pub enum Optimizer {
         /// Running mean of squared gradients.
         v: Vec<f32>,
     },
-    /// Plain SGD: params -= lr * g.
+    /// SGD, with PyTorch's momentum when `momentum > 0`: buf <- momentum
+    /// buf + g, params -= lr buf (plain SGD, params -= lr g, at 0).
     Sgd {
         /// Learning rate.
         lr: f32,
+        /// The momentum (0: plain SGD).
+        momentum: f32,
+        /// The momentum buffer (empty for plain SGD).
+        buf: Vec<f32>,
     },
 }
 
+/// What an optimizer takes beyond its kind and learning rate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OptimizerParams {
+    /// Adam's epsilon.
+    pub adam_eps: f32,
+    /// SGD's momentum.
+    pub momentum: f32,
+}
+
+impl Default for OptimizerParams {
+    /// Adam's epsilon 1e-8, no momentum.
+    fn default() -> Self {
+        Self {
+            adam_eps: OPT_EPS,
+            momentum: 0.0,
+        }
+    }
+}
+
 impl Optimizer {
-    /// A fresh optimizer for `n` parameters.
+    /// A fresh optimizer for `n` parameters (Adam's epsilon 1e-8, no momentum).
     pub fn new(kind: OptimizerKind, lr: f32, n: usize) -> Self {
+        Self::with_params(kind, lr, n, OptimizerParams::default())
+    }
+
+    /// A fresh optimizer for `n` parameters with `params`' epsilon and momentum.
+    pub fn with_params(kind: OptimizerKind, lr: f32, n: usize, params: OptimizerParams) -> Self {
         match kind {
             OptimizerKind::Adam => Optimizer::Adam {
                 lr,
+                eps: params.adam_eps,
                 m: vec![0.0; n],
                 v: vec![0.0; n],
                 t: 0,
             },
             OptimizerKind::Rmsprop => Optimizer::Rmsprop { lr, v: vec![0.0; n] },
-            OptimizerKind::Sgd => Optimizer::Sgd { lr },
+            OptimizerKind::Sgd => Optimizer::Sgd {
+                lr,
+                momentum: params.momentum,
+                buf: if params.momentum > 0.0 {
+                    vec![0.0; n]
+                } else {
+                    Vec::new()
+                },
+            },
         }
     }
 
     /// One step: params -= update(g).
     pub fn step(&mut self, params: &mut [f32], g: &[f32]) {
         match self {
-            Optimizer::Adam { lr, m, v, t } => {
-                let k = AdamStep::next(*lr, t);
+            Optimizer::Adam { lr, eps, m, v, t } => {
+                let k = AdamStep::next(*lr, *eps, t);
                 dispatch_simd(AdamKernel { k: &k, params, g, m, v });
             }
             Optimizer::Rmsprop { lr, v } => {
                 let lr = *lr;
                 dispatch_simd(RmspropKernel { lr, params, g, v });
             }
-            Optimizer::Sgd { lr } => {
-                let lr = *lr;
-                dispatch_simd(|| params.iter_mut().zip(g).for_each(|(p, &gi)| *p -= lr * gi));
+            Optimizer::Sgd { lr, momentum, buf } => {
+                let (lr, mu) = (*lr, *momentum);
+                if buf.is_empty() {
+                    dispatch_simd(|| params.iter_mut().zip(g).for_each(|(p, &gi)| *p -= lr * gi));
+                } else {
+                    dispatch_simd(|| {
+                        for ((p, &gi), b) in params.iter_mut().zip(g).zip(buf.iter_mut()) {
+                            *b = flush(mu * *b + gi);
+                            *p -= lr * *b;
+                        }
+                    });
+                }
             }
         }
     }
@@ -180,8 +229,8 @@ impl Optimizer {
     /// next backward (the step's zeroing, 2-3% of a Complex Matrix iteration).
     pub fn step_and_clear(&mut self, params: &mut [f32], g: &mut [f32]) {
         match self {
-            Optimizer::Adam { lr, m, v, t } => {
-                let k = AdamStep::next(*lr, t);
+            Optimizer::Adam { lr, eps, m, v, t } => {
+                let k = AdamStep::next(*lr, *eps, t);
                 dispatch_simd(AdamClearingKernel { k: &k, params, g, m, v });
             }
             _ => {
@@ -200,11 +249,13 @@ pub(super) struct AdamStep {
     pub(super) step: f32,
     /// 1 / sqrt(1 - b2^t)
     pub(super) inv_c2s: f32,
+    /// The constant added to the root of the second moment.
+    pub(super) eps: f32,
 }
 
 impl AdamStep {
     /// The constants of the step after `*t` steps (which it counts).
-    fn next(lr: f32, t: &mut i32) -> Self {
+    fn next(lr: f32, eps: f32, t: &mut i32) -> Self {
         const B1: f32 = 0.9;
         const B2: f32 = 0.999;
         *t += 1;
@@ -213,6 +264,7 @@ impl AdamStep {
             b2: B2,
             step: lr / (1.0 - B1.powi(*t)),
             inv_c2s: 1.0 / (1.0 - B2.powi(*t)).sqrt(),
+            eps,
         }
     }
 
@@ -221,11 +273,12 @@ impl AdamStep {
     fn apply(&self, p: &mut f32, gi: f32, mi: &mut f32, vi: &mut f32) {
         *mi = flush(self.b1 * *mi + (1.0 - self.b1) * gi);
         *vi = flush(self.b2 * *vi + (1.0 - self.b2) * gi * gi);
-        *p -= self.step * *mi / (vi.sqrt() * self.inv_c2s + OPT_EPS);
+        *p -= self.step * *mi / (vi.sqrt() * self.inv_c2s + self.eps);
     }
 }
 
-pub(super) const OPT_EPS: f32 = 1e-8;
+/// Adam's and RMSprop's default epsilon.
+pub const OPT_EPS: f32 = 1e-8;
 
 /// Moments below this are set to 0: moments of parameters whose gradient is 0
 /// (embedding rows of numbers not in the batch) decay geometrically into

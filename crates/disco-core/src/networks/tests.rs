@@ -36,6 +36,7 @@ fn initialisation_is_uniform_in_the_fan_in_bound_and_repeats() {
         hidden: vec![64],
         out: 8,
         dueling: 0,
+        model: NetModel::Dial,
     };
     let a = Net::new(spec.clone(), &mut rng_from_seed(3)).unwrap();
     let b = Net::new(spec.clone(), &mut rng_from_seed(3)).unwrap();
@@ -54,6 +55,150 @@ fn initialisation_is_uniform_in_the_fan_in_bound_and_repeats() {
         (msq - want).abs() < 5.0 * bound * bound * (4.0 / (45.0 * n)).sqrt(),
         "mean square {msq} vs {want}"
     );
+}
+
+/// RLlib's model on the Complex Matrix (the book's choices page gives the
+/// sources): the parameter counts of `nn.Linear` layers of RLlib's shapes,
+/// and the initialisers' documented statistics. normc(std) scales each output
+/// unit's incoming weights to L2 norm std exactly, so every column's sum of
+/// squares is std^2 (to float rounding) and the weights' mean square is
+/// std^2 / fan_in; the standard normal draws before the scaling make the
+/// sample mean's sd about sqrt(1 / (fan_in n)), 5 sd allowed. The dueling
+/// head's Xavier-uniform weights lie in +-b, b = sqrt(6 / (fan_in + fan_out)),
+/// with mean square b^2/3 (sd b^2 sqrt(4 / (45 n)), 5 sd allowed). Biases 0.
+#[test]
+fn rllib_model_has_rllibs_shapes_and_initialisers() {
+    let c_spec = NetSpec {
+        input: InputSpec::OneHot(256),
+        msg_in: 0,
+        hidden: NetModel::Rllib.hidden(vec![64]),
+        out: 8,
+        dueling: 0,
+        model: NetModel::Rllib,
+    };
+    let c = Net::new(c_spec, &mut rng_from_seed(5)).unwrap();
+    // Linear(256, 256), Linear(256, 256), the logits Linear(256, 8).
+    assert_eq!(c.n_params(), (256 * 256 + 256) + (256 * 256 + 256) + (256 * 8 + 8));
+    let a_spec = NetSpec {
+        input: InputSpec::OneHot(256),
+        msg_in: 32,
+        hidden: NetModel::Rllib.hidden(vec![64, 64]),
+        out: 2,
+        dueling: 256,
+        model: NetModel::Rllib,
+    };
+    let a = Net::new(a_spec, &mut rng_from_seed(6)).unwrap();
+    // The trunk Linear(288, 256), Linear(256, 256); the dueling streams
+    // Linear(256, 256) -> Linear(256, 2) and Linear(256, 256) -> Linear(256, 1).
+    let trunk = (288 * 256 + 256) + (256 * 256 + 256);
+    let head = (256 * 256 + 256) + (256 * 2 + 2) + (256 * 256 + 256) + (256 + 1);
+    assert_eq!(a.n_params(), trunk + head);
+
+    let p = &a.params;
+    // The first layer: the observation's 256 rows and the message's 32 rows
+    // are one 288 x 256 weight, each column (a unit's inputs) of norm 1.
+    let first: Vec<f64> = p[..288 * 256].iter().map(|&v| f64::from(v)).collect();
+    let col_norm2 =
+        |w: &[f64], n_in: usize, n_out: usize, j: usize| (0..n_in).map(|i| w[i * n_out + j].powi(2)).sum::<f64>();
+    for j in 0..256 {
+        assert!((col_norm2(&first, 288, 256, j) - 1.0).abs() < 1e-4, "unit {j}");
+    }
+    let n = first.len() as f64;
+    let mean = first.iter().sum::<f64>() / n;
+    assert!(mean.abs() < 5.0 * (1.0 / (288.0 * n)).sqrt(), "mean {mean}");
+    let msq = first.iter().map(|v| v * v).sum::<f64>() / n;
+    assert!((msq - 1.0 / 288.0).abs() < 1e-6, "mean square {msq}");
+    let b0 = &p[288 * 256..288 * 256 + 256];
+    assert!(b0.iter().all(|&v| v == 0.0));
+    // The second trunk layer, normc(1.0) with a zero bias.
+    let w1: Vec<f64> = p[288 * 256 + 256..][..256 * 256]
+        .iter()
+        .map(|&v| f64::from(v))
+        .collect();
+    assert!((0..256).all(|j| (col_norm2(&w1, 256, 256, j) - 1.0).abs() < 1e-4));
+    assert!(p[trunk - 256..trunk].iter().all(|&v| v == 0.0));
+    // The dueling head: Xavier-uniform, zero biases.
+    let adv_hidden: Vec<f64> = p[trunk..trunk + 256 * 256].iter().map(|&v| f64::from(v)).collect();
+    let bound = (6.0f64 / 512.0).sqrt();
+    assert!(adv_hidden.iter().all(|v| v.abs() <= bound));
+    let n = adv_hidden.len() as f64;
+    let msq = adv_hidden.iter().map(|v| v * v).sum::<f64>() / n;
+    let want = bound * bound / 3.0;
+    assert!(
+        (msq - want).abs() < 5.0 * bound * bound * (4.0 / (45.0 * n)).sqrt(),
+        "mean square {msq} vs {want}"
+    );
+    assert!(p[trunk + 256 * 256..trunk + 256 * 256 + 256].iter().all(|&v| v == 0.0));
+    // The C-Net's logits layer: normc(0.01), each column of norm 0.01.
+    let logits_at = 2 * (256 * 256 + 256);
+    let logits: Vec<f64> = c.params[logits_at..logits_at + 256 * 8]
+        .iter()
+        .map(|&v| f64::from(v))
+        .collect();
+    assert!((0..8).all(|j| (col_norm2(&logits, 256, 8, j).sqrt() - 0.01).abs() < 1e-6));
+    assert!(c.params[logits_at + 256 * 8..].iter().all(|&v| v == 0.0));
+    // tanh: every hidden activation in (-1, 1), and not a ReLU's (some negative).
+    let (_, cache) = c.forward(Obs::Index(vec![0, 17, 255]), None);
+    let h = cache.first_hidden();
+    assert!(h.iter().all(|v| v.abs() < 1.0) && h.iter().any(|&v| v < 0.0));
+}
+
+/// RLlib's model (tanh trunk, its initialisers) against finite differences,
+/// plain and dueling, one-hot and dense.
+#[test]
+fn rllib_model_matches_finite_differences() {
+    for (input, dueling) in [
+        (InputSpec::OneHot(6), 0),
+        (InputSpec::OneHot(6), 7),
+        (InputSpec::Dense(3), 5),
+    ] {
+        let spec = NetSpec {
+            input,
+            msg_in: 3,
+            hidden: vec![5, 4],
+            out: 3,
+            dueling,
+            model: NetModel::Rllib,
+        };
+        let obs = match input {
+            InputSpec::OneHot(_) => Obs::Index(vec![0, 3, 5, 3, 1]),
+            InputSpec::Dense(w) => Obs::Dense(Array2::from_shape_fn((5, w), |(i, j)| (i + j) as f32 * 0.3 - 0.8)),
+        };
+        let msg = Array2::from_shape_fn((5, 3), |(i, j)| ((i + 2 * j) % 3) as f32 * 0.5);
+        check_net(spec, obs, Some(msg));
+    }
+}
+
+/// backward_to_first is the adjoint of forward_from_first under tanh too.
+#[test]
+fn rllib_model_backward_to_the_first_preactivation_matches_finite_differences() {
+    let spec = NetSpec {
+        input: InputSpec::OneHot(4),
+        msg_in: 2,
+        hidden: vec![5, 4],
+        out: 3,
+        dueling: 3,
+        model: NetModel::Rllib,
+    };
+    let net = Net::new(spec, &mut rng_from_seed(4)).unwrap();
+    let z = Array2::from_shape_fn((3, 5), |(i, j)| (i as f32 - 1.0) * 0.7 + j as f32 * 0.31 - 0.6);
+    let dout = Array2::from_shape_fn((3, 3), |(i, j)| 0.5 - (i * 3 + j) as f32 * 0.13);
+    let dz = net.backward_to_first(z.clone(), |_| dout.clone());
+    let f = |z: Array2<f32>| f64::from((net.forward_from_first(z) * &dout).sum());
+    for i in 0..3 {
+        for j in 0..5 {
+            let h = 1e-3;
+            let (mut up, mut down) = (z.clone(), z.clone());
+            up[[i, j]] += h;
+            down[[i, j]] -= h;
+            let fd = (f(up) - f(down)) / (2.0 * f64::from(h));
+            assert!(
+                (fd - f64::from(dz[[i, j]])).abs() < 2e-3,
+                "({i}, {j}): {} vs {fd}",
+                dz[[i, j]]
+            );
+        }
+    }
 }
 
 /// The AVX2 build of each element-wise kernel (taken when this CPU has
@@ -83,6 +228,7 @@ fn simd_and_portable_kernels_agree_bit_for_bit() {
         b2: 0.999,
         step: 1e-3 / (1.0 - 0.9f32.powi(3)),
         inv_c2s: 1.0 / (1.0 - 0.999f32.powi(3)).sqrt(),
+        eps: OPT_EPS,
     };
     let (mut pa, mut ma, mut va) = (p0.clone(), m0.clone(), v0.clone());
     AdamKernel {
@@ -308,6 +454,7 @@ fn reused_caches_give_the_bits_of_fresh_ones() {
             hidden,
             out: 3,
             dueling,
+            model: NetModel::Dial,
         };
         let net = Net::new(spec.clone(), &mut rng_from_seed(2)).unwrap();
         let batch = |rows: usize, salt: usize| {
@@ -348,6 +495,7 @@ fn two_input_net_with_one_hot_observations_matches_finite_differences() {
         hidden: vec![5, 4],
         out: 2,
         dueling: 0,
+        model: NetModel::Dial,
     };
     let obs = Obs::Index(vec![0, 3, 5, 3, 1]);
     let msg = Array2::from_shape_fn((5, 4), |(i, j)| ((i + 2 * j) % 3) as f32 * 0.5);
@@ -365,6 +513,7 @@ fn dueling_net_matches_finite_differences() {
             hidden,
             out: 3,
             dueling: 7,
+            model: NetModel::Dial,
         };
         let obs = Obs::Index(vec![0, 3, 5, 3, 1]);
         let msg = Array2::from_shape_fn((5, 3), |(i, j)| ((i + 2 * j) % 3) as f32 * 0.5);
@@ -383,6 +532,7 @@ fn backward_to_the_first_preactivation_matches_finite_differences() {
             hidden,
             out: 3,
             dueling,
+            model: NetModel::Dial,
         };
         let net = Net::new(spec, &mut rng_from_seed(4)).unwrap();
         let z = Array2::from_shape_fn((3, 5), |(i, j)| (i as f32 - 1.0) * 0.7 + j as f32 * 0.31 - 0.6);
@@ -421,6 +571,7 @@ fn forward_from_the_first_preactivation_is_the_forward() {
             hidden: vec![5, 4],
             out: 2,
             dueling,
+            model: NetModel::Dial,
         };
         let net = Net::new(spec, &mut rng_from_seed(9)).unwrap();
         let obs = match input {
@@ -448,6 +599,7 @@ fn dueling_head_subtracts_the_mean_advantage() {
         hidden: vec![4],
         out: 3,
         dueling: 5,
+        model: NetModel::Dial,
     };
     let mut net = Net::new(spec, &mut rng_from_seed(3)).unwrap();
     let x = Obs::Dense(Array2::from_shape_fn((4, 2), |(i, j)| i as f32 - j as f32 * 0.5));
@@ -479,6 +631,7 @@ fn dense_net_without_messages_matches_finite_differences() {
         hidden: vec![6],
         out: 3,
         dueling: 0,
+        model: NetModel::Dial,
     };
     let obs = Obs::Dense(Array2::from_shape_fn((4, 3), |(i, j)| {
         (i as f32 - 1.5) * 0.7 + j as f32 * 0.2
@@ -545,6 +698,7 @@ fn soft_update_moves_target_by_tau() {
         hidden: vec![3],
         out: 1,
         dueling: 0,
+        model: NetModel::Dial,
     };
     let online = Net::new(spec.clone(), &mut rng).unwrap();
     let mut target = Net::new(spec, &mut rng).unwrap();
@@ -573,6 +727,67 @@ fn clipping_bounds_the_norm_and_optimizers_descend() {
     }
 }
 
+/// SGD's momentum follows PyTorch's two lines (buf <- mu buf + g, theta -=
+/// lr buf) step by step, and still descends.
+#[test]
+fn sgd_momentum_accumulates_as_pytorch_does() {
+    let params = OptimizerParams {
+        momentum: 0.9,
+        ..OptimizerParams::default()
+    };
+    let mut opt = Optimizer::with_params(OptimizerKind::Sgd, 0.1, 1, params);
+    let mut p = vec![0.0f32];
+    opt.step(&mut p, &[1.0]);
+    assert!((p[0] + 0.1).abs() < 1e-7, "{}", p[0]);
+    opt.step(&mut p, &[2.0]);
+    // buf = 0.9 x 1 + 2 = 2.9: p = -0.1 - 0.29.
+    assert!((p[0] + 0.39).abs() < 1e-6, "{}", p[0]);
+    let mut opt = Optimizer::with_params(OptimizerKind::Sgd, 0.01, 1, params);
+    let mut p = vec![0.0f32];
+    for _ in 0..2000 {
+        let g = vec![2.0 * (p[0] - 3.0)];
+        opt.step(&mut p, &g);
+    }
+    assert!((p[0] - 3.0).abs() < 1e-3, "{}", p[0]);
+}
+
+/// Adam's first step is lr g / (|g| + eps) (both moments bias-corrected):
+/// about lr for a gradient far above eps whatever its size, about lr g / eps
+/// for one far below it. The second is what `--adam-eps` changes.
+#[test]
+fn adam_epsilon_scales_the_step_of_a_vanishing_gradient() {
+    let lr = 1e-3f32;
+    for (eps, g, want) in [
+        (1e-8f32, 1e-6f32, lr * 1e-6 / (1e-6 + 1e-8)),
+        (1e-8, 1e-2, lr * 1e-2 / (1e-2 + 1e-8)),
+        (1e-4, 1e-6, lr * 1e-6 / (1e-6 + 1e-4)),
+        (1e-4, 1e-2, lr * 1e-2 / (1e-2 + 1e-4)),
+    ] {
+        let params = OptimizerParams {
+            adam_eps: eps,
+            ..OptimizerParams::default()
+        };
+        let mut opt = Optimizer::with_params(OptimizerKind::Adam, lr, 1, params);
+        let mut p = vec![0.0f32];
+        opt.step(&mut p, &[g]);
+        let step = -p[0];
+        assert!(
+            (step - want).abs() <= 1e-3 * want,
+            "eps {eps}, g {g}: step {step}, want {want}"
+        );
+    }
+    // The default is the one `Optimizer::new` builds, bit for bit.
+    let (mut a, mut b) = (vec![0.5f32, -0.25], vec![0.5f32, -0.25]);
+    let mut x = Optimizer::new(OptimizerKind::Adam, lr, 2);
+    let mut y = Optimizer::with_params(OptimizerKind::Adam, lr, 2, OptimizerParams::default());
+    for k in 0..10 {
+        let g = [0.1 * k as f32, -1e-7];
+        x.step(&mut a, &g);
+        y.step(&mut b, &g);
+    }
+    assert_eq!(a, b);
+}
+
 #[test]
 fn saved_networks_round_trip_to_the_same_outputs() {
     let mut rng = rng_from_seed(8);
@@ -582,6 +797,7 @@ fn saved_networks_round_trip_to_the_same_outputs() {
         hidden: vec![4, 4],
         out: 2,
         dueling: 0,
+        model: NetModel::Dial,
     };
     let net = Net::new(spec, &mut rng).unwrap();
     let json = serde_json::to_string(&net.to_saved()).unwrap();
@@ -606,6 +822,7 @@ fn bad_shapes_are_errors() {
         hidden: vec![],
         out: 2,
         dueling: 0,
+        model: NetModel::Dial,
     };
     assert!(Net::new(spec, &mut rng).is_err());
 }

@@ -33,7 +33,7 @@ impl Learner {
     pub fn new(spec: NetSpec, cfg: &TrainConfig, rng: &mut Rng) -> Result<Self> {
         let net = Net::new(spec, rng)?;
         Ok(Self {
-            opt: Optimizer::new(cfg.optimizer, cfg.lr, net.n_params()),
+            opt: Optimizer::with_params(cfg.optimizer, cfg.lr, net.n_params(), cfg.optimizer_params()),
             weight_decay: cfg.weight_decay,
             clip: cfg.clip,
             grad: net.zero_grad(),
@@ -263,7 +263,7 @@ pub fn greedy(q: ArrayView2<f32>, r: usize) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::networks::{InputSpec, OptimizerKind};
+    use crate::networks::{InputSpec, NetModel, OptimizerKind};
     use crate::rng::rng_from_seed;
 
     /// With a zero loss gradient, one SGD step with weight decay w shrinks
@@ -282,6 +282,7 @@ mod tests {
             hidden: vec![4],
             out: 2,
             dueling: 0,
+            model: NetModel::Dial,
         };
         let mut l = Learner::new(spec, &cfg, &mut rng_from_seed(1)).unwrap();
         let before = l.net.params.clone();
@@ -305,6 +306,7 @@ mod tests {
             hidden: vec![5, 4],
             out: 2,
             dueling: 0,
+            model: NetModel::Dial,
         };
         let mut fused = Learner::new(spec, &cfg, &mut rng_from_seed(2)).unwrap();
         let mut plain = fused.clone();

@@ -424,9 +424,10 @@ impl MatrixTrainer {
             NetSpec {
                 input: InputSpec::OneHot(setup.numbers),
                 msg_in: 0,
-                hidden: vec![cfg.c_hidden],
+                hidden: cfg.model.hidden(vec![cfg.c_hidden]),
                 out: super::rial::sender_width(&unit, setup.bits)?,
                 dueling: 0,
+                model: cfg.model,
             },
             &cfg,
             &mut init_rng,
@@ -435,9 +436,10 @@ impl MatrixTrainer {
             NetSpec {
                 input: InputSpec::OneHot(setup.numbers),
                 msg_in: setup.received_width(),
-                hidden: vec![cfg.a_hidden, cfg.a_hidden],
+                hidden: cfg.model.hidden(vec![cfg.a_hidden, cfg.a_hidden]),
                 out: 2,
                 dueling: cfg.dueling,
+                model: cfg.model,
             },
             &cfg,
             &mut init_rng,
@@ -666,7 +668,9 @@ impl MatrixTrainer {
         stats
     }
 
-    /// The dial regime's iteration: a fresh batch of episodes, one gradient step on both nets.
+    /// The dial regime's iteration: a fresh batch of episodes, one gradient
+    /// step on both nets (on every `update_every`-th iteration; the others
+    /// play their batch the same way and discard its gradient).
     fn dial_step(&mut self) -> IterStats {
         let n = self.setup.agents;
         let mut numbers = std::mem::take(&mut self.work.numbers);
@@ -676,11 +680,13 @@ impl MatrixTrainer {
         }
         let eps = self.cfg.epsilon(self.iteration);
         let pass = self.forward_backward(&numbers, Act::Explore(eps));
-        self.update_baseline(&pass);
         let stats = pass.stats;
         self.work.numbers = numbers;
-        self.a.step(self.cfg.grad_clip);
-        self.c.step(self.cfg.grad_clip);
+        if self.cfg.updates_at(self.iteration) {
+            self.update_baseline(&pass);
+            self.a.step(self.cfg.grad_clip);
+            self.c.step(self.cfg.grad_clip);
+        }
         stats
     }
 
@@ -1189,6 +1195,8 @@ mod tests {
     fn replayed_weighted_huber_dueling_gradient_matches_finite_differences() {
         let mut cfg = small_cfg().into_inner();
         cfg.set_regime(Regime::Rllib);
+        // The regime with small networks of ours (its own model is RLlib's 256-wide one).
+        cfg.model = crate::networks::NetModel::Dial;
         cfg.dueling = 6;
         let cfg = cfg.checked().unwrap();
         let mut t = MatrixTrainer::new(simple(2, Channel::Identity), cfg, UnitKind::Dru, 3).unwrap();

@@ -217,9 +217,10 @@ impl SlTrainer {
             NetSpec {
                 input: InputSpec::Dense(SPEAKER_OBS),
                 msg_in: 0,
-                hidden: vec![cfg.c_hidden],
+                hidden: cfg.model.hidden(vec![cfg.c_hidden]),
                 out: super::rial::sender_width(&unit, setup.bits)?,
                 dueling: 0,
+                model: cfg.model,
             },
             &cfg,
             &mut init,
@@ -228,9 +229,10 @@ impl SlTrainer {
             NetSpec {
                 input: InputSpec::Dense(LISTENER_OBS),
                 msg_in: setup.bits,
-                hidden: vec![cfg.a_hidden, cfg.a_hidden],
+                hidden: cfg.model.hidden(vec![cfg.a_hidden, cfg.a_hidden]),
                 out: LISTENER_ACTIONS,
                 dueling: cfg.dueling,
+                model: cfg.model,
             },
             &cfg,
             &mut init,
@@ -520,7 +522,9 @@ impl SlTrainer {
                 self.act()?;
             }
             sampled += k;
-            if self.replay.len >= self.cfg.learning_starts.max(self.cfg.batch) {
+            // --update-every (the dial regime only) skips the updates of all
+            // but every k-th iteration.
+            if self.replay.len >= self.cfg.learning_starts.max(self.cfg.batch) && self.cfg.updates_at(self.iteration) {
                 last = Some(self.update());
             }
         }
@@ -954,6 +958,8 @@ mod tests {
     fn rllib_regime_copies_targets_on_schedule_and_reaches_the_speaker() {
         let mut c = cfg().into_inner();
         c.set_regime(Regime::Rllib);
+        // The regime with small networks of ours (its own model is RLlib's 256-wide one).
+        c.model = crate::networks::NetModel::Dial;
         c.learning_starts = 32;
         c.target_update_every = 8;
         c.dueling = 16;

@@ -116,6 +116,13 @@ impl SwitchSetup {
                 "the Switch Riddle trains in DIAL's own regime (fresh batches of whole episodes, no replay): use --regime dial",
             ));
         }
+        if cfg.update_every > 1 {
+            return Err(DiscoError::invalid(
+                "update-every",
+                cfg.update_every,
+                "the Switch Riddle updates after every batch of episodes (use 1)",
+            ));
+        }
         if cfg.entropy_coef > 0.0 {
             return Err(DiscoError::invalid(
                 "entropy-coef",
@@ -335,7 +342,7 @@ impl SwitchTrainer {
         let online = RecurrentNet::new(spec, &mut rng_from_seed(derive_seed(seed, &["init"])))?;
         let rows = setup.agents * cfg.batch;
         Ok(Self {
-            opt: Optimizer::new(cfg.optimizer, cfg.lr, online.n_params()),
+            opt: Optimizer::with_params(cfg.optimizer, cfg.lr, online.n_params(), cfg.optimizer_params()),
             grad: online.zero_grad(),
             targets: TargetSchedule::new(cfg.target_update_every, cfg.target_tau),
             target_play: None,
