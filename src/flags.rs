@@ -12,7 +12,7 @@ use crate::learning::config::{Schedule, TrainConfig};
 use crate::learning::dial::MatrixSetup;
 // The hyperparameters' types, as their declaration names them.
 use crate::learning::dqn::{LossKind, Regime, ReinforceBaseline};
-use crate::networks::{ClipMode, OptimizerKind};
+use crate::networks::{ClipMode, NetModel, OptimizerKind};
 
 /// A flag that takes one of `names` (its `--help` lists them): a unit
 /// (`choice::<UnitKind>(UnitKind::ALL.map(UnitKind::name))`) or any of the
@@ -330,6 +330,10 @@ mod tests {
             "--tau-schedule=exponential",
             "--tau-end=0.25",
             "--schedule-iterations=43",
+            "--model=rllib",
+            "--adam-eps=1e-4",
+            "--momentum=0.5",
+            "--update-every=3",
         ]);
         let mut c = TrainConfig::default();
         cli.train.apply(&mut c);
@@ -376,6 +380,10 @@ mod tests {
             tau_schedule: Schedule::Exponential,
             tau_end: 0.25,
             schedule_iterations: 43,
+            model: NetModel::Rllib,
+            adam_eps: 1e-4,
+            momentum: 0.5,
+            update_every: 3,
         };
         assert_eq!(c, want);
     }
@@ -409,7 +417,13 @@ mod tests {
         );
         assert_eq!((c.loss, c.gamma, c.target_update_every), (LossKind::Huber, 0.99, 500));
         assert_eq!((c.iterations, c.eval_every, c.sigma), (30_000, 50, 1.5));
+        assert_eq!(c.model, NetModel::Rllib, "the regime brings RLlib's model");
         c.check().unwrap();
+        let mut ours = figure.clone();
+        Cli::parse_from(["x", "--regime=rllib", "--model=dial"])
+            .train
+            .apply(&mut ours);
+        assert_eq!((ours.regime, ours.model), (Regime::Rllib, NetModel::Dial));
         let mut back = c.clone();
         back.set_regime(Regime::Dial);
         assert_eq!(back, figure);

@@ -122,10 +122,14 @@ fn the_committed_tables_are_rebuilt_from_the_committed_sets() {
         }
     }
     let map = dir.join("map.md");
+    let divergences = dir.join("divergences.md");
+    let budget = dir.join("budget.md");
     let o = Command::new(MAP)
         .args([
             format!("--runs-dir={}", root().join("analysis/runs").display()),
             format!("--output={}", map.display()),
+            format!("--divergences={}", divergences.display()),
+            format!("--budget={}", budget.display()),
         ])
         .output()
         .unwrap();
@@ -133,5 +137,15 @@ fn the_committed_tables_are_rebuilt_from_the_committed_sets() {
     assert_eq!(
         fs::read_to_string(&map).unwrap(),
         fs::read_to_string(root().join("analysis/claims_by_setting.md")).unwrap()
+    );
+    // The divergence study's page, from the same sets (the arms' among them).
+    assert!(
+        fs::read_to_string(&divergences).unwrap()
+            == fs::read_to_string(root().join("analysis/divergences.md")).unwrap(),
+        "analysis/divergences.md is not what the published sets give"
+    );
+    assert!(
+        fs::read_to_string(&budget).unwrap() == fs::read_to_string(root().join("analysis/budget.md")).unwrap(),
+        "analysis/budget.md is not what the published sets give"
     );
 }

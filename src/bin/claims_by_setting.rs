@@ -25,14 +25,16 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use clap::Parser;
 use disco::communication::units::UnitKind;
+use disco::experiments::arms::{self, Arm};
 use disco::experiments::registry::Experiment;
 use disco::experiments::settings::{by_name, Setting, SETTINGS};
 use disco::experiments::sweep::{Figure, SweepArgs};
 use disco::flags::TrainArgs;
 use disco::learning::config::TrainConfig;
+use disco::learning::dial::SlSetup;
 use disco::recording::tables::write_atomic;
 use disco::reports::claims::{controls, judge, rules, verdict_text, Judgement, Verdict, RESAMPLES};
-use disco::reports::published;
+use disco::reports::{divergences, published};
 use disco::sweeps::driver::run_sweeps;
 
 /// Judge the paper's claims under each shared setting, at 5 and 20 seeds, from the published run sets.
@@ -42,6 +44,9 @@ struct Args {
     /// Settings to train, export or judge, comma-separated (all by default): defaults, lr3e-4, lr3e-3, rllib
     #[arg(long, value_delimiter = ',')]
     settings: Vec<String>,
+    /// Divergence-study arms to train or export instead of settings, comma-separated (`disco::experiments::arms`; `all` for every arm): each on its own experiments and seeds, published as `analysis/runs/<arm>`
+    #[arg(long, value_delimiter = ',', conflicts_with = "settings")]
+    arms: Vec<String>,
     /// Train every missing run of the settings (resumable), then publish their sets
     #[arg(long)]
     train: bool,
@@ -60,12 +65,21 @@ struct Args {
     /// Where --train keeps its run records (one results folder per setting)
     #[arg(long, default_value = "analysis/data/map")]
     work_dir: PathBuf,
+    /// Where --train --arms keeps its run records (one results folder per arm)
+    #[arg(long, default_value = "analysis/data/arms")]
+    arms_work_dir: PathBuf,
     /// The published sets' folder
     #[arg(long, default_value = "analysis/runs")]
     runs_dir: PathBuf,
     /// Where to write the map
     #[arg(long, default_value = "analysis/claims_by_setting.md")]
     output: PathBuf,
+    /// Where to write the divergence study's page (the arms beside the map's settings)
+    #[arg(long, default_value = "analysis/divergences.md")]
+    divergences: PathBuf,
+    /// Where to write the claims over the optimisation budget (every learning-rate set cut at 10%, 20%, ... of the paper's budgets)
+    #[arg(long, default_value = "analysis/budget.md")]
+    budget: PathBuf,
 }
 
 /// The flags a setting's sweeps are parsed from: the same as `reproduce`'s
@@ -389,8 +403,101 @@ fn map(args: &Args, settings: &[Setting]) -> anyhow::Result<String> {
     Ok(md)
 }
 
+/// The flags of one stage of an arm (`experiment` at `seeds`), as
+/// `fig7_complex_matrix` and the other figure binaries would be given them,
+/// so that a run trained by either has the same key.
+fn arm_flags(arm: &Arm, seeds: usize, args: &Args) -> anyhow::Result<SettingFlags> {
+    let out = args.arms_work_dir.join(arm.name);
+    let mut argv: Vec<String> = vec![
+        "claims_by_setting".into(),
+        "--seeds".into(),
+        seeds.to_string(),
+        "--threads".into(),
+        args.threads.to_string(),
+        "--no-recording".into(),
+        "--out-dir".into(),
+        out.display().to_string(),
+        "--units".into(),
+        arms::UNITS.iter().map(|u| u.name()).collect::<Vec<_>>().join(","),
+    ];
+    let set = args.runs_dir.join(arm.name);
+    if published::points_path(&set).exists() {
+        argv.push("--resume-from".into());
+        argv.push(set.display().to_string());
+    }
+    argv.extend(arm.flags.iter().map(|f| f.to_string()));
+    SettingFlags::try_parse_from(&argv).with_context(|| format!("the flags of arm `{}`: {argv:?}", arm.name))
+}
+
+/// Trains every missing run of an arm's stages (resumable), then publishes its set.
+fn train_arm(arm: &Arm, args: &Args) -> anyhow::Result<()> {
+    let mut planned: Vec<(Figure, SweepArgs)> = Vec::new();
+    for &(e, seeds) in arm.stages {
+        let flags = arm_flags(arm, seeds, args)?;
+        let mut sweep = flags.sweep.clone();
+        let task = match (e, arm.bits) {
+            (Experiment::SpeakerListener, Some(bits)) => std::sync::Arc::new(SlSetup {
+                bits,
+                ..disco::experiments::registry::SPEAKER_LISTENER
+            })
+                as std::sync::Arc<dyn disco::learning::task::Task>,
+            (_, Some(_)) => anyhow::bail!("arm `{}`: bits are the speaker-listener's only", arm.name),
+            _ => e.task(),
+        };
+        let fig = e
+            .figure(task, &mut sweep, &flags.train)
+            .with_context(|| format!("configuring {} under arm `{}`", e.entry().binary, arm.name))?;
+        sweep.check()?;
+        planned.push((fig, sweep));
+    }
+    let sweeps: Vec<(&Figure, &SweepArgs)> = planned.iter().map(|(f, s)| (f, s)).collect();
+    let outcomes = run_sweeps(&sweeps).with_context(|| format!("training arm `{}`", arm.name))?;
+    for ((fig, _), o) in planned.iter().zip(&outcomes) {
+        println!(
+            "{} under {}: {} runs, {:.0} s",
+            fig.binary,
+            arm.name,
+            o.jobs.len(),
+            o.seconds
+        );
+    }
+    export_arm(arm, args)
+}
+
+/// Publishes an arm's set from its work folder's runs.
+fn export_arm(arm: &Arm, args: &Args) -> anyhow::Result<()> {
+    let data = args.arms_work_dir.join(arm.name).join("data");
+    let pre = args.runs_dir.join(arm.name);
+    let done = published::export(&data, arm.name, &pre).with_context(|| format!("publishing arm `{}`", arm.name))?;
+    println!(
+        "{}: {} runs, {} points, {:.1} MB in {}.{{points,runs}}.csv.gz",
+        arm.name,
+        done.runs,
+        done.points,
+        done.bytes as f64 / 1e6,
+        pre.display()
+    );
+    Ok(())
+}
+
 fn run(args: Args) -> anyhow::Result<()> {
-    let settings: Vec<Setting> = if args.settings.is_empty() {
+    if !args.arms.is_empty() {
+        let chosen: Vec<Arm> = if args.arms.iter().any(|a| a == "all") {
+            arms::ARMS.to_vec()
+        } else {
+            args.arms.iter().map(|n| arms::by_name(n)).collect::<Result<_, _>>()?
+        };
+        for a in &chosen {
+            if args.train {
+                train_arm(a, &args)?;
+            } else if args.export {
+                export_arm(a, &args)?;
+            }
+        }
+    }
+    let settings: Vec<Setting> = if !args.arms.is_empty() {
+        Vec::new()
+    } else if args.settings.is_empty() {
         SETTINGS.to_vec()
     } else {
         args.settings.iter().map(|n| by_name(n)).collect::<Result<_, _>>()?
@@ -407,7 +514,85 @@ fn run(args: Args) -> anyhow::Result<()> {
     write_atomic(Path::new(&args.output), md.as_bytes()).context("writing the map")?;
     print!("{md}");
     println!("written: {}", args.output.display());
+    let page = divergences_page(&args)?;
+    write_atomic(&args.divergences, page.as_bytes()).context("writing the divergence study's page")?;
+    println!("written: {}", args.divergences.display());
+    let page = budget_page(&args)?;
+    write_atomic(&args.budget, page.as_bytes()).context("writing the budget page")?;
+    println!("written: {}", args.budget.display());
     Ok(())
+}
+
+/// The learning-rate columns of the budget page: each set that differs from
+/// the defaults only in `--lr`, smallest first (an arm's set has only the
+/// experiments of its first stage).
+const LR_SETS: [(&str, &str); 5] = [
+    ("1e-4", "h1-lr1e-4"),
+    ("2e-4", "h1-lr2e-4"),
+    ("3e-4", "lr3e-4"),
+    ("1e-3", "defaults"),
+    ("3e-3", "lr3e-3"),
+];
+
+/// Every claim over the optimisation budget, for each learning-rate set published.
+fn budget_page(args: &Args) -> anyhow::Result<String> {
+    let params = TrainConfig::default().unit_params();
+    let mut rows = Vec::new();
+    for (lr, name) in LR_SETS {
+        let pre = args.runs_dir.join(name);
+        if !published::points_path(&pre).exists() {
+            continue;
+        }
+        let set =
+            published::read(std::slice::from_ref(&pre), None).with_context(|| format!("reading {}", pre.display()))?;
+        let seeds = set.runs.iter().map(|r| r.id.2 + 1).max().unwrap_or(0);
+        let ev = set.evidence(params)?;
+        rows.push(disco::reports::budget::rows_of(
+            format!("{lr} (`{name}`, {seeds} seeds)"),
+            &ev,
+        ));
+    }
+    let paper = judge(&controls::paper_evidence(controls::PAPER_SEEDS));
+    Ok(disco::reports::budget::page(&rows, &paper))
+}
+
+/// The divergence study's page: the map's settings at all their seeds (the
+/// references), then every arm with a published set.
+fn divergences_page(args: &Args) -> anyhow::Result<String> {
+    let params = TrainConfig::default().unit_params();
+    let mut rows: Vec<(String, Option<Arm>, disco::reports::claims::Evidence, f64)> = Vec::new();
+    let mut read = |label: String, arm: Option<Arm>, pre: PathBuf| -> anyhow::Result<()> {
+        let set =
+            published::read(std::slice::from_ref(&pre), None).with_context(|| format!("reading {}", pre.display()))?;
+        let minutes = set.runs.iter().map(|r| r.seconds).sum::<f64>() / 60.0;
+        rows.push((label, arm, set.evidence(params)?, minutes));
+        Ok(())
+    };
+    for s in SETTINGS {
+        let pre = prefix(args, &s);
+        if published::points_path(&pre).exists() {
+            read(s.name.to_string(), None, pre)?;
+        }
+    }
+    let mut missing = Vec::new();
+    for a in arms::ARMS {
+        let pre = args.runs_dir.join(a.name);
+        if published::points_path(&pre).exists() {
+            read(format!("`{}`", a.name), Some(a), pre)?;
+        } else {
+            missing.push(a.name);
+        }
+    }
+    let columns: Vec<divergences::Column<'_>> = rows
+        .iter()
+        .map(|(label, arm, ev, minutes)| divergences::Column {
+            label: label.clone(),
+            arm: *arm,
+            evidence: ev,
+            core_minutes: *minutes,
+        })
+        .collect();
+    Ok(divergences::page(&columns, &missing))
 }
 
 fn main() -> anyhow::Result<()> {

@@ -48,8 +48,10 @@ pub const SETTINGS: [Setting; 4] = [
     },
     Setting {
         name: "rllib",
-        flags: &["--regime", "rllib"],
-        why: "RLlib 1.x DQN defaults (the paper's framework)",
+        // `--model dial`: the column was trained with our networks before
+        // `--regime rllib` brought RLlib's model (the arm `h2-rllib-model`).
+        flags: &["--regime", "rllib", "--model", "dial"],
+        why: "RLlib 1.x DQN defaults (the paper's framework), our networks",
     },
 ];
 

@@ -12,12 +12,16 @@
 //! - [`published`]: the run data behind every verdict as committed files
 //!   (`analysis/runs/`): export, read back, import.
 //! - [`findings`]: the result sentences the book's Results page quotes.
+//! - [`budget`]: each claim over the optimisation budget (`analysis/budget.md`).
+//! - [`divergences`]: the divergence study's page (`analysis/divergences.md`).
 //! - [`figures`] and [`plot`]: the figures' pictures (PNG).
 //! - [`response`]: the units' response histograms (Figs. 2-5).
 //! - [`evaluate`](mod@evaluate): what the `evaluate` binary reports of a saved run.
 
 pub mod analysis;
+pub mod budget;
 pub mod claims;
+pub mod divergences;
 pub mod evaluate;
 pub mod figures;
 pub mod findings;

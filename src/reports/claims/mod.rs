@@ -133,6 +133,10 @@ pub struct Evidence {
     pub responses: Vec<(UnitKind, Vec<Histogram>)>,
     /// Draws behind each response histogram (for its resampling).
     pub response_draws: usize,
+    /// The factor on the claims' iteration windows ("after about 5k"): the
+    /// share of the paper's budgets the runs were cut at
+    /// ([`crate::reports::budget`]); None: 1, the paper's own budgets.
+    pub time_scale: Option<f64>,
 }
 
 /// The (experiment, unit, seed) of a run.
@@ -164,6 +168,7 @@ impl Evidence {
             cells,
             responses: unit_responses(params)?,
             response_draws: RESPONSE_DRAWS,
+            time_scale: None,
         })
     }
 
@@ -234,6 +239,7 @@ impl Evidence {
             cells,
             responses: Vec::new(),
             response_draws: RESPONSE_DRAWS,
+            time_scale: None,
         })
     }
 
@@ -335,6 +341,7 @@ impl Evidence {
             cells,
             responses,
             response_draws: self.response_draws,
+            time_scale: self.time_scale,
         }
     }
 

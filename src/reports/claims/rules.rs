@@ -180,14 +180,18 @@ pub fn claim1(ev: &Evidence) -> Option<Vec<Part>> {
 pub fn claim2(ev: &Evidence) -> Option<Vec<Part>> {
     let e = Experiment::ComplexMatrix;
     let s = ev.scores(e, &PAPER)?;
+    // The windows in iterations, scaled when the runs were cut short (the
+    // budget heatmaps: the paper's iteration as another amount of work).
+    let scale = ev.time_scale.unwrap_or(1.0);
+    let window = |lo: f64, hi: f64| move |i: usize| (lo * scale..=hi * scale).contains(&(i as f64));
     let ste_at = first_reaching(&ev.mean_curve(e, UnitKind::Ste), 4.9);
-    let early = ste_at.is_some_and(|i| (2_500..=10_000).contains(&i));
+    let early = ste_at.is_some_and(window(2_500.0, 10_000.0));
     let only = get(&s, UnitKind::Ste) >= 4.9 && s.iter().filter(|x| x.0 != UnitKind::Ste).all(|x| x.1 < 4.9);
     let mut late = true;
     let mut departures = Vec::new();
     for u in NOISY {
         let at = first_above(&ev.mean_curve(e, u), 3.0);
-        late &= at.is_some_and(|i| (7_500..=30_000).contains(&i));
+        late &= at.is_some_and(window(7_500.0, 30_000.0));
         departures.push(format!("{} {}", u.label(), k(at)));
     }
     Some(vec![

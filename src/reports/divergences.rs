@@ -1,0 +1,465 @@
+//! The divergence study's page (`analysis/divergences.md`): for each of the
+//! five divergences between our numbers and the paper's, every arm's measured
+//! value (median over seeds and a 95% bootstrap interval) beside the paper's
+//! range and the arm's prediction, and a closing sentence decided by the
+//! numbers: explained by a hypothesis, robust to every arm tried, or not yet
+//! tested. The measures and ranges are those `analysis/divergences/hypotheses.md`
+//! fixed before the arms ran; [`Divergence::ALL`] holds them.
+
+use crate::communication::units::UnitKind;
+use crate::experiments::arms::{Arm, ARMS};
+use crate::experiments::registry::Experiment;
+use crate::reports::claims::{median, rules::same_message_share, Evidence, Streams, BOOTSTRAP_SEED, RESAMPLES};
+use crate::reports::stats::stratified_bootstrap_ci;
+
+/// A median (or share) over seeds with its 95% bootstrap interval.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// The statistic on all seeds.
+    pub value: f64,
+    /// The interval's ends.
+    pub lo: f64,
+    /// The interval's upper end.
+    pub hi: f64,
+    /// Seeds.
+    pub n: usize,
+}
+
+impl Estimate {
+    /// `stat` of `values` with its percentile interval over [`RESAMPLES`]
+    /// resamples of the seeds, from the stream named by `labels`.
+    pub fn of(values: &[f64], stat: fn(&[f64]) -> f64, labels: &[&str]) -> Self {
+        let mut streams = Streams::new(BOOTSTRAP_SEED);
+        let (lo, hi) = stratified_bootstrap_ci(&[values], stat, RESAMPLES, 0.95, streams.get(labels));
+        Self {
+            value: stat(values),
+            lo,
+            hi,
+            n: values.len(),
+        }
+    }
+
+    fn text(&self, digits: usize) -> String {
+        format!("{:.d$} [{:.d$}, {:.d$}]", self.value, self.lo, self.hi, d = digits)
+    }
+
+    fn percent(&self) -> String {
+        format!(
+            "{:.0}% [{:.0}, {:.0}]",
+            100.0 * self.value,
+            100.0 * self.lo,
+            100.0 * self.hi
+        )
+    }
+}
+
+/// The mean of 0/1 indicators: a share.
+fn share(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len().max(1) as f64
+}
+
+/// The five divergences.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Divergence {
+    /// Claim 4: the Complex Matrix amplitudes.
+    D1,
+    /// Claim 2: STE alone near 5 on the Complex Matrix.
+    D2,
+    /// Claim 6: STE fails error correction.
+    D3,
+    /// Claim 7: STE's one message for both inputs.
+    D4,
+    /// Claim 5: the speaker-listener's order and no-comm plateau.
+    D5,
+}
+
+/// The paper's reading of each unit's amplitude peak (Fig. 8's description).
+pub const PAPER_AMPLITUDE: [(UnitKind, f64); 5] = [
+    (UnitKind::Dru, 1.8),
+    (UnitKind::Ste, 0.4),
+    (UnitKind::Gs, 1.8),
+    (UnitKind::StDru, 2.1),
+    (UnitKind::StGs, 2.1),
+];
+
+/// The factor within which an amplitude counts as the paper's.
+pub const AMPLITUDE_FACTOR: f64 = 1.5;
+
+/// One column's measure of one divergence: what the page prints, and whether
+/// it lies in the paper's range.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Measured {
+    /// One cell per printed column.
+    pub cells: Vec<String>,
+    /// In the paper's range.
+    pub in_range: bool,
+}
+
+impl Divergence {
+    /// All five, in order.
+    pub const ALL: [Divergence; 5] = [
+        Divergence::D1,
+        Divergence::D2,
+        Divergence::D3,
+        Divergence::D4,
+        Divergence::D5,
+    ];
+
+    /// Its index in an arm's predictions.
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// Its name and what it is.
+    pub fn title(self) -> &'static str {
+        match self {
+            Divergence::D1 => "D1, claim 4: the Complex Matrix amplitudes",
+            Divergence::D2 => "D2, claim 2: STE alone near 5 on the Complex Matrix",
+            Divergence::D3 => "D3, claim 6: STE fails error correction",
+            Divergence::D4 => "D4, claim 7: STE sends one message for both inputs",
+            Divergence::D5 => "D5, claim 5: the speaker-listener's order and plateau",
+        }
+    }
+
+    /// The measure and the paper's range, in words.
+    pub fn rule(self) -> &'static str {
+        match self {
+            Divergence::D1 => "per seed the peak of the EWMA amplitude; the median per unit. The paper's range: every unit within a factor of 1.5 of its reading (STE 0.4, DRU and GS 1.8, ST-DRU and ST-GS 2.1).",
+            Divergence::D2 => "per seed Table 4's score (the final 10%); the median per unit. The paper's range: STE >= 4.9 and every other unit <= 4.8 (the paper: STE 4.972, the others 4.588-4.764).",
+            Divergence::D3 => "STE's median score on the error-correction game. The paper's range: 4.6-5.6 (the paper: 5.140, std 0.413).",
+            Divergence::D4 => "the share of STE's error-correction seeds whose sender puts >= 90% of both inputs on one message. The paper's range: more than half.",
+            Divergence::D5 => "the median score per unit on the speaker-listener. The paper's range: GS and DRU the best two and STE the worst (the paper: GS -21.5, DRU -22.3, ST-GS -24.2, ST-DRU -30.0, STE -32.2), and no-comm at the -40 plateau (-44 to -36).",
+        }
+    }
+
+    /// The experiment it is measured on.
+    pub fn experiment(self) -> Experiment {
+        match self {
+            Divergence::D1 | Divergence::D2 => Experiment::ComplexMatrix,
+            Divergence::D3 | Divergence::D4 => Experiment::ErrorCorrection,
+            Divergence::D5 => Experiment::SpeakerListener,
+        }
+    }
+
+    /// The printed columns.
+    pub fn headers(self) -> Vec<&'static str> {
+        let units = || UnitKind::PAPER.iter().map(|u| u.label()).collect::<Vec<_>>();
+        match self {
+            Divergence::D1 | Divergence::D2 => units(),
+            Divergence::D3 => vec!["STE's median score"],
+            Divergence::D4 => vec!["STE's seeds on one message"],
+            Divergence::D5 => {
+                let mut h = units();
+                h.push(UnitKind::NoComm.label());
+                h
+            }
+        }
+    }
+
+    /// The divergence measured on `ev` (labelled `label` for its bootstrap
+    /// streams), or None when `ev` lacks a unit it needs.
+    pub fn measure(self, ev: &Evidence, label: &str) -> Option<Measured> {
+        let e = self.experiment();
+        let name = format!("{self:?}");
+        let per_unit = |u: UnitKind, f: fn(&crate::reports::claims::SeedRun) -> f64| -> Option<Estimate> {
+            let seeds = ev.seeds(e, u);
+            if seeds.is_empty() {
+                return None;
+            }
+            let v: Vec<f64> = seeds.iter().map(|r| f(r)).collect();
+            Some(Estimate::of(&v, median, &[label, &name, u.name()]))
+        };
+        match self {
+            Divergence::D1 => {
+                let est: Vec<(UnitKind, f64, Estimate)> = PAPER_AMPLITUDE
+                    .iter()
+                    .map(|&(u, paper)| per_unit(u, |r| r.amplitude_peak()).map(|x| (u, paper, x)))
+                    .collect::<Option<_>>()?;
+                let in_range = est
+                    .iter()
+                    .all(|(_, p, x)| x.value >= p / AMPLITUDE_FACTOR && x.value <= p * AMPLITUDE_FACTOR);
+                Some(Measured {
+                    cells: est.iter().map(|(_, _, x)| x.text(2)).collect(),
+                    in_range,
+                })
+            }
+            Divergence::D2 => {
+                let est: Vec<Estimate> = UnitKind::PAPER
+                    .iter()
+                    .map(|&u| per_unit(u, |r| r.score))
+                    .collect::<Option<_>>()?;
+                let ste = est[1].value;
+                let others = est
+                    .iter()
+                    .enumerate()
+                    .filter(|(i, _)| *i != 1)
+                    .all(|(_, x)| x.value <= 4.8);
+                Some(Measured {
+                    cells: est.iter().map(|x| x.text(3)).collect(),
+                    in_range: ste >= 4.9 && others,
+                })
+            }
+            Divergence::D3 => {
+                let x = per_unit(UnitKind::Ste, |r| r.score)?;
+                Some(Measured {
+                    cells: vec![x.text(2)],
+                    in_range: (4.6..=5.6).contains(&x.value),
+                })
+            }
+            Divergence::D4 => {
+                let seeds = ev.seeds(e, UnitKind::Ste);
+                let v: Vec<f64> = seeds
+                    .iter()
+                    .map(|r| {
+                        r.sent
+                            .as_ref()
+                            .filter(|m| m.sum() > 0)
+                            .map(|m| f64::from(u8::from(same_message_share(m) >= 0.9)))
+                    })
+                    .collect::<Option<_>>()?;
+                if v.is_empty() {
+                    return None;
+                }
+                let x = Estimate::of(&v, share, &[label, &name, "ste"]);
+                Some(Measured {
+                    cells: vec![x.percent()],
+                    in_range: x.value > 0.5,
+                })
+            }
+            Divergence::D5 => {
+                let mut units: Vec<UnitKind> = UnitKind::PAPER.to_vec();
+                units.push(UnitKind::NoComm);
+                let est: Vec<Estimate> = units.iter().map(|&u| per_unit(u, |r| r.score)).collect::<Option<_>>()?;
+                // Units in UnitKind::PAPER order: DRU, STE, GS, ST-DRU, ST-GS.
+                let v: Vec<f64> = est[..5].iter().map(|x| x.value).collect();
+                let best_two = [0usize, 2].iter().all(|&i| [1usize, 3, 4].iter().all(|&j| v[i] > v[j]));
+                let ste_worst = (0..5).filter(|&i| i != 1).all(|i| v[1] < v[i]);
+                let plateau = (-44.0..=-36.0).contains(&est[5].value);
+                Some(Measured {
+                    cells: est.iter().map(|x| x.text(1)).collect(),
+                    in_range: best_two && ste_worst && plateau,
+                })
+            }
+        }
+    }
+}
+
+/// One row of the page: a map setting (a reference) or an arm, with its runs.
+pub struct Column<'a> {
+    /// The row's label.
+    pub label: String,
+    /// The arm, for an arm's row.
+    pub arm: Option<Arm>,
+    /// Its runs as the rules read them.
+    pub evidence: &'a Evidence,
+    /// The wall time of its runs, in core-minutes.
+    pub core_minutes: f64,
+}
+
+/// The label of the reference every arm is compared with.
+pub const DEFAULTS: &str = "defaults";
+
+/// The closing sentence of one divergence, decided from the rows.
+pub fn verdict(d: Divergence, columns: &[Column<'_>]) -> String {
+    let measured: Vec<(&Column<'_>, Measured)> = columns
+        .iter()
+        .filter_map(|c| d.measure(c.evidence, &c.label).map(|m| (c, m)))
+        .collect();
+    let defaults_in = measured
+        .iter()
+        .find(|(c, _)| c.arm.is_none() && c.label.starts_with(DEFAULTS))
+        .map(|(_, m)| m.in_range);
+    let arms: Vec<(&Arm, bool)> = measured
+        .iter()
+        .filter_map(|(c, m)| c.arm.as_ref().map(|a| (a, m.in_range)))
+        .collect();
+    if arms.is_empty() {
+        return "Not tested yet: no arm has runs of this experiment.".to_string();
+    }
+    let explaining: Vec<String> = arms
+        .iter()
+        .filter(|(_, inside)| *inside)
+        .map(|(a, _)| format!("{} (`{}`)", a.hypothesis, a.name))
+        .collect();
+    let tried: Vec<String> = arms.iter().map(|(a, _)| format!("`{}`", a.name)).collect();
+    match (explaining.is_empty(), defaults_in) {
+        (true, _) => format!(
+            "**Robust to every arm tried** ({}): none brings it into the paper's range.",
+            tried.join(", ")
+        ),
+        (false, Some(true)) => format!(
+            "In the paper's range under the defaults already, and under {}: not a divergence at these seeds.",
+            explaining.join(", ")
+        ),
+        (false, _) => format!(
+            "**Explained by {}**: the arm brings it into the paper's range and the defaults do not (arms tried: {}).",
+            explaining.join(" and "),
+            tried.join(", ")
+        ),
+    }
+}
+
+/// The whole page from its rows (the map's settings first, as references,
+/// then the arms that have runs) and the arms that have none yet.
+pub fn page(columns: &[Column<'_>], missing: &[&str]) -> String {
+    let mut md = String::from(
+        "# Why our numbers differ from the paper's: the divergence study\n\n\
+         Generated by `cargo run --bin claims_by_setting` from the published run sets alone \
+         (`analysis/runs/`). The hypotheses, their arms and their predictions were committed before any of \
+         the arms' runs: `analysis/divergences/hypotheses.md`. Each cell is the median over seeds and, in \
+         brackets, its 95% bootstrap interval (2,000 resamples of the seeds). An arm **explains** a \
+         divergence when it brings the measure into the paper's range and the defaults do not.\n\n",
+    );
+    md.push_str("## The answer\n\n");
+    for d in Divergence::ALL {
+        md.push_str(&format!("- {}: {}\n", d.title(), verdict(d, columns)));
+    }
+    for d in Divergence::ALL {
+        md.push_str(&format!("\n## {}\n\n{}\n\n", d.title(), d.rule()));
+        let headers = d.headers();
+        md.push_str("| row | seeds |");
+        for h in &headers {
+            md.push_str(&format!(" {h} |"));
+        }
+        md.push_str(" in the paper's range | predicted |\n|---|---|");
+        md.push_str(&"---|".repeat(headers.len() + 2));
+        md.push('\n');
+        let mut any = false;
+        for c in columns {
+            let Some(m) = d.measure(c.evidence, &c.label) else {
+                continue;
+            };
+            any = true;
+            let seeds = c.evidence.seeds(d.experiment(), UnitKind::Ste).len();
+            md.push_str(&format!("| {} | {seeds} |", c.label));
+            for cell in &m.cells {
+                md.push_str(&format!(" {cell} |"));
+            }
+            let predicted = c.arm.map_or("(reference)", |a| a.predicted[d.index()]);
+            md.push_str(&format!(" {} | {predicted} |\n", if m.in_range { "yes" } else { "no" }));
+        }
+        if !any {
+            md.push_str("| (no runs of this experiment yet) | | |\n");
+        }
+        md.push_str(&format!("\n{}\n", verdict(d, columns)));
+    }
+    md.push_str("\n## The arms\n\n| arm | hypothesis | what | flags | first stage | core-minutes |\n|---|---|---|---|---|---|\n");
+    for a in ARMS {
+        let stages: Vec<String> = a
+            .stages
+            .iter()
+            .map(|(e, s)| format!("{} x {s} seeds", e.entry().name))
+            .collect();
+        let minutes = columns
+            .iter()
+            .find(|c| c.arm.map(|x| x.name) == Some(a.name))
+            .map_or("not run yet".to_string(), |c| format!("{:.0}", c.core_minutes));
+        let bits = a.bits.map_or(String::new(), |b| format!(" (bits {b})"));
+        md.push_str(&format!(
+            "| `{}` | {} | {} | `{}`{bits} | {} | {minutes} |\n",
+            a.name,
+            a.hypothesis,
+            a.what,
+            a.flags.join(" "),
+            stages.join(", ")
+        ));
+    }
+    if !missing.is_empty() {
+        md.push_str(&format!(
+            "\nNot run yet: {}. Train one with `cargo run --bin claims_by_setting -- --train --arms <arm>` (resumable).\n",
+            missing.iter().map(|m| format!("`{m}`")).collect::<Vec<_>>().join(", ")
+        ));
+    }
+    md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::reports::claims::SeedRun;
+    use std::sync::Arc;
+
+    fn cell(ev: &mut Evidence, e: Experiment, u: UnitKind, scores: &[f64], peaks: &[f64]) {
+        let runs = scores
+            .iter()
+            .zip(peaks)
+            .enumerate()
+            .map(|(s, (&score, &peak))| {
+                Arc::new(SeedRun::new(
+                    s,
+                    vec![(100, score), (1000, score)],
+                    vec![peak / 2.0, peak],
+                ))
+            })
+            .collect();
+        ev.cells
+            .insert((e.entry().name.to_string(), u.name().to_string()), runs);
+    }
+
+    /// A Complex Matrix whose peaks are the paper's is in D1's range; one
+    /// unit at twice its reading is not; D2 wants STE alone at the top.
+    #[test]
+    fn d1_and_d2_read_the_paper_ranges() {
+        let mut ev = Evidence::default();
+        for (u, p) in PAPER_AMPLITUDE {
+            let score = if u == UnitKind::Ste { 4.97 } else { 4.6 };
+            cell(&mut ev, Experiment::ComplexMatrix, u, &[score; 5], &[p; 5]);
+        }
+        assert!(Divergence::D1.measure(&ev, "t").unwrap().in_range);
+        assert!(Divergence::D2.measure(&ev, "t").unwrap().in_range);
+        cell(&mut ev, Experiment::ComplexMatrix, UnitKind::Gs, &[4.95; 5], &[3.7; 5]);
+        assert!(
+            !Divergence::D1.measure(&ev, "t").unwrap().in_range,
+            "GS at 3.7 > 1.8 x 1.5"
+        );
+        assert!(!Divergence::D2.measure(&ev, "t").unwrap().in_range, "GS near 5 too");
+        assert!(Divergence::D3.measure(&ev, "t").is_none(), "no error-correction runs");
+    }
+
+    /// The closing sentence: explained when an arm is inside and the
+    /// defaults are not; robust when no arm is; untested without arms.
+    #[test]
+    fn the_verdict_follows_the_numbers() {
+        let mut inside = Evidence::default();
+        let mut outside = Evidence::default();
+        for (u, p) in PAPER_AMPLITUDE {
+            cell(&mut inside, Experiment::ComplexMatrix, u, &[4.9; 3], &[p; 3]);
+            cell(&mut outside, Experiment::ComplexMatrix, u, &[4.9; 3], &[10.0 * p; 3]);
+        }
+        let col = |label: &str, arm: Option<Arm>, ev| Column {
+            label: label.to_string(),
+            arm,
+            evidence: ev,
+            core_minutes: 1.0,
+        };
+        let defaults = col("defaults (20 seeds)", None, &outside);
+        assert!(verdict(Divergence::D1, std::slice::from_ref(&defaults)).starts_with("Not tested yet"));
+        let a = ARMS[0];
+        let explained = verdict(
+            Divergence::D1,
+            &[
+                col("defaults (20 seeds)", None, &outside),
+                col(a.name, Some(a), &inside),
+            ],
+        );
+        assert!(explained.contains("Explained by H1 (`h1-lr1e-4`)**"), "{explained}");
+        let robust = verdict(
+            Divergence::D1,
+            &[
+                col("defaults (20 seeds)", None, &outside),
+                col(a.name, Some(a), &outside),
+            ],
+        );
+        assert!(robust.contains("Robust to every arm tried** (`h1-lr1e-4`)"), "{robust}");
+    }
+
+    /// The bootstrap interval holds the median and is reproducible.
+    #[test]
+    fn estimates_are_deterministic_and_bracket_the_median() {
+        let v = [1.0, 2.0, 3.0, 4.0, 10.0];
+        let a = Estimate::of(&v, median, &["x"]);
+        assert_eq!(a, Estimate::of(&v, median, &["x"]));
+        assert_eq!(a.value, 3.0);
+        assert!(a.lo <= 3.0 && a.hi >= 3.0 && a.lo >= 1.0 && a.hi <= 10.0, "{a:?}");
+    }
+}
