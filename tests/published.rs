@@ -142,6 +142,79 @@ fn a_published_set_rebuilds_every_table_and_resumes_a_sweep() {
         fs::read_to_string(a_table(&dir)).unwrap(),
         "Table 4 of the resumed sweep is the original's"
     );
+    // Every figure drawn from the fresh runs (full precision) is the one
+    // drawn from their published set (six significant digits), byte for
+    // byte: figures are drawn at the published precision.
+    let pngs = |d: &Path| -> Vec<(String, Vec<u8>)> {
+        let mut v: Vec<(String, Vec<u8>)> = fs::read_dir(d.join("figures"))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|x| x == "png"))
+            .map(|p| {
+                (
+                    p.file_name().unwrap().to_string_lossy().into_owned(),
+                    fs::read(&p).unwrap(),
+                )
+            })
+            .collect();
+        v.sort();
+        v
+    };
+    let (fresh_pngs, published_pngs) = (pngs(&out), pngs(&other));
+    let names: Vec<&str> = fresh_pngs.iter().map(|p| p.0.as_str()).collect();
+    for want in [
+        "fig6_simple_matrix.png",
+        "fig6_simple_matrix_comm.png",
+        "fig10_error_correction_mechanism.png",
+    ] {
+        assert!(names.contains(&want), "{want} not drawn: {names:?}");
+    }
+    assert_eq!(names, published_pngs.iter().map(|p| p.0.as_str()).collect::<Vec<_>>());
+    for ((name, x), (_, y)) in fresh_pngs.iter().zip(&published_pngs) {
+        assert!(x == y, "{name} differs between the fresh runs and their published set");
+    }
+    // What the pictures are drawn from: the curves at the published precision
+    // are the same numbers from both, where the raw ones are not (the fresh
+    // runs' further digits, which can move a pixel on a longer run).
+    use disco::reports::analysis::Curves;
+    use disco::reports::published::at_published_precision;
+    let cells = |d: &Path| -> Vec<Vec<std::path::PathBuf>> {
+        disco::recording::tables::run_tables_by_cell(&[d.join("data")])
+            .unwrap()
+            .into_iter()
+            .filter(|c| c[0].to_string_lossy().contains("fig10_error_correction"))
+            .collect()
+    };
+    let columns = [
+        "comm_amplitude_ewma",
+        "message_entropy",
+        "causal_influence",
+        "grad_cosine",
+        "train_loss",
+    ];
+    let curves_of = |d: &Path, rounded: bool| -> Vec<disco::reports::analysis::Curve> {
+        let c = if rounded {
+            Curves::of_cells(&cells(d), at_published_precision)
+        } else {
+            Curves::of_cells(&cells(d), Ok)
+        }
+        .unwrap();
+        ["dru", "ste", "gs", "st-dru", "st-gs"]
+            .iter()
+            .flat_map(|u| columns.iter().map(|col| c.get(u, col)).collect::<Vec<_>>())
+            .collect()
+    };
+    let (fresh, imported) = (curves_of(&out, true), curves_of(&other, true));
+    assert!(fresh.iter().all(|c| !c.is_empty()));
+    assert_eq!(
+        fresh, imported,
+        "the curves drawn differ between fresh and published runs"
+    );
+    assert_ne!(
+        curves_of(&out, false),
+        curves_of(&other, false),
+        "the raw curves should differ in their last digits"
+    );
 }
 
 /// A set that is not gzip, or lacks its runs file, is an error naming the file.

@@ -17,6 +17,12 @@
 //! AVX2 EPYC at the paper's budgets (5 seeds x 9 methods x 4 experiments, 180 runs: 20 min 25 s
 //! on 2026-12-22); `--quick` in about 90 seconds.
 //!
+//! The tables it rewrites keep the rows of the published sets it does not
+//! train (the Switch Riddle's, imported from `--runs-dir`), and every figure
+//! is drawn at the published precision, so on a clean clone the full run
+//! leaves `git status` clean. `--quick` writes under `analysis/quick/`
+//! (ignored by git), never over the committed outputs.
+//!
 //! `cargo run --bin reproduce`
 
 use std::path::PathBuf;
@@ -51,6 +57,9 @@ struct Args {
     /// Folder for the recordings (one per figure)
     #[arg(long, default_value = "recordings")]
     recordings_dir: PathBuf,
+    /// The published run sets' folder: the sets of the experiments this command does not train (the Switch Riddle's) are imported from here before Table 4, so the committed tables it rewrites keep their rows (only into the default --out-dir analysis, not with --quick)
+    #[arg(long, default_value = "analysis/runs")]
+    runs_dir: PathBuf,
     #[command(flatten)]
     sweep: SweepArgs,
     #[command(flatten)]
@@ -179,6 +188,7 @@ fn write_table4(args: &Args, complete: &[Experiment]) -> anyhow::Result<()> {
     }
     let out = &args.sweep.out_dir;
     let data = out.join("data");
+    import_kept_sets(args)?;
     // One cell's (figure and unit's) runs in memory at a time.
     let mut export = MarlEvalExport::default();
     let rows = table4_by_cell(std::slice::from_ref(&data), |df, rows| {
@@ -209,6 +219,41 @@ fn write_table4(args: &Args, complete: &[Experiment]) -> anyhow::Result<()> {
     )?;
     println!("\n== The paper's claims\n{}", markdown(&judged));
     println!("written: {}", path.display());
+    Ok(())
+}
+
+/// The published sets of the experiments `reproduce` does not train: Table
+/// 4, the claims and the findings are written with their rows, as the
+/// committed ones are (`table4 --from`).
+const KEPT_SETS: [&str; 2] = ["switch", "switch4"];
+
+/// The results folder whose tables are the committed ones (`--out-dir`'s default).
+const COMMITTED_OUT_DIR: &str = "analysis";
+
+/// Imports [`KEPT_SETS`] (those published under `--runs-dir`) into the
+/// results folder, runs already there left as they are, when that folder is
+/// the committed `analysis/` (whose tables are rebuilt with those rows). A
+/// `--quick` run, or one into another `--out-dir`, imports nothing.
+fn import_kept_sets(args: &Args) -> anyhow::Result<()> {
+    if args.sweep.quick || args.sweep.out_dir != std::path::Path::new(COMMITTED_OUT_DIR) {
+        return Ok(());
+    }
+    for name in KEPT_SETS {
+        let prefix = args.runs_dir.join(name);
+        if !disco::reports::published::points_path(&prefix).exists() {
+            continue;
+        }
+        let set = disco::reports::published::read(std::slice::from_ref(&prefix), None)
+            .with_context(|| format!("reading the published set {}", prefix.display()))?;
+        let n = disco::reports::published::import(&set, &args.sweep.out_dir)
+            .with_context(|| format!("importing the published set {}", prefix.display()))?;
+        if n > 0 {
+            println!(
+                "imported {n} runs of the published set {} (not trained here), so Table 4 keeps their rows",
+                prefix.display()
+            );
+        }
+    }
     Ok(())
 }
 

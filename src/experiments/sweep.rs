@@ -44,8 +44,13 @@ pub struct SweepArgs {
     /// Where to write the recording [default: recordings/<binary>.rrd]
     #[arg(long)]
     pub recording: Option<PathBuf>,
-    /// Folder for result tables (`<out>/data/`) and summaries
-    #[arg(long, default_value = "analysis")]
+    /// Folder for result tables (`<out>/data/`) and summaries [default: analysis; with --quick, analysis/quick, which git ignores, so a quick look never writes over the committed outputs]
+    #[arg(
+        long,
+        default_value = "analysis",
+        hide_default_value = true,
+        default_value_if("quick", "true", Some(QUICK_OUT_DIR))
+    )]
     pub out_dir: PathBuf,
     /// A small budget that finishes in about a minute (fewer iterations and seeds)
     #[arg(long)]
@@ -70,6 +75,9 @@ pub struct SweepArgs {
 fn parse_shard(s: &str) -> std::result::Result<Shard, String> {
     s.parse::<Shard>().map_err(|e| e.to_string())
 }
+
+/// Where a `--quick` run writes unless `--out-dir` says otherwise (ignored by git).
+pub const QUICK_OUT_DIR: &str = "analysis/quick";
 
 impl SweepArgs {
     /// The defaults of every flag with results under `out_dir`, no recording

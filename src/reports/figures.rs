@@ -21,6 +21,7 @@ use crate::recording::runlog::Entities;
 use crate::recording::tables::write_atomic;
 use crate::reports::analysis::{confusable_share, overlap_share, protocol_markdown, stray_share, Curves};
 use crate::reports::plot::{curves_png, heatmaps_png, CurvePanel, HeatPanel, Series};
+use crate::reports::published::at_published_precision;
 use crate::rng::{derive_seed, rng_from_seed};
 
 /// A protocol's column names: each message's bits (`000` ... `111`, bit 0
@@ -58,7 +59,7 @@ fn curves_by_unit(table: &Path) -> Result<(Curves, Vec<UnitKind>)> {
         for u in crate::recording::tables::strings(&df, "unit")?.iter().take(1) {
             units.push(UnitKind::from_name(u)?);
         }
-        curves.extend(Curves::of(&df)?);
+        curves.extend(Curves::of(&at_published_precision(df)?)?);
         Ok(())
     })?;
     units.sort();
@@ -326,7 +327,8 @@ pub fn sweep_figures(
             units.push(j.unit);
         }
     }
-    let curves = Curves::of_cells(cells, Ok)?;
+    // At the published precision, so that a fresh run and its published set draw the same bytes.
+    let curves = Curves::of_cells(cells, at_published_precision)?;
     // Curves are smoothed over about 1% of the evaluations (the raw points are in
     // the recording and the tables).
     let n_points = match runs.jobs.first() {
@@ -402,7 +404,8 @@ fn mechanism_figure(
     cells: &[Vec<PathBuf>],
     figures_dir: &Path,
 ) -> Result<PathBuf> {
-    let curves = Curves::of_cells(cells, |mut df| {
+    let curves = Curves::of_cells(cells, |df| {
+        let mut df = at_published_precision(df)?;
         for c in ["grad_bias", "grad_variance"] {
             let logged = df
                 .column(c)

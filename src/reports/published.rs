@@ -80,6 +80,21 @@ pub fn round_significant(x: f64) -> f64 {
     format!("{x:.*e}", SIGNIFICANT - 1).parse().unwrap_or(x)
 }
 
+/// `df` with those of the [`ROUNDED`] columns it has at [`SIGNIFICANT`]
+/// digits (as f64), as a published set holds them: a figure drawn from a
+/// fresh run and one drawn from its published set read the same values, so
+/// they are the same picture, byte for byte (rounding is idempotent).
+pub fn at_published_precision(mut df: DataFrame) -> Result<DataFrame> {
+    for name in ROUNDED {
+        if df.column(name).is_err() {
+            continue;
+        }
+        let v: Vec<f64> = floats(&df, name)?.into_iter().map(round_significant).collect();
+        df.replace(name, Column::new(name.into(), v)).tabled()?;
+    }
+    Ok(df)
+}
+
 /// The string columns of the runs file, in order.
 const RUN_STRINGS: [&str; 5] = ["setting", "regime", "binary", "experiment", "unit"];
 /// Its numeric columns after `seed`, in order.
@@ -190,11 +205,7 @@ pub struct Exported {
 /// The points file of a set: every run table's rows, labelled `setting`, the
 /// [`ROUNDED`] columns to [`SIGNIFICANT`] digits, as gzipped CSV; and its rows.
 fn points_csv_gz(paths: &[PathBuf], setting: &str) -> Result<(Vec<u8>, usize)> {
-    let mut all = read_runs(paths)?;
-    for name in ROUNDED {
-        let v: Vec<f64> = floats(&all, name)?.into_iter().map(round_significant).collect();
-        all.replace(name, Column::new(name.into(), v)).tabled()?;
-    }
+    let mut all = at_published_precision(read_runs(paths)?)?;
     let mut points = all
         .insert_column(0, Column::new("setting".into(), vec![setting; all.height()]))
         .tabled()?

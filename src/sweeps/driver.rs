@@ -321,6 +321,19 @@ pub fn run_sweeps(sweeps: &[(&Figure, &SweepArgs)]) -> Result<Vec<SweepOutcome>>
             fig.task.check_unit(u, &fig.train)?;
         }
     }
+    // Where a quick look goes, said once per folder (stderr: stdout has the tables).
+    let mut quick_dirs: Vec<&Path> = sweeps
+        .iter()
+        .filter(|s| s.1.quick)
+        .map(|s| s.1.out_dir.as_path())
+        .collect();
+    quick_dirs.dedup();
+    for d in quick_dirs {
+        eprintln!(
+            "--quick: writing under {} (a quick look never writes over the committed outputs; --out-dir to choose)",
+            d.display()
+        );
+    }
     let mut looked_up = Vec::with_capacity(sweeps.len());
     for &(fig, sweep) in sweeps {
         if !sweep.resume_from.is_empty() {
