@@ -468,7 +468,8 @@ fn train_arm(arm: &Arm, args: &Args) -> anyhow::Result<()> {
 fn export_arm(arm: &Arm, args: &Args) -> anyhow::Result<()> {
     let data = args.arms_work_dir.join(arm.name).join("data");
     let pre = args.runs_dir.join(arm.name);
-    let done = published::export(&data, arm.name, &pre).with_context(|| format!("publishing arm `{}`", arm.name))?;
+    let done = published::export_thinned(&data, arm.name, &pre, &arms::thin)
+        .with_context(|| format!("publishing arm `{}`", arm.name))?;
     println!(
         "{}: {} runs, {} points, {:.1} MB in {}.{{points,runs}}.csv.gz",
         arm.name,

@@ -33,6 +33,18 @@ pub struct Arm {
     pub predicted: [&'static str; 5],
 }
 
+/// Every how many evaluation points an arm's published set keeps of a run
+/// of `binary` ([`crate::reports::published::export_thinned`]): every second
+/// on the Complex Matrix (1,000 points a run at every 100 iterations), so
+/// the study's sets fit the committed data's budget; all of them elsewhere.
+pub fn thin(binary: &str) -> usize {
+    if binary == Experiment::ComplexMatrix.entry().binary {
+        2
+    } else {
+        1
+    }
+}
+
 /// The units every arm runs: the paper's five and the no-comm baseline.
 pub const UNITS: [UnitKind; 6] = [
     UnitKind::Dru,

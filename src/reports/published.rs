@@ -202,10 +202,34 @@ pub struct Exported {
     pub bytes: usize,
 }
 
-/// The points file of a set: every run table's rows, labelled `setting`, the
+/// Whether a run's point `i` of `n` is kept when a set keeps every `every`-th
+/// point: the last, and every `every`-th before it (all of them at 1).
+pub fn kept_point(i: usize, n: usize, every: usize) -> bool {
+    (n - 1 - i).is_multiple_of(every.max(1))
+}
+
+/// The points file of a set: every run table's rows (every `every`-th of
+/// each run's, counted back from its last), labelled `setting`, the
 /// [`ROUNDED`] columns to [`SIGNIFICANT`] digits, as gzipped CSV; and its rows.
-fn points_csv_gz(paths: &[PathBuf], setting: &str) -> Result<(Vec<u8>, usize)> {
-    let mut all = at_published_precision(read_runs(paths)?)?;
+fn points_csv_gz(paths: &[PathBuf], setting: &str, every: &dyn Fn(&str) -> usize) -> Result<(Vec<u8>, usize)> {
+    let all = if paths.iter().all(|p| every(&binary_of(p)) <= 1) {
+        read_runs(paths)?
+    } else {
+        let mut frames = Vec::with_capacity(paths.len());
+        for p in paths {
+            let every = every(&binary_of(p));
+            let run = read_runs(std::slice::from_ref(p))?;
+            let n = run.height();
+            let mask: BooleanChunked = (0..n).map(|i| kept_point(i, n, every)).collect();
+            frames.push(run.filter(&mask).tabled()?);
+        }
+        let mut all = frames.remove(0);
+        for f in &frames {
+            all.vstack_mut(f).tabled()?;
+        }
+        all
+    };
+    let mut all = at_published_precision(all)?;
     let mut points = all
         .insert_column(0, Column::new("setting".into(), vec![setting; all.height()]))
         .tabled()?
@@ -216,6 +240,29 @@ fn points_csv_gz(paths: &[PathBuf], setting: &str) -> Result<(Vec<u8>, usize)> {
 /// Writes the set `prefix` (`analysis/runs/defaults`) from every run of the
 /// results folder `data_dir` (its `runs/<binary>/*.{csv,json}`), labelled `setting`.
 pub fn export(data_dir: &Path, setting: &str, prefix: &Path) -> Result<Exported> {
+    export_thinned(data_dir, setting, prefix, &|_| 1)
+}
+
+/// The binary of a run table (`runs/<binary>/<unit>-seed<k>.csv`).
+fn binary_of(p: &Path) -> String {
+    p.parent()
+        .and_then(|d| d.file_name())
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
+/// [`export`] keeping every `every(binary)`-th evaluation point of each run
+/// (counted back from its last, [`kept_point`]): the divergence study's
+/// Complex Matrix runs keep every second (an evaluation every 200
+/// iterations), so the committed run data stays under its budget. The runs
+/// file's scores and amplitudes are those of the points kept, as a reader of
+/// the set computes them.
+pub fn export_thinned(
+    data_dir: &Path,
+    setting: &str,
+    prefix: &Path,
+    every: &dyn Fn(&str) -> usize,
+) -> Result<Exported> {
     let paths = table_paths(data_dir)?;
     if paths.is_empty() {
         return Err(DiscoError::Malformed {
@@ -223,7 +270,7 @@ pub fn export(data_dir: &Path, setting: &str, prefix: &Path) -> Result<Exported>
             why: "no run tables (runs/<binary>/*.csv) to publish".into(),
         });
     }
-    let (points_gz, points) = points_csv_gz(&paths, setting)?;
+    let (points_gz, points) = points_csv_gz(&paths, setting, every)?;
     let mut cols: BTreeMap<&str, Vec<String>> = BTreeMap::new();
     let mut seeds: Vec<i64> = Vec::new();
     let mut nums: Vec<Vec<f64>> = vec![Vec::new(); RUN_NUMBERS.len()];
@@ -232,11 +279,8 @@ pub fn export(data_dir: &Path, setting: &str, prefix: &Path) -> Result<Exported>
         let rec = RunRecord::read(&json)?;
         let key = &rec.key;
         let text_of = |k: &str| key[k].as_str().unwrap_or_default().to_string();
-        let binary = p
-            .parent()
-            .and_then(|d| d.file_name())
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
+        let binary = binary_of(p);
+        let every = every(&binary);
         let regime = key["train"]["regime"].as_str().unwrap_or("dial").to_string();
         for (c, v) in RUN_STRINGS.iter().zip([
             setting.to_string(),
@@ -248,8 +292,16 @@ pub fn export(data_dir: &Path, setting: &str, prefix: &Path) -> Result<Exported>
             cols.entry(c).or_default().push(v);
         }
         seeds.push(key["seed_index"].as_i64().unwrap_or_default());
-        let curve: Vec<(usize, f64)> = rec.points.iter().map(|q| (q.iteration, q.eval_return)).collect();
-        let amp: Vec<f64> = rec.points.iter().map(|q| q.comm_amplitude_ewma).collect();
+        let n = rec.points.len();
+        let kept: Vec<&EvalPoint> = rec
+            .points
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| kept_point(*i, n, every))
+            .map(|(_, q)| q)
+            .collect();
+        let curve: Vec<(usize, f64)> = kept.iter().map(|q| (q.iteration, q.eval_return)).collect();
+        let amp: Vec<f64> = kept.iter().map(|q| q.comm_amplitude_ewma).collect();
         for (v, x) in nums.iter_mut().zip([
             f64::from(rec.format),
             final_tenth_mean(&curve),
@@ -462,4 +514,21 @@ pub fn import(p: &Published, out_dir: &Path) -> Result<usize> {
         written += 1;
     }
     Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A thinned set keeps each run's last point and every k-th before it;
+    /// k = 1 keeps all. The divergence study's arms thin the Complex Matrix only.
+    #[test]
+    fn thinning_keeps_the_last_point_and_every_kth_before_it() {
+        let kept = |n, k| (0..n).filter(|&i| kept_point(i, n, k)).collect::<Vec<_>>();
+        assert_eq!(kept(10, 2), [1, 3, 5, 7, 9]);
+        assert_eq!(kept(7, 3), [0, 3, 6]);
+        assert_eq!(kept(4, 1), [0, 1, 2, 3]);
+        assert_eq!(crate::experiments::arms::thin("fig7_complex_matrix"), 2);
+        assert_eq!(crate::experiments::arms::thin("fig9_speaker_listener"), 1);
+    }
 }
