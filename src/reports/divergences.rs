@@ -188,15 +188,9 @@ impl Divergence {
                     .iter()
                     .map(|&u| per_unit(u, |r| r.score))
                     .collect::<Option<_>>()?;
-                let ste = est[1].value;
-                let others = est
-                    .iter()
-                    .enumerate()
-                    .filter(|(i, _)| *i != 1)
-                    .all(|(_, x)| x.value <= 4.8);
                 Some(Measured {
                     cells: est.iter().map(|x| x.text(3)).collect(),
-                    in_range: ste >= 4.9 && others,
+                    in_range: ste_alone_near_five(&est),
                 })
             }
             Divergence::D3 => {
@@ -207,19 +201,7 @@ impl Divergence {
                 })
             }
             Divergence::D4 => {
-                let seeds = ev.seeds(e, UnitKind::Ste);
-                let v: Vec<f64> = seeds
-                    .iter()
-                    .map(|r| {
-                        r.sent
-                            .as_ref()
-                            .filter(|m| m.sum() > 0)
-                            .map(|m| f64::from(u8::from(same_message_share(m) >= 0.9)))
-                    })
-                    .collect::<Option<_>>()?;
-                if v.is_empty() {
-                    return None;
-                }
+                let v = one_message_seeds(ev, e)?;
                 let x = Estimate::of(&v, share, &[label, &name, "ste"]);
                 Some(Measured {
                     cells: vec![x.percent()],
@@ -230,18 +212,50 @@ impl Divergence {
                 let mut units: Vec<UnitKind> = UnitKind::PAPER.to_vec();
                 units.push(UnitKind::NoComm);
                 let est: Vec<Estimate> = units.iter().map(|&u| per_unit(u, |r| r.score)).collect::<Option<_>>()?;
-                // Units in UnitKind::PAPER order: DRU, STE, GS, ST-DRU, ST-GS.
-                let v: Vec<f64> = est[..5].iter().map(|x| x.value).collect();
-                let best_two = [0usize, 2].iter().all(|&i| [1usize, 3, 4].iter().all(|&j| v[i] > v[j]));
-                let ste_worst = (0..5).filter(|&i| i != 1).all(|i| v[1] < v[i]);
-                let plateau = (-44.0..=-36.0).contains(&est[5].value);
                 Some(Measured {
                     cells: est.iter().map(|x| x.text(1)).collect(),
-                    in_range: best_two && ste_worst && plateau,
+                    in_range: papers_speaker_listener(&est),
                 })
             }
         }
     }
+}
+
+/// D2's range on the five units' medians (in [`UnitKind::PAPER`] order:
+/// DRU, STE, GS, ST-DRU, ST-GS): STE >= 4.9 and every other <= 4.8.
+fn ste_alone_near_five(est: &[Estimate]) -> bool {
+    let others = est
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| *i != 1)
+        .all(|(_, x)| x.value <= 4.8);
+    est[1].value >= 4.9 && others
+}
+
+/// D5's range on the five units' medians (in [`UnitKind::PAPER`] order) and
+/// no-comm's last: GS and DRU above the other three, STE below every other,
+/// no-comm at the -40 plateau (-44 to -36).
+fn papers_speaker_listener(est: &[Estimate]) -> bool {
+    let v: Vec<f64> = est[..5].iter().map(|x| x.value).collect();
+    let best_two = [0usize, 2].iter().all(|&i| [1usize, 3, 4].iter().all(|&j| v[i] > v[j]));
+    let ste_worst = (0..5).filter(|&i| i != 1).all(|i| v[1] < v[i]);
+    best_two && ste_worst && (-44.0..=-36.0).contains(&est[5].value)
+}
+
+/// Per STE seed on `e`, 1 when its sender puts >= 90% of both inputs on one
+/// message, else 0; None without STE runs or a run without its protocol.
+fn one_message_seeds(ev: &Evidence, e: Experiment) -> Option<Vec<f64>> {
+    let v: Vec<f64> = ev
+        .seeds(e, UnitKind::Ste)
+        .iter()
+        .map(|r| {
+            r.sent
+                .as_ref()
+                .filter(|m| m.sum() > 0)
+                .map(|m| f64::from(u8::from(same_message_share(m) >= 0.9)))
+        })
+        .collect::<Option<_>>()?;
+    (!v.is_empty()).then_some(v)
 }
 
 /// One row of the page: a map setting (a reference) or an arm, with its runs.
@@ -258,6 +272,75 @@ pub struct Column<'a> {
 
 /// The label of the reference every arm is compared with.
 pub const DEFAULTS: &str = "defaults";
+
+/// What the arms say of one divergence.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Outcome {
+    /// No arm has runs of its experiment.
+    NotTested,
+    /// No arm brings it into the paper's range (the arms tried).
+    Robust(Vec<String>),
+    /// Arms bring it into the paper's range and the defaults do not.
+    Explained(Vec<String>),
+    /// The defaults are in the paper's range already.
+    NotADivergence,
+}
+
+/// The outcome of one divergence, decided from the rows.
+pub fn outcome(d: Divergence, columns: &[Column<'_>]) -> Outcome {
+    let text = verdict(d, columns);
+    let arms = |from: &str| -> Vec<String> {
+        ARMS.iter()
+            .filter(|a| from.contains(&format!("`{}`", a.name)))
+            .map(|a| a.name.to_string())
+            .collect()
+    };
+    if text.starts_with("Not tested") {
+        Outcome::NotTested
+    } else if text.starts_with("**Robust") {
+        Outcome::Robust(arms(&text))
+    } else if text.starts_with("**Explained") {
+        let head = text.split("**:").next().unwrap_or_default();
+        Outcome::Explained(arms(head))
+    } else {
+        Outcome::NotADivergence
+    }
+}
+
+/// The page's answer in two sentences: how many divergences each arm
+/// explains, and which are robust to every arm tried (the README quotes it).
+pub fn summary(columns: &[Column<'_>]) -> String {
+    let outcomes: Vec<(Divergence, Outcome)> = Divergence::ALL.iter().map(|&d| (d, outcome(d, columns))).collect();
+    let names = |pick: &dyn Fn(&Outcome) -> bool| -> Vec<String> {
+        outcomes
+            .iter()
+            .filter(|(_, o)| pick(o))
+            .map(|(d, _)| format!("{d:?}"))
+            .collect()
+    };
+    let list = |v: Vec<String>| if v.is_empty() { "none".to_string() } else { v.join(", ") };
+    let ran: Vec<&str> = ARMS
+        .iter()
+        .filter(|a| columns.iter().any(|c| c.arm.map(|x| x.name) == Some(a.name)))
+        .map(|a| a.name)
+        .collect();
+    let explained: Vec<String> = outcomes
+        .iter()
+        .filter_map(|(d, o)| match o {
+            Outcome::Explained(by) => Some(format!("{d:?} by {}", by.join(" and "))),
+            _ => None,
+        })
+        .collect();
+    format!(
+        "{} of the study's {} arms have run ({}). Of the five divergences between our numbers and the paper's, explained by an arm: {}; robust to every arm tried: {}; not tested yet: {}.",
+        ran.len(),
+        ARMS.len(),
+        if ran.is_empty() { "none".to_string() } else { ran.iter().map(|a| format!("`{a}`")).collect::<Vec<_>>().join(", ") },
+        list(explained),
+        list(names(&|o| matches!(o, Outcome::Robust(_)))),
+        list(names(&|o| matches!(o, Outcome::NotTested))),
+    )
+}
 
 /// The closing sentence of one divergence, decided from the rows.
 pub fn verdict(d: Divergence, columns: &[Column<'_>]) -> String {
@@ -310,7 +393,7 @@ pub fn page(columns: &[Column<'_>], missing: &[&str]) -> String {
          brackets, its 95% bootstrap interval (2,000 resamples of the seeds). An arm **explains** a \
          divergence when it brings the measure into the paper's range and the defaults do not.\n\n",
     );
-    md.push_str("## The answer\n\n");
+    md.push_str(&format!("## The answer\n\n{}\n\n", summary(columns)));
     for d in Divergence::ALL {
         md.push_str(&format!("- {}: {}\n", d.title(), verdict(d, columns)));
     }
@@ -443,6 +526,21 @@ mod tests {
             ],
         );
         assert!(explained.contains("Explained by H1 (`h1-lr1e-4`)**"), "{explained}");
+        let rows = [
+            col("defaults (20 seeds)", None, &outside),
+            col(a.name, Some(a), &inside),
+        ];
+        assert_eq!(
+            outcome(Divergence::D1, &rows),
+            Outcome::Explained(vec!["h1-lr1e-4".into()])
+        );
+        assert_eq!(outcome(Divergence::D5, &rows), Outcome::NotTested);
+        let s = summary(&rows);
+        assert!(s.starts_with("1 of the study's 13 arms have run (`h1-lr1e-4`)"), "{s}");
+        assert!(
+            s.contains("explained by an arm: D1 by h1-lr1e-4; robust to every arm tried: D2"),
+            "{s}"
+        );
         let robust = verdict(
             Divergence::D1,
             &[

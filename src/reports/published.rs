@@ -243,6 +243,29 @@ pub fn export(data_dir: &Path, setting: &str, prefix: &Path) -> Result<Exported>
     export_thinned(data_dir, setting, prefix, &|_| 1)
 }
 
+/// A run's numbers in the runs file ([`RUN_NUMBERS`]: format, score, final
+/// and peak EWMA amplitude, seconds), from the points a set keeping every
+/// `every`-th of them has.
+fn run_numbers(rec: &RunRecord, every: usize) -> [f64; 5] {
+    let n = rec.points.len();
+    let kept: Vec<&EvalPoint> = rec
+        .points
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| kept_point(*i, n, every))
+        .map(|(_, q)| q)
+        .collect();
+    let curve: Vec<(usize, f64)> = kept.iter().map(|q| (q.iteration, q.eval_return)).collect();
+    let amp: Vec<f64> = kept.iter().map(|q| q.comm_amplitude_ewma).collect();
+    [
+        f64::from(rec.format),
+        final_tenth_mean(&curve),
+        amp.last().copied().unwrap_or(f64::NAN),
+        amp.iter().copied().fold(f64::NAN, f64::max),
+        rec.seconds,
+    ]
+}
+
 /// The binary of a run table (`runs/<binary>/<unit>-seed<k>.csv`).
 fn binary_of(p: &Path) -> String {
     p.parent()
@@ -292,23 +315,7 @@ pub fn export_thinned(
             cols.entry(c).or_default().push(v);
         }
         seeds.push(key["seed_index"].as_i64().unwrap_or_default());
-        let n = rec.points.len();
-        let kept: Vec<&EvalPoint> = rec
-            .points
-            .iter()
-            .enumerate()
-            .filter(|(i, _)| kept_point(*i, n, every))
-            .map(|(_, q)| q)
-            .collect();
-        let curve: Vec<(usize, f64)> = kept.iter().map(|q| (q.iteration, q.eval_return)).collect();
-        let amp: Vec<f64> = kept.iter().map(|q| q.comm_amplitude_ewma).collect();
-        for (v, x) in nums.iter_mut().zip([
-            f64::from(rec.format),
-            final_tenth_mean(&curve),
-            amp.last().copied().unwrap_or(f64::NAN),
-            amp.iter().copied().fold(f64::NAN, f64::max),
-            rec.seconds,
-        ]) {
+        for (v, x) in nums.iter_mut().zip(run_numbers(&rec, every)) {
             v.push(x);
         }
         for (c, v) in RUN_JSON.iter().zip([
