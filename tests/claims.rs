@@ -124,12 +124,14 @@ fn the_committed_tables_are_rebuilt_from_the_committed_sets() {
     let map = dir.join("map.md");
     let divergences = dir.join("divergences.md");
     let budget = dir.join("budget.md");
+    let budget_png = dir.join("budget_heatmaps.png");
     let o = Command::new(MAP)
         .args([
             format!("--runs-dir={}", root().join("analysis/runs").display()),
             format!("--output={}", map.display()),
             format!("--divergences={}", divergences.display()),
             format!("--budget={}", budget.display()),
+            format!("--budget-figure={}", budget_png.display()),
         ])
         .output()
         .unwrap();
@@ -147,5 +149,9 @@ fn the_committed_tables_are_rebuilt_from_the_committed_sets() {
     assert!(
         fs::read_to_string(&budget).unwrap() == fs::read_to_string(root().join("analysis/budget.md")).unwrap(),
         "analysis/budget.md is not what the published sets give"
+    );
+    assert!(
+        fs::read(&budget_png).unwrap() == fs::read(root().join("analysis/figures/budget_heatmaps.png")).unwrap(),
+        "analysis/figures/budget_heatmaps.png is not what the published sets give"
     );
 }

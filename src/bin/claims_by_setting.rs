@@ -80,6 +80,9 @@ struct Args {
     /// Where to write the claims over the optimisation budget (every learning-rate set cut at 10%, 20%, ... of the paper's budgets)
     #[arg(long, default_value = "analysis/budget.md")]
     budget: PathBuf,
+    /// Where to draw the same as one heatmap per claim (PNG)
+    #[arg(long, default_value = "analysis/figures/budget_heatmaps.png")]
+    budget_figure: PathBuf,
 }
 
 /// The flags a setting's sweeps are parsed from: the same as `reproduce`'s
@@ -554,6 +557,8 @@ fn budget_page(args: &Args) -> anyhow::Result<String> {
         ));
     }
     let paper = judge(&controls::paper_evidence(controls::PAPER_SEEDS));
+    disco::reports::budget::heatmaps(&rows, &paper, &args.budget_figure).context("drawing the budget heatmaps")?;
+    println!("written: {}", args.budget_figure.display());
     Ok(disco::reports::budget::page(&rows, &paper))
 }
 

@@ -305,6 +305,7 @@ fn heatmap(e: Experiment, units: &[UnitKind], outcomes: &[Outcome], png: &std::p
             y_label: "config #".into(),
             x_ticks: units.iter().map(|u| u.label().to_string()).collect(),
             y_ticks: (1..=values.nrows()).map(|i| i.to_string()).collect(),
+            max: None,
         }],
         1,
     )?;

@@ -10,7 +10,8 @@
 //! iteration is another amount of work than ours. The page
 //! (`analysis/budget.md`) gives one table per claim (the shares of the
 //! resamples in which it holds) and the cells where the most claims hold
-//! together; `analysis/figures/budget_heatmaps.png` draws the tables.
+//! together; `analysis/figures/budget_heatmaps.png` draws the tables
+//! ([`heatmaps`]).
 
 use std::sync::Arc;
 
@@ -177,6 +178,57 @@ pub fn page(rows: &[Row], paper: &[Judgement]) -> String {
         md.push_str("| (none) | | no claim holds in any cell |\n");
     }
     md
+}
+
+/// One heatmap per claim (rows the learning rates, columns the budgets,
+/// cells the share of resamples in which the claim holds, white 0 or not
+/// judged, darkest 100%), the paper's own share in each title, into `path`.
+pub fn heatmaps(rows: &[Row], paper: &[Judgement], path: &std::path::Path) -> crate::Result<()> {
+    let Some(first) = rows.first().and_then(|r| r.judged.first()) else {
+        return Ok(());
+    };
+    let mut panels = Vec::new();
+    for (i, claim) in first.iter().enumerate() {
+        if rules::UNITS_ALONE.contains(&claim.id) {
+            continue;
+        }
+        let values = ndarray::Array2::from_shape_fn((rows.len(), PERCENTS.len()), |(r, k)| {
+            let j = &rows[r].judged[k][i];
+            let judged = j.verdict != Verdict::NotJudged && (PERCENTS[k] == 100 || judged_when_cut(j.id));
+            if judged {
+                j.share
+            } else {
+                0.0
+            }
+        });
+        let own = paper
+            .iter()
+            .find(|p| p.id == claim.id)
+            .map_or("-".to_string(), |p| format!("{:.0}%", 100.0 * p.share));
+        let name = if claim.id == LATER {
+            "the 2023 finding".to_string()
+        } else {
+            format!("claim {}", claim.id)
+        };
+        panels.push(crate::reports::plot::HeatPanel {
+            title: format!("{name} (the paper's own numbers: {own})"),
+            values,
+            x_label: "budget, % of the paper's".into(),
+            y_label: "Adam lr".into(),
+            x_ticks: PERCENTS.iter().map(|p| p.to_string()).collect(),
+            y_ticks: rows
+                .iter()
+                .map(|r| r.label.split_whitespace().next().unwrap_or_default().to_string())
+                .collect(),
+            max: Some(1.0),
+        });
+    }
+    crate::reports::plot::heatmaps_png(
+        path,
+        "The claims over the optimisation budget: share of resamples in which each holds (white: 0% or not judged)",
+        &panels,
+        3,
+    )
 }
 
 #[cfg(test)]

@@ -210,6 +210,7 @@ pub fn confusion_matrices(args: &ProtocolArgs) -> Result<String> {
                 y_label: "input number".into(),
                 x_ticks: message_ticks(m.ncols()),
                 y_ticks: Vec::new(),
+                max: None,
             });
         }
         summary.push_str(&format!(
@@ -492,6 +493,7 @@ fn protocol_figure(fig: &Figure, runs: &RunSource<'_>, figures_dir: &Path) -> Re
                 y_label: rows_label.into(),
                 x_ticks: message_ticks(m.ncols()),
                 y_ticks: Vec::new(),
+                max: None,
             });
         }
     }

@@ -99,6 +99,8 @@ pub struct HeatPanel {
     pub x_ticks: Vec<String>,
     /// Row names, beside the cells' centres (empty: 0, 1, ...).
     pub y_ticks: Vec<String>,
+    /// The value drawn darkest (None: the panel's maximum; a share: 1).
+    pub max: Option<f64>,
 }
 
 /// The name of cell `i` on an axis: `ticks[i]`, or `i` when there are none.
@@ -351,7 +353,10 @@ pub fn bars_png(path: &Path, title: &str, panels: &[BarPanel], cols: usize) -> R
 pub fn heatmaps_png(path: &Path, title: &str, panels: &[HeatPanel], cols: usize) -> Result<()> {
     figure(path, title, panels, cols, |area, p| {
         let (r, c) = p.values.dim();
-        let max = p.values.iter().copied().fold(0.0f64, f64::max).max(1e-12);
+        let max = p
+            .max
+            .unwrap_or_else(|| p.values.iter().copied().fold(0.0f64, f64::max))
+            .max(1e-12);
         // Segmented axes put each label at its cell's centre; rows run top
         // to bottom, so row i is drawn in segment r - 1 - i.
         let mut chart = panel_builder(area, &p.title)
@@ -504,6 +509,7 @@ mod tests {
             y_label: "input".into(),
             x_ticks: Vec::new(),
             y_ticks: Vec::new(),
+            max: None,
         };
         heatmaps_png(&dir.join("d.png"), "Heat", &[heat], 1).unwrap();
         // The maximum is drawn in the scale's darkest colour.
