@@ -31,6 +31,9 @@ pub struct Arm {
     pub bits: Option<usize>,
     /// What `hypotheses.md` predicts for D1 ... D5, in short.
     pub predicted: [&'static str; 5],
+    /// An exact prediction: the map setting whose Complex Matrix runs this
+    /// arm's must repeat, return for return (H5: nothing bootstraps there).
+    pub identical_to: Option<&'static str>,
 }
 
 /// Every how many evaluation points an arm's published set keeps of a run
@@ -80,6 +83,7 @@ pub const ARMS: [Arm; 13] = [
             "between 40-60% and the defaults'",
             NOT_RUN,
         ],
+        identical_to: None,
     },
     Arm {
         name: "h1-lr2e-4",
@@ -95,6 +99,7 @@ pub const ARMS: [Arm; 13] = [
             "between 40-60% and the defaults'",
             NOT_RUN,
         ],
+        identical_to: None,
     },
     Arm {
         name: "h1-every11",
@@ -110,6 +115,7 @@ pub const ARMS: [Arm; 13] = [
             "40-60%",
             NOT_RUN,
         ],
+        identical_to: None,
     },
     Arm {
         name: "h2-rllib-model",
@@ -125,6 +131,7 @@ pub const ARMS: [Arm; 13] = [
             "below 30%",
             "no change in the order",
         ],
+        identical_to: None,
     },
     Arm {
         name: "h3-wd1e-5",
@@ -140,6 +147,7 @@ pub const ARMS: [Arm; 13] = [
             "no change in kind",
             NOT_RUN,
         ],
+        identical_to: None,
     },
     Arm {
         name: "h3-wd1e-6",
@@ -155,6 +163,7 @@ pub const ARMS: [Arm; 13] = [
             "no change in kind",
             NOT_RUN,
         ],
+        identical_to: None,
     },
     Arm {
         name: "h4-sgd-momentum",
@@ -170,6 +179,7 @@ pub const ARMS: [Arm; 13] = [
             NOT_RUN,
             NOT_RUN,
         ],
+        identical_to: None,
     },
     Arm {
         name: "h5-rllib-soft",
@@ -194,6 +204,7 @@ pub const ARMS: [Arm; 13] = [
             NOT_RUN,
             "each unit within 2 of the rllib column, the same order",
         ],
+        identical_to: Some("rllib"),
     },
     Arm {
         name: "h6-steps10x-bits1",
@@ -209,6 +220,7 @@ pub const ARMS: [Arm; 13] = [
             NOT_RUN,
             "every unit 3 or more below its 3-bit median; no-comm -33 to -35",
         ],
+        identical_to: None,
     },
     Arm {
         name: "h6-steps10x-bits2",
@@ -224,6 +236,7 @@ pub const ARMS: [Arm; 13] = [
             NOT_RUN,
             "within 2 of the 3-bit medians; no-comm -33 to -35",
         ],
+        identical_to: None,
     },
     Arm {
         name: "h6-steps10x-bits3",
@@ -239,6 +252,7 @@ pub const ARMS: [Arm; 13] = [
             NOT_RUN,
             "DRU and GS within 2 of the best, not the paper's order; no-comm -33 to -35",
         ],
+        identical_to: None,
     },
     Arm {
         name: "h6-rllib-tpi40",
@@ -261,6 +275,7 @@ pub const ARMS: [Arm; 13] = [
             NOT_RUN,
             "not the paper's order; no-comm -33 to -35",
         ],
+        identical_to: None,
     },
     Arm {
         name: "h7-adam-eps1e-4",
@@ -276,6 +291,7 @@ pub const ARMS: [Arm; 13] = [
             "no change in kind",
             "no change in the order",
         ],
+        identical_to: None,
     },
 ];
 

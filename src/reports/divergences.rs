@@ -382,6 +382,42 @@ pub fn verdict(d: Divergence, columns: &[Column<'_>]) -> String {
     }
 }
 
+/// The exact predictions ([`Arm::identical_to`]): for each such arm with
+/// runs, how many of its Complex Matrix runs have the evaluation return of the
+/// named setting's run of the same seed at every point the arm's set keeps.
+pub fn exact_predictions(columns: &[Column<'_>]) -> Vec<String> {
+    let e = Experiment::ComplexMatrix;
+    let mut out = Vec::new();
+    for c in columns {
+        let Some(arm) = c.arm else { continue };
+        let Some(target) = arm.identical_to else { continue };
+        let Some(reference) = columns.iter().find(|r| r.arm.is_none() && r.label == target) else {
+            continue;
+        };
+        let (mut same, mut total) = (0, 0);
+        for u in UnitKind::PAPER.iter().chain([UnitKind::NoComm].iter()) {
+            for run in c.evidence.seeds(e, *u) {
+                total += 1;
+                let theirs = reference.evidence.seeds(e, *u).iter().find(|r| r.seed == run.seed);
+                let equal = theirs.is_some_and(|t| {
+                    run.curve
+                        .iter()
+                        .all(|p| t.curve.iter().any(|q| q.0 == p.0 && q.1.to_bits() == p.1.to_bits()))
+                });
+                same += usize::from(equal);
+            }
+        }
+        if total > 0 {
+            out.push(format!(
+                "`{}` (H5) on the Complex Matrix against `{target}`: {same} of {total} runs have the same evaluation return at every point ({}).",
+                arm.name,
+                if same == total { "the exact prediction holds" } else { "the exact prediction fails" }
+            ));
+        }
+    }
+    out
+}
+
 /// The whole page from its rows (the map's settings first, as references,
 /// then the arms that have runs) and the arms that have none yet.
 pub fn page(columns: &[Column<'_>], missing: &[&str]) -> String {
@@ -425,6 +461,13 @@ pub fn page(columns: &[Column<'_>], missing: &[&str]) -> String {
             md.push_str("| (no runs of this experiment yet) | | |\n");
         }
         md.push_str(&format!("\n{}\n", verdict(d, columns)));
+    }
+    let exact = exact_predictions(columns);
+    if !exact.is_empty() {
+        md.push_str("\n## Exact predictions\n\n");
+        for line in exact {
+            md.push_str(&format!("- {line}\n"));
+        }
     }
     md.push_str("\n## The arms\n\n| arm | hypothesis | what | flags | first stage | core-minutes |\n|---|---|---|---|---|---|\n");
     for a in ARMS {
@@ -549,6 +592,46 @@ mod tests {
             ],
         );
         assert!(robust.contains("Robust to every arm tried** (`h1-lr1e-4`)"), "{robust}");
+    }
+
+    /// H5's exact prediction is checked return for return at the points the
+    /// arm keeps: the same curves hold it, one changed return fails it.
+    #[test]
+    fn an_exact_prediction_compares_every_return() {
+        let h5 = by_name_or_panic("h5-rllib-soft");
+        let mut reference = Evidence::default();
+        for u in [UnitKind::Dru, UnitKind::Ste] {
+            cell(&mut reference, Experiment::ComplexMatrix, u, &[4.5, 4.7], &[1.0, 2.0]);
+        }
+        let same = reference.clone();
+        let mut other = reference.clone();
+        cell(
+            &mut other,
+            Experiment::ComplexMatrix,
+            UnitKind::Ste,
+            &[4.5, 4.71],
+            &[1.0, 2.0],
+        );
+        let col = |label: &str, arm: Option<Arm>, ev| Column {
+            label: label.to_string(),
+            arm,
+            evidence: ev,
+            core_minutes: 1.0,
+        };
+        let holds = exact_predictions(&[col("rllib", None, &reference), col("`h5`", Some(h5), &same)]);
+        assert!(
+            holds[0].contains("4 of 4 runs") && holds[0].contains("holds"),
+            "{holds:?}"
+        );
+        let fails = exact_predictions(&[col("rllib", None, &reference), col("`h5`", Some(h5), &other)]);
+        assert!(
+            fails[0].contains("3 of 4 runs") && fails[0].contains("fails"),
+            "{fails:?}"
+        );
+    }
+
+    fn by_name_or_panic(name: &str) -> Arm {
+        crate::experiments::arms::by_name(name).unwrap()
     }
 
     /// The bootstrap interval holds the median and is reproducible.
