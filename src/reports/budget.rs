@@ -70,6 +70,14 @@ pub fn judged_when_cut(id: &str) -> bool {
     id != "7" && !rules::UNITS_ALONE.contains(&id)
 }
 
+/// The paper's own share of resamples for claim `id`, as "70%" ("-" if it has none).
+fn paper_share(paper: &[Judgement], id: &str) -> String {
+    paper
+        .iter()
+        .find(|p| p.id == id)
+        .map_or("-".to_string(), |p| format!("{:.0}%", 100.0 * p.share))
+}
+
 /// One row of the heatmaps: a learning rate and its judgements at each budget.
 pub struct Row {
     /// The row's label (the learning rate and its set).
@@ -133,10 +141,7 @@ pub fn page(rows: &[Row], paper: &[Judgement]) -> String {
         if rules::UNITS_ALONE.contains(&claim.id) {
             continue;
         }
-        let paper_share = paper
-            .iter()
-            .find(|p| p.id == claim.id)
-            .map_or("-".to_string(), |p| format!("{:.0}%", 100.0 * p.share));
+        let paper_share = paper_share(paper, claim.id);
         let title = if claim.id == LATER {
             "The 2023 finding (beside the claims, not counted among them)".to_string()
         } else {
@@ -201,10 +206,7 @@ pub fn heatmaps(rows: &[Row], paper: &[Judgement], path: &std::path::Path) -> cr
                 0.0
             }
         });
-        let own = paper
-            .iter()
-            .find(|p| p.id == claim.id)
-            .map_or("-".to_string(), |p| format!("{:.0}%", 100.0 * p.share));
+        let own = paper_share(paper, claim.id);
         let name = if claim.id == LATER {
             "the 2023 finding".to_string()
         } else {

@@ -169,38 +169,6 @@ fn rllib_model_matches_finite_differences() {
     }
 }
 
-/// backward_to_first is the adjoint of forward_from_first under tanh too.
-#[test]
-fn rllib_model_backward_to_the_first_preactivation_matches_finite_differences() {
-    let spec = NetSpec {
-        input: InputSpec::OneHot(4),
-        msg_in: 2,
-        hidden: vec![5, 4],
-        out: 3,
-        dueling: 3,
-        model: NetModel::Rllib,
-    };
-    let net = Net::new(spec, &mut rng_from_seed(4)).unwrap();
-    let z = Array2::from_shape_fn((3, 5), |(i, j)| (i as f32 - 1.0) * 0.7 + j as f32 * 0.31 - 0.6);
-    let dout = Array2::from_shape_fn((3, 3), |(i, j)| 0.5 - (i * 3 + j) as f32 * 0.13);
-    let dz = net.backward_to_first(z.clone(), |_| dout.clone());
-    let f = |z: Array2<f32>| f64::from((net.forward_from_first(z) * &dout).sum());
-    for i in 0..3 {
-        for j in 0..5 {
-            let h = 1e-3;
-            let (mut up, mut down) = (z.clone(), z.clone());
-            up[[i, j]] += h;
-            down[[i, j]] -= h;
-            let fd = (f(up) - f(down)) / (2.0 * f64::from(h));
-            assert!(
-                (fd - f64::from(dz[[i, j]])).abs() < 2e-3,
-                "({i}, {j}): {} vs {fd}",
-                dz[[i, j]]
-            );
-        }
-    }
-}
-
 /// The AVX2 build of each element-wise kernel (taken when this CPU has
 /// AVX2) and the portable build give the same bits, on values that cross
 /// the flush threshold, zeros and large magnitudes.
@@ -522,17 +490,24 @@ fn dueling_net_matches_finite_differences() {
 }
 
 /// backward_to_first is the adjoint of forward_from_first: dL/dz against
-/// finite differences of sum(dout * out) in z, with and without a dueling head.
+/// finite differences of sum(dout * out) in z, with and without a dueling head,
+/// ReLU and tanh.
 #[test]
 fn backward_to_the_first_preactivation_matches_finite_differences() {
-    for (hidden, dueling) in [(vec![5, 4], 0), (vec![5], 6), (vec![5, 4], 3)] {
+    // Ours (ReLU) and RLlib's model (tanh) alike.
+    for (hidden, dueling, model) in [
+        (vec![5, 4], 0, NetModel::Dial),
+        (vec![5], 6, NetModel::Dial),
+        (vec![5, 4], 3, NetModel::Dial),
+        (vec![5, 4], 3, NetModel::Rllib),
+    ] {
         let spec = NetSpec {
             input: InputSpec::OneHot(4),
             msg_in: 2,
             hidden,
             out: 3,
             dueling,
-            model: NetModel::Dial,
+            model,
         };
         let net = Net::new(spec, &mut rng_from_seed(4)).unwrap();
         let z = Array2::from_shape_fn((3, 5), |(i, j)| (i as f32 - 1.0) * 0.7 + j as f32 * 0.31 - 0.6);
