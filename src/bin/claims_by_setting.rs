@@ -96,33 +96,64 @@ struct SettingFlags {
 }
 
 fn setting_flags(s: &Setting, args: &Args) -> anyhow::Result<SettingFlags> {
-    let out = args.work_dir.join(s.name);
-    let mut argv: Vec<String> = vec![
-        "claims_by_setting".into(),
-        "--seeds".into(),
-        args.seeds.to_string(),
-        "--threads".into(),
-        args.threads.to_string(),
-        "--no-recording".into(),
-        "--out-dir".into(),
-        out.display().to_string(),
-    ];
-    let set = prefix(args, s);
-    if published::points_path(&set).exists() {
-        // The committed set's runs are imported first and not trained again.
-        argv.push("--resume-from".into());
-        argv.push(set.display().to_string());
-    }
-    argv.extend(s.flags.iter().map(|f| f.to_string()));
     let claims_units: Vec<UnitKind> = UnitKind::PAPER.into_iter().chain(UnitKind::BASELINES).collect();
     let units = if args.units.is_empty() {
         &claims_units
     } else {
         &args.units
     };
-    argv.push("--units".into());
-    argv.push(units.iter().map(|u| u.name()).collect::<Vec<_>>().join(","));
-    SettingFlags::try_parse_from(&argv).with_context(|| format!("the flags of setting `{}`: {argv:?}", s.name))
+    let out = args.work_dir.join(s.name);
+    sweep_flags(
+        &format!("setting `{}`", s.name),
+        &out,
+        args.seeds as usize,
+        &prefix(args, s),
+        units,
+        s.flags,
+        args,
+    )
+}
+
+/// A sweep's flags as a figure binary would be given them: `seeds` of
+/// `units` into `out`, the published set `set` imported first when it
+/// exists (its runs are not trained again), then `flags`.
+fn sweep_flags(
+    what: &str,
+    out: &Path,
+    seeds: usize,
+    set: &Path,
+    units: &[UnitKind],
+    flags: &[&str],
+    args: &Args,
+) -> anyhow::Result<SettingFlags> {
+    let mut argv: Vec<String> = vec![
+        "claims_by_setting".into(),
+        "--seeds".into(),
+        seeds.to_string(),
+        "--threads".into(),
+        args.threads.to_string(),
+        "--no-recording".into(),
+        "--out-dir".into(),
+        out.display().to_string(),
+        "--units".into(),
+        units.iter().map(|u| u.name()).collect::<Vec<_>>().join(","),
+    ];
+    if published::points_path(set).exists() {
+        argv.push("--resume-from".into());
+        argv.push(set.display().to_string());
+    }
+    argv.extend(flags.iter().map(|f| f.to_string()));
+    SettingFlags::try_parse_from(&argv).with_context(|| format!("the flags of {what}: {argv:?}"))
+}
+
+/// Trains the planned sweeps in one queue and prints a line for each.
+fn run_planned(name: &str, planned: &[(Figure, SweepArgs)]) -> anyhow::Result<()> {
+    let sweeps: Vec<(&Figure, &SweepArgs)> = planned.iter().map(|(f, s)| (f, s)).collect();
+    let outcomes = run_sweeps(&sweeps).with_context(|| format!("training `{name}`"))?;
+    for ((fig, _), o) in planned.iter().zip(&outcomes) {
+        println!("{} under {name}: {} runs, {:.0} s", fig.binary, o.jobs.len(), o.seconds);
+    }
+    Ok(())
 }
 
 fn prefix(args: &Args, s: &Setting) -> PathBuf {
@@ -140,17 +171,7 @@ fn train(s: &Setting, args: &Args) -> anyhow::Result<()> {
         sweep.check()?;
         planned.push((fig, sweep));
     }
-    let sweeps: Vec<(&Figure, &SweepArgs)> = planned.iter().map(|(f, s)| (f, s)).collect();
-    let outcomes = run_sweeps(&sweeps).with_context(|| format!("training setting `{}`", s.name))?;
-    for ((fig, _), o) in planned.iter().zip(&outcomes) {
-        println!(
-            "{} under {}: {} runs, {:.0} s",
-            fig.binary,
-            s.name,
-            o.jobs.len(),
-            o.seconds
-        );
-    }
+    run_planned(s.name, &planned)?;
     export(s, args)
 }
 
@@ -411,25 +432,16 @@ fn map(args: &Args, settings: &[Setting]) -> anyhow::Result<String> {
 /// so that a run trained by either has the same key.
 fn arm_flags(arm: &Arm, seeds: usize, args: &Args) -> anyhow::Result<SettingFlags> {
     let out = args.arms_work_dir.join(arm.name);
-    let mut argv: Vec<String> = vec![
-        "claims_by_setting".into(),
-        "--seeds".into(),
-        seeds.to_string(),
-        "--threads".into(),
-        args.threads.to_string(),
-        "--no-recording".into(),
-        "--out-dir".into(),
-        out.display().to_string(),
-        "--units".into(),
-        arms::UNITS.iter().map(|u| u.name()).collect::<Vec<_>>().join(","),
-    ];
     let set = args.runs_dir.join(arm.name);
-    if published::points_path(&set).exists() {
-        argv.push("--resume-from".into());
-        argv.push(set.display().to_string());
-    }
-    argv.extend(arm.flags.iter().map(|f| f.to_string()));
-    SettingFlags::try_parse_from(&argv).with_context(|| format!("the flags of arm `{}`: {argv:?}", arm.name))
+    sweep_flags(
+        &format!("arm `{}`", arm.name),
+        &out,
+        seeds,
+        &set,
+        &arms::UNITS,
+        arm.flags,
+        args,
+    )
 }
 
 /// Trains every missing run of an arm's stages (resumable), then publishes its set.
@@ -453,17 +465,7 @@ fn train_arm(arm: &Arm, args: &Args) -> anyhow::Result<()> {
         sweep.check()?;
         planned.push((fig, sweep));
     }
-    let sweeps: Vec<(&Figure, &SweepArgs)> = planned.iter().map(|(f, s)| (f, s)).collect();
-    let outcomes = run_sweeps(&sweeps).with_context(|| format!("training arm `{}`", arm.name))?;
-    for ((fig, _), o) in planned.iter().zip(&outcomes) {
-        println!(
-            "{} under {}: {} runs, {:.0} s",
-            fig.binary,
-            arm.name,
-            o.jobs.len(),
-            o.seconds
-        );
-    }
+    run_planned(arm.name, &planned)?;
     export_arm(arm, args)
 }
 

@@ -282,29 +282,45 @@ pub enum Outcome {
     Robust(Vec<String>),
     /// Arms bring it into the paper's range and the defaults do not.
     Explained(Vec<String>),
-    /// The defaults are in the paper's range already.
-    NotADivergence,
+    /// The defaults are in the paper's range already (the arms in it too).
+    NotADivergence(Vec<String>),
+}
+
+/// The outcome of one divergence, decided from the rows, and the arms tried.
+pub fn outcome_and_tried(d: Divergence, columns: &[Column<'_>]) -> (Outcome, Vec<Arm>) {
+    let measured: Vec<(&Column<'_>, Measured)> = columns
+        .iter()
+        .filter_map(|c| d.measure(c.evidence, &c.label).map(|m| (c, m)))
+        .collect();
+    let defaults_in = measured
+        .iter()
+        .find(|(c, _)| c.arm.is_none() && c.label.starts_with(DEFAULTS))
+        .is_some_and(|(_, m)| m.in_range);
+    let arms: Vec<(Arm, bool)> = measured
+        .iter()
+        .filter_map(|(c, m)| c.arm.map(|a| (a, m.in_range)))
+        .collect();
+    let tried: Vec<Arm> = arms.iter().map(|(a, _)| *a).collect();
+    let inside: Vec<String> = arms
+        .iter()
+        .filter(|(_, i)| *i)
+        .map(|(a, _)| a.name.to_string())
+        .collect();
+    let o = if arms.is_empty() {
+        Outcome::NotTested
+    } else if inside.is_empty() {
+        Outcome::Robust(tried.iter().map(|a| a.name.to_string()).collect())
+    } else if defaults_in {
+        Outcome::NotADivergence(inside)
+    } else {
+        Outcome::Explained(inside)
+    };
+    (o, tried)
 }
 
 /// The outcome of one divergence, decided from the rows.
 pub fn outcome(d: Divergence, columns: &[Column<'_>]) -> Outcome {
-    let text = verdict(d, columns);
-    let arms = |from: &str| -> Vec<String> {
-        ARMS.iter()
-            .filter(|a| from.contains(&format!("`{}`", a.name)))
-            .map(|a| a.name.to_string())
-            .collect()
-    };
-    if text.starts_with("Not tested") {
-        Outcome::NotTested
-    } else if text.starts_with("**Robust") {
-        Outcome::Robust(arms(&text))
-    } else if text.starts_with("**Explained") {
-        let head = text.split("**:").next().unwrap_or_default();
-        Outcome::Explained(arms(head))
-    } else {
-        Outcome::NotADivergence
-    }
+    outcome_and_tried(d, columns).0
 }
 
 /// The page's answer in two sentences: how many divergences each arm
@@ -342,42 +358,31 @@ pub fn summary(columns: &[Column<'_>]) -> String {
     )
 }
 
-/// The closing sentence of one divergence, decided from the rows.
+/// The closing sentence of one divergence, written from its [`Outcome`].
 pub fn verdict(d: Divergence, columns: &[Column<'_>]) -> String {
-    let measured: Vec<(&Column<'_>, Measured)> = columns
-        .iter()
-        .filter_map(|c| d.measure(c.evidence, &c.label).map(|m| (c, m)))
-        .collect();
-    let defaults_in = measured
-        .iter()
-        .find(|(c, _)| c.arm.is_none() && c.label.starts_with(DEFAULTS))
-        .map(|(_, m)| m.in_range);
-    let arms: Vec<(&Arm, bool)> = measured
-        .iter()
-        .filter_map(|(c, m)| c.arm.as_ref().map(|a| (a, m.in_range)))
-        .collect();
-    if arms.is_empty() {
-        return "Not tested yet: no arm has runs of this experiment.".to_string();
-    }
-    let explaining: Vec<String> = arms
-        .iter()
-        .filter(|(_, inside)| *inside)
-        .map(|(a, _)| format!("{} (`{}`)", a.hypothesis, a.name))
-        .collect();
-    let tried: Vec<String> = arms.iter().map(|(a, _)| format!("`{}`", a.name)).collect();
-    match (explaining.is_empty(), defaults_in) {
-        (true, _) => format!(
+    let (o, tried) = outcome_and_tried(d, columns);
+    let names = |v: &[String]| v.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ");
+    let with_hypothesis = |v: &[String]| -> Vec<String> {
+        v.iter()
+            .filter_map(|n| tried.iter().find(|a| a.name == n))
+            .map(|a| format!("{} (`{}`)", a.hypothesis, a.name))
+            .collect()
+    };
+    let all: Vec<String> = tried.iter().map(|a| a.name.to_string()).collect();
+    match o {
+        Outcome::NotTested => "Not tested yet: no arm has runs of this experiment.".to_string(),
+        Outcome::Robust(v) => format!(
             "**Robust to every arm tried** ({}): none brings it into the paper's range.",
-            tried.join(", ")
+            names(&v)
         ),
-        (false, Some(true)) => format!(
+        Outcome::NotADivergence(v) => format!(
             "In the paper's range under the defaults already, and under {}: not a divergence at these seeds.",
-            explaining.join(", ")
+            with_hypothesis(&v).join(", ")
         ),
-        (false, _) => format!(
+        Outcome::Explained(v) => format!(
             "**Explained by {}**: the arm brings it into the paper's range and the defaults do not (arms tried: {}).",
-            explaining.join(" and "),
-            tried.join(", ")
+            with_hypothesis(&v).join(" and "),
+            names(&all)
         ),
     }
 }
