@@ -33,7 +33,11 @@ use disco::flags::TrainArgs;
 use disco::learning::config::TrainConfig;
 use disco::learning::dial::SlSetup;
 use disco::recording::tables::write_atomic;
-use disco::reports::claims::{controls, judge, rules, verdict_text, Judgement, Verdict, RESAMPLES};
+use disco::reports::claims::controls::SdReading;
+use disco::reports::claims::{
+    at_least_the_papers, judge, paper_judgements, rules, share_text, table4_text, Judgement, Subclaim, Verdict,
+    RESAMPLES,
+};
 use disco::reports::{divergences, published};
 use disco::sweeps::driver::run_sweeps;
 
@@ -233,9 +237,10 @@ fn ids(paper: &[Judgement], keep: impl Fn(usize) -> bool) -> String {
     }
 }
 
-/// Whether claim `i` of `paper` is judged on training runs (not on the units alone).
+/// Whether claim `i` of `paper` is one the map counts: the paper's, judged on
+/// training runs (not the units alone, not the 2023 finding).
 fn trained(paper: &[Judgement], i: usize) -> bool {
-    !rules::UNITS_ALONE.contains(&paper[i].id)
+    rules::counted(paper[i].id)
 }
 
 /// How many of the claims judged on training runs hold in a column.
@@ -253,6 +258,7 @@ fn held_trained(paper: &[Judgement], c: &MapColumn) -> usize {
 fn summary(columns: &[MapColumn], missing: &[String], paper: &[Judgement]) -> String {
     let mut md = held_counts(columns, paper);
     md.push_str(&units_alone(columns, paper));
+    md.push_str(&later_finding(columns, paper));
     if columns.is_empty() {
         md.push('\n');
     } else {
@@ -308,7 +314,7 @@ fn held_counts(columns: &[MapColumn], paper: &[Judgement]) -> String {
 /// The claims judged on the units alone, with their verdict when every column agrees.
 fn units_alone(columns: &[MapColumn], paper: &[Judgement]) -> String {
     (0..paper.len())
-        .filter(|&i| !trained(paper, i))
+        .filter(|&i| rules::UNITS_ALONE.contains(&paper[i].id))
         .map(|i| {
             let verdicts: Vec<Verdict> = columns.iter().map(|c| c.judged[i].verdict).collect();
             match (verdicts.windows(2).all(|w| w[0] == w[1]), verdicts.first()) {
@@ -323,37 +329,102 @@ fn units_alone(columns: &[MapColumn], paper: &[Judgement]) -> String {
         .collect()
 }
 
-/// Which trained claims hold in every column, in some, on the paper's
-/// numbers but in none (with where those numbers come from), and nowhere.
+/// The 2023 finding's verdict per column, beside the counts (not among them).
+fn later_finding(columns: &[MapColumn], paper: &[Judgement]) -> String {
+    let Some(i) = paper.iter().position(|p| p.id == rules::LATER) else {
+        return String::new();
+    };
+    let per: Vec<String> = columns
+        .iter()
+        .map(|c| format!("{} {}", c.label, c.judged[i].verdict.label()))
+        .collect();
+    format!(
+        " The authors' 2023 finding is judged beside the claims and not counted: {}.",
+        if per.is_empty() {
+            "no column".to_string()
+        } else {
+            per.join("; ")
+        }
+    )
+}
+
+/// Which counted claims hold in every column, in some, on the paper's Table
+/// 4 (std across seeds) but in none, and nowhere; and which the paper's
+/// Table 4 does not speak to (its figure descriptions only).
 fn held_lists(columns: &[MapColumn], paper: &[Judgement]) -> String {
     let holds_in = |i: usize| -> Vec<bool> { columns.iter().map(|c| c.judged[i].verdict == Verdict::Holds).collect() };
-    let paper_holds = |i: usize| paper[i].verdict == Verdict::Holds;
-    let unexplained = |i: usize| trained(paper, i) && paper_holds(i) && !holds_in(i).iter().any(|&h| h);
+    let paper_holds = |i: usize| paper[i].table4.is_some_and(|t| t.verdict == Verdict::Holds);
+    let unexplained = |i: usize| paper_holds(i) && !holds_in(i).iter().any(|&h| h);
     let pick = |keep: &dyn Fn(usize) -> bool| ids(paper, |i| trained(paper, i) && keep(i));
-    let built: Vec<&str> = (0..paper.len())
-        .filter(|&i| unexplained(i))
-        .map(|i| paper[i].id)
-        .filter(|id| controls::BY_CONSTRUCTION.contains(id))
-        .collect();
-    let source = if built.is_empty() {
-        String::new()
-    } else {
-        format!(
-            " (of them {} on curves, amplitudes or protocols written from the paper's figure descriptions, the rest on its Table 4)",
-            built.join(", ")
-        )
-    };
     // The same paragraph (README.md quotes it as one block).
     format!(
-        " Held in every column: {}. Held in some column but not all: {}. Held on the paper's own numbers but in no column (unexplained by these settings): {}{source}. Held neither on the paper's numbers nor in any column: {}.\n",
+        " Held in every column: {}. Held in some column but not all: {}. Held on the paper's own Table 4 (std across seeds) but in no column (unexplained by these settings): {}. Held neither on the paper's Table 4 nor in any column: {}. Not supported by the paper's Table 4 at all (judged there on its figure descriptions only, so not counted as the paper's numbers' support): {}.\n",
         pick(&|i| holds_in(i).iter().all(|&h| h)),
         pick(&|i| {
             let h = holds_in(i);
             h.iter().any(|&x| x) && !h.iter().all(|&x| x)
         }),
         pick(&|i| unexplained(i)),
-        pick(&|i| !paper_holds(i) && !holds_in(i).iter().any(|&h| h)),
+        pick(&|i| paper[i].table4.is_some() && !paper_holds(i) && !holds_in(i).iter().any(|&h| h)),
+        pick(&|i| paper[i].table4.is_none()),
     )
+}
+
+/// Per counted claim: the paper's own share on its Table 4 under each
+/// reading, and the columns whose evidence is at least as strong (our share
+/// of the same parts at least the paper's), under each.
+fn against_the_paper(columns: &[MapColumn], readings: &[(SdReading, Vec<Judgement>)]) -> String {
+    let mut md = String::from(
+        "\n## Our evidence against the paper's own\n\n\
+         A 95% bar is not one the paper itself clears: on its own Table 4 some claims hold in fewer of the \
+         resamples. Here each claim's share on its Table 4 parts alone, the paper's under each reading of its \
+         std (across the five seeds, or pooled over the final 10% of evaluation points as ours is), and the \
+         columns whose share of the same parts is at least the paper's: where our evidence is at least as \
+         strong as the paper's own. `-`: the paper's Table 4 has no part of the claim.\n\n| claim |",
+    );
+    for (r, _) in readings {
+        md.push_str(&format!(" the paper, {} | ours at least as strong |", r.label()));
+    }
+    md.push_str("\n|---|");
+    md.push_str(&"---|---|".repeat(readings.len()));
+    md.push('\n');
+    let Some((_, first)) = readings.first() else {
+        return md;
+    };
+    for (i, p) in first.iter().enumerate() {
+        if !trained(first, i) {
+            continue;
+        }
+        md.push_str(&format!("| {} |", p.id));
+        for (_, js) in readings {
+            let Some(t) = js[i].table4 else {
+                md.push_str(" - | - |");
+                continue;
+            };
+            let strong: Vec<&str> = columns
+                .iter()
+                .filter(|c| at_least_the_papers(&c.judged[i], &js[i]) == Some(true))
+                .map(|c| c.label.as_str())
+                .collect();
+            // The first column with the largest share (ties to the left).
+            let most = columns
+                .iter()
+                .filter_map(|c| c.judged[i].table4.map(|o| (c.label.as_str(), o)))
+                .fold(None, |m: Option<(&str, Subclaim)>, x| match m {
+                    Some(m) if m.1.share >= x.1.share => Some(m),
+                    _ => Some(x),
+                });
+            let strong = match (strong.is_empty(), most) {
+                (false, _) => strong.join(", "),
+                (true, Some((_, o))) if o.share == 0.0 => "none (0% in every column)".to_string(),
+                (true, Some((label, o))) => format!("none (the most: {label}, {})", share_text(o.verdict, o.share)),
+                (true, None) => "none".to_string(),
+            };
+            md.push_str(&format!(" {} | {strong} |", share_text(t.verdict, t.share)));
+        }
+        md.push('\n');
+    }
+    md
 }
 
 /// What is not complete yet (partial columns, settings without a set), or that nothing is missing.
@@ -377,7 +448,8 @@ fn completeness(columns: &[MapColumn], missing: &[String]) -> String {
 }
 
 fn map(args: &Args, settings: &[Setting]) -> anyhow::Result<String> {
-    let paper = judge(&controls::paper_evidence(controls::PAPER_SEEDS));
+    let readings = paper_judgements();
+    let paper = &readings[0].1;
     let mut columns: Vec<MapColumn> = Vec::new();
     let mut missing = Vec::new();
     for s in settings {
@@ -393,24 +465,34 @@ fn map(args: &Args, settings: &[Setting]) -> anyhow::Result<String> {
          on all four experiments at the paper's budgets, every unit and baseline, from the published run sets \
          `analysis/runs/<setting>.*.csv.gz` alone (`cargo run --bin claims_by_setting`). A cell is the verdict \
          and, in brackets, the share of {RESAMPLES} stratified bootstrap resamples of the seeds in which the whole \
-         claim holds; at 5 seeds, the first five seeds of the same runs. The last column is the same rules on \
-         the paper's own numbers (its Table 4 as 5 seeds at its standard deviation).\n\n",
+         claim holds; at 5 seeds, the first five seeds of the same runs. The last two columns are the same rules on \
+         the paper's own numbers, its Table 4 as 5 seeds at its mean and standard deviation, read as across the \
+         seeds or as pooled over the final 10% of evaluation points; only the claims' Table 4 parts count there \
+         (the parts written from the figure descriptions are in `claims.md`, marked). The 2023 row is the \
+         authors' later finding, beside the claims and not counted among them.\n\n",
     );
     md.push_str("| claim |");
     for c in &columns {
         md.push_str(&format!(" {} |", c.label));
     }
-    md.push_str(" the paper's numbers |\n|---|");
-    md.push_str(&"---|".repeat(columns.len() + 1));
+    for (r, _) in &readings {
+        md.push_str(&format!(" the paper's Table 4, {} |", r.label()));
+    }
+    md.push_str("\n|---|");
+    md.push_str(&"---|".repeat(columns.len() + readings.len()));
     md.push('\n');
     for (i, p) in paper.iter().enumerate() {
         md.push_str(&format!("| {} |", p.id));
         for c in &columns {
             md.push_str(&format!(" {} |", c.judged[i].verdict_text()));
         }
-        md.push_str(&format!(" {} |\n", verdict_text(p.verdict, p.share)));
+        for (_, js) in &readings {
+            md.push_str(&format!(" {} |", table4_text(&js[i])));
+        }
+        md.push('\n');
     }
-    md.push_str(&summary(&columns, &missing, &paper));
+    md.push_str(&summary(&columns, &missing, paper));
+    md.push_str(&against_the_paper(&columns, &readings));
     md.push_str("\nThe settings:\n\n");
     for s in settings {
         md.push_str(&format!(
@@ -558,7 +640,7 @@ fn budget_page(args: &Args) -> anyhow::Result<String> {
             &ev,
         ));
     }
-    let paper = judge(&controls::paper_evidence(controls::PAPER_SEEDS));
+    let paper = paper_judgements();
     disco::reports::budget::heatmaps(&rows, &paper, &args.budget_figure).context("drawing the budget heatmaps")?;
     println!("written: {}", args.budget_figure.display());
     Ok(disco::reports::budget::page(&rows, &paper))

@@ -12,7 +12,12 @@
 //!   response histograms are our units' (which follow Figs. 2-5). The paper has
 //!   no baselines: the no-comm cells are the levels that need no message (half
 //!   the agents right on the Matrix games; the plateau of -40 its Fig. 9 names
-//!   on the speaker-listener).
+//!   on the speaker-listener). Only the score parts of the rules read the
+//!   paper's data ([`super::Source::Table4`]); the curves, amplitudes,
+//!   protocols and the plateau are written from its words, so the pages
+//!   report a claim "on Table 4 alone" apart from "with the figure
+//!   descriptions". Table 4's std is read two ways ([`SdReading`]): across
+//!   the seeds, or pooled over the final 10% of evaluation points.
 //! - [`random_policy_evidence`]: a negative control, every unit a random
 //!   policy: uniformly random actions and messages, the message logits
 //!   standard normal (amplitude E|x| = 0.80, flat), response histograms
@@ -132,15 +137,63 @@ fn fig11_protocol(u: UnitKind) -> (Array2<u64>, Array2<u64>) {
     (sent, received)
 }
 
-/// The claims whose evidence here is (wholly or in part) written from the
-/// figure descriptions or taken from our units rather than read off the
-/// paper's Table 4: claim 2's curves, claim 4's amplitudes, claim 7's
-/// protocols, claim 8's histograms. Holding on them shows that the rule says
-/// what the description says, not that the paper's data support it.
-pub const BY_CONSTRUCTION: &[&str] = &["2", "4", "7", "8"];
+/// How Table 4's "mean ± std" is read when the paper's numbers become seeds.
+///
+/// The paper does not say over what its standard deviation is taken. Our
+/// Table 4 pools every evaluation point of the final 10% over the seeds
+/// (`table4.md`); a seed's score is the mean of its own final-10% points.
+/// The two readings are the two ends of what the number allows:
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SdReading {
+    /// The std is across the seeds' scores: the seeds spread by it (the widest
+    /// the seeds can spread, since a pooled std also holds their spread).
+    Seeds,
+    /// The std is pooled over the final 10% of evaluation points (our Table
+    /// 4's statistic), all of it noise between points of seeds with one level:
+    /// a seed's score, the mean of its `k` final-10% points, spreads by std /
+    /// sqrt(k) (the narrowest, with the points independent).
+    Pooled,
+}
 
-/// The paper's own numbers as evidence, `seeds` seeds per cell (see the module doc).
+impl SdReading {
+    /// Both, in the order the pages print them.
+    pub const ALL: [SdReading; 2] = [SdReading::Seeds, SdReading::Pooled];
+
+    /// As the pages name it.
+    pub fn label(self) -> &'static str {
+        match self {
+            SdReading::Seeds => "std across seeds",
+            SdReading::Pooled => "std pooled over the final 10%",
+        }
+    }
+
+    /// The seeds' spread for Table 4's `sd` on experiment `e`.
+    pub fn seed_sd(self, e: Experiment, sd: f64) -> f64 {
+        match self {
+            SdReading::Seeds => sd,
+            SdReading::Pooled => sd / (final_tenth_points(e) as f64).sqrt(),
+        }
+    }
+}
+
+/// Evaluation points in the final 10% of a run of `e` at the paper's budget
+/// (iterations above 0.9 x the budget).
+pub fn final_tenth_points(e: Experiment) -> usize {
+    let entry = e.entry();
+    let every = entry.eval_every.unwrap_or(100);
+    (1..=entry.iterations / every)
+        .filter(|&i| (i * every) as f64 > 0.9 * entry.iterations as f64)
+        .count()
+}
+
+/// The paper's own numbers as evidence, `seeds` seeds per cell (see the
+/// module doc), Table 4's std read as across the seeds.
 pub fn paper_evidence(seeds: usize) -> Evidence {
+    paper_evidence_read(seeds, SdReading::Seeds)
+}
+
+/// [`paper_evidence`] with Table 4's standard deviation read as `reading` says.
+pub fn paper_evidence_read(seeds: usize, reading: SdReading) -> Evidence {
     let z = spaced(seeds);
     let mut ev = Evidence::default();
     for e in Experiment::PAPER {
@@ -155,6 +208,7 @@ pub fn paper_evidence(seeds: usize) -> Evidence {
             .collect();
         units.push((UnitKind::NoComm, no_comm_level(e)));
         for (u, (mean, sd)) in units {
+            let sd = reading.seed_sd(e, sd);
             let cell = (0..seeds)
                 .map(|s| {
                     let score = mean + sd * z[s];
@@ -463,6 +517,70 @@ mod tests {
         assert!(!holds(&picture(false, false)));
         let j = &judge_with(&picture(false, true), RESAMPLES, 1)[8];
         assert_eq!(j.verdict, Verdict::Holds, "{}", j.verdict_text());
+    }
+
+    /// Only Table 4's parts are the paper's data: claims 4 and 7 rest on the
+    /// figure descriptions alone and claim 8 on our units, so none has a
+    /// Table 4 verdict; claims 2 and 5 keep their score parts only.
+    #[test]
+    fn the_papers_table_4_alone_leaves_out_the_figure_descriptions() {
+        use super::super::Source;
+        let j = judge_with(&paper_evidence(PAPER_SEEDS), RESAMPLES, 1);
+        let by_id = |id: &str| j.iter().find(|x| x.id == id).unwrap();
+        for id in ["4", "7", "8"] {
+            assert!(by_id(id).table4.is_none(), "claim {id}");
+        }
+        for id in ["1", "2", "3", "5", "6"] {
+            assert!(by_id(id).table4.is_some(), "claim {id}");
+        }
+        let sources = |id: &str| by_id(id).parts.iter().map(|p| p.source).collect::<Vec<_>>();
+        assert_eq!(sources("2"), [Source::Figure, Source::Table4, Source::Figure]);
+        assert_eq!(sources("5"), [Source::Table4, Source::Table4, Source::Figure]);
+        assert!(sources("8").iter().all(|&s| s == Source::Units));
+        // Claim 2's Table 4 part ("at the end STE alone >= 4.9") holds on the
+        // paper's numbers by itself; the claim's share there can only be at
+        // least the whole claim's.
+        let two = by_id("2");
+        assert!(two.table4.unwrap().share >= two.share);
+        // A Table 4 verdict is decided on fewer parts, so it holds wherever
+        // the whole claim does.
+        for x in &j {
+            if let (Verdict::Holds, Some(t)) = (x.verdict, x.table4) {
+                assert_eq!(t.verdict, Verdict::Holds, "claim {}", x.id);
+            }
+        }
+    }
+
+    /// The pooled reading spreads a seed's score by std / sqrt(k), k the
+    /// final-10% evaluation points: 100 on the Complex Matrix (1,000 points
+    /// at every 100 of 100k), so the seeds' sample sd is a tenth of the
+    /// paper's; the means stay the paper's.
+    #[test]
+    fn the_pooled_reading_narrows_the_seeds_by_the_final_tenths_points() {
+        let e = Experiment::ComplexMatrix;
+        assert_eq!(final_tenth_points(e), 100);
+        let (mean, sd) = e.paper_cell(UnitKind::Dru).unwrap();
+        for (reading, want) in [(SdReading::Seeds, sd), (SdReading::Pooled, sd / 10.0)] {
+            let ev = paper_evidence_read(PAPER_SEEDS, reading);
+            let scores: Vec<f64> = ev.seeds(e, UnitKind::Dru).iter().map(|r| r.score).collect();
+            let m = scores.iter().sum::<f64>() / scores.len() as f64;
+            let v = scores.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (scores.len() - 1) as f64;
+            assert!((m - mean).abs() < 1e-9, "{reading:?}: mean {m}");
+            assert!(
+                (v.sqrt() - want).abs() < 1e-9,
+                "{reading:?}: sd {} want {want}",
+                v.sqrt()
+            );
+        }
+        // Narrower seeds make a claim that holds on the point estimate more
+        // sure: no Table 4 share falls.
+        let seeds = judge_with(&paper_evidence_read(PAPER_SEEDS, SdReading::Seeds), RESAMPLES, 1);
+        let pooled = judge_with(&paper_evidence_read(PAPER_SEEDS, SdReading::Pooled), RESAMPLES, 1);
+        for (a, b) in seeds.iter().zip(&pooled).take(8) {
+            if let (Some(a4), Some(b4)) = (a.table4, b.table4) {
+                assert!(b4.share >= a4.share, "claim {}: {} -> {}", a.id, a4.share, b4.share);
+            }
+        }
     }
 
     #[test]

@@ -34,7 +34,9 @@
 //! five seeds at its standard deviation, the curve shapes its figure
 //! descriptions give, Fig. 11's protocols); each claim must hold there on the
 //! point estimate, and `claims.md` reports how sure the paper's own numbers
-//! make each claim.
+//! make each claim: on its Table 4 parts alone (each part says what it reads,
+//! [`Source`]; only seed scores are the paper's data) under both readings of
+//! its standard deviation, and with the figure descriptions.
 
 pub mod controls;
 pub mod rules;
@@ -527,16 +529,51 @@ pub struct Part {
     pub holds: bool,
     /// The numbers it was decided on.
     pub numbers: String,
+    /// What of a run it reads, and so where the paper's own numbers for it come from.
+    pub source: Source,
+}
+
+/// What a part reads, and so where the positive control's numbers for it come
+/// from ([`controls::paper_evidence`]): only [`Source::Table4`] parts are the
+/// paper's data; the others are written from its figure descriptions or are
+/// our units' draws, so holding there shows the rule says what the words say,
+/// not that the paper's data support the claim.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Source {
+    /// Seed scores (Table 4's mean and standard deviation).
+    Table4,
+    /// Curves, amplitudes, protocols or the no-comm plateau (the paper's figure descriptions).
+    Figure,
+    /// The units' response histograms (our units' draws, Figs. 2-5).
+    Units,
+}
+
+impl Source {
+    /// How the tables mark a part of this source ("" for Table 4's).
+    pub fn mark(self) -> &'static str {
+        match self {
+            Source::Table4 => "",
+            Source::Figure => " [from the figure description]",
+            Source::Units => " [our units' draws]",
+        }
+    }
 }
 
 impl Part {
-    /// A part.
+    /// A part that reads seed scores (Table 4's numbers).
     pub fn new(what: &'static str, holds: bool, numbers: impl Into<String>) -> Self {
         Self {
             what,
             holds,
             numbers: numbers.into(),
+            source: Source::Table4,
         }
+    }
+
+    /// The same part, reading `source` instead.
+    pub fn reading(mut self, source: Source) -> Self {
+        self.source = source;
+        self
     }
 }
 
@@ -553,6 +590,24 @@ pub struct PartJudgement {
     pub verdict: Verdict,
     /// The numbers on the runs as they are.
     pub numbers: String,
+    /// What it reads.
+    pub source: Source,
+}
+
+/// A claim judged on a subset of its parts: its verdict and share.
+#[derive(Debug, Clone, Copy)]
+pub struct Subclaim {
+    /// The verdict on those parts alone.
+    pub verdict: Verdict,
+    /// The share of resamples in which every one of them holds.
+    pub share: f64,
+}
+
+impl Subclaim {
+    /// As the tables print it: `holds (98%)`.
+    pub fn text(&self) -> String {
+        verdict_text(self.verdict, self.share)
+    }
 }
 
 /// One claim's judgement.
@@ -572,6 +627,9 @@ pub struct Judgement {
     pub share: f64,
     /// Its parts.
     pub parts: Vec<PartJudgement>,
+    /// The claim on its [`Source::Table4`] parts alone (`None`: it has none,
+    /// or it is not judged).
+    pub table4: Option<Subclaim>,
 }
 
 impl Judgement {
@@ -622,6 +680,7 @@ pub fn judge_with(ev: &Evidence, resamples: usize, seed: u64) -> Vec<Judgement> 
     let point: Vec<Option<Vec<Part>>> = rules::CLAIMS.iter().map(|c| (c.rule)(ev)).collect();
     let mut part_hits: Vec<Vec<usize>> = point.iter().map(|p| vec![0; p.as_ref().map_or(0, Vec::len)]).collect();
     let mut claim_hits = vec![0usize; point.len()];
+    let mut table4_hits = vec![0usize; point.len()];
     let mut streams = Streams::new(seed);
     for _ in 0..resamples {
         let r = ev.resample(&mut streams);
@@ -633,12 +692,14 @@ pub fn judge_with(ev: &Evidence, resamples: usize, seed: u64) -> Vec<Judgement> 
             // with the same parts.
             let parts = (c.rule)(&r).expect("a resample keeps every cell");
             assert_eq!(parts.len(), part_hits[i].len(), "claim {}: a fixed list of parts", c.id);
-            let mut all = true;
+            let (mut all, mut all_table4) = (true, true);
             for (j, p) in parts.iter().enumerate() {
                 part_hits[i][j] += usize::from(p.holds);
                 all &= p.holds;
+                all_table4 &= p.holds || p.source != Source::Table4;
             }
             claim_hits[i] += usize::from(all);
+            table4_hits[i] += usize::from(all_table4);
         }
     }
     let n = resamples.max(1) as f64;
@@ -656,6 +717,7 @@ pub fn judge_with(ev: &Evidence, resamples: usize, seed: u64) -> Vec<Judgement> 
                     verdict: Verdict::NotJudged,
                     share: f64::NAN,
                     parts: Vec::new(),
+                    table4: None,
                 };
             };
             let parts: Vec<PartJudgement> = parts
@@ -669,11 +731,24 @@ pub fn judge_with(ev: &Evidence, resamples: usize, seed: u64) -> Vec<Judgement> 
                         share,
                         verdict: Verdict::of_share(share),
                         numbers: p.numbers,
+                        source: p.source,
                     }
                 })
                 .collect();
             let share = claim_hits[i] as f64 / n;
             let verdicts: Vec<Verdict> = parts.iter().map(|p| p.verdict).collect();
+            let table4_verdicts: Vec<Verdict> = parts
+                .iter()
+                .filter(|p| p.source == Source::Table4)
+                .map(|p| p.verdict)
+                .collect();
+            let table4 = (!table4_verdicts.is_empty()).then(|| {
+                let share = table4_hits[i] as f64 / n;
+                Subclaim {
+                    verdict: Verdict::of_claim(&table4_verdicts, share),
+                    share,
+                }
+            });
             Judgement {
                 id: c.id,
                 experiment: c.experiment,
@@ -682,6 +757,7 @@ pub fn judge_with(ev: &Evidence, resamples: usize, seed: u64) -> Vec<Judgement> 
                 verdict: Verdict::of_claim(&verdicts, share),
                 share,
                 parts,
+                table4,
             }
         })
         .collect()
@@ -695,12 +771,23 @@ pub fn about(judgements: &[Judgement], e: Experiment) -> Vec<&Judgement> {
 /// A judgement's parts: `clause: holds (97%; point estimate yes)` each, the
 /// part's verdict first, as the findings and the claims' verdicts read.
 pub fn parts_text(j: &Judgement) -> String {
+    parts_text_with(j, |_| "")
+}
+
+/// [`parts_text`] with each part's [`Source::mark`]: the paper's own numbers
+/// say which parts are its figure descriptions rather than its Table 4.
+pub fn parts_text_marked(j: &Judgement) -> String {
+    parts_text_with(j, Source::mark)
+}
+
+fn parts_text_with(j: &Judgement, mark: fn(Source) -> &'static str) -> String {
     j.parts
         .iter()
         .map(|p| {
             format!(
-                "{}: {} ({}; point estimate {})",
+                "{}{}: {} ({}; point estimate {})",
                 p.what,
+                mark(p.source),
                 p.verdict.label(),
                 share_text(p.verdict, p.share),
                 rules::yes(p.holds)
@@ -730,18 +817,61 @@ pub fn markdown(judgements: &[Judgement]) -> String {
     s
 }
 
-/// The table of the claims on the paper's own numbers ([`controls::paper_evidence`]).
-pub fn paper_markdown(judgements: &[Judgement]) -> String {
-    let mut s = String::from("| # | verdict (share of resamples) | parts (share) |\n|---|---|---|\n");
-    for j in judgements {
-        s.push_str(&format!("| {} | {} | {} |\n", j.id, j.verdict_text(), parts_text(j)));
+/// The claims on the paper's own numbers under each reading of Table 4's
+/// standard deviation ([`controls::SdReading::ALL`], in that order).
+pub fn paper_judgements() -> Vec<(controls::SdReading, Vec<Judgement>)> {
+    controls::SdReading::ALL
+        .into_iter()
+        .map(|r| (r, judge(&controls::paper_evidence_read(controls::PAPER_SEEDS, r))))
+        .collect()
+}
+
+/// A claim on the paper's Table 4 alone, as the tables print it: the verdict
+/// of its Table 4 parts, or what its parts rest on when none is Table 4's.
+pub fn table4_text(j: &Judgement) -> String {
+    match j.table4 {
+        Some(t) => t.text(),
+        None if j.parts.is_empty() => Verdict::NotJudged.label().to_string(),
+        None if j.parts.iter().all(|p| p.source == Source::Units) => "our units' draws only".to_string(),
+        None => "figure description only".to_string(),
+    }
+}
+
+/// Whether our evidence for a claim is at least as strong as the paper's
+/// own: our share of the resamples in which its Table 4 parts hold against
+/// the paper's (`None` when the paper's Table 4 has no part of it, or ours
+/// is not judged).
+pub fn at_least_the_papers(ours: &Judgement, paper: &Judgement) -> Option<bool> {
+    Some(ours.table4?.share >= paper.table4?.share)
+}
+
+/// The table of the claims on the paper's own numbers: on its Table 4 alone
+/// under each reading of its std, then with the figure descriptions, and the
+/// parts (std across seeds) each marked with where its numbers come from.
+pub fn paper_markdown(readings: &[(controls::SdReading, Vec<Judgement>)]) -> String {
+    let mut s = String::from("| # |");
+    for (r, _) in readings {
+        s.push_str(&format!(" Table 4 alone, {} |", r.label()));
+    }
+    s.push_str(" with the figure descriptions | parts (share; std across seeds) |\n|---|");
+    s.push_str(&"---|".repeat(readings.len() + 2));
+    s.push('\n');
+    let Some((_, first)) = readings.first() else {
+        return s;
+    };
+    for (i, j) in first.iter().enumerate() {
+        s.push_str(&format!("| {} |", j.id));
+        for (_, js) in readings {
+            s.push_str(&format!(" {} |", table4_text(&js[i])));
+        }
+        s.push_str(&format!(" {} | {} |\n", j.verdict_text(), parts_text_marked(j)));
     }
     s
 }
 
 /// The whole `analysis/claims.md`: ours from `source`, then the paper's own numbers judged alike.
 pub fn document(judgements: &[Judgement], source: &str) -> String {
-    let paper = judge(&controls::paper_evidence(controls::PAPER_SEEDS));
+    let paper = paper_judgements();
     format!(
         "# The paper's claims, judged by code\n\n\
          From {source}, by `disco::reports::claims` (the rules and the reason for each threshold in its \
@@ -749,11 +879,19 @@ pub fn document(judgements: &[Judgement], source: &str) -> String {
          table. A part's share is the fraction of {RESAMPLES} stratified bootstrap resamples of the seeds (each \
          experiment x unit on its own) in which it holds; a part holds at >= 95%, does not hold at <= 5%, and is \
          inconclusive between. A claim holds when every part holds, partly when its parts are decided and differ, \
-         and otherwise by its own share (the resamples in which every part holds).\n\n{}\n\
+         and otherwise by its own share (the resamples in which every part holds). The 2023 row is the authors' \
+         later finding, judged beside the paper's eight claims and not counted among them.\n\n{}\n\
          ## The same rules on the paper's own numbers\n\n\
          The paper's Table 4 as {} seeds per cell at its mean and standard deviation, the curves its Figs. 7-8 \
-         describe and the protocols of its Fig. 11 (`disco::reports::claims::controls::paper_evidence`). Where the paper's \
-         own spread leaves a part open, the share says so.\n\n{}",
+         describe and the protocols of its Fig. 11 (`disco::reports::claims::controls::paper_evidence`). Only \
+         the Table 4 parts are the paper's data: a part marked \"from the figure description\" is judged on \
+         numbers written from the paper's words to match them, and one marked \"our units' draws\" on our own \
+         units, so they show that the rule reads the words as written, not that the paper's data support the \
+         claim; \"Table 4 alone\" leaves them out. The paper does not say whether its std is across the five \
+         seeds or pooled over the final 10% of evaluation points as ours is (`table4.md`); \"std across \
+         seeds\" spreads the seeds by it, \"std pooled\" by it over the square root of a run's final-10% \
+         points (the two ends of what the number allows: `controls::SdReading`). Where the paper's own spread \
+         leaves a part open, the share says so.\n\n{}",
         markdown(judgements),
         controls::PAPER_SEEDS,
         paper_markdown(&paper)

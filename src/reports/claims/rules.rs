@@ -77,7 +77,7 @@ use crate::reports::analysis::confusable_share;
 use crate::reports::response::Histogram;
 use ndarray::Array2;
 
-use super::{median, Evidence, Part};
+use super::{median, Evidence, Part, Source};
 
 /// A rule: the claim's parts on the evidence, or `None` when it cannot be judged.
 pub type Rule = fn(&Evidence) -> Option<Vec<Part>>;
@@ -199,7 +199,8 @@ pub fn claim2(ev: &Evidence) -> Option<Vec<Part>> {
             "STE's mean first >= 4.9 at 2.5k-10k",
             early,
             format!("STE's mean first at 4.9: {} ({})", k(ste_at), yes(early)),
-        ),
+        )
+        .reading(Source::Figure),
         Part::new(
             "at the end STE alone >= 4.9",
             only,
@@ -213,7 +214,8 @@ pub fn claim2(ev: &Evidence) -> Option<Vec<Part>> {
                 departures.join(", "),
                 yes(late)
             ),
-        ),
+        )
+        .reading(Source::Figure),
     ])
 }
 
@@ -292,6 +294,7 @@ pub fn claim4(ev: &Evidence) -> Option<Vec<Part>> {
                         yes(ok)
                     ),
                 )
+                .reading(Source::Figure)
             })
             .collect(),
     )
@@ -329,7 +332,8 @@ pub fn claim5(ev: &Evidence) -> Option<Vec<Part>> {
             "every unit above the no-comm plateau",
             above,
             format!("no-comm {floor:.1}; every unit above it: {}", yes(above)),
-        ),
+        )
+        .reading(Source::Figure),
     ])
 }
 
@@ -404,11 +408,14 @@ pub fn claim7(ev: &Evidence) -> Option<Vec<Part>> {
         (UnitKind::StDru, "ST-DRU misreads 0%"),
     ] {
         let v = per_seed(u, confusable_share, false)?;
-        parts.push(Part::new(
-            what,
-            v.iter().all(|&x| x == 0.0),
-            format!("{} misread {}", u.label(), pct(&v)),
-        ));
+        parts.push(
+            Part::new(
+                what,
+                v.iter().all(|&x| x == 0.0),
+                format!("{} misread {}", u.label(), pct(&v)),
+            )
+            .reading(Source::Figure),
+        );
     }
     let collapsed = |v: &[f64]| v.iter().filter(|&&x| x >= 0.9).count() as f64 / v.len().max(1) as f64;
     let ste = per_seed(UnitKind::Ste, same_message_share, true)?;
@@ -417,30 +424,36 @@ pub fn claim7(ev: &Evidence) -> Option<Vec<Part>> {
         others_collapse.push((u, collapsed(&per_seed(u, same_message_share, true)?)));
     }
     let ste_same = collapsed(&ste) > 0.5 && others_collapse.iter().all(|x| x.1 <= 0.5);
-    parts.push(Part::new(
-        "STE one message for both inputs on most seeds, the others not",
-        ste_same,
-        format!(
-            "STE share of both inputs on one message {} (seeds >= 90%: {:.0}%; the others' seeds: {})",
-            pct(&ste),
-            100.0 * collapsed(&ste),
-            others_collapse
-                .iter()
-                .map(|(u, c)| format!("{} {:.0}%", u.label(), 100.0 * c))
-                .collect::<Vec<_>>()
-                .join(", ")
-        ),
-    ));
+    parts.push(
+        Part::new(
+            "STE one message for both inputs on most seeds, the others not",
+            ste_same,
+            format!(
+                "STE share of both inputs on one message {} (seeds >= 90%: {:.0}%; the others' seeds: {})",
+                pct(&ste),
+                100.0 * collapsed(&ste),
+                others_collapse
+                    .iter()
+                    .map(|(u, c)| format!("{} {:.0}%", u.label(), 100.0 * c))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        )
+        .reading(Source::Figure),
+    );
     for (u, what) in [
         (UnitKind::Gs, "GS misreads < 1%"),
         (UnitKind::StGs, "ST-GS misreads < 1%"),
     ] {
         let v = per_seed(u, confusable_share, false)?;
-        parts.push(Part::new(
-            what,
-            v.iter().all(|&x| x < 0.01),
-            format!("{} misread {}", u.label(), pct(&v)),
-        ));
+        parts.push(
+            Part::new(
+                what,
+                v.iter().all(|&x| x < 0.01),
+                format!("{} misread {}", u.label(), pct(&v)),
+            )
+            .reading(Source::Figure),
+        );
     }
     Some(parts)
 }
@@ -486,17 +499,20 @@ pub fn claim8(ev: &Evidence) -> Option<Vec<Part>> {
         let (o1, o2) = (overlap(p, n), overlap(p2, n2));
         let soft = !binary(p) && o1 >= 0.8 && o2 < o1;
         let (e, eval_text) = evaluation(u)?;
-        parts.push(Part::new(
-            what,
-            soft && e,
-            format!(
-                "{} train: {}, +-0.1 overlap {:.0}%, +-2 overlap {:.0}%; {eval_text}",
-                u.label(),
-                if binary(p) { "binary" } else { "soft" },
-                100.0 * o1,
-                100.0 * o2
-            ),
-        ));
+        parts.push(
+            Part::new(
+                what,
+                soft && e,
+                format!(
+                    "{} train: {}, +-0.1 overlap {:.0}%, +-2 overlap {:.0}%; {eval_text}",
+                    u.label(),
+                    if binary(p) { "binary" } else { "soft" },
+                    100.0 * o1,
+                    100.0 * o2
+                ),
+            )
+            .reading(Source::Units),
+        );
     }
     for (u, want, what) in [
         (
@@ -513,16 +529,19 @@ pub fn claim8(ev: &Evidence) -> Option<Vec<Part>> {
         let p2 = find(u, "train", 2.0)?;
         let train = binary(p2) && (ones(p2) - want).abs() < 0.05;
         let (e, eval_text) = evaluation(u)?;
-        parts.push(Part::new(
-            what,
-            train && e,
-            format!(
-                "{} train: {}, P(1 | x = 2) = {:.3} (want {want} +- 0.05); {eval_text}",
-                u.label(),
-                if binary(p2) { "binary" } else { "soft" },
-                ones(p2)
-            ),
-        ));
+        parts.push(
+            Part::new(
+                what,
+                train && e,
+                format!(
+                    "{} train: {}, P(1 | x = 2) = {:.3} (want {want} +- 0.05); {eval_text}",
+                    u.label(),
+                    if binary(p2) { "binary" } else { "soft" },
+                    ones(p2)
+                ),
+            )
+            .reading(Source::Units),
+        );
     }
     Some(parts)
 }
@@ -586,6 +605,16 @@ pub fn later_finding(ev: &Evidence) -> Option<Vec<Part>> {
 /// response histograms of the units' own draws), so every setting's column
 /// has the same verdict: the map counts them apart.
 pub const UNITS_ALONE: &[&str] = &["8"];
+
+/// The authors' later finding (Vanneste et al. 2023): judged beside the
+/// paper's eight claims and reported with them, never counted among them.
+pub const LATER: &str = "2023";
+
+/// Whether claim `id` is one of the paper's claims judged on training runs
+/// (not the units alone, not the later finding): the ones the map counts.
+pub fn counted(id: &str) -> bool {
+    !UNITS_ALONE.contains(&id) && id != LATER
+}
 
 /// The claims, in order.
 pub const CLAIMS: [Claim; 9] = [
