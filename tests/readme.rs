@@ -150,9 +150,16 @@ fn every_quoted_result_is_its_generated_file() {
         "the README quotes Table 4 at a glance"
     );
     let readme: Vec<String> = quoted.into_iter().map(|f| f.0).collect();
-    for needed in ["analysis/claims_by_setting.md table 1", "docs/src/choices.md table 1"] {
+    // What it found: the map's and the divergence study's answers.
+    for needed in [
+        "analysis/claims_by_setting.md block 4",
+        "analysis/divergences.md block 4",
+    ] {
         assert!(readme.iter().any(|s| s == needed), "the README quotes {needed}");
     }
+    // The full map and the choices are the book's.
+    let book = includes_of(&root().join("docs/src/claims.md"));
+    assert!(book.iter().any(|f| f.0 == "analysis/claims_by_setting.md table 1"));
     // Every claim and the later finding are judged in the quoted claims table.
     let claims = &found.iter().find(|f| f.0 == "analysis/claims.md table 1").unwrap().1;
     for id in [
@@ -185,7 +192,7 @@ fn prose_of(text: &str) -> String {
 #[test]
 fn the_results_prose_states_no_verdict_outside_the_quotes() {
     let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
-    let start = readme.find("## Results").unwrap();
+    let start = readme.find("## What it found").unwrap();
     let end = readme[start + 3..]
         .find("\n## ")
         .map_or(readme.len(), |e| start + 3 + e);
@@ -262,4 +269,115 @@ fn the_speed_summary_is_the_benchmarks_table() {
         want.push_str(&format!("| {e} | {r} | {} | {} |\n", range(its, 0), range(gf, 1)));
     }
     assert_eq!(table, want.trim_end());
+}
+
+/// The README is a page: at most 120 lines and 10,000 characters, no table
+/// cell over 200; the five units named in full; the prerequisites and the
+/// `--quick` run in its first 40 lines; the finding quoted from generated
+/// files, before the prerequisites; and every section in the order a
+/// newcomer reads.
+#[test]
+fn the_readme_is_one_page_in_a_newcomers_order() {
+    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+    let lines: Vec<&str> = readme.lines().collect();
+    assert!(lines.len() <= 120, "README.md has {} lines", lines.len());
+    assert!(
+        readme.chars().count() <= 10_000,
+        "README.md has {} characters",
+        readme.chars().count()
+    );
+    for (n, line) in lines.iter().enumerate().filter(|(_, l)| l.starts_with('|')) {
+        for cell in line.trim_matches('|').split(" | ") {
+            assert!(
+                cell.chars().count() <= 200,
+                "README.md:{}: a cell of {} characters",
+                n + 1,
+                cell.chars().count()
+            );
+        }
+    }
+    let head = lines[..40.min(lines.len())].join("\n");
+    for unit in [
+        "discretise/regularise unit",
+        "straight-through estimator",
+        "Gumbel-Softmax",
+        "straight-through DRU",
+        "straight-through Gumbel-Softmax",
+    ] {
+        assert!(head.contains(unit), "the first 40 lines name `{unit}`");
+    }
+    assert!(
+        head.contains("## Prerequisites"),
+        "the prerequisites are in the first 40 lines"
+    );
+    assert!(
+        head.contains("reproduce -- --quick"),
+        "the --quick run is in the first 40 lines"
+    );
+    let order = [
+        "## What it found",
+        "## Prerequisites",
+        "## One minute",
+        "## The whole paper",
+        "## The tests",
+        "## The viewer",
+        "## From Python",
+        "## The book",
+    ];
+    let at: Vec<usize> = order
+        .iter()
+        .map(|h| readme.find(h).unwrap_or_else(|| panic!("README.md has `{h}`")))
+        .collect();
+    assert!(
+        at.windows(2).all(|w| w[0] < w[1]),
+        "README.md's sections are in the order {order:?}"
+    );
+    // The finding is quoted, not written by hand.
+    let found = &readme[at[0]..at[1]];
+    assert!(
+        found.contains("<!-- include: analysis/"),
+        "the finding is quoted from a generated file"
+    );
+    // The viewer's screenshot is in the book's folder, so the book shows it too.
+    let shot = readme
+        .lines()
+        .find_map(|l| {
+            l.strip_prefix("![")
+                .and_then(|r| r.split_once("]("))
+                .map(|(_, p)| p.trim_end_matches(')'))
+        })
+        .expect("the README shows a screenshot");
+    assert!(
+        shot.starts_with("docs/src/images/") && root().join(shot).exists(),
+        "{shot}"
+    );
+}
+
+/// The run-set schema page lists every column the code writes, in each
+/// file's table, and no column it does not write.
+#[test]
+fn the_schema_page_is_the_sets_columns() {
+    let page = std::fs::read_to_string(root().join("docs/src/schema.md")).unwrap();
+    let section = |title: &str| -> Vec<String> {
+        let at = page.find(title).unwrap_or_else(|| panic!("schema.md has `{title}`"));
+        page[at..]
+            .lines()
+            .skip_while(|l| !l.starts_with("| column |"))
+            .skip(2)
+            .take_while(|l| l.starts_with('|'))
+            .map(|l| l.trim_start_matches("| `").split('`').next().unwrap().to_string())
+            .collect()
+    };
+    let points = section("## `<name>.points.csv.gz`");
+    let runs = section("## `<name>.runs.csv.gz`");
+    assert_eq!(
+        points,
+        disco::reports::published::points_columns(),
+        "the points file's columns"
+    );
+    assert_eq!(
+        runs,
+        disco::reports::published::runs_columns(),
+        "the runs file's columns"
+    );
 }

@@ -268,6 +268,45 @@ fn summary(columns: &[MapColumn], missing: &[String], paper: &[Judgement]) -> St
     md
 }
 
+/// The map in one paragraph (the README quotes it): the most counted claims
+/// any column makes hold, how many the paper's own Table 4 supports (std
+/// across seeds), and for how many some column's evidence is at least as
+/// strong as the paper's.
+fn headline(columns: &[MapColumn], readings: &[(SdReading, Vec<Judgement>)]) -> String {
+    let Some((_, paper)) = readings.first() else {
+        return String::new();
+    };
+    let counted: Vec<usize> = (0..paper.len()).filter(|&i| trained(paper, i)).collect();
+    let most = columns.iter().map(|c| held_trained(paper, c)).max().unwrap_or(0);
+    let held = if columns.is_empty() {
+        "no column is published yet".to_string()
+    } else if most == 0 {
+        "none holds in any".to_string()
+    } else {
+        format!("at most {most} hold in any one")
+    };
+    let supported = ids(paper, |i| {
+        trained(paper, i) && paper[i].table4.is_some_and(|t| t.verdict == Verdict::Holds)
+    });
+    let n_supported = counted
+        .iter()
+        .filter(|&&i| paper[i].table4.is_some_and(|t| t.verdict == Verdict::Holds))
+        .count();
+    let as_strong = ids(paper, |i| {
+        trained(paper, i)
+            && columns
+                .iter()
+                .any(|c| at_least_the_papers(&c.judged[i], &paper[i]) == Some(true))
+    });
+    format!(
+        "\nIn short: of the paper's {} claims judged on training runs, {held} of the {} columns. \
+         The paper's own Table 4 (std across seeds) supports {n_supported} of them ({supported}); \
+         the claims for which some column's evidence is at least as strong as the paper's own: {as_strong}.\n",
+        counted.len(),
+        columns.len(),
+    )
+}
+
 /// Per column, how many of the trained claims hold (and how many are judged
 /// while a column is partial); the most, and whether any makes all hold.
 fn held_counts(columns: &[MapColumn], paper: &[Judgement]) -> String {
@@ -491,6 +530,7 @@ fn map(args: &Args, settings: &[Setting]) -> anyhow::Result<String> {
         }
         md.push('\n');
     }
+    md.push_str(&headline(&columns, &readings));
     md.push_str(&summary(&columns, &missing, paper));
     md.push_str(&against_the_paper(&columns, &readings));
     md.push_str("\nThe settings:\n\n");

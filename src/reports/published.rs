@@ -108,6 +108,24 @@ const RUN_NUMBERS: [&str; 5] = [
 /// Its JSON columns, in order.
 const RUN_JSON: [&str; 3] = ["sent_codes", "received_codes", "key"];
 
+/// Every column of a set's runs file, in order (the book's run-set schema
+/// page lists each).
+pub fn runs_columns() -> Vec<&'static str> {
+    RUN_STRINGS
+        .iter()
+        .copied()
+        .chain(["seed"])
+        .chain(RUN_NUMBERS)
+        .chain(RUN_JSON)
+        .collect()
+}
+
+/// Every column of a set's points file, in order: the set's name, then a
+/// run table's columns (`disco_core::schema::columns`).
+pub fn points_columns() -> Vec<&'static str> {
+    std::iter::once("setting").chain(crate::schema::columns()).collect()
+}
+
 /// One published run (a row of the runs file).
 #[derive(Debug, Clone)]
 pub struct PublishedRun {
