@@ -381,3 +381,212 @@ fn the_schema_page_is_the_sets_columns() {
         "the runs file's columns"
     );
 }
+
+/// The pages of measurements: a measured number may sit in prose there, in
+/// a paragraph that says when it was measured (`measured on` / `before`
+/// with a date) and with which command (a code span), or later in the same
+/// section as such a paragraph (a section led by its measurement line).
+const MEASUREMENT_PAGES: [&str; 4] = ["measurements.md", "speed.md", "reliability.md", "python.md"];
+
+/// The numbers prose may state without a quote or a measurement line: the
+/// protocol's constants, each named.
+const ALLOWED: [(&str, &str); 8] = [
+    (
+        "5 seeds",
+        "the paper's five seeds per cell (claims::controls::PAPER_SEEDS)",
+    ),
+    (
+        "20 seeds",
+        "the map's and Table 4's larger seed count (claims_by_setting --seeds)",
+    ),
+    (
+        "10 seeds",
+        "the arms' first stage and the rllib column (experiments::arms)",
+    ),
+    ("3 seeds", "the committed searches' seeds (analysis/search/*.json runs)"),
+    ("95%", "the claims' decision share (claims::DECIDED)"),
+    ("5%", "its complement"),
+    ("10%", "Table 4's final 10% of training"),
+    ("100%", "a whole"),
+];
+
+/// Words after a number that make it a measurement (a time, a size, a
+/// count of runs or seeds, a ratio in words).
+const UNITS: [&str; 20] = [
+    "ms",
+    "us",
+    "µs",
+    "s",
+    "min",
+    "minute",
+    "minutes",
+    "second",
+    "seconds",
+    "h",
+    "hour",
+    "hours",
+    "it/s",
+    "GFLOP/s",
+    "MB",
+    "GB",
+    "runs",
+    "seeds",
+    "core-minutes",
+    "times",
+];
+
+/// A number, a range of numbers (`13-17`, `0.1-0.3`) or one with a `%` or
+/// ratio `x` suffix; the suffix if any.
+fn number_word(w: &str) -> Option<&str> {
+    let body = w.trim_end_matches(['%', 'x']);
+    let suffix = &w[body.len()..];
+    let ok = !body.is_empty()
+        && body.starts_with(|c: char| c.is_ascii_digit())
+        && body.ends_with(|c: char| c.is_ascii_digit())
+        && body.chars().all(|c| c.is_ascii_digit() || ".,-–".contains(c));
+    (ok && suffix.len() <= 1).then_some(suffix)
+}
+
+/// The measured numbers of one page's prose outside quoted blocks, code and
+/// measurement paragraphs: (line, the words).
+fn measured_numbers(page: &str, text: &str) -> Vec<(usize, String)> {
+    let measurements = MEASUREMENT_PAGES.contains(&page);
+    let dated = |p: &str| {
+        let lower = p.to_lowercase();
+        let at = ["measured on", "measured before", "measured by"]
+            .iter()
+            .filter_map(|k| lower.find(k))
+            .min();
+        at.is_some_and(|i| {
+            lower[i..]
+                .as_bytes()
+                .windows(10)
+                .any(|w| w.starts_with(b"20") && w[4] == b'-' && w[7] == b'-')
+        }) && p.contains('`')
+    };
+    let mut hits = Vec::new();
+    let (mut inside, mut code, mut section_dated) = (false, false, false);
+    let lines: Vec<&str> = text.lines().collect();
+    let mut i = 0;
+    while i < lines.len() {
+        // One paragraph: lines up to a blank one.
+        let start = i;
+        while i < lines.len() && !lines[i].trim().is_empty() {
+            i += 1;
+        }
+        let para = lines[start..i].join("\n");
+        if lines.get(start).is_some_and(|l| l.starts_with('#')) {
+            section_dated = false;
+        }
+        section_dated |= dated(&para);
+        let exempt = measurements && section_dated;
+        for (k, line) in lines[start..i].iter().enumerate() {
+            let t = line.trim();
+            if t.starts_with("```") {
+                code = !code;
+                continue;
+            }
+            if t.starts_with("<!-- include:") {
+                inside = true;
+                continue;
+            }
+            if t == "<!-- end include -->" {
+                inside = false;
+                continue;
+            }
+            if code || inside || exempt {
+                continue;
+            }
+            // Code spans and link targets are commands and paths, not prose.
+            let mut prose = String::new();
+            let mut in_code = false;
+            for c in line.chars() {
+                if c == '`' {
+                    in_code = !in_code;
+                } else if !in_code {
+                    prose.push(c);
+                }
+            }
+            let words: Vec<String> = prose
+                .split_whitespace()
+                .map(|w| {
+                    w.trim_matches(|c: char| "()[],;:*_\"'".contains(c))
+                        .trim_end_matches('.')
+                        .to_string()
+                })
+                .collect();
+            for (j, w) in words.iter().enumerate() {
+                let Some(suffix) = number_word(w) else { continue };
+                let next = words.get(j + 1).map_or("", |s| s.as_str());
+                let said = if suffix.is_empty() {
+                    if !UNITS.contains(&next) {
+                        continue;
+                    }
+                    format!("{w} {next}")
+                } else {
+                    w.clone()
+                };
+                if !ALLOWED.iter().any(|a| a.0 == said) {
+                    hits.push((start + k + 1, said));
+                }
+            }
+        }
+        i += 1;
+    }
+    hits
+}
+
+/// Every measured number in the README's and the book's prose is quoted
+/// from a generated file or sits on a dated, command-bearing measurement
+/// line of a page of measurements (`docs/src/measurements.md`), so none
+/// can go stale unseen.
+#[test]
+fn no_measured_number_in_prose_is_left_unquoted() {
+    let mut all = Vec::new();
+    for p in pages() {
+        let name = p.file_name().unwrap().to_string_lossy().to_string();
+        let text = std::fs::read_to_string(&p).unwrap();
+        for (line, said) in measured_numbers(&name, &text) {
+            all.push(format!(
+                "{}:{line}: `{said}`",
+                p.strip_prefix(root()).unwrap().display()
+            ));
+        }
+    }
+    assert!(
+        all.is_empty(),
+        "measured numbers in prose, neither quoted nor on a measurement line:\n{}",
+        all.join("\n")
+    );
+}
+
+/// The scan finds a planted stale number, and lets the same number stand
+/// in a quote, in code, and on a dated measurement line of a measurements page.
+#[test]
+fn the_prose_number_scan_catches_a_planted_number() {
+    let planted = "The whole paper takes 20 min 25 s (180 runs), 13-17x the peer.\n";
+    let hits: Vec<String> = measured_numbers("quick-start.md", planted)
+        .into_iter()
+        .map(|h| h.1)
+        .collect();
+    assert_eq!(hits, ["20 min", "25 s", "180 runs", "13-17x"]);
+    let quoted = "<!-- include: analysis/speed.md table 1 -->\n| 1.45x | 20 min |\n<!-- end include -->\n";
+    assert!(measured_numbers("README.md", quoted).is_empty());
+    assert!(measured_numbers("README.md", "Run `reproduce --seeds 180` in 5 seeds.\n").is_empty());
+    let line = "Measured on 2026-12-25 with `cargo run --bin reproduce`: 12 min 15 s.\n";
+    assert!(measured_numbers("measurements.md", line).is_empty());
+    // The same line on a page that is not one of measurements, or undated, is caught.
+    assert_eq!(measured_numbers("quick-start.md", line).len(), 2);
+    assert_eq!(
+        measured_numbers("measurements.md", "It took 12 min with `reproduce`.\n").len(),
+        1
+    );
+    // A section led by a measurement line covers its later paragraphs, and
+    // the next heading ends it.
+    let section = format!("## A\n\n{line}\nThen 3 min.\n\n## B\n\nThen 4 min.\n");
+    let hits: Vec<String> = measured_numbers("speed.md", &section)
+        .into_iter()
+        .map(|h| h.1)
+        .collect();
+    assert_eq!(hits, ["4 min"]);
+}
