@@ -948,9 +948,10 @@ fn trainers(args: &[String]) {
         let e = Experiment::ComplexMatrix;
         let fig = e.figure(e.task(), &mut sweep, &Default::default()).expect("valid");
         let t0 = Instant::now();
-        run_sweep(&fig, &sweep).expect("fig7 runs");
+        let done = run_sweep(&fig, &sweep).expect("fig7 runs");
         println!(
-            "\nfig7_complex_matrix at its defaults (35 runs: five units and two baselines): {:.1} s wall",
+            "\nfig7_complex_matrix at its defaults ({} runs: every method at its seeds): {:.1} s wall",
+            done.jobs.len(),
             t0.elapsed().as_secs_f64()
         );
     }

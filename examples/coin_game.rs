@@ -31,11 +31,14 @@ use disco::Result;
 use ndarray::Array2;
 use rand::Rng as _;
 
+// ANCHOR: game
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct CoinGame {
     lr: f32,
 }
+// ANCHOR_END: game
 
+// ANCHOR: state
 struct CoinTrainer {
     cfg: Checked<TrainConfig>,
     unit: DiscretizationUnit,
@@ -49,6 +52,7 @@ struct CoinTrainer {
     rng: Rng,
     iteration: usize,
 }
+// ANCHOR_END: state
 
 impl CoinTrainer {
     fn greedy(&self, m: f32) -> usize {
@@ -73,6 +77,7 @@ impl CoinTrainer {
     }
 }
 
+// ANCHOR: trainer
 impl Trainer for CoinTrainer {
     fn train_iteration(&mut self, window: &mut TrainWindow) -> Result<()> {
         let b = self.cfg.batch;
@@ -164,7 +169,9 @@ impl Trainer for CoinTrainer {
         disco::recording::tables::write_json(path, &json)
     }
 }
+// ANCHOR_END: trainer
 
+// ANCHOR: task
 impl Task for CoinGame {
     fn cost_per_iteration(&self, train: &TrainConfig) -> f64 {
         // Two scalar weights per episode of the batch.
@@ -217,7 +224,9 @@ impl Task for CoinGame {
         })
     }
 }
+// ANCHOR_END: task
 
+// ANCHOR: figure
 /// The coin game as a figure: its task, budget and evaluation protocol.
 pub fn coin_figure(iterations: usize) -> Figure {
     let train = TrainConfig {
@@ -237,7 +246,9 @@ pub fn coin_figure(iterations: usize) -> Figure {
     )
     .unwrap()
 }
+// ANCHOR_END: figure
 
+// ANCHOR: sweep
 /// The sweep the example and its test run: STE and the no-communication
 /// baseline, 3 seeds, 2 threads, a recording in `dir`.
 pub fn coin_sweep(dir: &Path) -> SweepArgs {
@@ -250,6 +261,7 @@ pub fn coin_sweep(dir: &Path) -> SweepArgs {
         ..SweepArgs::defaults(dir)
     }
 }
+// ANCHOR_END: sweep
 
 #[allow(dead_code)] // the test includes this file for its game, not its main
 fn main() -> anyhow::Result<()> {

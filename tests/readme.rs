@@ -458,8 +458,7 @@ fn measured_numbers(page: &str, text: &str) -> Vec<(usize, String)> {
             .filter_map(|k| lower.find(k))
             .min();
         at.is_some_and(|i| {
-            lower[i..]
-                .as_bytes()
+            lower.as_bytes()[i..]
                 .windows(10)
                 .any(|w| w.starts_with(b"20") && w[4] == b'-' && w[7] == b'-')
         }) && p.contains('`')
@@ -589,4 +588,108 @@ fn the_prose_number_scan_catches_a_planted_number() {
         .map(|h| h.1)
         .collect();
     assert_eq!(hits, ["4 min"]);
+}
+
+/// The commands of the README and the book (`cargo run --bin NAME -- ...`
+/// lines of their code blocks, and such code spans in their prose).
+fn book_commands() -> Vec<(String, usize, String, Vec<String>)> {
+    let mut out = Vec::new();
+    for p in pages() {
+        let text = std::fs::read_to_string(&p).unwrap();
+        let name = p.strip_prefix(root()).unwrap().display().to_string();
+        let mut code = false;
+        for (i, line) in text.lines().enumerate() {
+            if line.trim_start().starts_with("```") {
+                code = !code;
+                continue;
+            }
+            let candidates: Vec<String> = if code {
+                vec![line.to_string()]
+            } else {
+                line.split('`').skip(1).step_by(2).map(str::to_string).collect()
+            };
+            for c in candidates {
+                let c = c.split('#').next().unwrap_or("").trim().to_string();
+                let words: Vec<&str> = c.split_whitespace().collect();
+                let Some(at) = words.windows(2).position(|w| w[0] == "--bin") else {
+                    continue;
+                };
+                if !words.starts_with(&["cargo", "run"]) {
+                    continue;
+                }
+                let bin = words[at + 1].to_string();
+                // A placeholder (`--bin ...`, `--bin <name>`) names no binary.
+                if !bin.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+                    continue;
+                }
+                let flags: Vec<String> = words[at + 2..]
+                    .iter()
+                    .filter(|w| w.starts_with("--") && **w != "--")
+                    .map(|w| w.split('=').next().unwrap().to_string())
+                    .collect();
+                out.push((name.clone(), i + 1, bin, flags));
+            }
+        }
+    }
+    out
+}
+
+/// Every command of the book names a binary of the suite and only flags its
+/// `--help` lists; one that reads `analysis/data/` (ignored by git, so empty
+/// on a fresh clone) comes after a command that trains in the same block.
+#[test]
+fn the_books_commands_are_the_binaries_flags() {
+    let dir = std::env::current_exe()
+        .unwrap()
+        .parent()
+        .unwrap()
+        .parent()
+        .unwrap()
+        .to_path_buf();
+    let mut helps: std::collections::BTreeMap<String, String> = Default::default();
+    let commands = book_commands();
+    assert!(
+        commands.len() > 20,
+        "the book's commands are found ({})",
+        commands.len()
+    );
+    for (page, line, bin, flags) in &commands {
+        let help = helps.entry(bin.clone()).or_insert_with(|| {
+            let exe = dir.join(bin);
+            assert!(exe.exists(), "{page}:{line}: no binary `{bin}` ({})", exe.display());
+            let o = std::process::Command::new(&exe).arg("--help").output().unwrap();
+            assert!(o.status.success(), "{bin} --help");
+            String::from_utf8_lossy(&o.stdout).to_string()
+        });
+        for f in flags {
+            let listed = help
+                .split(|c: char| c.is_whitespace() || c == ',' || c == '[' || c == ']' || c == '=')
+                .any(|w| w == f);
+            assert!(listed, "{page}:{line}: `{bin}` has no flag `{f}` in its --help");
+        }
+    }
+    // Reading saved networks needs a training first, in the same block.
+    for p in pages() {
+        let text = std::fs::read_to_string(&p).unwrap();
+        let (mut code, mut trained) = (false, false);
+        for (i, line) in text.lines().enumerate() {
+            if line.trim_start().starts_with("```") {
+                code = !code;
+                trained = false;
+                continue;
+            }
+            if !code {
+                continue;
+            }
+            if line.contains("analysis/data/") && line.contains("--bin evaluate") {
+                assert!(
+                    trained,
+                    "{}:{}: `evaluate` on a fresh clone's empty analysis/data/ with no training before it",
+                    p.display(),
+                    i + 1
+                );
+            }
+            trained |= line.contains("--bin fig") || line.contains("--bin reproduce");
+        }
+    }
 }
