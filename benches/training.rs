@@ -17,15 +17,15 @@
 
 use std::time::Instant;
 
-use disco::communication::units::UnitKind;
-use disco::experiments::registry::{self, Experiment};
-use disco::experiments::sweep::SweepArgs;
-use disco::flags::TrainArgs;
-use disco::learning::config::TrainConfig;
-use disco::learning::dial::{MatrixSetup, SwitchTrainer};
-use disco::learning::dqn::Regime;
-use disco::learning::task::TrainWindow;
-use disco::sweeps::driver::run_sweep;
+use dialbits::communication::units::UnitKind;
+use dialbits::experiments::registry::{self, Experiment};
+use dialbits::experiments::sweep::SweepArgs;
+use dialbits::flags::TrainArgs;
+use dialbits::learning::config::TrainConfig;
+use dialbits::learning::dial::{MatrixSetup, SwitchTrainer};
+use dialbits::learning::dqn::Regime;
+use dialbits::learning::task::TrainWindow;
+use dialbits::sweeps::driver::run_sweep;
 
 /// Multiply-add FLOPs (2 per MAC) of one training iteration's dense products:
 /// forward, the weight gradients and the input gradients. Gathers and element-wise
@@ -44,10 +44,10 @@ fn flops_per_iteration(setup: &MatrixSetup, cfg: &TrainConfig) -> f64 {
 /// One core's f32 FLOPs per cycle on the instruction set the products run
 /// with: two FMA units of 16 lanes (AVX-512) or 8 lanes (AVX2), 2 FLOP each.
 fn peak_flop_per_cycle() -> f64 {
-    match disco::networks::gemm::Isa::detect() {
-        disco::networks::gemm::Isa::Avx512 => 64.0,
-        disco::networks::gemm::Isa::Avx2 => 32.0,
-        disco::networks::gemm::Isa::Portable => 4.0,
+    match dialbits::networks::gemm::Isa::detect() {
+        dialbits::networks::gemm::Isa::Avx512 => 64.0,
+        dialbits::networks::gemm::Isa::Avx2 => 32.0,
+        dialbits::networks::gemm::Isa::Portable => 4.0,
     }
 }
 
@@ -106,7 +106,7 @@ fn machine() -> String {
         })
         .unwrap_or_else(|| "unknown CPU".into());
     let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
-    let isa = format!("{:?}", disco::networks::gemm::Isa::detect());
+    let isa = format!("{:?}", dialbits::networks::gemm::Isa::detect());
     format!("{cpu}, {cores} cores, products on {isa}")
 }
 
@@ -116,7 +116,7 @@ fn peak_words() -> String {
     match measured_ghz() {
         Some(ghz) => format!(
             "the core's f32 peak is {per_cycle:.0} FLOP per cycle with {:?} FMA, {:.0} GFLOP/s at the {ghz:.2} GHz a dependent-add chain measured",
-            disco::networks::gemm::Isa::detect(),
+            dialbits::networks::gemm::Isa::detect(),
             per_cycle * ghz
         ),
         None => format!("the core's f32 peak is {per_cycle:.0} FLOP per cycle, {:.0} GFLOP/s at 3 GHz", per_cycle * 3.0),
@@ -218,7 +218,7 @@ fn bench(e: Experiment, regime: Regime, dueling: Option<usize>, dial: Option<&[f
         rates.sort_by(f64::total_cmp);
         let (ips, best) = (rates[BLOCKS / 2], rates[BLOCKS - 1]);
         // The communication metrics run once per evaluation (every eval_every iterations).
-        let mut rng = disco::rng::rng_from_seed(2);
+        let mut rng = dialbits::rng::rng_from_seed(2);
         let reps = 20;
         let t1 = Instant::now();
         for _ in 0..reps {
@@ -342,7 +342,7 @@ fn bench_switch(e: Experiment, warmup: usize, timed: usize) {
 /// GFLOP/s of the suite's product kernels against ndarray's (`matrixmultiply`)
 /// on the Complex Matrix step's shapes, each instruction set this CPU has.
 fn bench_kernels() {
-    use disco::networks::gemm::{matmul_with, Init, Isa};
+    use dialbits::networks::gemm::{matmul_with, Init, Isa};
     use ndarray::{linalg::general_mat_mul, Array2};
     println!("\nProduct kernels on the Complex Matrix step's shapes (m x k times k x n; GFLOP/s, one thread):");
     let shapes = [
@@ -397,7 +397,7 @@ fn bench_kernels() {
 /// tallied over `iterations` steps, then run alone in a loop on operands of
 /// its shape. Returns (in-step product time, alone product time, step time), seconds per iteration.
 fn bench_products(unit: UnitKind, iterations: usize, print: bool) -> (f64, f64, f64) {
-    use disco::networks::gemm::{tally, Isa};
+    use dialbits::networks::gemm::{tally, Isa};
     let e = Experiment::ComplexMatrix;
     let mut sweep = SweepArgs::defaults(&std::env::temp_dir());
     let fig = e.figure(e.task(), &mut sweep, &TrainArgs::default()).expect("valid");
@@ -467,9 +467,9 @@ fn bench_products(unit: UnitKind, iterations: usize, print: bool) -> (f64, f64, 
 
 /// The Complex Matrix nets' parameter counts (C-Net, A-Net) at the defaults.
 fn complex_matrix_params() -> (usize, usize) {
-    use disco::networks::{InputSpec, Net, NetModel, NetSpec};
+    use dialbits::networks::{InputSpec, Net, NetModel, NetSpec};
     let (cfg, setup) = (TrainConfig::default(), registry::COMPLEX_MATRIX);
-    let mut rng = disco::rng::rng_from_seed(0);
+    let mut rng = dialbits::rng::rng_from_seed(0);
     let mut count = |msg_in: usize, hidden: Vec<usize>, out: usize| {
         let spec = NetSpec {
             input: InputSpec::OneHot(setup.numbers),
@@ -489,7 +489,7 @@ fn complex_matrix_params() -> (usize, usize) {
 
 /// Seconds of one Adam step over both Complex Matrix nets, run alone.
 fn adam_alone() -> f64 {
-    use disco::networks::{Optimizer, OptimizerKind};
+    use dialbits::networks::{Optimizer, OptimizerKind};
     let (c, a) = complex_matrix_params();
     let mut nets: Vec<(Vec<f32>, Vec<f32>, Optimizer)> = [c, a]
         .into_iter()
@@ -548,7 +548,7 @@ fn bench_efficiency(iterations: usize) -> Vec<String> {
 /// Microseconds per call of the step's element-wise parts over the Complex
 /// Matrix's 39,818 parameters (C-Net and A-Net together).
 fn bench_parts() {
-    use disco::networks::{clip_grad_norm, Optimizer, OptimizerKind};
+    use dialbits::networks::{clip_grad_norm, Optimizer, OptimizerKind};
     let n = 39_818;
     let mut p: Vec<f32> = (0..n).map(|i| (i % 97) as f32 * 0.01 - 0.5).collect();
     let g: Vec<f32> = (0..n).map(|i| (i % 89) as f32 * 1e-3 - 0.04).collect();
@@ -849,7 +849,7 @@ fn ratios(args: &[String]) {
 
 fn main() {
     // As every binary: the sweeps train with these allocation settings.
-    disco::cli::init();
+    dialbits::cli::init();
     let args: Vec<String> = std::env::args().collect();
     if args.iter().any(|a| a == "--peer") {
         ratios(&args);

@@ -20,14 +20,14 @@
 use std::path::Path;
 use std::sync::Arc;
 
-use disco::communication::metrics::CommMetrics;
-use disco::communication::units::{DiscretizationUnit, UnitKind, UnitMode};
-use disco::experiments::sweep::{Figure, SweepArgs};
-use disco::learning::config::{Checked, TrainConfig};
-use disco::learning::task::{Evaluation, Protocol, Task, TrainWindow, Trainer};
-use disco::rng::{derive_seed, rng_from_seed, Rng};
-use disco::sweeps::driver::run_sweep;
-use disco::Result;
+use dialbits::communication::metrics::CommMetrics;
+use dialbits::communication::units::{DiscretizationUnit, UnitKind, UnitMode};
+use dialbits::experiments::sweep::{Figure, SweepArgs};
+use dialbits::learning::config::{Checked, TrainConfig};
+use dialbits::learning::task::{Evaluation, Protocol, Task, TrainWindow, Trainer};
+use dialbits::rng::{derive_seed, rng_from_seed, Rng};
+use dialbits::sweeps::driver::run_sweep;
+use dialbits::Result;
 use ndarray::Array2;
 use rand::Rng as _;
 
@@ -166,7 +166,7 @@ impl Trainer for CoinTrainer {
 
     fn save(&self, path: &Path) -> Result<()> {
         let json = serde_json::json!({ "logits": self.logits, "w": self.w, "c": self.c });
-        disco::recording::tables::write_json(path, &json)
+        dialbits::recording::tables::write_json(path, &json)
     }
 }
 // ANCHOR_END: trainer
@@ -190,7 +190,7 @@ impl Task for CoinGame {
         if self.lr > 0.0 {
             Ok(())
         } else {
-            Err(disco::DiscoError::invalid("lr", self.lr, "must be > 0"))
+            Err(dialbits::DiscoError::invalid("lr", self.lr, "must be > 0"))
         }
     }
 
@@ -218,7 +218,7 @@ impl Task for CoinGame {
     }
 
     fn load(&self, path: &Path) -> Result<Box<dyn Trainer>> {
-        Err(disco::DiscoError::Malformed {
+        Err(dialbits::DiscoError::Malformed {
             path: path.to_path_buf(),
             why: "the coin game does not load runs".into(),
         })
@@ -267,12 +267,12 @@ pub fn coin_sweep(dir: &Path) -> SweepArgs {
 fn main() -> anyhow::Result<()> {
     let dir = std::env::args().nth(1).unwrap_or_else(|| "/tmp/coin".into());
     let out = run_sweep(&coin_figure(600), &coin_sweep(Path::new(&dir)))?;
-    let rows = disco::reports::analysis::table4(&[Path::new(&dir).join("data")])?;
+    let rows = dialbits::reports::analysis::table4(&[Path::new(&dir).join("data")])?;
     println!(
         "{} runs trained, {} found on disk",
         out.trained,
         out.jobs.len() - out.trained
     );
-    println!("{}", disco::reports::analysis::table4_markdown(&rows));
+    println!("{}", dialbits::reports::analysis::table4_markdown(&rows));
     Ok(())
 }

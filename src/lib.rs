@@ -9,7 +9,7 @@
 //! The suite is built on the core crate `disco_core` (units, channels,
 //! networks, environments, DQN, the DIAL trainers: no rerun, polars or
 //! clap), whose folders it re-exports under its own name
-//! (`disco::communication` is `disco_core::communication`). Data flows one
+//! (`dialbits::communication` is `disco_core::communication`). Data flows one
 //! way, down this table: each folder uses only those below it.
 //!
 //! | folder | owns |
@@ -43,6 +43,6 @@ pub mod sweeps;
 
 pub use error::{DiscoError, Result};
 
-// The core's rooms, under the suite's name too: `disco::communication::units`
+// The core's rooms, under the suite's name too: `dialbits::communication::units`
 // is `disco_core::communication::units`.
 pub use disco_core::{communication, environments, io, learning, networks, rng, schema};

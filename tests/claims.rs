@@ -5,8 +5,8 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use disco::learning::config::TrainConfig;
-use disco::reports::claims::{controls, judge_with, Verdict};
+use dialbits::learning::config::TrainConfig;
+use dialbits::reports::claims::{controls, judge_with, Verdict};
 
 mod common;
 
@@ -27,7 +27,7 @@ fn set(name: &str) -> PathBuf {
 #[test]
 fn nothing_holds_when_every_unit_is_our_no_comm_baseline() {
     for seeds in [Some(5), None] {
-        let published = disco::reports::published::read(&[set("defaults")], seeds).unwrap();
+        let published = dialbits::reports::published::read(&[set("defaults")], seeds).unwrap();
         let ev = published.evidence(TrainConfig::default().unit_params()).unwrap();
         let control = controls::no_comm_control(&ev).unwrap();
         for j in judge_with(&control, 500, 3) {
@@ -57,7 +57,7 @@ fn nothing_holds_when_every_unit_is_our_no_comm_baseline() {
 /// tie, and still no claim and no part may hold.
 #[test]
 fn nothing_holds_when_the_units_are_disjoint_seeds_of_no_comm() {
-    let published = disco::reports::published::read(&[set("defaults")], None).unwrap();
+    let published = dialbits::reports::published::read(&[set("defaults")], None).unwrap();
     let ev = published.evidence(TrainConfig::default().unit_params()).unwrap();
     let control = controls::no_comm_blocks_control(&ev)
         .unwrap()
@@ -106,7 +106,7 @@ fn the_committed_tables_are_rebuilt_from_the_committed_sets() {
     // The defaults' sets (the paper's units and baselines, and the methods
     // beyond the paper in a file of their own); the 5-seed tables also have
     // the Switch Riddle's rows, each once its set is published.
-    let published = |name: &&str| disco::reports::published::points_path(&set(name)).exists();
+    let published = |name: &&str| dialbits::reports::published::points_path(&set(name)).exists();
     let twenty: Vec<&str> = ["defaults", "beyond"].into_iter().filter(published).collect();
     let five: Vec<&str> = ["defaults", "beyond", "switch", "switch4"]
         .into_iter()

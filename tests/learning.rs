@@ -1,14 +1,14 @@
 //! End-to-end checks of the DIAL trainer on the Matrix game.
 
-use disco::communication::channel::Channel;
-use disco::communication::units::UnitKind;
-use disco::experiments::registry;
-use disco::learning::config::{Checked, TrainConfig};
-use disco::learning::dial::MatrixSetup;
-use disco::learning::task::train_run;
-use disco::recording::tables::{frame, RunTable};
-use disco::reports::analysis::table4_rows;
-use disco::schema::EvalPoint;
+use dialbits::communication::channel::Channel;
+use dialbits::communication::units::UnitKind;
+use dialbits::experiments::registry;
+use dialbits::learning::config::{Checked, TrainConfig};
+use dialbits::learning::dial::MatrixSetup;
+use dialbits::learning::task::train_run;
+use dialbits::recording::tables::{frame, RunTable};
+use dialbits::reports::analysis::table4_rows;
+use dialbits::schema::EvalPoint;
 
 fn simple_cfg(iterations: usize) -> Checked<TrainConfig> {
     TrainConfig {

@@ -99,7 +99,7 @@ fn a_published_set_rebuilds_every_table_and_resumes_a_sweep() {
     let one = fs::read_to_string(dir.join("c/table4.md")).unwrap();
     assert!(one.contains("from 12 runs"), "{one}");
     assert_eq!(
-        disco::reports::published::read(std::slice::from_ref(&set), Some(1))
+        dialbits::reports::published::read(std::slice::from_ref(&set), Some(1))
             .unwrap()
             .runs
             .len(),
@@ -119,11 +119,11 @@ fn a_published_set_rebuilds_every_table_and_resumes_a_sweep() {
 
     // Another machine: import the set into an empty folder, and the same sweep trains nothing.
     let fresh = dir.join("fresh");
-    let published = disco::reports::published::read(std::slice::from_ref(&set), None).unwrap();
+    let published = dialbits::reports::published::read(std::slice::from_ref(&set), None).unwrap();
     assert_eq!(published.runs.len(), 2 * 6 * 2);
-    assert_eq!(disco::reports::published::import(&published, &fresh).unwrap(), 24);
+    assert_eq!(dialbits::reports::published::import(&published, &fresh).unwrap(), 24);
     assert_eq!(
-        disco::reports::published::import(&published, &fresh).unwrap(),
+        dialbits::reports::published::import(&published, &fresh).unwrap(),
         0,
         "nothing twice"
     );
@@ -176,10 +176,10 @@ fn a_published_set_rebuilds_every_table_and_resumes_a_sweep() {
     // What the pictures are drawn from: the curves at the published precision
     // are the same numbers from both, where the raw ones are not (the fresh
     // runs' further digits, which can move a pixel on a longer run).
-    use disco::reports::analysis::Curves;
-    use disco::reports::published::at_published_precision;
+    use dialbits::reports::analysis::Curves;
+    use dialbits::reports::published::at_published_precision;
     let cells = |d: &Path| -> Vec<Vec<std::path::PathBuf>> {
-        disco::recording::tables::run_tables_by_cell(&[d.join("data")])
+        dialbits::recording::tables::run_tables_by_cell(&[d.join("data")])
             .unwrap()
             .into_iter()
             .filter(|c| c[0].to_string_lossy().contains("fig10_error_correction"))
@@ -192,7 +192,7 @@ fn a_published_set_rebuilds_every_table_and_resumes_a_sweep() {
         "grad_cosine",
         "train_loss",
     ];
-    let curves_of = |d: &Path, rounded: bool| -> Vec<disco::reports::analysis::Curve> {
+    let curves_of = |d: &Path, rounded: bool| -> Vec<dialbits::reports::analysis::Curve> {
         let c = if rounded {
             Curves::of_cells(&cells(d), at_published_precision)
         } else {
@@ -222,8 +222,8 @@ fn a_published_set_rebuilds_every_table_and_resumes_a_sweep() {
 fn a_broken_set_is_an_error_naming_its_file() {
     let dir = common::tmp("disco-published-bad");
     let prefix = dir.join("bad");
-    fs::write(disco::reports::published::points_path(&prefix), b"not gzip").unwrap();
-    let err = disco::reports::published::read(std::slice::from_ref(&prefix), None)
+    fs::write(dialbits::reports::published::points_path(&prefix), b"not gzip").unwrap();
+    let err = dialbits::reports::published::read(std::slice::from_ref(&prefix), None)
         .unwrap_err()
         .to_string();
     assert!(err.contains("bad.points.csv.gz") && err.contains("gzip"), "{err}");
@@ -239,7 +239,7 @@ fn a_broken_set_is_an_error_naming_its_file() {
 /// The rows of a set's points file (`<prefix>.points.csv.gz`) of one
 /// experiment below `seeds`, without the `setting` column (the first).
 fn points_rows(prefix: &Path, experiment: &str, seeds: usize) -> Vec<String> {
-    let bytes = disco::reports::published::gunzip(&disco::reports::published::points_path(prefix))
+    let bytes = dialbits::reports::published::gunzip(&dialbits::reports::published::points_path(prefix))
         .expect("the set's points file");
     let text = String::from_utf8(bytes).expect("CSV text");
     let mut lines = text.lines();
@@ -314,7 +314,7 @@ fn the_published_sets_are_what_todays_code_trains() {
     // resuming from the set still finds it (the field's default is the
     // value it was trained with).
     let runs_of = |prefixes: &[std::path::PathBuf]| {
-        let set = disco::reports::published::read(prefixes, Some(3)).expect("a set");
+        let set = dialbits::reports::published::read(prefixes, Some(3)).expect("a set");
         let mut rows: Vec<_> = set
             .runs
             .iter()

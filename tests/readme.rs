@@ -372,12 +372,12 @@ fn the_schema_page_is_the_sets_columns() {
     let runs = section("## `<name>.runs.csv.gz`");
     assert_eq!(
         points,
-        disco::reports::published::points_columns(),
+        dialbits::reports::published::points_columns(),
         "the points file's columns"
     );
     assert_eq!(
         runs,
-        disco::reports::published::runs_columns(),
+        dialbits::reports::published::runs_columns(),
         "the runs file's columns"
     );
 }

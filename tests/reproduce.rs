@@ -263,7 +263,7 @@ fn every_output_is_the_same_from_a_live_sweep_and_from_its_records() {
     }
     // Table 4 and the marl-eval export read one cell at a time equal
     // those of one frame of every run.
-    use disco::reports::{analysis, seeds};
+    use dialbits::reports::{analysis, seeds};
     let data = vec![out.join("data")];
     let all = analysis::read_all(&data).unwrap();
     let whole = analysis::table4_rows(all.clone()).unwrap();

@@ -1,7 +1,7 @@
 //! The speaker-listener environment against the reference implementation.
 
-use disco::environments::{Integration, SpeakerListener, SpeakerListenerState, EPISODE_STEPS, LANDMARK_COLORS};
-use disco::rng::rng_from_seed;
+use dialbits::environments::{Integration, SpeakerListener, SpeakerListenerState, EPISODE_STEPS, LANDMARK_COLORS};
+use dialbits::rng::rng_from_seed;
 use serde_json::Value;
 
 fn fixture(version: &str) -> Value {

@@ -4,11 +4,11 @@ use std::fs;
 use std::io::BufReader;
 use std::path::Path;
 
-use disco::communication::units::UnitKind;
-use disco::experiments::registry::Experiment;
-use disco::experiments::sweep::{Figure, SweepArgs};
-use disco::learning::config::TrainConfig;
-use disco::sweeps::driver::run_sweep;
+use dialbits::communication::units::UnitKind;
+use dialbits::experiments::registry::Experiment;
+use dialbits::experiments::sweep::{Figure, SweepArgs};
+use dialbits::learning::config::TrainConfig;
+use dialbits::sweeps::driver::run_sweep;
 use rerun::external::re_log_encoding::Decoder;
 use rerun::external::re_log_types::LogMsg;
 
@@ -31,7 +31,7 @@ fn sweep(dir: &Path, threads: usize, record: bool) -> SweepArgs {
         out_dir: dir.to_path_buf(),
         quick: false,
         no_recording: !record,
-        shard: disco::experiments::results::Shard::WHOLE,
+        shard: dialbits::experiments::results::Shard::WHOLE,
         overwrite: false,
         resume_from: Vec::new(),
         viewer: Default::default(),

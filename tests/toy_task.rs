@@ -8,7 +8,7 @@
 mod coin_game;
 
 use coin_game::{coin_figure, coin_sweep};
-use disco::sweeps::driver::run_sweep;
+use dialbits::sweeps::driver::run_sweep;
 
 #[test]
 fn a_task_written_outside_the_library_runs_through_sweep_resume_and_table4() {
@@ -41,10 +41,10 @@ fn a_task_written_outside_the_library_runs_through_sweep_resume_and_table4() {
     assert!(e.contains("train.iterations"), "{e}");
 
     // Table 4 has the toy's rows, without paper cells (it is not in the paper).
-    let rows = disco::reports::analysis::table4(&[dir.path().join("data")]).unwrap();
+    let rows = dialbits::reports::analysis::table4(&[dir.path().join("data")]).unwrap();
     let mine: Vec<_> = rows.iter().filter(|r| r.experiment == "coin_game").collect();
     assert_eq!(mine.len(), 2);
     assert_eq!(mine[0].seeds, 3);
-    let md = disco::reports::analysis::table4_markdown(&rows);
+    let md = dialbits::reports::analysis::table4_markdown(&rows);
     assert!(md.contains("| coin_game | ste |"), "{md}");
 }

@@ -6,9 +6,9 @@ they are truncated after 25 steps:
 
 - ``pettingzoo``: ``pettingzoo.mpe.simple_speaker_listener_v4.parallel_env``
   (discrete actions), one environment, the loop in Python;
-- ``disco``: ``disco.SpeakerListenerEnv(version="v4")``, the same
+- ``disco``: ``dialbits.SpeakerListenerEnv(integration="v4")``, the same
   ``ParallelEnv`` API, one environment, the loop in Python;
-- ``disco-batch``: ``disco.vector.SpeakerListenerBatch(B, "v4")``, B copies per
+- ``disco-batch``: ``dialbits.vector.SpeakerListenerBatch(B, "v4")``, B copies per
   call, counted as B environment steps.
 
 They run in alternating rounds (``--pairs`` of them) in this one process, so
@@ -24,8 +24,8 @@ import time
 
 import numpy as np
 
-import disco
-from disco.vector import SpeakerListenerBatch
+import dialbits
+from dialbits.vector import SpeakerListenerBatch
 
 
 def parse():
@@ -75,7 +75,7 @@ def main():
     batch_moves = rng.integers(0, 5, size=(args.batch_calls, args.copies))
 
     pz = simple_speaker_listener_v4.parallel_env(continuous_actions=False, max_cycles=25)
-    ours = disco.SpeakerListenerEnv(version="v4")
+    ours = dialbits.SpeakerListenerEnv(integration="v4")
     batch = SpeakerListenerBatch(args.copies, "v4")
     print(f"pettingzoo {pettingzoo.__version__}; {args.steps} steps per round, batch B = {args.copies} x {args.batch_calls} calls")
     print("| round | pettingzoo steps/s | disco steps/s | disco-batch steps/s | disco / pettingzoo | disco-batch / pettingzoo |")

@@ -6,10 +6,10 @@ disco's default configuration of the dial regime (hidden 64, batch 32, Adam
 over 5,000 iterations, the team reward as the Q-target of these one-step
 episodes). What comes from disco:
 
-- the game: ``disco.vector.MatrixGameBatch`` draws the batch's numbers and
+- the game: ``dialbits.vector.MatrixGameBatch`` draws the batch's numbers and
   scores its answers (32 episodes per call, no Python loop over them);
-- the unit: ``disco.torch.discretize`` runs the unit's training forward in Rust
-  (its noise from a seeded ``disco.Generator``) and gives PyTorch its
+- the unit: ``dialbits.torch.discretize`` runs the unit's training forward in Rust
+  (its noise from a seeded ``dialbits.Generator``) and gives PyTorch its
   closed-form derivative for the backward, so the receivers' Q-learning loss
   reaches the senders' C-Net through the unit, as in DIAL.
 
@@ -32,8 +32,8 @@ import numpy as np
 import torch
 from torch import nn
 
-import disco
-import disco.torch as dt
+import dialbits
+import dialbits.torch as dt
 
 
 def parse():
@@ -122,8 +122,8 @@ def main():
     n = a.agents
     cnet, anet = CNet(a.numbers, a.hidden, a.bits), ANet(a.numbers, (n - 1) * a.bits, a.hidden)
     opt = torch.optim.Adam(list(cnet.parameters()) + list(anet.parameters()), lr=a.lr)
-    game = disco.vector.MatrixGameBatch(a.batch, n, a.numbers, 0)
-    gen = disco.Generator(a.seed)
+    game = dialbits.vector.MatrixGameBatch(a.batch, n, a.numbers, 0)
+    gen = dialbits.Generator(a.seed)
     explore = np.random.default_rng(a.seed)
     numbers = torch.from_numpy(game.reset(a.seed))
     t0 = time.perf_counter()
@@ -145,9 +145,9 @@ def main():
         numbers = torch.from_numpy(game.next_episode())
     seconds = time.perf_counter() - t0
     with torch.no_grad():
-        test = disco.vector.MatrixGameBatch(a.eval_episodes, n, a.numbers, 0)
+        test = dialbits.vector.MatrixGameBatch(a.eval_episodes, n, a.numbers, 0)
         nums = torch.from_numpy(test.reset(a.seed + 1_000_003))
-        q = play(cnet, anet, nums, a.unit, disco.Generator(a.seed + 1), training=False)
+        q = play(cnet, anet, nums, a.unit, dialbits.Generator(a.seed + 1), training=False)
         ret = test.answer(q.argmax(-1).numpy()).sum(axis=1).mean()
     print(f"unit {a.unit}, seed {a.seed}, {a.iterations} iterations: final greedy return {ret:.3f} (of {n})")
     if a.bench:

@@ -1,4 +1,4 @@
-//! `disco._core`: disco-core's environments, units and channels for Python.
+//! `dialbits._core`: disco-core's environments, units and channels for Python.
 //!
 //! This is the Rust half of the `disco` Python package (its Python half,
 //! `python/disco`, wraps these classes as PettingZoo `ParallelEnv`s and
@@ -15,7 +15,7 @@
 //! the same seed are the same episode.
 //!
 //! Errors: every bad input (a wrong shape, an action out of range, a step
-//! after the end, a parameter out of range) is a `disco.DiscoError`, a
+//! after the end, a parameter out of range) is a `dialbits.DiscoError`, a
 //! subclass of `ValueError`, with disco-core's message; nothing here panics
 //! on input.
 
@@ -136,7 +136,7 @@ fn selected(mask: Option<PyReadonlyArray1<bool>>, copies: usize) -> PyResult<Vec
 /// round: each agent's message of `bits` bits reaches every other agent
 /// through the channel (each copy corrupted with probability `flip_prob` by
 /// `flip_bits` flipped bits), then every agent answers same (0) or different (1).
-#[pyclass(module = "disco._core")]
+#[pyclass(module = "dialbits._core")]
 struct MatrixBatch {
     games: Vec<MatrixGame>,
     channel_rngs: Vec<Rng>,
@@ -344,7 +344,7 @@ impl MatrixBatch {
 }
 
 /// B copies of MPE's speaker-listener scenario (`integration` "v3" or "v4").
-#[pyclass(module = "disco._core")]
+#[pyclass(module = "dialbits._core")]
 struct SpeakerListenerBatch {
     envs: Vec<SpeakerListener>,
     seeds: Seeds,
@@ -488,7 +488,7 @@ impl SpeakerListenerBatch {
 /// prisoner is in the room; it may tell that everyone has been there (+1 if
 /// right, -1 if not, the end either way), and it leaves a `bits`-bit message
 /// (DIAL's switch) for whoever is in the room the next day.
-#[pyclass(module = "disco._core")]
+#[pyclass(module = "dialbits._core")]
 struct SwitchBatch {
     envs: Vec<SwitchRiddle>,
     seeds: Seeds,
@@ -657,7 +657,7 @@ impl SwitchBatch {
 
 /// An explicit, seeded random stream (disco-core's ChaCha8), for the units'
 /// and channels' noise: the same seed gives the same draws as in Rust.
-#[pyclass(module = "disco._core")]
+#[pyclass(module = "dialbits._core")]
 struct Generator {
     rng: Rng,
 }

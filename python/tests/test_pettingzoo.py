@@ -11,7 +11,7 @@ BOX_OBS = getattr(gym_checks, "check_box_observation_space", None) or gym_checks
 BOX_ACT = getattr(gym_checks, "check_box_action_space", None) or gym_checks._check_box_action_space
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
-import disco
+import dialbits
 
 
 def test_parallel_api(env_fn):
@@ -45,7 +45,7 @@ def test_spaces_are_gymnasium_spaces_that_hold_every_observation(env_fn):
 
 
 def test_a_seed_names_an_episode_and_the_next_reset_another():
-    env = disco.MatrixGameEnv()
+    env = dialbits.MatrixGameEnv()
     first, _ = env.reset(seed=42)
     second, _ = env.reset()
     again, _ = env.reset(seed=42)
@@ -55,7 +55,7 @@ def test_a_seed_names_an_episode_and_the_next_reset_another():
 
 
 def test_speaker_listener_renders_its_scene():
-    env = disco.SpeakerListenerEnv(render_mode="rgb_array")
+    env = dialbits.SpeakerListenerEnv(render_mode="rgb_array")
     env.reset(seed=1)
     img = env.render()
     assert img.shape == (256, 256, 3) and img.dtype == np.uint8
@@ -65,4 +65,4 @@ def test_speaker_listener_renders_its_scene():
     for _ in range(5):
         env.step({"speaker_0": np.array([1, 0, 1], dtype=np.int8), "listener_0": 2})
     assert not np.array_equal(env.render(), img), "the listener moved (+x five times): the picture changes"
-    assert disco.SpeakerListenerEnv().render() is None, "no render mode, no picture"
+    assert dialbits.SpeakerListenerEnv().render() is None, "no render mode, no picture"

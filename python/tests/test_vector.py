@@ -3,15 +3,15 @@ with seed s is the single environment reset with s + b, episode after episode.""
 
 import numpy as np
 
-import disco
+import dialbits
 
 B, SEED, EPISODES = 4, 100, 3
 
 
 def test_matrix_batch_is_a_loop_of_single_games():
     rng = np.random.default_rng(0)
-    batch = disco.vector.MatrixGameBatch(B, 10, 2, 3, 0.5, 1)
-    singles = [disco.ErrorCorrectionEnv() for _ in range(B)]
+    batch = dialbits.vector.MatrixGameBatch(B, 10, 2, 3, 0.5, 1)
+    singles = [dialbits.ErrorCorrectionEnv() for _ in range(B)]
     for episode in range(EPISODES):
         numbers = batch.reset(SEED) if episode == 0 else batch.next_episode()
         obs = [env.reset(seed=SEED + b if episode == 0 else None)[0] for b, env in enumerate(singles)]
@@ -25,14 +25,14 @@ def test_matrix_batch_is_a_loop_of_single_games():
         for b, env in enumerate(singles):
             o, *_ = env.step({a: {"message": sent[b, i].astype(np.int8), "answer": 0} for i, a in enumerate(env.agents)})
             for i, a in enumerate(env.possible_agents):
-                assert np.array_equal(o[a]["heard"], heard[b, i].astype(np.int8))
+                assert np.array_equal(o[a]["heard"], heard[b, i].reshape(-1).astype(np.int8))
             _, r, term, *_ = env.step({a: {"message": np.zeros(3, np.int8), "answer": int(answers[b, i])} for i, a in enumerate(env.agents)})
             assert [r[a] for a in env.possible_agents] == rewards[b].tolist()
             assert all(term.values())
 
 
 def test_matrix_messages_reach_the_others_in_agent_order():
-    batch = disco.vector.MatrixGameBatch(1, 3, 4, 2)
+    batch = dialbits.vector.MatrixGameBatch(1, 3, 4, 2)
     batch.reset(0)
     sent = np.array([[[1, 0], [0, 1], [1, 1]]], dtype=np.float32)
     heard, sign = batch.transmit(sent)
@@ -44,8 +44,8 @@ def test_matrix_messages_reach_the_others_in_agent_order():
 
 def test_speaker_listener_batch_is_a_loop_of_single_scenarios():
     rng = np.random.default_rng(1)
-    batch = disco.vector.SpeakerListenerBatch(B, "v4")
-    singles = [disco.SpeakerListenerEnv(version="v4") for _ in range(B)]
+    batch = dialbits.vector.SpeakerListenerBatch(B, "v4")
+    singles = [dialbits.SpeakerListenerEnv(integration="v4") for _ in range(B)]
     for episode in range(EPISODES):
         s, l = batch.reset(SEED) if episode == 0 else batch.next_episode()
         obs = [env.reset(seed=SEED + b if episode == 0 else None)[0] for b, env in enumerate(singles)]
@@ -64,8 +64,8 @@ def test_speaker_listener_batch_is_a_loop_of_single_scenarios():
 def test_switch_batch_is_a_loop_of_single_riddles_with_copies_restarted_by_mask():
     rng = np.random.default_rng(2)
     n = 4
-    batch = disco.vector.SwitchRiddleBatch(B, n, 1)
-    singles = [disco.SwitchRiddleEnv(agents=n) for _ in range(B)]
+    batch = dialbits.vector.SwitchRiddleBatch(B, n, 1)
+    singles = [dialbits.SwitchRiddleEnv(agents=n) for _ in range(B)]
     obs, switch = batch.reset(SEED)
     single_obs = [env.reset(seed=SEED + b)[0] for b, env in enumerate(singles)]
     finished = 0
@@ -91,7 +91,7 @@ def test_switch_batch_is_a_loop_of_single_riddles_with_copies_restarted_by_mask(
 
 
 def test_the_switch_passes_the_rooms_message_to_the_next_prisoner_in_the_room():
-    batch = disco.vector.SwitchRiddleBatch(1, 3, 2)
+    batch = dialbits.vector.SwitchRiddleBatch(1, 3, 2)
     obs, switch = batch.reset(5)
     assert (switch == 0).all()
     room = int(np.argmax(obs[0, :, 0]))

@@ -1,5 +1,5 @@
 //! The claims by setting: every claim of the paper judged under each shared
-//! setting of `disco::experiments::settings` (the defaults, Adam lr 3e-4, Adam lr 3e-3, the
+//! setting of `dialbits::experiments::settings` (the defaults, Adam lr 3e-4, Adam lr 3e-3, the
 //! rllib regime), at 5 and at 20 seeds, from the published run sets alone.
 //!
 //! Claim: none of the paper's; this asks which shared setting makes the most
@@ -24,22 +24,22 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clap::Parser;
-use disco::communication::units::UnitKind;
-use disco::experiments::arms::{self, Arm};
-use disco::experiments::registry::Experiment;
-use disco::experiments::settings::{by_name, Setting, SETTINGS};
-use disco::experiments::sweep::{Figure, SweepArgs};
-use disco::flags::TrainArgs;
-use disco::learning::config::TrainConfig;
-use disco::learning::dial::SlSetup;
-use disco::recording::tables::write_atomic;
-use disco::reports::claims::controls::SdReading;
-use disco::reports::claims::{
+use dialbits::communication::units::UnitKind;
+use dialbits::experiments::arms::{self, Arm};
+use dialbits::experiments::registry::Experiment;
+use dialbits::experiments::settings::{by_name, Setting, SETTINGS};
+use dialbits::experiments::sweep::{Figure, SweepArgs};
+use dialbits::flags::TrainArgs;
+use dialbits::learning::config::TrainConfig;
+use dialbits::learning::dial::SlSetup;
+use dialbits::recording::tables::write_atomic;
+use dialbits::reports::claims::controls::SdReading;
+use dialbits::reports::claims::{
     at_least_the_papers, judge, paper_judgements, rules, share_text, table4_text, Judgement, Subclaim, Verdict,
     RESAMPLES,
 };
-use disco::reports::{divergences, published};
-use disco::sweeps::driver::run_sweeps;
+use dialbits::reports::{divergences, published};
+use dialbits::sweeps::driver::run_sweeps;
 
 /// Judge the paper's claims under each shared setting, at 5 and 20 seeds, from the published run sets.
 #[derive(Parser, Debug)]
@@ -48,7 +48,7 @@ struct Args {
     /// Settings to train, export or judge, comma-separated (all by default): defaults, lr3e-4, lr3e-3, rllib
     #[arg(long, value_delimiter = ',')]
     settings: Vec<String>,
-    /// Divergence-study arms to train or export instead of settings, comma-separated (`disco::experiments::arms`; `all` for every arm): each on its own experiments and seeds, published as `analysis/runs/<arm>`
+    /// Divergence-study arms to train or export instead of settings, comma-separated (`dialbits::experiments::arms`; `all` for every arm): each on its own experiments and seeds, published as `analysis/runs/<arm>`
     #[arg(long, value_delimiter = ',', conflicts_with = "settings")]
     arms: Vec<String>,
     /// Train every missing run of the settings (resumable), then publish their sets
@@ -61,8 +61,8 @@ struct Args {
     #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(5..=1000))]
     seeds: u64,
     /// Units --train runs, comma-separated [default: the ones the claims judge, the paper's five and the two baselines]
-    #[arg(long, value_delimiter = ',', value_parser = disco::flags::unit_choice())]
-    units: Vec<disco::communication::units::UnitKind>,
+    #[arg(long, value_delimiter = ',', value_parser = dialbits::flags::unit_choice())]
+    units: Vec<dialbits::communication::units::UnitKind>,
     /// Worker threads for --train (0 = one per core)
     #[arg(long, default_value_t = 0)]
     threads: usize,
@@ -500,7 +500,7 @@ fn map(args: &Args, settings: &[Setting]) -> anyhow::Result<String> {
     }
     let mut md = format!(
         "# The paper's claims by setting\n\n\
-         Every claim judged by `disco::reports::claims` under each shared setting (`disco::experiments::settings` says why each is here) \
+         Every claim judged by `dialbits::reports::claims` under each shared setting (`dialbits::experiments::settings` says why each is here) \
          on all four experiments at the paper's budgets, every unit and baseline, from the published run sets \
          `analysis/runs/<setting>.*.csv.gz` alone (`cargo run --bin claims_by_setting`). A cell is the verdict \
          and, in brackets, the share of {RESAMPLES} stratified bootstrap resamples of the seeds in which the whole \
@@ -575,9 +575,9 @@ fn train_arm(arm: &Arm, args: &Args) -> anyhow::Result<()> {
         let task = match (e, arm.bits) {
             (Experiment::SpeakerListener, Some(bits)) => std::sync::Arc::new(SlSetup {
                 bits,
-                ..disco::experiments::registry::SPEAKER_LISTENER
+                ..dialbits::experiments::registry::SPEAKER_LISTENER
             })
-                as std::sync::Arc<dyn disco::learning::task::Task>,
+                as std::sync::Arc<dyn dialbits::learning::task::Task>,
             (_, Some(_)) => anyhow::bail!("arm `{}`: bits are the speaker-listener's only", arm.name),
             _ => e.task(),
         };
@@ -675,22 +675,22 @@ fn budget_page(args: &Args) -> anyhow::Result<String> {
             published::read(std::slice::from_ref(&pre), None).with_context(|| format!("reading {}", pre.display()))?;
         let seeds = set.runs.iter().map(|r| r.id.2 + 1).max().unwrap_or(0);
         let ev = set.evidence(params)?;
-        rows.push(disco::reports::budget::rows_of(
+        rows.push(dialbits::reports::budget::rows_of(
             format!("{lr} (`{name}`, {seeds} seeds)"),
             &ev,
         ));
     }
     let paper = paper_judgements();
-    disco::reports::budget::heatmaps(&rows, &paper, &args.budget_figure).context("drawing the budget heatmaps")?;
+    dialbits::reports::budget::heatmaps(&rows, &paper, &args.budget_figure).context("drawing the budget heatmaps")?;
     println!("written: {}", args.budget_figure.display());
-    Ok(disco::reports::budget::page(&rows, &paper))
+    Ok(dialbits::reports::budget::page(&rows, &paper))
 }
 
 /// The divergence study's page: the map's settings at all their seeds (the
 /// references), then every arm with a published set.
 fn divergences_page(args: &Args) -> anyhow::Result<String> {
     let params = TrainConfig::default().unit_params();
-    let mut rows: Vec<(String, Option<Arm>, disco::reports::claims::Evidence, f64)> = Vec::new();
+    let mut rows: Vec<(String, Option<Arm>, dialbits::reports::claims::Evidence, f64)> = Vec::new();
     let mut read = |label: String, arm: Option<Arm>, pre: PathBuf| -> anyhow::Result<()> {
         let set =
             published::read(std::slice::from_ref(&pre), None).with_context(|| format!("reading {}", pre.display()))?;
@@ -726,5 +726,5 @@ fn divergences_page(args: &Args) -> anyhow::Result<String> {
 }
 
 fn main() -> anyhow::Result<()> {
-    disco::cli::figure_main(run)
+    dialbits::cli::figure_main(run)
 }

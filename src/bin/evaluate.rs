@@ -17,11 +17,11 @@ use std::path::PathBuf;
 
 use anyhow::Context as _;
 use clap::Parser;
-use disco::communication::channel::Channel;
-use disco::experiments::saved::{read_final_eval, SavedRun};
-use disco::flags::ViewerArgs;
-use disco::reports::evaluate::{protocol_lines, EvaluationReport, Recording};
-use disco::rng::{derive_seed, rng_from_seed};
+use dialbits::communication::channel::Channel;
+use dialbits::experiments::saved::{read_final_eval, SavedRun};
+use dialbits::flags::ViewerArgs;
+use dialbits::reports::evaluate::{protocol_lines, EvaluationReport, Recording};
+use dialbits::rng::{derive_seed, rng_from_seed};
 
 /// Evaluates a saved run: greedy episodes, units in evaluation mode; prints the
 /// return and the protocol and writes a recording of the episodes.
@@ -81,7 +81,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     } else {
         let episodes = args
             .episodes
-            .unwrap_or(disco::learning::config::TrainConfig::default().eval_episodes);
+            .unwrap_or(dialbits::learning::config::TrainConfig::default().eval_episodes);
         (episodes, rng_from_seed(derive_seed(args.seed, &["evaluate"])), None)
     };
     let trainer = run.trainer();
@@ -109,7 +109,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         let path = args
             .viewer
             .file(args.recording.as_deref())?
-            .unwrap_or_else(|| disco::recording::record::default_path("evaluate"));
+            .unwrap_or_else(|| dialbits::recording::record::default_path("evaluate"));
         let rec = Recording::open(&args.viewer, &path, &report)?;
         let mut show_rng = rng_from_seed(derive_seed(args.seed, &["evaluate", "show"]));
         rec.episodes(&run, &report, args.show, &mut show_rng)?;
@@ -130,5 +130,5 @@ fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn main() -> anyhow::Result<()> {
-    disco::cli::figure_main(run)
+    dialbits::cli::figure_main(run)
 }

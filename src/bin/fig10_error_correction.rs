@@ -12,8 +12,8 @@
 //! `cargo run --bin table4` summarises every table in `analysis/data/`.
 
 use clap::Parser;
-use disco::cli::{figure_main, run_matrix_figure, MatrixFigureArgs};
-use disco::experiments::registry::{Experiment, ERROR_CORRECTION};
+use dialbits::cli::{figure_main, run_matrix_figure, MatrixFigureArgs};
+use dialbits::experiments::registry::{Experiment, ERROR_CORRECTION};
 
 /// error correction over a noisy channel (paper Figure 10): DIAL with each discretization unit on the Matrix game
 /// (N = 10, M = 2, 3-bit messages, half the copies with one bit flipped). Writes a Rerun recording and a result

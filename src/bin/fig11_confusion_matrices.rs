@@ -18,9 +18,9 @@
 use std::path::PathBuf;
 
 use clap::Parser;
-use disco::communication::units::UnitKind;
-use disco::flags::TrainArgs;
-use disco::reports::figures::{confusion_matrices, ProtocolArgs};
+use dialbits::communication::units::UnitKind;
+use dialbits::flags::TrainArgs;
+use dialbits::reports::figures::{confusion_matrices, ProtocolArgs};
 
 /// The learned protocols of the error-correction game (paper Figure 11): input
 /// number x message, before and after the channel's bit flips, per unit.
@@ -28,7 +28,7 @@ use disco::reports::figures::{confusion_matrices, ProtocolArgs};
 #[command(version)]
 struct Args {
     /// Units to show, comma-separated
-    #[arg(long, value_delimiter = ',', value_parser = disco::flags::unit_choice(), default_values_t = UnitKind::ALL.to_vec())]
+    #[arg(long, value_delimiter = ',', value_parser = dialbits::flags::unit_choice(), default_values_t = UnitKind::ALL.to_vec())]
     units: Vec<UnitKind>,
     /// Which seed's networks to show (0-based seed index of fig10's sweep)
     #[arg(long, default_value_t = 0)]
@@ -49,14 +49,14 @@ struct Args {
     train: TrainArgs,
     /// Rerun's own options: send the protocols to a viewer instead of a file
     #[command(flatten)]
-    viewer: disco::flags::ViewerArgs,
+    viewer: dialbits::flags::ViewerArgs,
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
     let recording = args
         .viewer
         .file(args.recording.as_deref())?
-        .unwrap_or_else(|| disco::recording::record::default_path("fig11_confusion_matrices"));
+        .unwrap_or_else(|| dialbits::recording::record::default_path("fig11_confusion_matrices"));
     let summary = confusion_matrices(&ProtocolArgs {
         units: args.units,
         seed_index: args.seed_index,
@@ -83,5 +83,5 @@ fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn main() -> anyhow::Result<()> {
-    disco::cli::figure_main(run)
+    dialbits::cli::figure_main(run)
 }

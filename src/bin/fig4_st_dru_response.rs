@@ -7,7 +7,7 @@
 //! `cargo run --bin fig4_st_dru_response`, then `rerun recordings/fig4_st_dru_response.rrd`.
 
 use clap::Parser;
-use disco::reports::response::{run_figure, ResponseArgs};
+use dialbits::reports::response::{run_figure, ResponseArgs};
 
 /// response histograms of the straight-through DRU (paper Figure 4): 10,000 outputs at x = +-0.1 and +-2.0, in training
 /// and evaluation mode, as histograms in a Rerun recording and a printed table.
@@ -19,8 +19,8 @@ struct Args {
 }
 
 fn main() -> anyhow::Result<()> {
-    disco::cli::figure_main(|args: Args| {
-        run_figure(&disco::experiments::registry::FIG4, &args.response)?;
+    dialbits::cli::figure_main(|args: Args| {
+        run_figure(&dialbits::experiments::registry::FIG4, &args.response)?;
         Ok(())
     })
 }

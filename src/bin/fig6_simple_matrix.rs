@@ -11,8 +11,8 @@
 //! `cargo run --bin table4` summarises every table in `analysis/data/`.
 
 use clap::Parser;
-use disco::cli::{figure_main, run_matrix_figure, MatrixFigureArgs};
-use disco::experiments::registry::{Experiment, SIMPLE_MATRIX};
+use dialbits::cli::{figure_main, run_matrix_figure, MatrixFigureArgs};
+use dialbits::experiments::registry::{Experiment, SIMPLE_MATRIX};
 
 /// DIAL on the Simple Matrix game (paper Figure 6): DIAL with each discretization unit on the Matrix game
 /// (N = 3, M = 4, 2-bit messages). Writes a Rerun recording and a result

@@ -13,8 +13,8 @@
 //! `cargo run --bin table4` summarises every table in `analysis/data/`.
 
 use clap::Parser;
-use disco::cli::{figure_main, run_matrix_figure, MatrixFigureArgs};
-use disco::experiments::registry::{Experiment, COMPLEX_MATRIX};
+use dialbits::cli::{figure_main, run_matrix_figure, MatrixFigureArgs};
+use dialbits::experiments::registry::{Experiment, COMPLEX_MATRIX};
 
 /// DIAL on the Complex Matrix game (paper Figure 7): DIAL with each discretization unit on the Matrix game
 /// (N = 5, M = 256, 8-bit messages). Writes a Rerun recording and a result

@@ -12,11 +12,11 @@
 //! `rerun recordings/fig8_comm_amplitude.rrd`.
 
 use clap::Parser;
-use disco::experiments::registry::Experiment;
-use disco::experiments::sweep::SweepArgs;
-use disco::flags::TrainArgs;
-use disco::reports::figures::comm_amplitude;
-use disco::sweeps::driver::run_sweep;
+use dialbits::experiments::registry::Experiment;
+use dialbits::experiments::sweep::SweepArgs;
+use dialbits::flags::TrainArgs;
+use dialbits::reports::figures::comm_amplitude;
+use dialbits::sweeps::driver::run_sweep;
 
 /// Communication amplitude in the Complex Matrix game (paper Figure 8): mean |x| of
 /// the C-Net's output over training, EWMA-smoothed, mean over seeds per unit.
@@ -51,7 +51,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     let viewer = &args.sweep.viewer;
     let path = viewer
         .file(args.sweep.recording.as_deref())?
-        .unwrap_or_else(|| disco::recording::record::default_path("fig8_comm_amplitude"));
+        .unwrap_or_else(|| dialbits::recording::record::default_path("fig8_comm_amplitude"));
     let figures = args.sweep.out_dir.join("figures");
     let outcome = comm_amplitude(&table, Some((viewer, &path)), &figures)?;
     print!("{outcome}");
@@ -63,5 +63,5 @@ fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn main() -> anyhow::Result<()> {
-    disco::cli::figure_main(run)
+    dialbits::cli::figure_main(run)
 }

@@ -16,13 +16,13 @@
 //! `rerun recordings/fig9_speaker_listener.rrd`.
 
 use clap::Parser;
-use disco::environments::Integration;
-use disco::flags::TrainArgs;
+use dialbits::environments::Integration;
+use dialbits::flags::TrainArgs;
 use std::sync::Arc;
 
-use disco::experiments::registry::{self, Experiment};
-use disco::experiments::sweep::SweepArgs;
-use disco::sweeps::driver::{print_outcome, run_sweep};
+use dialbits::experiments::registry::{self, Experiment};
+use dialbits::experiments::sweep::SweepArgs;
+use dialbits::sweeps::driver::{print_outcome, run_sweep};
 
 /// DIAL on the speaker-listener scenario (paper Figure 9): the speaker tells the
 /// listener which landmark is the goal through a 3-bit discrete channel. Writes a
@@ -39,7 +39,7 @@ struct Args {
     #[arg(long)]
     bits: Option<usize>,
     /// Physics integration order of the reference: v3 (the paper's era) or v4
-    #[arg(long, value_parser = disco::flags::choice::<Integration>(Integration::ALL.iter().map(|i| i.name())))]
+    #[arg(long, value_parser = dialbits::flags::choice::<Integration>(Integration::ALL.iter().map(|i| i.name())))]
     integration: Option<Integration>,
 }
 
@@ -64,5 +64,5 @@ fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn main() -> anyhow::Result<()> {
-    disco::cli::figure_main(run)
+    dialbits::cli::figure_main(run)
 }

@@ -17,12 +17,12 @@ use std::sync::Arc;
 
 use anyhow::Context as _;
 use clap::Parser;
-use disco::experiments::registry::{self, Experiment};
-use disco::experiments::sweep::{Figure, SweepArgs};
-use disco::flags::TrainArgs;
-use disco::recording::tables::write_atomic;
-use disco::sweeps::driver::run_sweeps;
-use disco::sweeps::noise::{configs, figure, markdown, points, NOISE_SWEEP_ITERATIONS};
+use dialbits::experiments::registry::{self, Experiment};
+use dialbits::experiments::sweep::{Figure, SweepArgs};
+use dialbits::flags::TrainArgs;
+use dialbits::recording::tables::write_atomic;
+use dialbits::sweeps::driver::run_sweeps;
+use dialbits::sweeps::noise::{configs, figure, markdown, points, NOISE_SWEEP_ITERATIONS};
 
 /// The error-correction game over the channel's flip probability and flip count (noise-robustness curves).
 #[derive(Parser, Debug)]
@@ -49,7 +49,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     if args.sweep.recording.is_some() || args.sweep.viewer.save.is_some() {
         anyhow::bail!("--recording/--save name one file; noise_sweep writes one recording per channel (recordings/noise_p<p>_k<k>.rrd)");
     }
-    let base = disco::learning::dial::MatrixSetup {
+    let base = dialbits::learning::dial::MatrixSetup {
         bits: args.bits,
         ..registry::ERROR_CORRECTION
     };
@@ -106,5 +106,5 @@ fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn main() -> anyhow::Result<()> {
-    disco::cli::figure_main(run)
+    dialbits::cli::figure_main(run)
 }

@@ -30,19 +30,19 @@ use std::time::Instant;
 
 use anyhow::Context;
 use clap::Parser;
-use disco::experiments::registry::response_figures;
-use disco::experiments::registry::Experiment;
-use disco::experiments::sweep::{runs_dir, Figure, SweepArgs};
-use disco::flags::TrainArgs;
-use disco::learning::config::TrainConfig;
-use disco::recording::tables::write_atomic;
-use disco::reports::analysis::{sources_label, table4_by_cell, table4_markdown};
-use disco::reports::claims::{document, judge, markdown, Evidence};
-use disco::reports::figures::{comm_amplitude, confusion_matrices, ProtocolArgs};
-use disco::reports::response::{run_figure, ResponseArgs};
-use disco::reports::seeds::MarlEvalExport;
-use disco::reports::table4_page::table4_document;
-use disco::sweeps::driver::{print_outcome, run_sweeps};
+use dialbits::experiments::registry::response_figures;
+use dialbits::experiments::registry::Experiment;
+use dialbits::experiments::sweep::{runs_dir, Figure, SweepArgs};
+use dialbits::flags::TrainArgs;
+use dialbits::learning::config::TrainConfig;
+use dialbits::recording::tables::write_atomic;
+use dialbits::reports::analysis::{sources_label, table4_by_cell, table4_markdown};
+use dialbits::reports::claims::{document, judge, markdown, Evidence};
+use dialbits::reports::figures::{comm_amplitude, confusion_matrices, ProtocolArgs};
+use dialbits::reports::response::{run_figure, ResponseArgs};
+use dialbits::reports::seeds::MarlEvalExport;
+use dialbits::reports::table4_page::table4_document;
+use dialbits::sweeps::driver::{print_outcome, run_sweeps};
 
 /// Reproduce the whole paper (Figs. 2-11 and Table 4) with the baselines; resumable and shardable.
 #[derive(Parser, Debug)]
@@ -200,7 +200,7 @@ fn write_table4(args: &Args, complete: &[Experiment]) -> anyhow::Result<()> {
     let path = out.join("table4.md");
     write_atomic(&path, md.as_bytes())?;
     let export_path = out.join("marl_eval.json");
-    disco::recording::tables::write_json(&export_path, &export)?;
+    dialbits::recording::tables::write_json(&export_path, &export)?;
     println!("written: {}", export_path.display());
     drop(export);
     println!("\n== Table 4\n{}", table4_markdown(&rows));
@@ -215,7 +215,7 @@ fn write_table4(args: &Args, complete: &[Experiment]) -> anyhow::Result<()> {
     let findings = out.join("findings.md");
     write_atomic(
         &findings,
-        disco::reports::findings::findings(&rows, &judged, &evidence).as_bytes(),
+        dialbits::reports::findings::findings(&rows, &judged, &evidence).as_bytes(),
     )?;
     println!("\n== The paper's claims\n{}", markdown(&judged));
     println!("written: {}", path.display());
@@ -240,12 +240,12 @@ fn import_kept_sets(args: &Args) -> anyhow::Result<()> {
     }
     for name in KEPT_SETS {
         let prefix = args.runs_dir.join(name);
-        if !disco::reports::published::points_path(&prefix).exists() {
+        if !dialbits::reports::published::points_path(&prefix).exists() {
             continue;
         }
-        let set = disco::reports::published::read(std::slice::from_ref(&prefix), None)
+        let set = dialbits::reports::published::read(std::slice::from_ref(&prefix), None)
             .with_context(|| format!("reading the published set {}", prefix.display()))?;
-        let n = disco::reports::published::import(&set, &args.sweep.out_dir)
+        let n = dialbits::reports::published::import(&set, &args.sweep.out_dir)
             .with_context(|| format!("importing the published set {}", prefix.display()))?;
         if n > 0 {
             println!(
@@ -272,7 +272,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     let orphans = || -> anyhow::Result<usize> {
         let mut n = 0;
         for dir in [&args.sweep.out_dir, &args.recordings_dir] {
-            n += disco::io::remove_orphan_temporaries(dir).with_context(|| format!("cleaning {}", dir.display()))?;
+            n += dialbits::io::remove_orphan_temporaries(dir).with_context(|| format!("cleaning {}", dir.display()))?;
         }
         Ok(n)
     };
@@ -299,5 +299,5 @@ fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn main() -> anyhow::Result<()> {
-    disco::cli::figure_main(run)
+    dialbits::cli::figure_main(run)
 }

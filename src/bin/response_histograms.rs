@@ -5,8 +5,8 @@
 //! `rerun recordings/response_ste.rrd`.
 
 use clap::Parser;
-use disco::communication::units::UnitKind;
-use disco::reports::response::{run_figure, ResponseArgs, ResponseFigure};
+use dialbits::communication::units::UnitKind;
+use dialbits::reports::response::{run_figure, ResponseArgs, ResponseFigure};
 
 /// Response histograms of one discretization unit: 10,000 outputs at x = +-0.1 and
 /// +-2.0, in training and evaluation mode (as the paper's Figs. 2-5).
@@ -14,7 +14,7 @@ use disco::reports::response::{run_figure, ResponseArgs, ResponseFigure};
 #[command(version)]
 struct Args {
     /// The unit
-    #[arg(long, value_parser = disco::flags::unit_choice(), default_value_t = UnitKind::Ste)]
+    #[arg(long, value_parser = dialbits::flags::unit_choice(), default_value_t = UnitKind::Ste)]
     unit: UnitKind,
     #[command(flatten)]
     response: ResponseArgs,
@@ -34,5 +34,5 @@ fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn main() -> anyhow::Result<()> {
-    disco::cli::figure_main(run)
+    dialbits::cli::figure_main(run)
 }

@@ -4,14 +4,14 @@
 //! each of the discretization methods since our hyperparameter search showed
 //! that the best hyperparameters and network architecture were not influenced
 //! by the choice in discretization method". This binary runs a search space
-//! (a JSON file, `disco::sweeps::search`: one grid, flag name -> list of values, or a
+//! (a JSON file, `dialbits::sweeps::search`: one grid, flag name -> list of values, or a
 //! list of grids pooled) on one experiment: every config x unit x seed, each
 //! an ordinary resumable, shardable sweep run in `<out-dir>/search/<experiment>/<config id>/`.
 //! Then, per experiment, `<out-dir>/search/<experiment>.md` and `.png`: the
 //! final-10% return of every config and unit (a heatmap), the ranking of the
 //! configs for each unit, whether one config is best for every unit, Kendall's
 //! W of the units' rankings with its p-value, and the claims of the experiment
-//! judged for every config (`disco::reports::claims`).
+//! judged for every config (`dialbits::reports::claims`).
 //!
 //! Nothing is tuned per unit: a config applies to all of them. The book's
 //! claims page has the study we ran and its commands, e.g.
@@ -21,16 +21,16 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Parser;
-use disco::communication::units::UnitKind;
-use disco::experiments::registry::Experiment;
-use disco::experiments::sweep::{Figure, SweepArgs};
-use disco::flags::TrainArgs;
-use disco::recording::tables::write_atomic;
-use disco::reports::analysis::{table4, Table4Row};
-use disco::reports::claims::{about, judge, Evidence, Judgement};
-use disco::reports::plot::{heatmaps_png, HeatPanel};
-use disco::sweeps::driver::run_sweeps;
-use disco::sweeps::search::{config_dir, kendall_w, ranks, read_space, SearchConfig};
+use dialbits::communication::units::UnitKind;
+use dialbits::experiments::registry::Experiment;
+use dialbits::experiments::sweep::{Figure, SweepArgs};
+use dialbits::flags::TrainArgs;
+use dialbits::recording::tables::write_atomic;
+use dialbits::reports::analysis::{table4, Table4Row};
+use dialbits::reports::claims::{about, judge, Evidence, Judgement};
+use dialbits::reports::plot::{heatmaps_png, HeatPanel};
+use dialbits::sweeps::driver::run_sweeps;
+use dialbits::sweeps::search::{config_dir, kendall_w, ranks, read_space, SearchConfig};
 
 /// Run a hyperparameter search (identical for every unit) on one experiment and summarise it.
 #[derive(Parser, Debug)]
@@ -313,5 +313,5 @@ fn heatmap(e: Experiment, units: &[UnitKind], outcomes: &[Outcome], png: &std::p
 }
 
 fn main() -> anyhow::Result<()> {
-    disco::cli::figure_main(run)
+    dialbits::cli::figure_main(run)
 }

@@ -24,12 +24,12 @@ use std::sync::Arc;
 
 use anyhow::Context;
 use clap::Parser;
-use disco::experiments::registry::{self, Experiment};
-use disco::experiments::sweep::SweepArgs;
-use disco::flags::TrainArgs;
-use disco::learning::dial::SwitchSetup;
-use disco::reports::figures::switch_protocols;
-use disco::sweeps::driver::{print_outcome, run_sweep};
+use dialbits::experiments::registry::{self, Experiment};
+use dialbits::experiments::sweep::SweepArgs;
+use dialbits::flags::TrainArgs;
+use dialbits::learning::dial::SwitchSetup;
+use dialbits::reports::figures::switch_protocols;
+use dialbits::sweeps::driver::{print_outcome, run_sweep};
 
 /// DIAL on the Switch Riddle: n prisoners, a one-bit switch from the prisoner
 /// in the room to the next day's, recurrent agents sharing one network. Every
@@ -87,5 +87,5 @@ fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn main() -> anyhow::Result<()> {
-    disco::cli::figure_main(run)
+    dialbits::cli::figure_main(run)
 }

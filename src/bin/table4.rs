@@ -8,7 +8,7 @@
 //! writes `analysis/table4.md`: our numbers beside the paper's, with the
 //! interquartile mean and a 95% bootstrap confidence interval over seeds, the
 //! number of seeds, and the final communication metrics; then judges the
-//! paper's claims on the same runs (`disco::reports::claims`, each verdict with its
+//! paper's claims on the same runs (`dialbits::reports::claims`, each verdict with its
 //! bootstrap share) and writes `analysis/claims.md`, and the result
 //! sentences the book quotes to `analysis/findings.md`.
 //!
@@ -20,11 +20,11 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Parser;
-use disco::learning::config::TrainConfig;
-use disco::recording::tables::write_atomic;
-use disco::reports::analysis::{read_all, sources_label, table4_markdown, table4_rows};
-use disco::reports::claims::{document, judge, markdown, Evidence};
-use disco::reports::table4_page::table4_document;
+use dialbits::learning::config::TrainConfig;
+use dialbits::recording::tables::write_atomic;
+use dialbits::reports::analysis::{read_all, sources_label, table4_markdown, table4_rows};
+use dialbits::reports::claims::{document, judge, markdown, Evidence};
+use dialbits::reports::table4_page::table4_document;
 
 /// Summarise every result table into the paper's Table 4 (ours beside the paper's) and judge the claims.
 #[derive(Parser, Debug)]
@@ -70,7 +70,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         let [dir] = args.data_dir.as_slice() else {
             anyhow::bail!("--publish writes one results folder: give one --data-dir");
         };
-        let done = disco::reports::published::export(dir, &args.setting, prefix)
+        let done = dialbits::reports::published::export(dir, &args.setting, prefix)
             .with_context(|| format!("publishing the runs of `{}`", dir.display()))?;
         println!(
             "published {} runs ({} points, {:.2} MB) as {}.{{points,runs}}.csv.gz",
@@ -89,7 +89,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         (all, evidence, dirs)
     } else {
         let sets = joined(&args.from);
-        let published = disco::reports::published::read(&args.from, args.seeds.map(|n| n as usize))
+        let published = dialbits::reports::published::read(&args.from, args.seeds.map(|n| n as usize))
             .with_context(|| format!("reading the published runs `{sets}`"))?;
         let evidence = published.evidence(params).context("the claims' evidence")?;
         (published.points, evidence, sets)
@@ -103,8 +103,11 @@ fn run(args: Args) -> anyhow::Result<()> {
         .marl_eval
         .clone()
         .unwrap_or_else(|| args.output.with_file_name("marl_eval.json"));
-    disco::recording::tables::write_json(&export, &disco::reports::seeds::MarlEvalExport::of_runs(&all, &rows)?)
-        .context("writing the marl-eval export")?;
+    dialbits::recording::tables::write_json(
+        &export,
+        &dialbits::reports::seeds::MarlEvalExport::of_runs(&all, &rows)?,
+    )
+    .context("writing the marl-eval export")?;
     println!("written: {}", export.display());
     let judged = judge(&evidence);
     let claims = args
@@ -117,7 +120,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     let findings = args.output.with_file_name("findings.md");
     write_atomic(
         &findings,
-        disco::reports::findings::findings(&rows, &judged, &evidence).as_bytes(),
+        dialbits::reports::findings::findings(&rows, &judged, &evidence).as_bytes(),
     )
     .context("writing the findings")?;
     println!("written: {}", findings.display());
@@ -125,5 +128,5 @@ fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn main() -> anyhow::Result<()> {
-    disco::cli::figure_main(run)
+    dialbits::cli::figure_main(run)
 }

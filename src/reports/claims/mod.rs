@@ -874,7 +874,7 @@ pub fn document(judgements: &[Judgement], source: &str) -> String {
     let paper = paper_judgements();
     format!(
         "# The paper's claims, judged by code\n\n\
-         From {source}, by `disco::reports::claims` (the rules and the reason for each threshold in its \
+         From {source}, by `dialbits::reports::claims` (the rules and the reason for each threshold in its \
          module doc, `src/reports/claims/rules.rs`). Written by `table4` and `reproduce`; the book's claims page quotes this \
          table. A part's share is the fraction of {RESAMPLES} stratified bootstrap resamples of the seeds (each \
          experiment x unit on its own) in which it holds; a part holds at >= 95%, does not hold at <= 5%, and is \
@@ -883,7 +883,7 @@ pub fn document(judgements: &[Judgement], source: &str) -> String {
          later finding, judged beside the paper's eight claims and not counted among them.\n\n{}\n\
          ## The same rules on the paper's own numbers\n\n\
          The paper's Table 4 as {} seeds per cell at its mean and standard deviation, the curves its Figs. 7-8 \
-         describe and the protocols of its Fig. 11 (`disco::reports::claims::controls::paper_evidence`). Only \
+         describe and the protocols of its Fig. 11 (`dialbits::reports::claims::controls::paper_evidence`). Only \
          the Table 4 parts are the paper's data: a part marked \"from the figure description\" is judged on \
          numbers written from the paper's words to match them, and one marked \"our units' draws\" on our own \
          units, so they show that the rule reads the words as written, not that the paper's data support the \

@@ -9,7 +9,7 @@
 //! metrics, counts its final protocol and saves its networks. Every sweep,
 //! table, figure, resume, shard and benchmark goes through these two traits
 //! only, so a new environment is one module with one implementation of each
-//! and one entry in the suite's registry (`disco::experiments::registry`).
+//! and one entry in the suite's registry (`dialbits::experiments::registry`).
 
 use std::fmt::Debug;
 use std::path::Path;

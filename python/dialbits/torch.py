@@ -1,6 +1,6 @@
 """disco's units inside a PyTorch graph.
 
-The forward runs in Rust (``disco.units.train``: the same noise and bits as
+The forward runs in Rust (``dialbits.units.train``: the same noise and bits as
 disco's own trainers for the same seed); the backward is the unit's
 closed-form surrogate derivative ``dm/dx`` at the drawn noise, returned by the
 forward and multiplied element-wise by the incoming gradient. The units are
@@ -8,13 +8,13 @@ element-wise maps of (logit, noise), so their whole backward is that product:
 nothing about a unit has to be written twice (once in Rust, once in torch),
 and what the receivers' gradient does to the sender is what it does in disco.
 
->>> import torch, disco, disco.torch
+>>> import torch, disco, dialbits.torch
 >>> x = torch.tensor([[-1.0, 2.0]], requires_grad=True)
->>> m = disco.torch.discretize(x, "dru", disco.Generator(0))
+>>> m = dialbits.torch.discretize(x, "dru", dialbits.Generator(0))
 >>> m.sum().backward()   # x.grad is sigmoid'(x + noise) / ... at the drawn noise
 
 Only the pathwise units (all but ``reinforce`` and ``rial``) have a gradient
-through their message; the others raise :class:`disco.DiscoError`.
+through their message; the others raise :class:`dialbits.DiscoError`.
 """
 
 import numpy as np
@@ -59,7 +59,7 @@ def discretize(x, unit, rng, training=True, sigma=2.0, tau=1.0):
     if not units.is_pathwise(unit):
         raise _core.DiscoError(
             f"invalid unit = {unit}: its gradient is a score function, not a derivative of its message; "
-            "use disco.units.train for its d log p(m | x) / dx"
+            "use dialbits.units.train for its d log p(m | x) / dx"
         )
     if x.dim() != 2:
         raise _core.DiscoError(f"invalid x = a tensor of {x.dim()} dimensions: expected (rows, bits)")

@@ -13,7 +13,7 @@ Each class is disco's Rust batch itself (no Python loop per copy):
   done (B,))``; ``next_episode(mask=None)``.
 
 Seeds: ``reset(seed)`` starts copy ``b`` from ``seed + b``, so copy ``b`` is the
-single environment of :mod:`disco.envs` reset with ``seed + b``, episode after
+single environment of :mod:`dialbits.envs` reset with ``seed + b``, episode after
 episode (``next_episode`` is its ``reset()`` without a seed). Copies whose
 episode ended are restarted by ``next_episode(mask=done)``.
 """

@@ -1,6 +1,6 @@
 """disco's environments as PettingZoo ``ParallelEnv`` s.
 
-Each is a batch of one of :mod:`disco.vector` behind PettingZoo's parallel API:
+Each is a batch of one of :mod:`dialbits.vector` behind PettingZoo's parallel API:
 ``reset(seed, options) -> (observations, infos)``, ``step(actions) ->
 (observations, rewards, terminations, truncations, infos)``, every value a dict
 per agent, ``observation_space(agent)`` and ``action_space(agent)`` Gymnasium
@@ -11,7 +11,7 @@ The messages are part of the environment here, as MPE's communication is in
 PettingZoo: an agent's action holds its message, and the receivers observe it
 (through the channel) in the next observation. A DIAL trainer that wants the
 gradient through the channel keeps the messages in its own graph instead
-(``MatrixGameEnv(bits=0)`` is the bare game; see :mod:`disco.torch` and
+(``MatrixGameEnv(bits=0)`` is the bare game; see :mod:`dialbits.torch` and
 ``python/examples/dial_matrix_torch.py``).
 
 Seeds: ``reset(seed=s)`` starts the episode that disco's Rust environment starts
@@ -64,9 +64,19 @@ class _Env(ParallelEnv):
         self.render_mode = render_mode
         self.possible_agents = list(agents)
         self.agents = []
-        self._observation_spaces = observation_spaces
-        self._action_spaces = action_spaces
+        self._observation_spaces = dict(observation_spaces)
+        self._action_spaces = dict(action_spaces)
         self._seeded = False
+
+    @property
+    def observation_spaces(self):
+        """Every agent's observation space, by agent (PettingZoo's attribute; a copy)."""
+        return dict(self._observation_spaces)
+
+    @property
+    def action_spaces(self):
+        """Every agent's action space, by agent (PettingZoo's attribute; a copy)."""
+        return dict(self._action_spaces)
 
     def observation_space(self, agent):
         return self._observation_spaces[self._known(agent)]
@@ -120,13 +130,13 @@ class MatrixGameEnv(_Env):
     episode is the answer alone (the action is the answer).
 
     Observation (a dict): ``"number"`` (Discrete(M)), and with messages
-    ``"heard"`` (MultiBinary((N-1, bits)), the others' messages in agent
-    order, zeros before the message round) and ``"phase"`` (0 before the
+    ``"heard"`` (MultiBinary((N-1) x bits), the others' messages in agent
+    order, each sender's bits together, zeros before the message round) and ``"phase"`` (0 before the
     message round, 1 after). Defaults: the Complex Matrix game of Figs. 7
     and 8 (N = 5, M = 256, 8 bits, a perfect channel).
     """
 
-    metadata = {"name": "disco_matrix_game_v0", "render_modes": ["ansi"], "is_parallelizable": True}
+    metadata = {"name": "dialbits_matrix_game_v0", "render_modes": ["ansi"], "is_parallelizable": True}
 
     def __init__(self, agents=5, numbers=256, bits=8, flip_prob=0.0, flip_bits=1, render_mode=None):
         self._batch = MatrixGameBatch(1, agents, numbers, bits, flip_prob, flip_bits)
@@ -137,7 +147,7 @@ class MatrixGameEnv(_Env):
             obs = spaces.Dict(
                 {
                     "number": spaces.Discrete(numbers),
-                    "heard": spaces.MultiBinary([agents - 1, bits]),
+                    "heard": spaces.MultiBinary((agents - 1) * bits),
                     "phase": spaces.Discrete(2),
                 }
             )
@@ -156,7 +166,7 @@ class MatrixGameEnv(_Env):
         for i, a in enumerate(self.agents):
             o = {"number": np.int64(self._numbers[0, i])}
             if self.bits > 0:
-                o["heard"] = self._heard[i].astype(np.int8)
+                o["heard"] = self._heard[i].reshape(-1).astype(np.int8)
                 o["phase"] = np.int64(self._phase)
             out[a] = o
         return out
@@ -215,14 +225,14 @@ class ErrorCorrectionEnv(MatrixGameEnv):
     M = 2, 3 bits, each message copy corrupted with probability 1/2 by one
     flipped bit. Every keyword of :class:`MatrixGameEnv` still applies."""
 
-    metadata = {"name": "disco_error_correction_v0", "render_modes": ["ansi"], "is_parallelizable": True}
+    metadata = {"name": "dialbits_error_correction_v0", "render_modes": ["ansi"], "is_parallelizable": True}
 
     def __init__(self, agents=10, numbers=2, bits=3, flip_prob=0.5, flip_bits=1, render_mode=None):
         super().__init__(agents, numbers, bits, flip_prob, flip_bits, render_mode)
 
 
 class SpeakerListenerEnv(_Env):
-    """MPE's speaker-listener scenario (Fig. 9), ``version`` "v3" (openai MPE,
+    """MPE's speaker-listener scenario (Fig. 9), ``integration`` "v3" (openai MPE,
     PettingZoo <= 1.22: velocity integrated first) or "v4" (PettingZoo >= 1.23,
     mpe2: position first).
 
@@ -236,13 +246,13 @@ class SpeakerListenerEnv(_Env):
     "rgb_array"`` draws the scene.
     """
 
-    metadata = {"name": "disco_speaker_listener_v0", "render_modes": ["rgb_array"], "is_parallelizable": True}
+    metadata = {"name": "dialbits_speaker_listener_v0", "render_modes": ["rgb_array"], "is_parallelizable": True}
 
-    def __init__(self, version="v3", bits=3, render_mode=None):
+    def __init__(self, integration="v3", bits=3, render_mode=None):
         if not isinstance(bits, (int, np.integer)) or not 1 <= bits <= 16:
             raise _core.DiscoError(f"invalid bits = {bits!r}: the speaker sends 1 to 16 bits")
-        self._batch = SpeakerListenerBatch(1, version)
-        self.version, self.bits = version, int(bits)
+        self._batch = SpeakerListenerBatch(1, integration)
+        self.integration, self.bits = integration, int(bits)
         names = ["speaker_0", "listener_0"]
         inf = np.float32(np.inf)
         obs = {
@@ -252,9 +262,20 @@ class SpeakerListenerEnv(_Env):
         act = {"speaker_0": spaces.MultiBinary(self.bits), "listener_0": spaces.Discrete(5)}
         super().__init__(names, obs, act, render_mode)
         self._message = np.zeros(self.bits, dtype=np.float32)
+        self._last = None
+        # The global state a centralised critic reads (PettingZoo's MPE
+        # convention): every agent's observation, concatenated in agent order.
+        self.state_space = spaces.Box(-inf, inf, (3 + 8 + self.bits,), np.float32)
+
+    def state(self):
+        """The global state: the speaker's and the listener's observations, concatenated."""
+        if self._last is None:
+            raise _core.DiscoError("invalid state = before reset: call reset first")
+        return np.concatenate([self._last["speaker_0"], self._last["listener_0"]]).astype(np.float32)
 
     def _observe(self, s, l):
-        return {"speaker_0": s[0], "listener_0": np.concatenate([l[0], self._message]).astype(np.float32)}
+        self._last = {"speaker_0": s[0], "listener_0": np.concatenate([l[0], self._message]).astype(np.float32)}
+        return dict(self._last)
 
     def reset(self, seed=None, options=None):
         s, l = self._start(seed)
@@ -320,7 +341,7 @@ class SwitchRiddleEnv(_Env):
     one-bit switch.
     """
 
-    metadata = {"name": "disco_switch_riddle_v0", "render_modes": ["ansi"], "is_parallelizable": True}
+    metadata = {"name": "dialbits_switch_riddle_v0", "render_modes": ["ansi"], "is_parallelizable": True}
 
     def __init__(self, agents=3, bits=1, render_mode=None):
         self._batch = SwitchRiddleBatch(1, agents, bits)

@@ -1,12 +1,12 @@
 """disco from Python: DIAL's environments and discretization units, from disco's Rust core.
 
-- :mod:`disco.envs`: the Matrix game, the error-correction game, MPE's
+- :mod:`dialbits.envs`: the Matrix game, the error-correction game, MPE's
   speaker-listener and the Switch Riddle as PettingZoo ``ParallelEnv`` s.
-- :mod:`disco.vector`: the same environments as batches of B copies, numpy
+- :mod:`dialbits.vector`: the same environments as batches of B copies, numpy
   arrays in and out, no Python loop per copy.
-- :mod:`disco.units`: the discretization units (DRU, STE, GS, ST-DRU, ST-GS and
+- :mod:`dialbits.units`: the discretization units (DRU, STE, GS, ST-DRU, ST-GS and
   the baselines) and the bit-flip channel as numpy functions.
-- :mod:`disco.torch`: the units inside a PyTorch graph (needs torch).
+- :mod:`dialbits.torch`: the units inside a PyTorch graph (needs torch).
 
 Every bad input raises :class:`DiscoError` (a ``ValueError``) with a message
 that says what was expected.

@@ -1,12 +1,12 @@
 """The discretization units and the bit-flip channel as numpy functions.
 
-Each function takes an explicit :class:`disco.Generator` (disco's ChaCha8
+Each function takes an explicit :class:`dialbits.Generator` (disco's ChaCha8
 stream, seeded): the same seed gives the same noise, and so the same bits, as
 disco's Rust side.
 
 >>> import numpy as np, disco
 >>> x = np.array([[-3.0, 0.5, 4.0]], dtype=np.float32)
->>> m, dm_dx = disco.units.train("ste", x, disco.Generator(7))
+>>> m, dm_dx = dialbits.units.train("ste", x, dialbits.Generator(7))
 >>> m.tolist()
 [[0.0, 1.0, 1.0]]
 """
