@@ -26,7 +26,8 @@ pub struct Table4Row {
     pub experiment: String,
     /// Unit name.
     pub unit: String,
-    /// Mean evaluation return over the final 10% of iterations, pooled over seeds.
+    /// Mean evaluation return over the final 10% of iterations, pooled over
+    /// seeds ([`denoised`](crate::reports::stats::denoised), as the claims' means are).
     pub mean: f64,
     /// Its standard deviation (ddof 1).
     pub std: f64,
@@ -133,7 +134,7 @@ pub fn table4_rows(all: DataFrame) -> Result<Vec<Table4Row>> {
             Table4Row {
                 experiment: e[i].clone(),
                 unit: u[i].clone(),
-                mean: m[i],
+                mean: crate::reports::stats::denoised(m[i]),
                 std: if sd[i].is_nan() { 0.0 } else { sd[i] },
                 iqm: iqm(&seed_scores),
                 ci: stratified_bootstrap_ci(&[&seed_scores], mean_of, BOOTSTRAP_RESAMPLES, 0.95, &mut rng),

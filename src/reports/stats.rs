@@ -68,6 +68,17 @@ pub fn mean_of(v: &[f64]) -> f64 {
     v.iter().sum::<f64>() / v.len() as f64
 }
 
+/// A mean as its pages print it: rounded to 12 significant digits, so two
+/// summation orders of one set of scores (Table 4 pools the points, the
+/// claims' rules average the seeds) give one value and one printed number.
+/// The published sets hold 6 significant digits, so nothing is lost.
+pub fn denoised(x: f64) -> f64 {
+    if !x.is_finite() || x == 0.0 {
+        return x;
+    }
+    format!("{x:.11e}").parse().unwrap_or(x)
+}
+
 /// A tenth of each run's evaluated iterations.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Tenth {
@@ -116,6 +127,29 @@ pub fn run_phase(df: DataFrame, tenth: Tenth) -> Result<LazyFrame> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn two_summation_orders_of_one_mean_print_one_number() {
+        // The Complex Matrix STE cell's five seed scores: their mean is
+        // 4.9585, summed by seeds 4.958500000000001 and by points 4.9585,
+        // which `{:.3}` printed as 4.959 and 4.958.
+        let seeds = [
+            4.991100000000002,
+            4.820399999999998,
+            4.988100000000002,
+            4.996200000000002,
+            4.996700000000001,
+        ];
+        let by_seeds = mean_of(&seeds);
+        assert_ne!(format!("{by_seeds:.3}"), format!("{:.3}", 4.9585_f64));
+        assert_eq!(denoised(by_seeds), denoised(4.9585));
+        assert_eq!(format!("{:.3}", denoised(by_seeds)), format!("{:.3}", denoised(4.9585)));
+        // A real difference at the published sets' 6 significant digits stays.
+        assert_ne!(denoised(4.95851), denoised(4.9585));
+        assert_eq!(denoised(-33.359), -33.359);
+        assert_eq!(denoised(0.0), 0.0);
+        assert!(denoised(f64::NAN).is_nan());
+    }
 
     #[test]
     fn iqm_trims_a_quarter_from_each_end() {

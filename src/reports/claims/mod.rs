@@ -252,10 +252,13 @@ impl Evidence {
             .map_or(&[], Vec::as_slice)
     }
 
-    /// The mean over seeds of a cell's scores (Table 4's statistic of the per-seed scores).
+    /// The mean over seeds of a cell's scores (Table 4's statistic of the
+    /// per-seed scores), [`denoised`](crate::reports::stats::denoised) as
+    /// Table 4's mean is, so both pages print one number.
     pub fn score(&self, e: Experiment, u: UnitKind) -> Option<f64> {
         let s = self.seeds(e, u);
-        (!s.is_empty()).then(|| s.iter().map(|r| r.score).sum::<f64>() / s.len() as f64)
+        (!s.is_empty())
+            .then(|| crate::reports::stats::denoised(s.iter().map(|r| r.score).sum::<f64>() / s.len() as f64))
     }
 
     /// The median over seeds of a cell's scores.
