@@ -566,10 +566,11 @@ fn arm_flags(arm: &Arm, seeds: usize, args: &Args) -> anyhow::Result<SettingFlag
     )
 }
 
-/// Trains every missing run of an arm's stages (resumable), then publishes its set.
+/// Trains every missing run of an arm's first stage and checks (resumable), then publishes its set.
 fn train_arm(arm: &Arm, args: &Args) -> anyhow::Result<()> {
     let mut planned: Vec<(Figure, SweepArgs)> = Vec::new();
-    for &(e, seeds) in arm.stages {
+    // The first stage, then the checks beyond it (`arms::D3_D4_CHECK`).
+    for &(e, seeds) in arm.stages.iter().chain(arm.checks) {
         let flags = arm_flags(arm, seeds, args)?;
         let mut sweep = flags.sweep.clone();
         let task = match (e, arm.bits) {

@@ -27,6 +27,10 @@ pub struct Arm {
     pub flags: &'static [&'static str],
     /// The experiments of its first stage, each with its seeds.
     pub stages: &'static [(Experiment, usize)],
+    /// Experiments run after the first stage to test divergences it does
+    /// not reach, each with its seeds ([`D3_D4_CHECK`]): beyond the
+    /// pre-registered plan, on predictions committed before them.
+    pub checks: &'static [(Experiment, usize)],
     /// The speaker-listener's message bits (None: the paper's 3).
     pub bits: Option<usize>,
     /// What `hypotheses.md` predicts for D1 ... D5, in short.
@@ -64,6 +68,16 @@ const SPEAKER: &[(Experiment, usize)] = &[(Experiment::SpeakerListener, 10)];
 /// bootstraps), so two seeds check it; the speaker-listener is its test.
 const H5_STAGES: &[(Experiment, usize)] = &[(Experiment::ComplexMatrix, 2), (Experiment::SpeakerListener, 10)];
 
+/// The error-correction check of D3 and D4. `hypotheses.md` predicted
+/// them "if the arm reaches the second stage" (every experiment at 10
+/// seeds, for an arm that brings a divergence into the paper's range);
+/// none did, which left D3 and D4 untested. So every arm that wrote a
+/// prediction for them runs the error-correction game at 10 seeds after
+/// its first stage, its predictions unchanged from the committed page.
+/// `h2-rllib-model` predicted them too but is left out: its RLlib-sized
+/// networks in the rllib regime make this check several core-hours.
+pub const D3_D4_CHECK: &[(Experiment, usize)] = &[(Experiment::ErrorCorrection, 10)];
+
 /// Not run (the arm's first stage does not reach that divergence).
 const NOT_RUN: &str = "not run in the first stage";
 
@@ -75,6 +89,7 @@ pub const ARMS: [Arm; 13] = [
         what: "Adam lr 1e-4",
         flags: &["--lr", "1e-4"],
         stages: COMPLEX,
+        checks: D3_D4_CHECK,
         bits: None,
         predicted: [
             "STE 0.15-0.3, noisy units 3-6: not within 1.5x",
@@ -91,6 +106,7 @@ pub const ARMS: [Arm; 13] = [
         what: "Adam lr 2e-4",
         flags: &["--lr", "2e-4"],
         stages: COMPLEX,
+        checks: D3_D4_CHECK,
         bits: None,
         predicted: [
             "STE 0.2-0.5, noisy units 6-12: not within 1.5x",
@@ -107,6 +123,7 @@ pub const ARMS: [Arm; 13] = [
         what: "Adam lr 1e-3, one update every 11 iterations",
         flags: &["--lr", "1e-3", "--update-every", "11"],
         stages: COMPLEX,
+        checks: D3_D4_CHECK,
         bits: None,
         predicted: [
             "STE 0.1-0.3, noisy units 1.5-4: within 1.5x for at least three units, not all five",
@@ -123,6 +140,7 @@ pub const ARMS: [Arm; 13] = [
         what: "the rllib regime with RLlib's default model",
         flags: &["--regime", "rllib", "--model", "rllib"],
         stages: &[(Experiment::ComplexMatrix, 5)],
+        checks: &[],
         bits: None,
         predicted: [
             "noisy units above 10, STE above 0.5: not in range",
@@ -139,6 +157,7 @@ pub const ARMS: [Arm; 13] = [
         what: "L2 weight decay 1e-5",
         flags: &["--weight-decay", "1e-5"],
         stages: COMPLEX,
+        checks: D3_D4_CHECK,
         bits: None,
         predicted: [
             "noisy units 3-8, STE 0.1-0.4: not within 1.5x",
@@ -155,6 +174,7 @@ pub const ARMS: [Arm; 13] = [
         what: "L2 weight decay 1e-6",
         flags: &["--weight-decay", "1e-6"],
         stages: COMPLEX,
+        checks: D3_D4_CHECK,
         bits: None,
         predicted: [
             "noisy units 6-15, STE 0.1-0.4: not within 1.5x",
@@ -171,6 +191,7 @@ pub const ARMS: [Arm; 13] = [
         what: "SGD lr 0.03 with momentum 0.9",
         flags: &["--optimizer", "sgd", "--momentum", "0.9", "--lr", "0.03"],
         stages: COMPLEX,
+        checks: &[],
         bits: None,
         predicted: [
             "noisy units below 3, STE below 0.5",
@@ -196,6 +217,7 @@ pub const ARMS: [Arm; 13] = [
             "0.01",
         ],
         stages: H5_STAGES,
+        checks: &[],
         bits: None,
         predicted: [
             "identical to the rllib column",
@@ -212,6 +234,7 @@ pub const ARMS: [Arm; 13] = [
         what: "the speaker-listener with 10x the steps, 1 bit",
         flags: &["--iterations", "200000", "--eval-every", "500"],
         stages: SPEAKER,
+        checks: &[],
         bits: Some(1),
         predicted: [
             NOT_RUN,
@@ -228,6 +251,7 @@ pub const ARMS: [Arm; 13] = [
         what: "the speaker-listener with 10x the steps, 2 bits",
         flags: &["--iterations", "200000", "--eval-every", "500"],
         stages: SPEAKER,
+        checks: &[],
         bits: Some(2),
         predicted: [
             NOT_RUN,
@@ -244,6 +268,7 @@ pub const ARMS: [Arm; 13] = [
         what: "the speaker-listener with 10x the steps, 3 bits",
         flags: &["--iterations", "200000", "--eval-every", "500"],
         stages: SPEAKER,
+        checks: &[],
         bits: Some(3),
         predicted: [
             NOT_RUN,
@@ -267,6 +292,7 @@ pub const ARMS: [Arm; 13] = [
             "40",
         ],
         stages: SPEAKER,
+        checks: &[],
         bits: None,
         predicted: [
             NOT_RUN,
@@ -283,6 +309,7 @@ pub const ARMS: [Arm; 13] = [
         what: "Adam's epsilon 1e-4",
         flags: &["--adam-eps", "1e-4"],
         stages: COMPLEX,
+        checks: D3_D4_CHECK,
         bits: None,
         predicted: [
             "noisy units 1.5-5 (at least two within 1.5x), STE 0.1-0.4",
@@ -312,6 +339,38 @@ pub fn by_name(name: &str) -> crate::Result<Arm> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A check tests only what the arm predicted before it ran: every arm
+    /// with the error-correction check wrote D3's and D4's predictions, and
+    /// no check repeats a first-stage experiment.
+    #[test]
+    fn a_check_runs_only_on_predictions_written_before_it() {
+        let checked: Vec<&str> = ARMS.iter().filter(|a| !a.checks.is_empty()).map(|a| a.name).collect();
+        assert_eq!(
+            checked,
+            [
+                "h1-lr1e-4",
+                "h1-lr2e-4",
+                "h1-every11",
+                "h3-wd1e-5",
+                "h3-wd1e-6",
+                "h7-adam-eps1e-4"
+            ]
+        );
+        for a in ARMS.iter().filter(|a| !a.checks.is_empty()) {
+            assert_eq!(a.checks, D3_D4_CHECK, "{}", a.name);
+            for d in [2, 3] {
+                assert_ne!(a.predicted[d], NOT_RUN, "{} has no D{} prediction", a.name, d + 1);
+            }
+            for (e, _) in a.checks {
+                assert!(a.stages.iter().all(|(s, _)| s != e), "{} runs {:?} twice", a.name, e);
+            }
+        }
+        // The arms that predicted nothing for D3 and D4 are not checked on them.
+        for a in ARMS.iter().filter(|a| a.predicted[2] == NOT_RUN) {
+            assert!(a.checks.is_empty(), "{}", a.name);
+        }
+    }
 
     /// Every arm is in the committed hypotheses with its flags, so the page
     /// of predictions and the code that runs them cannot drift apart.

@@ -474,25 +474,39 @@ pub fn page(columns: &[Column<'_>], missing: &[&str]) -> String {
             md.push_str(&format!("- {line}\n"));
         }
     }
-    md.push_str("\n## The arms\n\n| arm | hypothesis | what | flags | first stage | core-minutes |\n|---|---|---|---|---|---|\n");
-    for a in ARMS {
-        let stages: Vec<String> = a
-            .stages
+    md.push_str(
+        "\n## The arms\n\nThe error-correction check (D3, D4) is beyond the pre-registered plan, which ran that \
+         game only in a second stage for an arm that brought a divergence into the paper's range; none did. So \
+         every arm that wrote predictions for D3 and D4 runs the error-correction game at 10 seeds after its first \
+         stage, its predictions unchanged, except `h2-rllib-model`, whose RLlib-sized networks make it several \
+         core-hours (`dialbits::experiments::arms::D3_D4_CHECK`).\n\n\
+         | arm | hypothesis | what | flags | first stage | check | core-minutes |\n|---|---|---|---|---|---|---|\n",
+    );
+    let list = |stages: &[(Experiment, usize)]| -> String {
+        let v: Vec<String> = stages
             .iter()
             .map(|(e, s)| format!("{} x {s} seeds", e.entry().name))
             .collect();
+        if v.is_empty() {
+            "–".to_string()
+        } else {
+            v.join(", ")
+        }
+    };
+    for a in ARMS {
         let minutes = columns
             .iter()
             .find(|c| c.arm.map(|x| x.name) == Some(a.name))
             .map_or("not run yet".to_string(), |c| format!("{:.0}", c.core_minutes));
         let bits = a.bits.map_or(String::new(), |b| format!(" (bits {b})"));
         md.push_str(&format!(
-            "| `{}` | {} | {} | `{}`{bits} | {} | {minutes} |\n",
+            "| `{}` | {} | {} | `{}`{bits} | {} | {} | {minutes} |\n",
             a.name,
             a.hypothesis,
             a.what,
             a.flags.join(" "),
-            stages.join(", ")
+            list(a.stages),
+            list(a.checks)
         ));
     }
     if !missing.is_empty() {
