@@ -323,6 +323,19 @@ pub fn outcome(d: Divergence, columns: &[Column<'_>]) -> Outcome {
     outcome_and_tried(d, columns).0
 }
 
+/// An arm's runs in `ev` and its planned runs: every unit of [`crate::experiments::arms::UNITS`]
+/// at each stage's and check's seeds.
+pub fn runs_of(a: &Arm, ev: &Evidence) -> (usize, usize) {
+    let units = crate::experiments::arms::UNITS;
+    a.stages
+        .iter()
+        .chain(a.checks)
+        .fold((0, 0), |(have, planned), &(e, seeds)| {
+            let got: usize = units.iter().map(|&u| ev.seeds(e, u).len().min(seeds)).sum();
+            (have + got, planned + seeds * units.len())
+        })
+}
+
 /// The page's answer in two sentences: how many divergences each arm
 /// explains, and which are robust to every arm tried (the README quotes it).
 pub fn summary(columns: &[Column<'_>]) -> String {
@@ -335,11 +348,28 @@ pub fn summary(columns: &[Column<'_>]) -> String {
             .collect()
     };
     let list = |v: Vec<String>| if v.is_empty() { "none".to_string() } else { v.join(", ") };
-    let ran: Vec<&str> = ARMS
-        .iter()
-        .filter(|a| columns.iter().any(|c| c.arm.map(|x| x.name) == Some(a.name)))
-        .map(|a| a.name)
-        .collect();
+    // Each arm that has runs, and those that have not all their planned runs.
+    let mut ran: Vec<String> = Vec::new();
+    let mut part: Vec<String> = Vec::new();
+    for a in ARMS {
+        let Some(c) = columns.iter().find(|c| c.arm.map(|x| x.name) == Some(a.name)) else {
+            continue;
+        };
+        ran.push(format!("`{}`", a.name));
+        let (have, planned) = runs_of(&a, c.evidence);
+        if have < planned {
+            part.push(format!("`{}` {have} of {planned}", a.name));
+        }
+    }
+    let part = if part.is_empty() {
+        String::new()
+    } else {
+        format!(
+            "; {} of them in part (runs done of planned: {})",
+            part.len(),
+            part.join(", ")
+        )
+    };
     let explained: Vec<String> = outcomes
         .iter()
         .filter_map(|(d, o)| match o {
@@ -348,10 +378,10 @@ pub fn summary(columns: &[Column<'_>]) -> String {
         })
         .collect();
     format!(
-        "{} of the study's {} arms have run ({}). Of the five divergences between our numbers and the paper's, explained by an arm: {}; robust to every arm tried: {}; not tested yet: {}.",
+        "{} of the study's {} arms have run ({}){part}. Of the five divergences between our numbers and the paper's, explained by an arm: {}; robust to every arm tried: {}; not tested yet: {}.",
         ran.len(),
         ARMS.len(),
-        if ran.is_empty() { "none".to_string() } else { ran.iter().map(|a| format!("`{a}`")).collect::<Vec<_>>().join(", ") },
+        if ran.is_empty() { "none".to_string() } else { ran.join(", ") },
         list(explained),
         list(names(&|o| matches!(o, Outcome::Robust(_)))),
         list(names(&|o| matches!(o, Outcome::NotTested))),
@@ -598,7 +628,13 @@ mod tests {
         );
         assert_eq!(outcome(Divergence::D5, &rows), Outcome::NotTested);
         let s = summary(&rows);
-        assert!(s.starts_with("1 of the study's 13 arms have run (`h1-lr1e-4`)"), "{s}");
+        // Five units at 3 seeds of the arm's 10 x 6 Complex Matrix runs and
+        // 10 x 6 error-correction check: a part, and said so.
+        assert!(
+            s.starts_with("1 of the study's 13 arms have run (`h1-lr1e-4`); 1 of them in part (runs done of planned: `h1-lr1e-4` 15 of 120)."),
+            "{s}"
+        );
+        assert_eq!(runs_of(&a, &inside), (15, 120));
         assert!(
             s.contains("explained by an arm: D1 by h1-lr1e-4; robust to every arm tried: D2"),
             "{s}"
