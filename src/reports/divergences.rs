@@ -453,6 +453,46 @@ pub fn exact_predictions(columns: &[Column<'_>]) -> Vec<String> {
     out
 }
 
+/// The arms table: each arm's flags, first stage, check and core-minutes.
+fn arms_table(columns: &[Column<'_>]) -> String {
+    let mut md = String::from(
+        "\n## The arms\n\nThe error-correction check (D3, D4) is beyond the pre-registered plan, which ran that \
+         game only in a second stage for an arm that brought a divergence into the paper's range; none did. So \
+         every arm that wrote predictions for D3 and D4 runs the error-correction game at 10 seeds after its first \
+         stage, its predictions unchanged, except `h2-rllib-model`, whose RLlib-sized networks make it several \
+         core-hours (`dialbits::experiments::arms::D3_D4_CHECK`).\n\n\
+         | arm | hypothesis | what | flags | first stage | check | core-minutes |\n|---|---|---|---|---|---|---|\n",
+    );
+    let list = |stages: &[(Experiment, usize)]| -> String {
+        let v: Vec<String> = stages
+            .iter()
+            .map(|(e, s)| format!("{} x {s} seeds", e.entry().name))
+            .collect();
+        if v.is_empty() {
+            "–".to_string()
+        } else {
+            v.join(", ")
+        }
+    };
+    for a in ARMS {
+        let minutes = columns
+            .iter()
+            .find(|c| c.arm.map(|x| x.name) == Some(a.name))
+            .map_or("not run yet".to_string(), |c| format!("{:.0}", c.core_minutes));
+        let bits = a.bits.map_or(String::new(), |b| format!(" (bits {b})"));
+        md.push_str(&format!(
+            "| `{}` | {} | {} | `{}`{bits} | {} | {} | {minutes} |\n",
+            a.name,
+            a.hypothesis,
+            a.what,
+            a.flags.join(" "),
+            list(a.stages),
+            list(a.checks)
+        ));
+    }
+    md
+}
+
 /// The whole page from its rows (the map's settings first, as references,
 /// then the arms that have runs) and the arms that have none yet.
 pub fn page(columns: &[Column<'_>], missing: &[&str]) -> String {
@@ -504,41 +544,7 @@ pub fn page(columns: &[Column<'_>], missing: &[&str]) -> String {
             md.push_str(&format!("- {line}\n"));
         }
     }
-    md.push_str(
-        "\n## The arms\n\nThe error-correction check (D3, D4) is beyond the pre-registered plan, which ran that \
-         game only in a second stage for an arm that brought a divergence into the paper's range; none did. So \
-         every arm that wrote predictions for D3 and D4 runs the error-correction game at 10 seeds after its first \
-         stage, its predictions unchanged, except `h2-rllib-model`, whose RLlib-sized networks make it several \
-         core-hours (`dialbits::experiments::arms::D3_D4_CHECK`).\n\n\
-         | arm | hypothesis | what | flags | first stage | check | core-minutes |\n|---|---|---|---|---|---|---|\n",
-    );
-    let list = |stages: &[(Experiment, usize)]| -> String {
-        let v: Vec<String> = stages
-            .iter()
-            .map(|(e, s)| format!("{} x {s} seeds", e.entry().name))
-            .collect();
-        if v.is_empty() {
-            "–".to_string()
-        } else {
-            v.join(", ")
-        }
-    };
-    for a in ARMS {
-        let minutes = columns
-            .iter()
-            .find(|c| c.arm.map(|x| x.name) == Some(a.name))
-            .map_or("not run yet".to_string(), |c| format!("{:.0}", c.core_minutes));
-        let bits = a.bits.map_or(String::new(), |b| format!(" (bits {b})"));
-        md.push_str(&format!(
-            "| `{}` | {} | {} | `{}`{bits} | {} | {} | {minutes} |\n",
-            a.name,
-            a.hypothesis,
-            a.what,
-            a.flags.join(" "),
-            list(a.stages),
-            list(a.checks)
-        ));
-    }
+    md.push_str(&arms_table(columns));
     if !missing.is_empty() {
         md.push_str(&format!(
             "\nNot run yet: {}. Train one with `cargo run --bin claims_by_setting -- --train --arms <arm>` (resumable).\n",

@@ -220,10 +220,21 @@ pub struct Exported {
     pub bytes: usize,
 }
 
-/// Whether a run's point `i` of `n` is kept when a set keeps every `every`-th
-/// point: the last, and every `every`-th before it (all of them at 1).
-pub fn kept_point(i: usize, n: usize, every: usize) -> bool {
-    (n - 1 - i).is_multiple_of(every.max(1))
+/// Whether a run's point at `iteration` is kept when a set keeps every
+/// `every`-th evaluation of a run evaluated every `eval_every` iterations and
+/// last at `last`: the last, and each `every` evaluations before it (all of
+/// them at 1). Counted in iterations, not positions, so a run imported from
+/// a thinned set (its points already `every` evaluations apart) is kept
+/// whole when its set is published again, and a resumed arm republishes
+/// the same runs.
+pub fn kept_point(iteration: usize, last: usize, eval_every: usize, every: usize) -> bool {
+    last.saturating_sub(iteration)
+        .is_multiple_of(every.max(1) * eval_every.max(1))
+}
+
+/// A run record's evaluation interval (its key's `train.eval_every`; 1 when absent).
+fn eval_every_of(rec: &RunRecord) -> usize {
+    rec.key["train"]["eval_every"].as_u64().map_or(1, |v| v as usize)
 }
 
 /// The points file of a set: every run table's rows (every `every`-th of
@@ -236,9 +247,14 @@ fn points_csv_gz(paths: &[PathBuf], setting: &str, every: &dyn Fn(&str) -> usize
         let mut frames = Vec::with_capacity(paths.len());
         for p in paths {
             let every = every(&binary_of(p));
+            let step = eval_every_of(&RunRecord::read(&p.with_extension("json"))?);
             let run = read_runs(std::slice::from_ref(p))?;
-            let n = run.height();
-            let mask: BooleanChunked = (0..n).map(|i| kept_point(i, n, every)).collect();
+            let its: Vec<usize> = crate::recording::tables::floats(&run, crate::schema::ITERATION)?
+                .into_iter()
+                .map(|x| x as usize)
+                .collect();
+            let last = its.last().copied().unwrap_or_default();
+            let mask: BooleanChunked = its.iter().map(|&i| kept_point(i, last, step, every)).collect();
             frames.push(run.filter(&mask).tabled()?);
         }
         let mut all = frames.remove(0);
@@ -265,13 +281,12 @@ pub fn export(data_dir: &Path, setting: &str, prefix: &Path) -> Result<Exported>
 /// and peak EWMA amplitude, seconds), from the points a set keeping every
 /// `every`-th of them has.
 fn run_numbers(rec: &RunRecord, every: usize) -> [f64; 5] {
-    let n = rec.points.len();
+    let last = rec.points.last().map_or(0, |q| q.iteration);
+    let step = eval_every_of(rec);
     let kept: Vec<&EvalPoint> = rec
         .points
         .iter()
-        .enumerate()
-        .filter(|(i, _)| kept_point(*i, n, every))
-        .map(|(_, q)| q)
+        .filter(|q| kept_point(q.iteration, last, step, every))
         .collect();
     let curve: Vec<(usize, f64)> = kept.iter().map(|q| (q.iteration, q.eval_return)).collect();
     let amp: Vec<f64> = kept.iter().map(|q| q.comm_amplitude_ewma).collect();
@@ -549,10 +564,19 @@ mod tests {
     /// k = 1 keeps all. The divergence study's arms thin the Complex Matrix only.
     #[test]
     fn thinning_keeps_the_last_point_and_every_kth_before_it() {
-        let kept = |n, k| (0..n).filter(|&i| kept_point(i, n, k)).collect::<Vec<_>>();
-        assert_eq!(kept(10, 2), [1, 3, 5, 7, 9]);
-        assert_eq!(kept(7, 3), [0, 3, 6]);
-        assert_eq!(kept(4, 1), [0, 1, 2, 3]);
+        // A run evaluated every 100 iterations, points at 100 ... 1,000.
+        let kept = |its: &[usize], k| -> Vec<usize> {
+            let last = *its.last().unwrap();
+            its.iter().copied().filter(|&i| kept_point(i, last, 100, k)).collect()
+        };
+        let fresh: Vec<usize> = (1..=10).map(|i| i * 100).collect();
+        assert_eq!(kept(&fresh, 2), [200, 400, 600, 800, 1000]);
+        assert_eq!(kept(&fresh[..7], 3), [100, 400, 700]);
+        assert_eq!(kept(&fresh[..4], 1), [100, 200, 300, 400]);
+        // Published again (a resumed arm imports its thinned runs), a thinned
+        // run is kept whole: thinning twice is thinning once.
+        let once = kept(&fresh, 2);
+        assert_eq!(kept(&once, 2), once);
         assert_eq!(crate::experiments::arms::thin("fig7_complex_matrix"), 2);
         assert_eq!(crate::experiments::arms::thin("fig9_speaker_listener"), 1);
     }
