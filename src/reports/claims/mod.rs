@@ -710,60 +710,71 @@ pub fn judge_with(ev: &Evidence, resamples: usize, seed: u64) -> Vec<Judgement> 
         .iter()
         .zip(point)
         .enumerate()
-        .map(|(i, (c, parts))| {
-            let Some(parts) = parts else {
-                return Judgement {
-                    id: c.id,
-                    experiment: c.experiment,
-                    claim: c.claim,
-                    rule: c.rule_text,
-                    verdict: Verdict::NotJudged,
-                    share: f64::NAN,
-                    parts: Vec::new(),
-                    table4: None,
-                };
-            };
-            let parts: Vec<PartJudgement> = parts
-                .into_iter()
-                .zip(&part_hits[i])
-                .map(|(p, &hits)| {
-                    let share = hits as f64 / n;
-                    PartJudgement {
-                        what: p.what,
-                        holds: p.holds,
-                        share,
-                        verdict: Verdict::of_share(share),
-                        numbers: p.numbers,
-                        source: p.source,
-                    }
-                })
-                .collect();
-            let share = claim_hits[i] as f64 / n;
-            let verdicts: Vec<Verdict> = parts.iter().map(|p| p.verdict).collect();
-            let table4_verdicts: Vec<Verdict> = parts
-                .iter()
-                .filter(|p| p.source == Source::Table4)
-                .map(|p| p.verdict)
-                .collect();
-            let table4 = (!table4_verdicts.is_empty()).then(|| {
-                let share = table4_hits[i] as f64 / n;
-                Subclaim {
-                    verdict: Verdict::of_claim(&table4_verdicts, share),
-                    share,
-                }
-            });
-            Judgement {
-                id: c.id,
-                experiment: c.experiment,
-                claim: c.claim,
-                rule: c.rule_text,
-                verdict: Verdict::of_claim(&verdicts, share),
+        .map(|(i, (c, parts))| judgement(c, parts, &part_hits[i], claim_hits[i], table4_hits[i], n))
+        .collect()
+}
+
+/// One claim's judgement from its point-estimate parts and the resamples in
+/// which each part, the whole claim and its Table 4 parts held (of `n`).
+fn judgement(
+    c: &rules::Claim,
+    parts: Option<Vec<Part>>,
+    part_hits: &[usize],
+    claim_hits: usize,
+    table4_hits: usize,
+    n: f64,
+) -> Judgement {
+    let Some(parts) = parts else {
+        return Judgement {
+            id: c.id,
+            experiment: c.experiment,
+            claim: c.claim,
+            rule: c.rule_text,
+            verdict: Verdict::NotJudged,
+            share: f64::NAN,
+            parts: Vec::new(),
+            table4: None,
+        };
+    };
+    let parts: Vec<PartJudgement> = parts
+        .into_iter()
+        .zip(part_hits)
+        .map(|(p, &hits)| {
+            let share = hits as f64 / n;
+            PartJudgement {
+                what: p.what,
+                holds: p.holds,
                 share,
-                parts,
-                table4,
+                verdict: Verdict::of_share(share),
+                numbers: p.numbers,
+                source: p.source,
             }
         })
-        .collect()
+        .collect();
+    let share = claim_hits as f64 / n;
+    let verdicts: Vec<Verdict> = parts.iter().map(|p| p.verdict).collect();
+    let table4_verdicts: Vec<Verdict> = parts
+        .iter()
+        .filter(|p| p.source == Source::Table4)
+        .map(|p| p.verdict)
+        .collect();
+    let table4 = (!table4_verdicts.is_empty()).then(|| {
+        let share = table4_hits as f64 / n;
+        Subclaim {
+            verdict: Verdict::of_claim(&table4_verdicts, share),
+            share,
+        }
+    });
+    Judgement {
+        id: c.id,
+        experiment: c.experiment,
+        claim: c.claim,
+        rule: c.rule_text,
+        verdict: Verdict::of_claim(&verdicts, share),
+        share,
+        parts,
+        table4,
+    }
 }
 
 /// The claims about one experiment (for a search of it).
