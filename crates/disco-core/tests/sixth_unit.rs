@@ -94,7 +94,7 @@ fn the_sixth_unit_is_everywhere_the_table_is() {
     assert_eq!(run.points.len(), 2);
     assert!(run.points.iter().all(|p| p.eval_return.is_finite()));
     let eval = run.trainer.evaluate(50, &mut rng_from_seed(1)).unwrap();
-    assert!(eval.messages.iter().all(|&b| b <= 1) && eval.messages.len() > 0);
+    assert!(eval.messages.iter().all(|&b| b <= 1) && !eval.messages.is_empty());
     let d = run.trainer.gradient_diagnostics(&mut rng_from_seed(2)).unwrap().expect("a unit with a law has diagnostics");
     assert!(d.cosine.is_finite() && d.variance >= 0.0, "{d:?}");
 }
