@@ -146,6 +146,14 @@ fn the_committed_tables_are_rebuilt_from_the_committed_sets() {
             == fs::read_to_string(root().join("analysis/divergences.md")).unwrap(),
         "analysis/divergences.md is not what the published sets give"
     );
+    // Which arms the sets earn a second stage (the study's rule) is what
+    // `arms.rs` plans: the page names any disagreement.
+    let page = fs::read_to_string(&divergences).unwrap();
+    assert!(
+        !page.contains("DISAGREES"),
+        "an arm's second stage disagrees with its sets"
+    );
+    assert!(page.contains("earned by D4: every experiment x 10 seeds"));
     assert!(
         fs::read_to_string(&budget).unwrap() == fs::read_to_string(root().join("analysis/budget.md")).unwrap(),
         "analysis/budget.md is not what the published sets give"

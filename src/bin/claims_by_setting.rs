@@ -1,6 +1,9 @@
 //! The claims by setting: every claim of the paper judged under each shared
 //! setting of `dialbits::experiments::settings` (the defaults, Adam lr 3e-4, Adam lr 3e-3, the
-//! rllib regime), at 5 and at 20 seeds, from the published run sets alone.
+//! rllib regime), at 5 and at 20 seeds, from the published run sets alone;
+//! beside them, a column for each divergence-study arm in its second stage
+//! (`dialbits::experiments::arms::Arm::plan`: all four experiments at 10
+//! seeds), and the study's page `analysis/divergences.md`.
 //!
 //! Claim: none of the paper's; this asks which shared setting makes the most
 //! of its claims hold, and whether any makes all of them hold. `--train`
@@ -225,6 +228,23 @@ fn columns_of(args: &Args, s: &Setting) -> anyhow::Result<Vec<MapColumn>> {
         });
     }
     Ok(out)
+}
+
+/// A second-stage arm's column: its published set at all its seeds (`None`
+/// before it has one).
+fn arm_column(args: &Args, a: &Arm) -> anyhow::Result<Option<MapColumn>> {
+    let pre = args.runs_dir.join(a.name);
+    if !published::points_path(&pre).exists() {
+        return Ok(None);
+    }
+    let set = published::read(std::slice::from_ref(&pre), None).with_context(|| format!("reading `{}`", a.name))?;
+    let found = set.runs.iter().map(|r| r.id.2 + 1).max().unwrap_or(0);
+    Ok(Some(MapColumn {
+        label: format!("`{}` ({found} seeds)", a.name),
+        seeds: found,
+        runs: set.runs.len(),
+        judged: judge(&set.evidence(TrainConfig::default().unit_params())?),
+    }))
 }
 
 /// The claims of `paper` (by id) that `keep` selects, as "1, 4" or "none".
@@ -498,6 +518,13 @@ fn map(args: &Args, settings: &[Setting]) -> anyhow::Result<String> {
         }
         columns.extend(c);
     }
+    let promoted: Vec<Arm> = arms::ARMS.into_iter().filter(|a| !a.second_stage.is_empty()).collect();
+    for a in &promoted {
+        match arm_column(args, a)? {
+            Some(c) => columns.push(c),
+            None => missing.push(format!("`{}`", a.name)),
+        }
+    }
     let mut md = format!(
         "# The paper's claims by setting\n\n\
          Every claim judged by `dialbits::reports::claims` under each shared setting (`dialbits::experiments::settings` says why each is here) \
@@ -533,6 +560,22 @@ fn map(args: &Args, settings: &[Setting]) -> anyhow::Result<String> {
     md.push_str(&headline(&columns, &readings));
     md.push_str(&summary(&columns, &missing, paper));
     md.push_str(&against_the_paper(&columns, &readings));
+    if !promoted.is_empty() {
+        md.push_str(
+            "\nThe divergence study's arms in their second stage (`analysis/divergences.md`: an arm that brings a \
+             divergence into the paper's range runs every experiment at 10 seeds and is a column here):\n\n",
+        );
+        for a in &promoted {
+            md.push_str(&format!(
+                "- `{}` ({}): {} (flags: `{}`), earned by {}\n",
+                a.name,
+                a.hypothesis,
+                a.what,
+                a.flags.join(" "),
+                a.second_stage.join(", ")
+            ));
+        }
+    }
     md.push_str("\nThe settings:\n\n");
     for s in settings {
         md.push_str(&format!(
@@ -552,7 +595,7 @@ fn map(args: &Args, settings: &[Setting]) -> anyhow::Result<String> {
 /// The flags of one stage of an arm (`experiment` at `seeds`), as
 /// `fig7_complex_matrix` and the other figure binaries would be given them,
 /// so that a run trained by either has the same key.
-fn arm_flags(arm: &Arm, seeds: usize, args: &Args) -> anyhow::Result<SettingFlags> {
+fn arm_flags(arm: &Arm, seeds: usize, units: &[UnitKind], args: &Args) -> anyhow::Result<SettingFlags> {
     let out = args.arms_work_dir.join(arm.name);
     let set = args.runs_dir.join(arm.name);
     sweep_flags(
@@ -560,18 +603,20 @@ fn arm_flags(arm: &Arm, seeds: usize, args: &Args) -> anyhow::Result<SettingFlag
         &out,
         seeds,
         &set,
-        &arms::UNITS,
+        units,
         arm.flags,
         args,
     )
 }
 
-/// Trains every missing run of an arm's first stage and checks (resumable), then publishes its set.
+/// Trains every missing run of an arm's plan (resumable), then publishes its set.
 fn train_arm(arm: &Arm, args: &Args) -> anyhow::Result<()> {
     let mut planned: Vec<(Figure, SweepArgs)> = Vec::new();
-    // The first stage, then the checks beyond it (`arms::D3_D4_CHECK`).
-    for &(e, seeds) in arm.stages.iter().chain(arm.checks) {
-        let flags = arm_flags(arm, seeds, args)?;
+    // The first stage and the checks beyond it (`arms::D3_D4_CHECK`), or
+    // the second stage that holds them (`Arm::plan`).
+    for p in arm.plan() {
+        let (e, seeds) = (p.experiment, p.seeds);
+        let flags = arm_flags(arm, seeds, &p.units, args)?;
         let mut sweep = flags.sweep.clone();
         let task = match (e, arm.bits) {
             (Experiment::SpeakerListener, Some(bits)) => std::sync::Arc::new(SlSetup {

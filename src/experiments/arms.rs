@@ -38,6 +38,64 @@ pub struct Arm {
     /// An exact prediction: the map setting whose Complex Matrix runs this
     /// arm's must repeat, return for return (H5: nothing bootstraps there).
     pub identical_to: Option<&'static str>,
+    /// The divergences whose committed results earned the arm its second
+    /// stage ([`Arm::plan`]), by the rule `hypotheses.md` fixed before any
+    /// run: an arm that brings a divergence into the paper's range and the
+    /// defaults do not runs every experiment at [`SECOND_STAGE_SEEDS`] seeds
+    /// and joins the claims map as a column. Written here by hand once the
+    /// published set shows it; `analysis/divergences.md` recomputes it from
+    /// the sets and says so when the two disagree (tested in `tests/claims.rs`).
+    pub second_stage: &'static [&'static str],
+}
+
+/// The seeds of a second stage: every experiment at 10 (`hypotheses.md`).
+pub const SECOND_STAGE_SEEDS: usize = 10;
+
+/// One sweep of an arm's plan: an experiment, its seeds, its units.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Planned {
+    /// The experiment.
+    pub experiment: Experiment,
+    /// Its seeds, `0..seeds`.
+    pub seeds: usize,
+    /// Its units.
+    pub units: Vec<UnitKind>,
+}
+
+impl Arm {
+    /// Every run the arm trains. Without a second stage: its first stage,
+    /// then its checks, each on [`UNITS`]. With one: all four of the paper's
+    /// experiments at [`SECOND_STAGE_SEEDS`] seeds on the units and baselines
+    /// the claims map trains (the first stage's and the checks' runs among
+    /// them, so none is trained twice).
+    pub fn plan(&self) -> Vec<Planned> {
+        if self.second_stage.is_empty() {
+            self.stages
+                .iter()
+                .chain(self.checks)
+                .map(|&(experiment, seeds)| Planned {
+                    experiment,
+                    seeds,
+                    units: UNITS.to_vec(),
+                })
+                .collect()
+        } else {
+            Experiment::PAPER
+                .into_iter()
+                .map(|experiment| Planned {
+                    experiment,
+                    seeds: SECOND_STAGE_SEEDS,
+                    units: map_units(),
+                })
+                .collect()
+        }
+    }
+}
+
+/// The units and baselines a column of the claims map trains: the paper's
+/// five, no-comm and continuous.
+pub fn map_units() -> Vec<UnitKind> {
+    UnitKind::PAPER.into_iter().chain(UnitKind::BASELINES).collect()
 }
 
 /// Every how many evaluation points an arm's published set keeps of a run
@@ -99,6 +157,7 @@ pub const ARMS: [Arm; 13] = [
             NOT_RUN,
         ],
         identical_to: None,
+        second_stage: &[],
     },
     Arm {
         name: "h1-lr2e-4",
@@ -116,6 +175,7 @@ pub const ARMS: [Arm; 13] = [
             NOT_RUN,
         ],
         identical_to: None,
+        second_stage: &[],
     },
     Arm {
         name: "h1-every11",
@@ -133,6 +193,7 @@ pub const ARMS: [Arm; 13] = [
             NOT_RUN,
         ],
         identical_to: None,
+        second_stage: &[],
     },
     Arm {
         name: "h2-rllib-model",
@@ -150,6 +211,7 @@ pub const ARMS: [Arm; 13] = [
             "no change in the order",
         ],
         identical_to: None,
+        second_stage: &[],
     },
     Arm {
         name: "h3-wd1e-5",
@@ -167,6 +229,7 @@ pub const ARMS: [Arm; 13] = [
             NOT_RUN,
         ],
         identical_to: None,
+        second_stage: &[],
     },
     Arm {
         name: "h3-wd1e-6",
@@ -184,6 +247,7 @@ pub const ARMS: [Arm; 13] = [
             NOT_RUN,
         ],
         identical_to: None,
+        second_stage: &[],
     },
     Arm {
         name: "h4-sgd-momentum",
@@ -201,6 +265,7 @@ pub const ARMS: [Arm; 13] = [
             NOT_RUN,
         ],
         identical_to: None,
+        second_stage: &[],
     },
     Arm {
         name: "h5-rllib-soft",
@@ -227,6 +292,7 @@ pub const ARMS: [Arm; 13] = [
             "each unit within 2 of the rllib column, the same order",
         ],
         identical_to: Some("rllib"),
+        second_stage: &[],
     },
     Arm {
         name: "h6-steps10x-bits1",
@@ -244,6 +310,7 @@ pub const ARMS: [Arm; 13] = [
             "every unit 3 or more below its 3-bit median; no-comm -33 to -35",
         ],
         identical_to: None,
+        second_stage: &[],
     },
     Arm {
         name: "h6-steps10x-bits2",
@@ -261,6 +328,7 @@ pub const ARMS: [Arm; 13] = [
             "within 2 of the 3-bit medians; no-comm -33 to -35",
         ],
         identical_to: None,
+        second_stage: &[],
     },
     Arm {
         name: "h6-steps10x-bits3",
@@ -278,6 +346,7 @@ pub const ARMS: [Arm; 13] = [
             "DRU and GS within 2 of the best, not the paper's order; no-comm -33 to -35",
         ],
         identical_to: None,
+        second_stage: &[],
     },
     Arm {
         name: "h6-rllib-tpi40",
@@ -302,6 +371,7 @@ pub const ARMS: [Arm; 13] = [
             "not the paper's order; no-comm -33 to -35",
         ],
         identical_to: None,
+        second_stage: &[],
     },
     Arm {
         name: "h7-adam-eps1e-4",
@@ -319,6 +389,9 @@ pub const ARMS: [Arm; 13] = [
             "no change in the order",
         ],
         identical_to: None,
+        // Its error-correction check (9e09cc8): STE on one message for both
+        // inputs on 60% [30, 90] of the seeds, the paper's "more than half".
+        second_stage: &["D4"],
     },
 ];
 
@@ -370,6 +443,52 @@ mod tests {
         for a in ARMS.iter().filter(|a| a.predicted[2] == NOT_RUN) {
             assert!(a.checks.is_empty(), "{}", a.name);
         }
+    }
+
+    /// A second stage's plan holds every run of the arm's first stage and
+    /// checks (so the published runs are imported, not trained again), all
+    /// four experiments at 10 seeds on the map's seven methods; an arm
+    /// without one plans its first stage and checks on the six units.
+    #[test]
+    fn a_second_stage_plans_every_experiment_and_keeps_the_first_stages_runs() {
+        let h7 = by_name("h7-adam-eps1e-4").unwrap();
+        let plan = h7.plan();
+        let experiments: Vec<Experiment> = plan.iter().map(|p| p.experiment).collect();
+        assert_eq!(experiments, Experiment::PAPER);
+        assert!(plan.iter().all(|p| p.seeds == 10 && p.units.len() == 7));
+        for a in ARMS.iter().filter(|a| !a.second_stage.is_empty()) {
+            assert_eq!(
+                a.bits, None,
+                "{}: a second stage runs the paper's speaker-listener",
+                a.name
+            );
+            let plan = a.plan();
+            for &(e, seeds) in a.stages.iter().chain(a.checks) {
+                let p = plan.iter().find(|p| p.experiment == e).unwrap();
+                assert!(seeds <= p.seeds, "{} {:?}", a.name, e);
+                assert!(UNITS.iter().all(|u| p.units.contains(u)), "{} {:?}", a.name, e);
+            }
+            assert!(a
+                .second_stage
+                .iter()
+                .all(|d| ["D1", "D2", "D3", "D4", "D5"].contains(d)));
+        }
+        let h1 = by_name("h1-lr1e-4").unwrap();
+        assert_eq!(
+            h1.plan(),
+            vec![
+                Planned {
+                    experiment: Experiment::ComplexMatrix,
+                    seeds: 10,
+                    units: UNITS.to_vec()
+                },
+                Planned {
+                    experiment: Experiment::ErrorCorrection,
+                    seeds: 10,
+                    units: UNITS.to_vec()
+                },
+            ]
+        );
     }
 
     /// Every arm is in the committed hypotheses with its flags, so the page

@@ -7,7 +7,7 @@
 //! fixed before the arms ran; [`Divergence::ALL`] holds them.
 
 use crate::communication::units::UnitKind;
-use crate::experiments::arms::{Arm, ARMS};
+use crate::experiments::arms::{Arm, ARMS, SECOND_STAGE_SEEDS};
 use crate::experiments::registry::Experiment;
 use crate::reports::claims::{median, rules::same_message_share, Evidence, Streams, BOOTSTRAP_SEED, RESAMPLES};
 use crate::reports::stats::stratified_bootstrap_ci;
@@ -108,6 +108,11 @@ impl Divergence {
     /// Its index in an arm's predictions.
     pub fn index(self) -> usize {
         self as usize
+    }
+
+    /// Its short name, `D1` ... `D5` ([`Arm::second_stage`]'s).
+    pub fn short(self) -> &'static str {
+        ["D1", "D2", "D3", "D4", "D5"][self.index()]
     }
 
     /// Its name and what it is.
@@ -323,17 +328,62 @@ pub fn outcome(d: Divergence, columns: &[Column<'_>]) -> Outcome {
     outcome_and_tried(d, columns).0
 }
 
-/// An arm's runs in `ev` and its planned runs: every unit of [`crate::experiments::arms::UNITS`]
-/// at each stage's and check's seeds.
+/// An arm's runs in `ev` and its planned runs ([`Arm::plan`]: its first
+/// stage and checks, or its second stage).
 pub fn runs_of(a: &Arm, ev: &Evidence) -> (usize, usize) {
-    let units = crate::experiments::arms::UNITS;
-    a.stages
-        .iter()
-        .chain(a.checks)
-        .fold((0, 0), |(have, planned), &(e, seeds)| {
-            let got: usize = units.iter().map(|&u| ev.seeds(e, u).len().min(seeds)).sum();
-            (have + got, planned + seeds * units.len())
-        })
+    a.plan().iter().fold((0, 0), |(have, planned), p| {
+        let got: usize = p
+            .units
+            .iter()
+            .map(|&u| ev.seeds(p.experiment, u).len().min(p.seeds))
+            .sum();
+        (have + got, planned + p.seeds * p.units.len())
+    })
+}
+
+/// The divergences each arm brings into the paper's range where the
+/// defaults do not (the rule that earns a second stage), arms in page order.
+pub fn earned(columns: &[Column<'_>]) -> Vec<(&'static str, Vec<&'static str>)> {
+    let mut out: Vec<(&'static str, Vec<&'static str>)> = Vec::new();
+    for d in Divergence::ALL {
+        let Outcome::Explained(arms) = outcome(d, columns) else {
+            continue;
+        };
+        for a in ARMS.iter().filter(|a| arms.iter().any(|n| n == a.name)) {
+            match out.iter_mut().find(|(n, _)| *n == a.name) {
+                Some((_, ds)) => ds.push(d.short()),
+                None => out.push((a.name, vec![d.short()])),
+            }
+        }
+    }
+    out.sort_by_key(|(n, _)| ARMS.iter().position(|a| a.name == *n));
+    out
+}
+
+/// One arm's second-stage cell: what earned it (recomputed from the sets)
+/// against what [`Arm::second_stage`] plans, and a disagreement named.
+fn second_stage_cell(a: &Arm, earned: &[(&'static str, Vec<&'static str>)]) -> String {
+    let by_data: &[&str] = earned.iter().find(|(n, _)| *n == a.name).map_or(&[], |(_, d)| d);
+    match (by_data.is_empty(), a.second_stage.is_empty()) {
+        (true, true) => "–".to_string(),
+        (false, false) if by_data == a.second_stage => format!(
+            "earned by {}: every experiment x {SECOND_STAGE_SEEDS} seeds, a column of the map",
+            by_data.join(", ")
+        ),
+        (false, _) => format!(
+            "DISAGREES: the sets earn it by {}, `arms.rs` plans {}",
+            by_data.join(", "),
+            if a.second_stage.is_empty() {
+                "none".to_string()
+            } else {
+                a.second_stage.join(", ")
+            }
+        ),
+        (true, false) => format!(
+            "DISAGREES: planned for {} but the sets earn it nothing",
+            a.second_stage.join(", ")
+        ),
+    }
 }
 
 /// The page's answer in two sentences: how many divergences each arm
@@ -457,12 +507,18 @@ pub fn exact_predictions(columns: &[Column<'_>]) -> Vec<String> {
 fn arms_table(columns: &[Column<'_>]) -> String {
     let mut md = String::from(
         "\n## The arms\n\nThe error-correction check (D3, D4) is beyond the pre-registered plan, which ran that \
-         game only in a second stage for an arm that brought a divergence into the paper's range; none did. So \
-         every arm that wrote predictions for D3 and D4 runs the error-correction game at 10 seeds after its first \
-         stage, its predictions unchanged, except `h2-rllib-model`, whose RLlib-sized networks make it several \
-         core-hours (`dialbits::experiments::arms::D3_D4_CHECK`).\n\n\
-         | arm | hypothesis | what | flags | first stage | check | core-minutes |\n|---|---|---|---|---|---|---|\n",
+         game only in a second stage for an arm that brought a divergence into the paper's range; after the first \
+         stages none had. So every arm that wrote predictions for D3 and D4 runs the error-correction game at 10 \
+         seeds after its first stage, its predictions unchanged, except `h2-rllib-model`, whose RLlib-sized \
+         networks make it several core-hours (`dialbits::experiments::arms::D3_D4_CHECK`). The second stage is \
+         the plan's own rule: an arm that brings a divergence into the paper's range where the defaults do not \
+         runs all four experiments at 10 seeds on the map's seven methods and is a column of \
+         `analysis/claims_by_setting.md` (`dialbits::experiments::arms::Arm::plan`); the column below is \
+         recomputed from the sets and set against the arms' code.\n\n\
+         | arm | hypothesis | what | flags | first stage | check | second stage | core-minutes |\n\
+         |---|---|---|---|---|---|---|---|\n",
     );
+    let earned = earned(columns);
     let list = |stages: &[(Experiment, usize)]| -> String {
         let v: Vec<String> = stages
             .iter()
@@ -481,13 +537,14 @@ fn arms_table(columns: &[Column<'_>]) -> String {
             .map_or("not run yet".to_string(), |c| format!("{:.0}", c.core_minutes));
         let bits = a.bits.map_or(String::new(), |b| format!(" (bits {b})"));
         md.push_str(&format!(
-            "| `{}` | {} | {} | `{}`{bits} | {} | {} | {minutes} |\n",
+            "| `{}` | {} | {} | `{}`{bits} | {} | {} | {} | {minutes} |\n",
             a.name,
             a.hypothesis,
             a.what,
             a.flags.join(" "),
             list(a.stages),
-            list(a.checks)
+            list(a.checks),
+            second_stage_cell(&a, &earned)
         ));
     }
     md
@@ -653,6 +710,43 @@ mod tests {
             ],
         );
         assert!(robust.contains("Robust to every arm tried** (`h1-lr1e-4`)"), "{robust}");
+    }
+
+    /// The second-stage cell recomputes the rule from the rows and names a
+    /// disagreement with the arms' code either way: an arm the rows earn a
+    /// stage that `arms.rs` does not plan, and one planned the rows do not earn.
+    #[test]
+    fn the_second_stage_is_recomputed_and_a_disagreement_named() {
+        let mut inside = Evidence::default();
+        let mut outside = Evidence::default();
+        for (u, p) in PAPER_AMPLITUDE {
+            cell(&mut inside, Experiment::ComplexMatrix, u, &[4.9; 3], &[p; 3]);
+            cell(&mut outside, Experiment::ComplexMatrix, u, &[4.9; 3], &[10.0 * p; 3]);
+        }
+        let col = |label: &str, arm: Option<Arm>, ev| Column {
+            label: label.to_string(),
+            arm,
+            evidence: ev,
+            core_minutes: 1.0,
+        };
+        let (h1, h7) = (by_name_or_panic("h1-lr1e-4"), by_name_or_panic("h7-adam-eps1e-4"));
+        let rows = [
+            col("defaults", None, &outside),
+            col(h1.name, Some(h1), &inside),
+            col(h7.name, Some(h7), &outside),
+        ];
+        assert_eq!(earned(&rows), vec![("h1-lr1e-4", vec!["D1"])]);
+        let e = earned(&rows);
+        assert!(second_stage_cell(&h1, &e).starts_with("DISAGREES: the sets earn it by D1, `arms.rs` plans none"));
+        assert!(second_stage_cell(&h7, &e).starts_with("DISAGREES: planned for D4"));
+        let agreed = Arm {
+            second_stage: &["D1"],
+            ..h1
+        };
+        assert!(second_stage_cell(&agreed, &e).starts_with("earned by D1: every experiment x 10 seeds"));
+        assert_eq!(second_stage_cell(&by_name_or_panic("h4-sgd-momentum"), &e), "–");
+        // A planned second stage counts its whole plan: 4 experiments x 7 methods x 10 seeds.
+        assert_eq!(runs_of(&h7, &inside), (15, 280));
     }
 
     /// H5's exact prediction is checked return for return at the points the
