@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Wall minutes per run of a published set, per experiment and unit.
 
-    python3 scripts/run_minutes.py analysis/runs/switch4.runs.csv.gz
+    python3 scripts/run_minutes.py analysis/runs/switch4.runs.csv.xz
 
 Reads the set's `seconds` column (each run's wall time as trained, beside
 whatever else the machine ran) and its configuration's iterations, and
@@ -9,7 +9,7 @@ prints, per experiment and unit, the runs' minimum, median and maximum
 minutes and the iterations per second those imply.
 """
 import csv
-import gzip
+import lzma
 import json
 import statistics
 import sys
@@ -18,7 +18,7 @@ import sys
 def main(path: str) -> None:
     csv.field_size_limit(sys.maxsize)
     cells: dict[tuple[str, str], list[tuple[float, int]]] = {}
-    with gzip.open(path, "rt", newline="") as f:
+    with lzma.open(path, "rt", newline="") as f:
         for row in csv.DictReader(f):
             iterations = json.loads(row["key"])["train"]["iterations"]
             cells.setdefault((row["experiment"], row["unit"]), []).append((float(row["seconds"]), iterations))
@@ -33,5 +33,5 @@ def main(path: str) -> None:
 
 if __name__ == "__main__":
     if len(sys.argv) != 2:
-        sys.exit("usage: run_minutes.py SET.runs.csv.gz")
+        sys.exit("usage: run_minutes.py SET.runs.csv.xz")
     main(sys.argv[1])

@@ -70,7 +70,7 @@ fn a_published_set_rebuilds_every_table_and_resumes_a_sweep() {
             "--setting=small".into(),
         ],
     );
-    let points = fs::read(dir.join("pub/small.points.csv.gz")).unwrap();
+    let points = fs::read(dir.join("pub/small.points.csv.xz")).unwrap();
     // Without any run record: only the set.
     run(
         TABLE4,
@@ -115,7 +115,7 @@ fn a_published_set_rebuilds_every_table_and_resumes_a_sweep() {
             "--setting=small".into(),
         ],
     );
-    assert_eq!(fs::read(dir.join("pub/small.points.csv.gz")).unwrap(), points);
+    assert_eq!(fs::read(dir.join("pub/small.points.csv.xz")).unwrap(), points);
 
     // Another machine: import the set into an empty folder, and the same sweep trains nothing.
     let fresh = dir.join("fresh");
@@ -217,29 +217,32 @@ fn a_published_set_rebuilds_every_table_and_resumes_a_sweep() {
     );
 }
 
-/// A set that is not gzip, or lacks its runs file, is an error naming the file.
+/// A set that is not xz, or lacks its runs file, is an error naming the file.
 #[test]
 fn a_broken_set_is_an_error_naming_its_file() {
     let dir = common::tmp("disco-published-bad");
     let prefix = dir.join("bad");
-    fs::write(dialbits::reports::published::points_path(&prefix), b"not gzip").unwrap();
+    fs::write(dialbits::reports::published::points_path(&prefix), b"not xz").unwrap();
     let err = dialbits::reports::published::read(std::slice::from_ref(&prefix), None)
         .unwrap_err()
         .to_string();
-    assert!(err.contains("bad.points.csv.gz") && err.contains("gzip"), "{err}");
+    assert!(
+        err.contains("bad.points.csv.xz") && err.contains("not an xz file"),
+        "{err}"
+    );
     let out = Command::new(TABLE4)
         .args([format!("--from={}", dir.join("missing").display())])
         .output()
         .unwrap();
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("missing.points.csv.gz"), "{stderr}");
+    assert!(stderr.contains("missing.points.csv.xz"), "{stderr}");
 }
 
-/// The rows of a set's points file (`<prefix>.points.csv.gz`) of one
+/// The rows of a set's points file (`<prefix>.points.csv.xz`) of one
 /// experiment below `seeds`, without the `setting` column (the first).
 fn points_rows(prefix: &Path, experiment: &str, seeds: usize) -> Vec<String> {
-    let bytes = dialbits::reports::published::gunzip(&dialbits::reports::published::points_path(prefix))
+    let bytes = dialbits::reports::published::unxz(&dialbits::reports::published::points_path(prefix))
         .expect("the set's points file");
     let text = String::from_utf8(bytes).expect("CSV text");
     let mut lines = text.lines();
@@ -333,4 +336,24 @@ fn the_published_sets_are_what_todays_code_trains() {
     let published_runs = runs_of(&[root.join("defaults"), root.join("beyond")]);
     assert_eq!(published_runs.len(), 9 * 3, "the committed sets' speaker-listener runs");
     assert!(runs_of(&[prefix]) == published_runs, "the runs files differ");
+}
+
+/// The committed run data stays under 80 MB in all (issue 43's budget): the
+/// sets are xz-compressed, and the arms' Complex Matrix sets thinned
+/// (`dialbits::experiments::arms::thin`). A set that would break it has to
+/// be thinned or re-encoded before it is committed.
+#[test]
+fn the_committed_run_data_stays_under_80_mb() {
+    let runs = Path::new(env!("CARGO_MANIFEST_DIR")).join("analysis/runs");
+    let mut total = 0u64;
+    for entry in fs::read_dir(&runs).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        assert!(
+            name.ends_with(".points.csv.xz") || name.ends_with(".runs.csv.xz") || name == "README.md",
+            "{name}: analysis/runs holds only published sets"
+        );
+        total += fs::metadata(&path).unwrap().len();
+    }
+    assert!(total < 80_000_000, "analysis/runs is {total} bytes");
 }

@@ -368,8 +368,8 @@ fn the_schema_page_is_the_sets_columns() {
             .map(|l| l.trim_start_matches("| `").split('`').next().unwrap().to_string())
             .collect()
     };
-    let points = section("## `<name>.points.csv.gz`");
-    let runs = section("## `<name>.runs.csv.gz`");
+    let points = section("## `<name>.points.csv.xz`");
+    let runs = section("## `<name>.runs.csv.xz`");
     assert_eq!(
         points,
         dialbits::reports::published::points_columns(),

@@ -13,7 +13,7 @@
 //! Expect each setting's 560 runs (4 experiments x 7 units x 20 seeds) to
 //! take about an hour on 2 cores (the rllib regime longer), resumable: `--train` first
 //! imports the setting's committed set into `--work-dir`, trains only what is
-//! missing, and writes the set (`analysis/runs/<setting>.*.csv.gz`) back with
+//! missing, and writes the set (`analysis/runs/<setting>.*.csv.xz`) back with
 //! every run on disk, so a session that ends mid-way loses only the runs in
 //! flight once the set is committed. `--export` writes the sets from the work
 //! folder without training (to publish what a running `--train` has
@@ -187,7 +187,7 @@ fn export(s: &Setting, args: &Args) -> anyhow::Result<()> {
     let pre = prefix(args, s);
     let done = published::export(&data, s.name, &pre).with_context(|| format!("publishing `{}`", s.name))?;
     println!(
-        "{}: {} runs, {} points, {:.1} MB in {}.{{points,runs}}.csv.gz",
+        "{}: {} runs, {} points, {:.1} MB in {}.{{points,runs}}.csv.xz",
         s.name,
         done.runs,
         done.points,
@@ -529,7 +529,7 @@ fn map(args: &Args, settings: &[Setting]) -> anyhow::Result<String> {
         "# The paper's claims by setting\n\n\
          Every claim judged by `dialbits::reports::claims` under each shared setting (`dialbits::experiments::settings` says why each is here) \
          on all four experiments at the paper's budgets, every unit and baseline, from the published run sets \
-         `analysis/runs/<setting>.*.csv.gz` alone (`cargo run --bin claims_by_setting`). A cell is the verdict \
+         `analysis/runs/<setting>.*.csv.xz` alone (`cargo run --bin claims_by_setting`). A cell is the verdict \
          and, in brackets, the share of {RESAMPLES} stratified bootstrap resamples of the seeds in which the whole \
          claim holds; at 5 seeds, the first five seeds of the same runs. The last two columns are the same rules on \
          the paper's own numbers, its Table 4 as 5 seeds at its mean and standard deviation, read as across the \
@@ -644,7 +644,7 @@ fn export_arm(arm: &Arm, args: &Args) -> anyhow::Result<()> {
     let done = published::export_thinned(&data, arm.name, &pre, &arms::thin)
         .with_context(|| format!("publishing arm `{}`", arm.name))?;
     println!(
-        "{}: {} runs, {} points, {:.1} MB in {}.{{points,runs}}.csv.gz",
+        "{}: {} runs, {} points, {:.1} MB in {}.{{points,runs}}.csv.xz",
         arm.name,
         done.runs,
         done.points,

@@ -33,13 +33,13 @@ struct Args {
     /// Folder of results (its runs/<binary>/*.csv tables, one row per evaluation point); repeat to merge the folders of disjoint shards
     #[arg(long, default_value = "analysis/data", action = clap::ArgAction::Append, conflicts_with = "from")]
     data_dir: Vec<PathBuf>,
-    /// A published run set instead (`analysis/runs/defaults` for its `.points.csv.gz` and `.runs.csv.gz`); repeat to merge sets of different experiments
+    /// A published run set instead (`analysis/runs/defaults` for its `.points.csv.xz` and `.runs.csv.xz`); repeat to merge sets of different experiments
     #[arg(long, action = clap::ArgAction::Append)]
     from: Vec<PathBuf>,
     /// With --from: only the first this many seeds of every cell (the 5-seed tables from a 20-seed set)
     #[arg(long, requires = "from", value_parser = clap::value_parser!(u64).range(1..))]
     seeds: Option<u64>,
-    /// Also publish the runs of --data-dir as the set at this prefix (`analysis/runs/defaults` writes `defaults.points.csv.gz` and `defaults.runs.csv.gz`)
+    /// Also publish the runs of --data-dir as the set at this prefix (`analysis/runs/defaults` writes `defaults.points.csv.xz` and `defaults.runs.csv.xz`)
     #[arg(long, conflicts_with = "from")]
     publish: Option<PathBuf>,
     /// The setting's name in a published set's `setting` column
@@ -73,7 +73,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         let done = dialbits::reports::published::export(dir, &args.setting, prefix)
             .with_context(|| format!("publishing the runs of `{}`", dir.display()))?;
         println!(
-            "published {} runs ({} points, {:.2} MB) as {}.{{points,runs}}.csv.gz",
+            "published {} runs ({} points, {:.2} MB) as {}.{{points,runs}}.csv.xz",
             done.runs,
             done.points,
             done.bytes as f64 / 1e6,

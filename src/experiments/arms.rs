@@ -3,7 +3,7 @@
 //! test it (`analysis/divergences/hypotheses.md`, committed before any of
 //! their runs, says why each is here and what it predicts).
 //!
-//! An arm's runs are a published set `analysis/runs/<arm>.*.csv.gz`, trained
+//! An arm's runs are a published set `analysis/runs/<arm>.*.csv.xz`, trained
 //! and resumed by `claims_by_setting --train --arms <arm>` as the map's
 //! settings are; `claims_by_setting` judges them into
 //! `analysis/divergences.md` ([`crate::reports::divergences`]). The first

@@ -392,7 +392,7 @@ pub fn aggregate_markdown(rows: &[AggregateRow]) -> String {
 pub fn sources_label(rows: &[Table4Row]) -> String {
     let runs: usize = rows.iter().map(|r| r.seeds).sum();
     format!(
-        "{runs} runs (their tables under `analysis/data/runs/`, or the published sets `analysis/runs/*.csv.gz`, whose schema is in `analysis/README.md`)"
+        "{runs} runs (their tables under `analysis/data/runs/`, or the published sets `analysis/runs/*.csv.xz`, whose schema is in `analysis/README.md`)"
     )
 }
 

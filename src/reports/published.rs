@@ -2,12 +2,13 @@
 //! (`analysis/runs/`, schema in `analysis/README.md`).
 //!
 //! A *run set* is one setting's runs (the defaults, Adam lr 3e-4, ...) and is
-//! two gzipped CSV files beside each other:
-//! - `<set>.points.csv.gz`: one row per run x evaluation point: `setting`,
+//! two xz-compressed CSV files beside each other (xz rather than gzip: a fifth
+//! smaller, so the committed run data stays under 80 MB):
+//! - `<set>.points.csv.xz`: one row per run x evaluation point: `setting`,
 //!   then the result table's columns ([`crate::schema::columns`]: experiment,
 //!   unit, seed, iteration and every measured column), in the order the run
 //!   tables are read (by path), with every value as the run table holds it;
-//! - `<set>.runs.csv.gz`: one row per run: `setting`, `regime`, `binary`,
+//! - `<set>.runs.csv.xz`: one row per run: `setting`, `regime`, `binary`,
 //!   `experiment`, `unit`, `seed`, the run record's `format`, the run's final-10% score
 //!   (`final_return`), its final and peak EWMA amplitude, its wall time, its
 //!   final protocol as sent and as received (JSON count rows) and its run key
@@ -36,14 +37,14 @@ use crate::recording::tables::{floats, read_runs, run_schema, strings, table_pat
 use crate::reports::claims::{final_tenth_mean, Evidence, Protocols, RunId};
 use crate::schema::{EvalPoint, ITERATION, METRICS};
 
-/// The points file of a set: `<prefix>.points.csv.gz`.
+/// The points file of a set: `<prefix>.points.csv.xz`.
 pub fn points_path(prefix: &Path) -> PathBuf {
-    PathBuf::from(format!("{}.points.csv.gz", prefix.display()))
+    PathBuf::from(format!("{}.points.csv.xz", prefix.display()))
 }
 
-/// The runs file of a set: `<prefix>.runs.csv.gz`.
+/// The runs file of a set: `<prefix>.runs.csv.xz`.
 pub fn runs_path(prefix: &Path) -> PathBuf {
-    PathBuf::from(format!("{}.runs.csv.gz", prefix.display()))
+    PathBuf::from(format!("{}.runs.csv.xz", prefix.display()))
 }
 
 /// The measured columns published to [`SIGNIFICANT`] significant digits
@@ -164,25 +165,27 @@ pub struct Published {
     pub runs: Vec<PublishedRun>,
 }
 
-fn gzip(bytes: &[u8]) -> Result<Vec<u8>> {
-    // A fixed header (no name, no time) so the same data gives the same bytes.
-    let mut enc = flate2::GzBuilder::new()
-        .mtime(0)
-        .write(Vec::new(), flate2::Compression::best());
+/// The xz preset the sets are written at: 6, xz's default (the best ratio
+/// on these sets within 0.1% of preset 9, at a seventh of its memory).
+pub const XZ_PRESET: u32 = 6;
+
+fn xz(bytes: &[u8]) -> Result<Vec<u8>> {
+    // An xz stream holds no name or time: the same data gives the same bytes.
+    let mut enc = xz2::write::XzEncoder::new(Vec::new(), XZ_PRESET);
     enc.write_all(bytes)
         .and_then(|_| enc.finish())
-        .map_err(|e| DiscoError::Table(format!("gzip: {e}")))
+        .map_err(|e| DiscoError::Table(format!("xz: {e}")))
 }
 
-/// A set's file (`.points.csv.gz`, `.runs.csv.gz`) unpacked: its CSV bytes.
-pub fn gunzip(path: &Path) -> Result<Vec<u8>> {
+/// A set's file (`.points.csv.xz`, `.runs.csv.xz`) unpacked: its CSV bytes.
+pub fn unxz(path: &Path) -> Result<Vec<u8>> {
     let file = std::fs::read(path).map_err(|e| DiscoError::io("read", path, e))?;
     let mut out = Vec::new();
-    flate2::read::GzDecoder::new(file.as_slice())
+    xz2::read::XzDecoder::new(file.as_slice())
         .read_to_end(&mut out)
         .map_err(|e| DiscoError::Malformed {
             path: path.to_path_buf(),
-            why: format!("not a gzip file: {e}"),
+            why: format!("not an xz file: {e}"),
         })?;
     Ok(out)
 }
@@ -239,8 +242,8 @@ fn eval_every_of(rec: &RunRecord) -> usize {
 
 /// The points file of a set: every run table's rows (every `every`-th of
 /// each run's, counted back from its last), labelled `setting`, the
-/// [`ROUNDED`] columns to [`SIGNIFICANT`] digits, as gzipped CSV; and its rows.
-fn points_csv_gz(paths: &[PathBuf], setting: &str, every: &dyn Fn(&str) -> usize) -> Result<(Vec<u8>, usize)> {
+/// [`ROUNDED`] columns to [`SIGNIFICANT`] digits, as xz-compressed CSV; and its rows.
+fn points_csv_xz(paths: &[PathBuf], setting: &str, every: &dyn Fn(&str) -> usize) -> Result<(Vec<u8>, usize)> {
     let all = if paths.iter().all(|p| every(&binary_of(p)) <= 1) {
         read_runs(paths)?
     } else {
@@ -268,7 +271,7 @@ fn points_csv_gz(paths: &[PathBuf], setting: &str, every: &dyn Fn(&str) -> usize
         .insert_column(0, Column::new("setting".into(), vec![setting; all.height()]))
         .tabled()?
         .clone();
-    Ok((gzip(&csv_bytes(&mut points)?)?, points.height()))
+    Ok((xz(&csv_bytes(&mut points)?)?, points.height()))
 }
 
 /// Writes the set `prefix` (`analysis/runs/defaults`) from every run of the
@@ -326,7 +329,7 @@ pub fn export_thinned(
             why: "no run tables (runs/<binary>/*.csv) to publish".into(),
         });
     }
-    let (points_gz, points) = points_csv_gz(&paths, setting, every)?;
+    let (points_xz, points) = points_csv_xz(&paths, setting, every)?;
     let mut cols: BTreeMap<&str, Vec<String>> = BTreeMap::new();
     let mut seeds: Vec<i64> = Vec::new();
     let mut nums: Vec<Vec<f64>> = vec![Vec::new(); RUN_NUMBERS.len()];
@@ -372,13 +375,13 @@ pub fn export_thinned(
     );
     columns.extend(RUN_JSON.iter().map(|c| Column::new((*c).into(), cols[c].clone())));
     let mut runs = DataFrame::new_infer_height(columns).tabled()?;
-    let runs_gz = gzip(&csv_bytes(&mut runs)?)?;
-    write_atomic(&points_path(prefix), &points_gz)?;
-    write_atomic(&runs_path(prefix), &runs_gz)?;
+    let runs_xz = xz(&csv_bytes(&mut runs)?)?;
+    write_atomic(&points_path(prefix), &points_xz)?;
+    write_atomic(&runs_path(prefix), &runs_xz)?;
     Ok(Exported {
         runs: runs.height(),
         points,
-        bytes: points_gz.len() + runs_gz.len(),
+        bytes: points_xz.len() + runs_xz.len(),
     })
 }
 
@@ -420,7 +423,7 @@ pub fn read(prefixes: &[PathBuf], seeds: Option<usize>) -> Result<Published> {
     let mut runs = Vec::new();
     for prefix in prefixes {
         let pp = points_path(prefix);
-        let mut df = read_csv(gunzip(&pp)?, points_schema(), &pp)?;
+        let mut df = read_csv(unxz(&pp)?, points_schema(), &pp)?;
         if let Some(n) = seeds {
             df = df.lazy().filter(col("seed").lt(lit(n as i64))).collect().tabled()?;
         }
@@ -431,7 +434,7 @@ pub fn read(prefixes: &[PathBuf], seeds: Option<usize>) -> Result<Published> {
         })?;
         frames.push(df.lazy());
         let rp = runs_path(prefix);
-        let t = read_csv(gunzip(&rp)?, runs_schema(), &rp)?;
+        let t = read_csv(unxz(&rp)?, runs_schema(), &rp)?;
         let text: Vec<Vec<String>> = RUN_STRINGS
             .iter()
             .chain(RUN_JSON.iter())
