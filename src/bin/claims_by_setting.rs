@@ -230,6 +230,28 @@ fn columns_of(args: &Args, s: &Setting) -> anyhow::Result<Vec<MapColumn>> {
     Ok(out)
 }
 
+/// The list of the arms in their second stage under the map (empty without one).
+fn second_stage_list(promoted: &[Arm]) -> String {
+    if promoted.is_empty() {
+        return String::new();
+    }
+    let mut md = String::from(
+        "\nThe divergence study's arms in their second stage (`analysis/divergences.md`: an arm that brings a \
+         divergence into the paper's range runs every experiment at 10 seeds and is a column here):\n\n",
+    );
+    for a in promoted {
+        md.push_str(&format!(
+            "- `{}` ({}): {} (flags: `{}`), earned by {}\n",
+            a.name,
+            a.hypothesis,
+            a.what,
+            a.flags.join(" "),
+            a.second_stage.join(", ")
+        ));
+    }
+    md
+}
+
 /// A second-stage arm's column: its published set at all its seeds (`None`
 /// before it has one).
 fn arm_column(args: &Args, a: &Arm) -> anyhow::Result<Option<MapColumn>> {
@@ -560,22 +582,7 @@ fn map(args: &Args, settings: &[Setting]) -> anyhow::Result<String> {
     md.push_str(&headline(&columns, &readings));
     md.push_str(&summary(&columns, &missing, paper));
     md.push_str(&against_the_paper(&columns, &readings));
-    if !promoted.is_empty() {
-        md.push_str(
-            "\nThe divergence study's arms in their second stage (`analysis/divergences.md`: an arm that brings a \
-             divergence into the paper's range runs every experiment at 10 seeds and is a column here):\n\n",
-        );
-        for a in &promoted {
-            md.push_str(&format!(
-                "- `{}` ({}): {} (flags: `{}`), earned by {}\n",
-                a.name,
-                a.hypothesis,
-                a.what,
-                a.flags.join(" "),
-                a.second_stage.join(", ")
-            ));
-        }
-    }
+    md.push_str(&second_stage_list(&promoted));
     md.push_str("\nThe settings:\n\n");
     for s in settings {
         md.push_str(&format!(

@@ -634,6 +634,27 @@ mod tests {
             .insert((e.entry().name.to_string(), u.name().to_string()), runs);
     }
 
+    /// A Complex Matrix at the paper's amplitudes (inside D1's range) and one
+    /// at ten times them (outside), three seeds of each paper unit.
+    fn inside_and_outside() -> (Evidence, Evidence) {
+        let mut inside = Evidence::default();
+        let mut outside = Evidence::default();
+        for (u, p) in PAPER_AMPLITUDE {
+            cell(&mut inside, Experiment::ComplexMatrix, u, &[4.9; 3], &[p; 3]);
+            cell(&mut outside, Experiment::ComplexMatrix, u, &[4.9; 3], &[10.0 * p; 3]);
+        }
+        (inside, outside)
+    }
+
+    fn col<'a>(label: &str, arm: Option<Arm>, evidence: &'a Evidence) -> Column<'a> {
+        Column {
+            label: label.to_string(),
+            arm,
+            evidence,
+            core_minutes: 1.0,
+        }
+    }
+
     /// A Complex Matrix whose peaks are the paper's is in D1's range; one
     /// unit at twice its reading is not; D2 wants STE alone at the top.
     #[test]
@@ -658,18 +679,7 @@ mod tests {
     /// defaults are not; robust when no arm is; untested without arms.
     #[test]
     fn the_verdict_follows_the_numbers() {
-        let mut inside = Evidence::default();
-        let mut outside = Evidence::default();
-        for (u, p) in PAPER_AMPLITUDE {
-            cell(&mut inside, Experiment::ComplexMatrix, u, &[4.9; 3], &[p; 3]);
-            cell(&mut outside, Experiment::ComplexMatrix, u, &[4.9; 3], &[10.0 * p; 3]);
-        }
-        let col = |label: &str, arm: Option<Arm>, ev| Column {
-            label: label.to_string(),
-            arm,
-            evidence: ev,
-            core_minutes: 1.0,
-        };
+        let (inside, outside) = inside_and_outside();
         let defaults = col("defaults (20 seeds)", None, &outside);
         assert!(verdict(Divergence::D1, std::slice::from_ref(&defaults)).starts_with("Not tested yet"));
         let a = ARMS[0];
@@ -717,18 +727,7 @@ mod tests {
     /// stage that `arms.rs` does not plan, and one planned the rows do not earn.
     #[test]
     fn the_second_stage_is_recomputed_and_a_disagreement_named() {
-        let mut inside = Evidence::default();
-        let mut outside = Evidence::default();
-        for (u, p) in PAPER_AMPLITUDE {
-            cell(&mut inside, Experiment::ComplexMatrix, u, &[4.9; 3], &[p; 3]);
-            cell(&mut outside, Experiment::ComplexMatrix, u, &[4.9; 3], &[10.0 * p; 3]);
-        }
-        let col = |label: &str, arm: Option<Arm>, ev| Column {
-            label: label.to_string(),
-            arm,
-            evidence: ev,
-            core_minutes: 1.0,
-        };
+        let (inside, outside) = inside_and_outside();
         let (h1, h7) = (by_name_or_panic("h1-lr1e-4"), by_name_or_panic("h7-adam-eps1e-4"));
         let rows = [
             col("defaults", None, &outside),
@@ -767,12 +766,6 @@ mod tests {
             &[4.5, 4.71],
             &[1.0, 2.0],
         );
-        let col = |label: &str, arm: Option<Arm>, ev| Column {
-            label: label.to_string(),
-            arm,
-            evidence: ev,
-            core_minutes: 1.0,
-        };
         let holds = exact_predictions(&[col("rllib", None, &reference), col("`h5`", Some(h5), &same)]);
         assert!(
             holds[0].contains("4 of 4 runs") && holds[0].contains("holds"),
