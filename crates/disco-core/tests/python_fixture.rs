@@ -14,10 +14,13 @@ use disco_core::rng::rng_from_seed;
 use ndarray::Array2;
 use serde_json::{json, Value};
 
-const PATH: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../python/tests/fixtures/same_bits.json"
-);
+/// The fixture, found from the crate's folder as cargo gives it when the
+/// test runs (a test binary reused from another checkout of a shared target
+/// folder still reads this one's), else as it was at compile time.
+fn fixture() -> String {
+    let dir = std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").to_string());
+    format!("{dir}/../../python/tests/fixtures/same_bits.json")
+}
 
 fn bits(a: &Array2<f32>) -> Value {
     json!(a.iter().map(|v| v.to_bits()).collect::<Vec<u32>>())
@@ -73,12 +76,13 @@ fn compute() -> Value {
 #[test]
 fn the_python_fixture_is_what_the_rust_side_computes() {
     let now = compute();
+    let path = fixture();
     if std::env::var_os("DISCO_WRITE_FIXTURES").is_some() {
-        std::fs::write(PATH, serde_json::to_string_pretty(&now).unwrap() + "\n").unwrap();
+        std::fs::write(&path, serde_json::to_string_pretty(&now).unwrap() + "\n").unwrap();
     }
-    let text = std::fs::read_to_string(PATH).unwrap_or_else(|e| panic!("reading {PATH}: {e}"));
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("reading {path}: {e}"));
     let saved: Value = serde_json::from_str(&text).unwrap();
-    assert_eq!(saved, now, "the Rust side no longer computes {PATH}");
+    assert_eq!(saved, now, "the Rust side no longer computes {path}");
     // The fixture says something: the noisy units' training bits differ from the noiseless STE's.
     assert_ne!(saved["units"]["dru"]["train"], saved["units"]["ste"]["train"]);
 }

@@ -140,7 +140,9 @@ fn target_dir() -> PathBuf {
 
 #[test]
 fn a_sixth_unit_is_one_trait_implementation_and_one_table_row() {
-    let core = Path::new(env!("CARGO_MANIFEST_DIR"));
+    // The crate's folder at run time (see `readme.rs`), else at compile time.
+    let core_dir = std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").to_string());
+    let core = Path::new(&core_dir);
     let root = core.parent().unwrap().parent().unwrap();
     let scratch = target_dir().join("sixth-unit");
     let ws = scratch.join("workspace");
