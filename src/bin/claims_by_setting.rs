@@ -237,7 +237,9 @@ fn second_stage_list(promoted: &[Arm]) -> String {
     }
     let mut md = String::from(
         "\nThe divergence study's arms in their second stage (`analysis/divergences.md`: an arm that brings a \
-         divergence into the paper's range runs every experiment at 10 seeds and is a column here):\n\n",
+         divergence into the paper's range runs every experiment at 10 seeds and is a column here; its Complex Matrix \
+         runs keep every second evaluation point, as every arm's set, so a score there is the mean of the final 10%'s \
+         50 points):\n\n",
     );
     for a in promoted {
         md.push_str(&format!(
@@ -439,7 +441,7 @@ fn held_lists(columns: &[MapColumn], paper: &[Judgement]) -> String {
     let pick = |keep: &dyn Fn(usize) -> bool| ids(paper, |i| trained(paper, i) && keep(i));
     // The same paragraph (README.md quotes it as one block).
     format!(
-        " Held in every column: {}. Held in some column but not all: {}. Held on the paper's own Table 4 (std across seeds) but in no column (unexplained by these settings): {}. Held neither on the paper's Table 4 nor in any column: {}. Not supported by the paper's Table 4 at all (judged there on its figure descriptions only, so not counted as the paper's numbers' support): {}.\n",
+        " Held in every column: {}. Held in some column but not all: {}. Held on the paper's own Table 4 (std across seeds) but in no column (unexplained by these columns): {}. Held neither on the paper's Table 4 nor in any column: {}. Not supported by the paper's Table 4 at all (judged there on its figure descriptions only, so not counted as the paper's numbers' support): {}.\n",
         pick(&|i| holds_in(i).iter().all(|&h| h)),
         pick(&|i| {
             let h = holds_in(i);

@@ -63,7 +63,10 @@ pub struct Planned {
 }
 
 impl Arm {
-    /// Every run the arm trains. Without a second stage: its first stage,
+    /// Every run the arm trains (the second stage always at
+    /// [`SECOND_STAGE_SEEDS`]: `hypotheses.md`'s 5-seed allowance for an arm
+    /// over about 4 core-hours is not modelled, as no such arm has earned one).
+    /// Without a second stage: its first stage,
     /// then its checks, each on [`UNITS`]. With one: all four of the paper's
     /// experiments at [`SECOND_STAGE_SEEDS`] seeds on the units and baselines
     /// the claims map trains (the first stage's and the checks' runs among
@@ -129,7 +132,7 @@ const H5_STAGES: &[(Experiment, usize)] = &[(Experiment::ComplexMatrix, 2), (Exp
 /// The error-correction check of D3 and D4. `hypotheses.md` predicted
 /// them "if the arm reaches the second stage" (every experiment at 10
 /// seeds, for an arm that brings a divergence into the paper's range);
-/// none did, which left D3 and D4 untested. So every arm that wrote a
+/// after the first stages none had, which left D3 and D4 untested. So every arm that wrote a
 /// prediction for them runs the error-correction game at 10 seeds after
 /// its first stage, its predictions unchanged from the committed page.
 /// `h2-rllib-model` predicted them too but is left out: its RLlib-sized

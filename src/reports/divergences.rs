@@ -361,29 +361,38 @@ pub fn earned(columns: &[Column<'_>]) -> Vec<(&'static str, Vec<&'static str>)> 
 }
 
 /// One arm's second-stage cell: what earned it (recomputed from the sets)
-/// against what [`Arm::second_stage`] plans, and a disagreement named.
+/// against what [`Arm::second_stage`] plans, and a disagreement named. A
+/// divergence that the second stage's own runs bring into range (beyond the
+/// ones that earned it) is said, not counted as a disagreement.
 fn second_stage_cell(a: &Arm, earned: &[(&'static str, Vec<&'static str>)]) -> String {
     let by_data: &[&str] = earned.iter().find(|(n, _)| *n == a.name).map_or(&[], |(_, d)| d);
-    match (by_data.is_empty(), a.second_stage.is_empty()) {
-        (true, true) => "–".to_string(),
-        (false, false) if by_data == a.second_stage => format!(
-            "earned by {}: every experiment x {SECOND_STAGE_SEEDS} seeds, a column of the map",
-            by_data.join(", ")
-        ),
-        (false, _) => format!(
-            "DISAGREES: the sets earn it by {}, `arms.rs` plans {}",
-            by_data.join(", "),
-            if a.second_stage.is_empty() {
-                "none".to_string()
-            } else {
-                a.second_stage.join(", ")
-            }
-        ),
-        (true, false) => format!(
-            "DISAGREES: planned for {} but the sets earn it nothing",
-            a.second_stage.join(", ")
-        ),
+    let planned = a.second_stage;
+    if by_data.is_empty() && planned.is_empty() {
+        return "–".to_string();
     }
+    if planned.is_empty() {
+        return format!(
+            "DISAGREES: the sets earn it by {}, `arms.rs` plans none",
+            by_data.join(", ")
+        );
+    }
+    let unearned: Vec<&str> = planned.iter().copied().filter(|d| !by_data.contains(d)).collect();
+    if !unearned.is_empty() {
+        return format!(
+            "DISAGREES: planned for {} but the sets do not earn it by that",
+            unearned.join(", ")
+        );
+    }
+    let extra: Vec<&str> = by_data.iter().copied().filter(|d| !planned.contains(d)).collect();
+    let also = if extra.is_empty() {
+        String::new()
+    } else {
+        format!("; in the paper's range after it too: {}", extra.join(", "))
+    };
+    format!(
+        "earned by {}: every experiment x {SECOND_STAGE_SEEDS} seeds, a column of the map{also}",
+        planned.join(", ")
+    )
 }
 
 /// The page's answer in two sentences: how many divergences each arm
@@ -738,6 +747,19 @@ mod tests {
         let e = earned(&rows);
         assert!(second_stage_cell(&h1, &e).starts_with("DISAGREES: the sets earn it by D1, `arms.rs` plans none"));
         assert!(second_stage_cell(&h7, &e).starts_with("DISAGREES: planned for D4"));
+        // A divergence the second stage's runs bring in is said, not a disagreement.
+        let both = [("h1-lr1e-4", vec!["D1", "D5"])];
+        let cell = second_stage_cell(
+            &Arm {
+                second_stage: &["D1"],
+                ..h1
+            },
+            &both,
+        );
+        assert!(
+            cell.ends_with("a column of the map; in the paper's range after it too: D5"),
+            "{cell}"
+        );
         let agreed = Arm {
             second_stage: &["D1"],
             ..h1

@@ -182,6 +182,10 @@ fn a_sixth_unit_is_one_trait_implementation_and_one_table_row() {
     let out = Command::new(env!("CARGO"))
         .current_dir(&ws)
         .env("CARGO_TARGET_DIR", scratch.join("target"))
+        // The copy builds as a user's `cargo test` would, whatever wrapper
+        // the outer build ran under (CI's clippy pass lints our crates, not it).
+        .env_remove("RUSTC_WORKSPACE_WRAPPER")
+        .env_remove("CLIPPY_ARGS")
         .args(["test", "--offline", "--lib", "--test", "new_unit", "-q"])
         .output()
         .expect("cargo runs");
