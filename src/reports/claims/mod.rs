@@ -106,11 +106,15 @@ impl SeedRun {
         self.amplitude.iter().copied().fold(f64::NAN, f64::max)
     }
 
-    /// The peak over the amplitude at the first evaluation point (how much it rose).
+    /// The peak over the amplitude at the first evaluation point where it is
+    /// above zero (how much it rose). A regime that waits for its replay
+    /// buffer before learning (rllib's `learning_starts`) evaluates with an
+    /// amplitude of exactly zero first; that is no start to rise from.
+    /// `NaN` when the amplitude is never above zero.
     pub fn amplitude_rise(&self) -> f64 {
-        match self.amplitude.first() {
-            Some(&a) if a > 0.0 => self.amplitude_peak() / a,
-            _ => f64::NAN,
+        match self.amplitude.iter().find(|&&a| a > 0.0) {
+            Some(&a) => self.amplitude_peak() / a,
+            None => f64::NAN,
         }
     }
 }
@@ -952,6 +956,17 @@ mod tests {
         for (m, x) in mean.iter().zip(&f) {
             assert!((m - x).abs() < 1e-3, "{mean:?}");
         }
+    }
+
+    /// The rise starts at the first amplitude above zero, so the points an
+    /// rllib run evaluates before it learns do not make it undefined.
+    #[test]
+    fn the_amplitude_rises_from_its_first_value_above_zero() {
+        let run = |a: &[f64]| SeedRun::new(0, Vec::new(), a.to_vec());
+        assert_eq!(run(&[0.5, 1.0, 2.0, 1.5]).amplitude_rise(), 4.0);
+        assert_eq!(run(&[0.0, 0.0, 0.25, 1.0, 0.5]).amplitude_rise(), 4.0);
+        assert!(run(&[0.0, 0.0]).amplitude_rise().is_nan());
+        assert!(run(&[]).amplitude_rise().is_nan());
     }
 
     #[test]

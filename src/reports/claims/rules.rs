@@ -643,7 +643,7 @@ pub const CLAIMS: [Claim; 9] = [
         id: "4",
         experiment: Some(Experiment::ComplexMatrix),
         claim: "Communication amplitude (Complex Matrix): STE stays below 0.5; DRU and GS approach 1.8; ST-DRU and ST-GS exceed 2.0",
-        rule_text: "per seed the EWMA amplitude's peak and rise (peak / first value), medians over seeds: every unit rises x2 or more; peak STE < 0.5, DRU and GS 1.4-2.2, ST-DRU and ST-GS 2.0-2.5 (one part per unit)",
+        rule_text: "per seed the EWMA amplitude's peak and rise (peak / first value above zero), medians over seeds: every unit rises x2 or more; peak STE < 0.5, DRU and GS 1.4-2.2, ST-DRU and ST-GS 2.0-2.5 (one part per unit)",
         rule: claim4,
     },
     Claim {
