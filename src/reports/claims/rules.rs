@@ -30,7 +30,7 @@
 //! - **Amplitude** (claim 4, Fig. 8: STE "rises slowly ... to around 0.4", DRU
 //!   and GS "reach around 1.8", ST-DRU and ST-GS "around 2.1"): per seed, the
 //!   peak of the EWMA amplitude and its rise (the peak over the value at the
-//!   first evaluation); the median over seeds, because a few seeds run away
+//!   first evaluation where it is above zero); the median over seeds, because a few seeds run away
 //!   (STE's mean of 212.7 against a median of 1.3 in one table). Each unit's
 //!   part needs the rise to be at least 2 (its curve rises, as every curve of
 //!   Fig. 8 does; a sender that is never trained is flat) and the peak in its
