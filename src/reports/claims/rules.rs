@@ -458,37 +458,51 @@ pub fn claim7(ev: &Evidence) -> Option<Vec<Part>> {
     Some(parts)
 }
 
+/// A unit's response histogram in `mode` at input `x`, if drawn.
+fn response<'a>(ev: &'a Evidence, u: UnitKind, mode: &str, x: f32) -> Option<&'a Histogram> {
+    ev.responses
+        .iter()
+        .find(|r| r.0 == u)
+        .and_then(|r| r.1.iter().find(|h| h.mode == mode && h.x == x))
+}
+
+/// The share of a histogram's draws in its top bin (a message bit of 1).
+fn ones(h: &Histogram) -> f64 {
+    h.fractions[h.fractions.len() - 1]
+}
+
+/// Whether every draw fell in the end bins (the unit sent 0 or 1, nothing between).
+fn binary(h: &Histogram) -> bool {
+    h.fractions[1..h.fractions.len() - 1].iter().all(|&f| f == 0.0)
+}
+
+/// The share two histograms have in common.
+fn overlap(a: &Histogram, b: &Histogram) -> f64 {
+    a.fractions.iter().zip(&b.fractions).map(|(x, y)| x.min(*y)).sum()
+}
+
+/// A unit in evaluation mode, as the figures describe it: the DRU units
+/// evaluate H(x) exactly; the Gumbel units draw a binary sample, P(1) near
+/// one half at x = 0.1. Whether it does, and the numbers.
+fn evaluation(ev: &Evidence, u: UnitKind) -> Option<(bool, String)> {
+    if matches!(u, UnitKind::Dru | UnitKind::StDru) {
+        let mut e = true;
+        for (x, o) in [(0.1f32, 1.0), (-0.1, 0.0), (2.0, 1.0), (-2.0, 0.0)] {
+            let h = response(ev, u, "eval", x)?;
+            e &= binary(h) && ones(h) == o;
+        }
+        Some((e, format!("eval = H(x): {}", yes(e))))
+    } else {
+        let h = response(ev, u, "eval", 0.1)?;
+        let e = binary(h) && (0.4..=0.6).contains(&ones(h));
+        Some((e, format!("eval samples: P(1 | x = 0.1) = {:.3}", ones(h))))
+    }
+}
+
 /// Claim 8: the response histograms.
 pub fn claim8(ev: &Evidence) -> Option<Vec<Part>> {
-    let find = |u: UnitKind, mode: &str, x: f32| -> Option<&Histogram> {
-        ev.responses
-            .iter()
-            .find(|r| r.0 == u)
-            .and_then(|r| r.1.iter().find(|h| h.mode == mode && h.x == x))
-    };
-    let ones = |h: &Histogram| h.fractions[h.fractions.len() - 1];
-    let binary = |h: &Histogram| h.fractions[1..h.fractions.len() - 1].iter().all(|&f| f == 0.0);
-    let overlap =
-        |a: &Histogram, b: &Histogram| -> f64 { a.fractions.iter().zip(&b.fractions).map(|(x, y)| x.min(*y)).sum() };
-    let exact = |u: UnitKind| -> Option<bool> {
-        let mut all = true;
-        for (x, o) in [(0.1f32, 1.0), (-0.1, 0.0), (2.0, 1.0), (-2.0, 0.0)] {
-            let h = find(u, "eval", x)?;
-            all &= binary(h) && ones(h) == o;
-        }
-        Some(all)
-    };
-    // The DRU units evaluate H(x); the Gumbel units draw a sample.
-    let evaluation = |u: UnitKind| -> Option<(bool, String)> {
-        if matches!(u, UnitKind::Dru | UnitKind::StDru) {
-            let e = exact(u)?;
-            Some((e, format!("eval = H(x): {}", yes(e))))
-        } else {
-            let h = find(u, "eval", 0.1)?;
-            let e = binary(h) && (0.4..=0.6).contains(&ones(h));
-            Some((e, format!("eval samples: P(1 | x = 0.1) = {:.3}", ones(h))))
-        }
-    };
+    let find = |u: UnitKind, mode: &str, x: f32| response(ev, u, mode, x);
+    let evaluation = |u: UnitKind| evaluation(ev, u);
     let mut parts = Vec::new();
     for (u, what) in [
         (UnitKind::Dru, "DRU soft in training, H(x) in evaluation"),
