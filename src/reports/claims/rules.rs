@@ -501,18 +501,16 @@ fn evaluation(ev: &Evidence, u: UnitKind) -> Option<(bool, String)> {
 
 /// Claim 8: the response histograms.
 pub fn claim8(ev: &Evidence) -> Option<Vec<Part>> {
-    let find = |u: UnitKind, mode: &str, x: f32| response(ev, u, mode, x);
-    let evaluation = |u: UnitKind| evaluation(ev, u);
     let mut parts = Vec::new();
     for (u, what) in [
         (UnitKind::Dru, "DRU soft in training, H(x) in evaluation"),
         (UnitKind::Gs, "GS soft in training, samples in evaluation"),
     ] {
-        let (p, n) = (find(u, "train", 0.1)?, find(u, "train", -0.1)?);
-        let (p2, n2) = (find(u, "train", 2.0)?, find(u, "train", -2.0)?);
+        let (p, n) = (response(ev, u, "train", 0.1)?, response(ev, u, "train", -0.1)?);
+        let (p2, n2) = (response(ev, u, "train", 2.0)?, response(ev, u, "train", -2.0)?);
         let (o1, o2) = (overlap(p, n), overlap(p2, n2));
         let soft = !binary(p) && o1 >= 0.8 && o2 < o1;
-        let (e, eval_text) = evaluation(u)?;
+        let (e, eval_text) = evaluation(ev, u)?;
         parts.push(
             Part::new(
                 what,
@@ -540,9 +538,9 @@ pub fn claim8(ev: &Evidence) -> Option<Vec<Part>> {
             "ST-GS binary in training (sigmoid(2)), samples in evaluation",
         ),
     ] {
-        let p2 = find(u, "train", 2.0)?;
+        let p2 = response(ev, u, "train", 2.0)?;
         let train = binary(p2) && (ones(p2) - want).abs() < 0.05;
-        let (e, eval_text) = evaluation(u)?;
+        let (e, eval_text) = evaluation(ev, u)?;
         parts.push(
             Part::new(
                 what,
